@@ -24,12 +24,13 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+from crossover_twin._blas import one_thread_unless_set
+
 HERE = Path(__file__).resolve().parent
 
-# One BLAS/OpenMP thread unless the environment chose otherwise, as the crossover-twin command
-# does (crossover_twin/cli/main.py): measured faster for every matrix size we use on 2 cores.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+# One BLAS/OpenMP thread unless the environment chose otherwise (crossover_twin/_blas.py), as
+# the crossover-twin command does, before numpy is imported.
+one_thread_unless_set()
 
 
 def machine() -> dict[str, str]:

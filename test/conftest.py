@@ -7,10 +7,11 @@ from pathlib import Path
 
 import pytest
 
+from crossover_twin._blas import one_thread_unless_set
+
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-# one BLAS thread, as the crossover-twin command and the nodes use (crossover_twin/cli/main.py)
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+# one BLAS thread, as the crossover-twin command and the nodes use (crossover_twin/_blas.py)
+one_thread_unless_set()
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import pkgutil
 import sys
 from types import ModuleType
@@ -12,14 +11,11 @@ from typing import NoReturn
 
 import crossover_twin.cli as cli_pkg
 from crossover_twin import __version__
+from crossover_twin._blas import one_thread_unless_set
 from crossover_twin.errors import TwinError
 
-# One BLAS/OpenMP thread unless the user chose otherwise, set before numpy is imported (none of
-# the imports above loads it). Measured on the 2-core machine shared with another job
-# (S3-CALIB2-2): SVD of the 845 x 306 calibration Jacobian 35 ms with one thread, 330 ms with
-# the default two; banded Cholesky 2 ms against 85 ms; none of our sizes was slower with one.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+# Before numpy is imported (none of the imports above loads it); see crossover_twin/_blas.py.
+one_thread_unless_set()
 
 # Order in --help; commands not listed here follow alphabetically.
 _ORDER = [

@@ -6,7 +6,6 @@ crossover_twin/cli/main.py): the calibrator's small dense solves are slower with
 on a shared 2-core machine, and the nodes share the cores with each other.
 """
 
-import os as _os
+from crossover_twin._blas import one_thread_unless_set as _one_thread_unless_set
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    _os.environ.setdefault(_var, "1")
+_one_thread_unless_set()
