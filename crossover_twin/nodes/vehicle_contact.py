@@ -23,7 +23,10 @@ progress are kept in a state file (YAML, written atomically on every change: key
 line, stamp_ns}``, the one in progress first — and ``done``). A restarted vehicle_contact
 reloads it, so a passage in progress when it was killed is run again from its first guess (the
 deterministic solve gives the same forces) and a passage already done or queued is not
-counted twice. While waiting for track_simulator's answer it re-sends the current forces every
+counted twice. Under ``crossover-twin up`` a restarted vehicle_contact starts nothing until
+the launcher's go-ahead names its pid (``nodes/graph.LaunchGate`` on the track state): before
+that its forces writer may not have matched the recorder yet. While waiting for
+track_simulator's answer it re-sends the current forces every
 ``answer_timeout_s`` (a restarted track_simulator answers them; one that already answered
 re-sends its cached answer). Path: parameter ``state_file``; "" =
 ``$CROSSOVER_TWIN_RUN_DIR/vehicle_contact.state.yaml`` when that variable is set, else no
@@ -80,7 +83,7 @@ from crossover_twin.io.atomic import atomic_write_text
 from crossover_twin.io.vehicles import get_consist
 from crossover_twin.nodes import conversions as cv
 from crossover_twin.nodes import qos, topics
-from crossover_twin.nodes.graph import spin_node
+from crossover_twin.nodes.graph import LaunchGate, spin_node
 from crossover_twin.nodes.track_simulator import default_state_file, read_state_doc
 
 
@@ -163,7 +166,11 @@ class VehicleContact(Node):
         if self.state_file is not None and self.state_file.exists():
             self._load_state(self.state_file)
         self.pub_forces = self.create_publisher(WheelRailForces, topics.WHEEL_RAIL_FORCES, qos.BULK)
-        self.create_subscription(TrackState, topics.TRACK_STATE, self.on_track_state, qos.STATE)
+        # Under the launcher, the track state (which starts the work: a reloaded pending passage
+        # is sent with the first one) waits for the go-ahead, so a restarted vehicle_contact does
+        # not send forces before its writer has matched every reader (the recorder).
+        self.create_subscription(TrackState, topics.TRACK_STATE, LaunchGate(self, self.on_track_state),
+                                 qos.STATE)
         self.create_subscription(TrainPassage, topics.TRAIN_PASSAGE, self.on_passage, qos.EVENTS)
         self.create_subscription(RailDeflection, topics.RAIL_DEFLECTION, self.on_deflection, qos.BULK)
         if self.answer_timeout_s > 0.0:
