@@ -1,0 +1,78 @@
+"""The calibrator's quasi-static surrogate against the full dynamic passage (issue 7: "use
+quasi-static surrogates, checked against the full dynamic solve").
+
+Both models run on the calibrator's track (the default site, 2 rail elements per span) under the
+same train (the Manchester car; the surrogate's axle loads are the dynamic model's static wheel
+loads), and are compared per Down rail seat (seats within 3 m of the rail ends left out:
+:mod:`crossover_twin.core.calibration.dynamic_check`). The metric is the calibrator's own: the
+mean |difference| in % over the seats whose dynamic peak exceeds 0.2 mm, through the site chain
+(processed peak) at campaign speed, raw at low speed (where the 2 Hz high-pass leaves little).
+The tolerance is the calibrator's error floor on the control campaign (0.92 % mean |error|,
+decision S3-4): a surrogate further than that from the dynamic model is the largest error in
+the budget, and what the stiffness map cannot absorb is left for the diagnosis to explain.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+
+from crossover_twin.analysis.validation import Check, case
+
+AREA = "calibration"
+FLOOR_PCT = 0.92  # mean |error| of the calibrated control campaign (decision S3-4)
+
+
+@cache
+def _run(speed: float, sandc: bool, site: str = "default") -> object:
+    from crossover_twin.core.calibration.dynamic_check import surrogate_vs_dynamic
+    from crossover_twin.core.solver.passage import site_excitation_for
+    from crossover_twin.core.track.assembly import build_track
+    from crossover_twin.core.vehicle import build_train
+    from crossover_twin.io.site import load_site
+    from crossover_twin.io.vehicles import get_consist
+
+    track = build_track(load_site(site), elements_per_span=2)
+    train = build_train(get_consist("manchester"))
+    return surrogate_vs_dynamic(track, train, speed, site_excitation_for(track) if sandc else None)
+
+
+def _stats(c: object, processed: bool) -> tuple[float, float, float, int, str]:
+    from crossover_twin.core.calibration.dynamic_check import SurrogateCheck
+
+    assert isinstance(c, SurrogateCheck)
+    r = c.rel_pct(processed)
+    ok = np.isfinite(r)
+    worst = np.argsort(-np.where(ok, np.abs(r), -1.0))[:4]
+    where = ", ".join(f"{c.keys[k][1]} {c.keys[k][2]} {r[k]:+.1f} %" for k in worst if ok[k])
+    return (float(np.mean(np.abs(r[ok]))), float(np.median(r[ok])),
+            float(np.percentile(np.abs(r[ok]), 90)), int(ok.sum()), where)
+
+
+def _check(name: str, speed: float, sandc: bool, processed: bool) -> Check:
+    mean_abs, med, p90, n, where = _stats(_run(speed, sandc), processed)
+    kind = "processed" if processed else "raw"
+    return Check(
+        AREA, name, "coupled dynamic passage (simulate_passage), same track and train",
+        "dynamic", round(mean_abs, 3), "% mean |diff|",
+        f"≤ {FLOOR_PCT} % (the calibrated control campaign's error floor)", mean_abs <= FLOOR_PCT,
+        note=(f"Manchester car {speed:.0f} m/s, default site, {n} Down seats, {kind} peaks, "
+              f"{'with' if sandc else 'without'} the S&C wheel trajectories; surrogate − dynamic: "
+              f"median {med:+.2f} %, 90th percentile of |diff| {p90:.2f} %; largest: {where}"),
+    )
+
+
+@case(AREA, "quasi-static surrogate vs dynamic passage, 10 m/s (raw peaks)", slow=True)
+def surrogate_low_speed() -> Check:
+    return _check("quasi-static surrogate vs dynamic passage at 10 m/s, raw bearer peaks", 10.0, False, False)
+
+
+@case(AREA, "quasi-static surrogate vs dynamic passage, 45 m/s (processed peaks)", slow=True)
+def surrogate_campaign_speed() -> list[Check]:
+    return [
+        _check("quasi-static surrogate vs dynamic passage at 45 m/s, processed peaks, no S&C geometry",
+               45.0, False, True),
+        _check("quasi-static surrogate vs dynamic passage at 45 m/s, processed peaks, with the S&C "
+               "wheel trajectories", 45.0, True, True),
+    ]
