@@ -383,8 +383,12 @@ class CalibrationProblem:
         v = self.meas.valid
         y, sig = self.meas.mean(), self.meas.sigma(rel_floor=sigma_rel)
         r_data = (pred[v] - y[v]) / sig[v]
+        # smoothness of the DEPARTURE from the prior map theta0 along the line: a stiffness step
+        # that the layout or an added effect put into theta0 (a transition, eq. 5.4's softened
+        # Up bed of a joined block) is free; only the calibrated change is asked to be smooth
+        d = theta - theta0
         r_sm = (
-            lam_smooth * (theta[self.pairs[:, 0]] - theta[self.pairs[:, 1]])
+            lam_smooth * (d[self.pairs[:, 0]] - d[self.pairs[:, 1]])
             if self.pairs.size
             else np.zeros(0)
         )
