@@ -114,18 +114,18 @@ bearers:
   - {line: down, number: 35, x_m: 39.4707, y_min_m: -1.3, length_m: 3.3215, kind: bearer, usp: medium, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.011, div_right_a: 1.5215}}
   - {line: down, number: 36, x_m: 40.2564, y_min_m: -1.3, length_m: 3.3819, kind: bearer, usp: medium, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.0715, div_right_a: 1.5819}}
   - {line: down, number: 37, x_m: 41.0454, y_min_m: -1.3, length_m: 3.4426, kind: bearer, usp: medium, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.1322, div_right_a: 1.6426}}
-  - {line: down, number: 38, x_m: 41.8376, y_min_m: -1.3, length_m: 2.2483, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.1931}, joint_y_m: 0.9483}
-  - {line: down, number: 39, x_m: 42.6331, y_min_m: -1.3, length_m: 2.3095, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.2543}, joint_y_m: 1.0095}
-  - {line: down, number: 40, x_m: 43.432, y_min_m: -1.3, length_m: 2.371, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.3158}, joint_y_m: 1.071}
-  - {line: down, number: 41, x_m: 44.2341, y_min_m: -1.3, length_m: 2.4327, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.3775}, joint_y_m: 1.1327}
-  - {line: down, number: 42, x_m: 45.0395, y_min_m: -1.3, length_m: 2.4946, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.4394}, joint_y_m: 1.1946}
-  - {line: down, number: 43, x_m: 45.8483, y_min_m: -1.3, length_m: 2.5569, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.5016}, joint_y_m: 1.2569}
-  - {line: down, number: 44, x_m: 46.6603, y_min_m: -1.3, length_m: 2.6193, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.5641}, joint_y_m: 1.3193}
-  - {line: down, number: 45, x_m: 47.4756, y_min_m: -1.3, length_m: 2.682, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753}, joint_y_m: 1.382}
-  - {line: down, number: 46, x_m: 48.2942, y_min_m: -1.3, length_m: 2.745, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753}, joint_y_m: 1.445}
-  - {line: down, number: 47, x_m: 49.1161, y_min_m: -1.3, length_m: 2.8082, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753}, joint_y_m: 1.5082}
-  - {line: down, number: 48, x_m: 49.8661, y_min_m: -1.3, length_m: 2.8659, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753}, joint_y_m: 1.5659}
-  - {line: down, number: 49, x_m: 50.6161, y_min_m: -1.3, length_m: 2.9236, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753}, joint_y_m: 1.6236}
+  - {line: down, number: 38, x_m: 41.8376, y_min_m: -1.3, length_m: 2.6, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.1931}, joint_y_m: 1.3}
+  - {line: down, number: 39, x_m: 42.6331, y_min_m: -1.3, length_m: 2.6, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.2543}, joint_y_m: 1.3}
+  - {line: down, number: 40, x_m: 43.432, y_min_m: -1.3, length_m: 2.6, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.3158}, joint_y_m: 1.3}
+  - {line: down, number: 41, x_m: 44.2341, y_min_m: -1.3, length_m: 2.6, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.3775}, joint_y_m: 1.3}
+  - {line: down, number: 42, x_m: 45.0395, y_min_m: -1.3, length_m: 2.6, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.4394}, joint_y_m: 1.3}
+  - {line: down, number: 43, x_m: 45.8483, y_min_m: -1.3, length_m: 2.6, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.5016}, joint_y_m: 1.3}
+  - {line: down, number: 44, x_m: 46.6603, y_min_m: -1.3, length_m: 2.6, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_a: 0.5641}, joint_y_m: 1.3}
+  - {line: down, number: 45, x_m: 47.4756, y_min_m: -1.3, length_m: 2.6, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753}, joint_y_m: 1.3}
+  - {line: down, number: 46, x_m: 48.2942, y_min_m: -1.3, length_m: 2.6, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753}, joint_y_m: 1.3}
+  - {line: down, number: 47, x_m: 49.1161, y_min_m: -1.3, length_m: 2.6, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753}, joint_y_m: 1.3}
+  - {line: down, number: 48, x_m: 49.8661, y_min_m: -1.3, length_m: 2.6, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753}, joint_y_m: 1.3}
+  - {line: down, number: 49, x_m: 50.6161, y_min_m: -1.3, length_m: 2.6, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753}, joint_y_m: 1.3}
   - {line: down, number: 50, x_m: 51.3661, y_min_m: -1.3, length_m: 2.9813, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_b: 0.9261}, joint_y_m: 1.6813}
   - {line: down, number: 51, x_m: 52.1161, y_min_m: -1.3, length_m: 3.039, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_b: 0.9838}, joint_y_m: 1.739}
   - {line: down, number: 52, x_m: 52.8661, y_min_m: -1.3, length_m: 3.0967, kind: long, usp: soft, rails: {down_cess: -0.753, down_6ft: 0.753, div_left_b: 1.0415}, joint_y_m: 1.7967}
@@ -227,18 +227,18 @@ bearers:
   - {line: up, number: 35, x_m: 39.8876, y_min_m: 2.1, length_m: 2.6, kind: sleeper, usp: none, rails: {up_6ft: 2.647, up_cess: 4.153}}
   - {line: up, number: 36, x_m: 40.5376, y_min_m: 2.1, length_m: 2.6, kind: sleeper, usp: none, rails: {up_6ft: 2.647, up_cess: 4.153}}
   - {line: up, number: 37, x_m: 41.1876, y_min_m: 2.1, length_m: 2.6, kind: sleeper, usp: none, rails: {up_6ft: 2.647, up_cess: 4.153}}
-  - {line: up, number: 38, x_m: 41.8376, y_min_m: 0.9483, length_m: 3.7517, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 1.7036}, joint_y_m: 0.9483}
-  - {line: up, number: 39, x_m: 42.6331, y_min_m: 1.0095, length_m: 3.6905, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 1.7648}, joint_y_m: 1.0095}
-  - {line: up, number: 40, x_m: 43.432, y_min_m: 1.071, length_m: 3.629, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 1.8262}, joint_y_m: 1.071}
-  - {line: up, number: 41, x_m: 44.2341, y_min_m: 1.1327, length_m: 3.5673, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 1.8879}, joint_y_m: 1.1327}
-  - {line: up, number: 42, x_m: 45.0395, y_min_m: 1.1946, length_m: 3.5054, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 1.9499}, joint_y_m: 1.1946}
-  - {line: up, number: 43, x_m: 45.8483, y_min_m: 1.2569, length_m: 3.4431, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.0121}, joint_y_m: 1.2569}
-  - {line: up, number: 44, x_m: 46.6603, y_min_m: 1.3193, length_m: 3.3807, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.0745}, joint_y_m: 1.3193}
-  - {line: up, number: 45, x_m: 47.4756, y_min_m: 1.382, length_m: 3.318, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.1373}, joint_y_m: 1.382}
-  - {line: up, number: 46, x_m: 48.2942, y_min_m: 1.445, length_m: 3.255, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.2002}, joint_y_m: 1.445}
-  - {line: up, number: 47, x_m: 49.1161, y_min_m: 1.5082, length_m: 3.1918, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.2634}, joint_y_m: 1.5082}
-  - {line: up, number: 48, x_m: 49.8661, y_min_m: 1.5659, length_m: 3.1341, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.3211}, joint_y_m: 1.5659}
-  - {line: up, number: 49, x_m: 50.6161, y_min_m: 1.6236, length_m: 3.0764, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.3788}, joint_y_m: 1.6236}
+  - {line: up, number: 38, x_m: 41.8376, y_min_m: 1.3, length_m: 3.4, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 1.7036}, joint_y_m: 1.3}
+  - {line: up, number: 39, x_m: 42.6331, y_min_m: 1.3, length_m: 3.4, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 1.7648}, joint_y_m: 1.3}
+  - {line: up, number: 40, x_m: 43.432, y_min_m: 1.3, length_m: 3.4, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 1.8262}, joint_y_m: 1.3}
+  - {line: up, number: 41, x_m: 44.2341, y_min_m: 1.3, length_m: 3.4, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 1.8879}, joint_y_m: 1.3}
+  - {line: up, number: 42, x_m: 45.0395, y_min_m: 1.3, length_m: 3.4, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 1.9499}, joint_y_m: 1.3}
+  - {line: up, number: 43, x_m: 45.8483, y_min_m: 1.3, length_m: 3.4, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.0121}, joint_y_m: 1.3}
+  - {line: up, number: 44, x_m: 46.6603, y_min_m: 1.3, length_m: 3.4, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.0745}, joint_y_m: 1.3}
+  - {line: up, number: 45, x_m: 47.4756, y_min_m: 1.3, length_m: 3.4, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.1373}, joint_y_m: 1.3}
+  - {line: up, number: 46, x_m: 48.2942, y_min_m: 1.3, length_m: 3.4, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.2002}, joint_y_m: 1.3}
+  - {line: up, number: 47, x_m: 49.1161, y_min_m: 1.3, length_m: 3.4, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.2634}, joint_y_m: 1.3}
+  - {line: up, number: 48, x_m: 49.8661, y_min_m: 1.3, length_m: 3.4, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.3211}, joint_y_m: 1.3}
+  - {line: up, number: 49, x_m: 50.6161, y_min_m: 1.3, length_m: 3.4, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.3788}, joint_y_m: 1.3}
   - {line: up, number: 50, x_m: 51.3661, y_min_m: 1.6813, length_m: 3.0187, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.4365}, joint_y_m: 1.6813}
   - {line: up, number: 51, x_m: 52.1161, y_min_m: 1.739, length_m: 2.961, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153, div_right_a: 2.4942}, joint_y_m: 1.739}
   - {line: up, number: 52, x_m: 52.8661, y_min_m: 1.7967, length_m: 2.9033, kind: long, usp: soft, rails: {up_6ft: 2.647, up_cess: 4.153}, joint_y_m: 1.7967}

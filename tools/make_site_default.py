@@ -18,6 +18,15 @@ Y_UP = 3.4           # m, Up-line centreline offset from the Down centreline
 R = 245.0            # m, turnout radius
 SLOPE = 1.0 / 13.0   # crossing angle (tangent)
 G44 = 2.6            # m
+# Collar (Down–Up joint) position of the long bearers. Thesis: the connection lies "between the
+# rails of the diverging route" (§4.2.2); the nose bearer's connection is "at 1.3 m" from the
+# Down centreline (§6.4.2, text at Fig. 6.20, where the 6ft rail is "placed at 0.753 m"); ONE
+# semi-flexible body layout serves bearers 38-49 (§4.4.2, Fig. 4.11 b), whose bodies are placed
+# "depending on the position of the long bearer connection", and the Down parts before 43 are
+# "centred in the middle of the down track" (§6.4.1). So 38-49 have their collar at 1.3 m (a
+# Down part of 2.6 m, −1.3 … 1.3); after the nose (50-65, Fig. 4.11 c/d, "longer" Down parts)
+# the thesis gives no position: the collar follows the diverging centreline as before.
+COLLAR_Y_38_49 = 1.3  # m
 TABLE_4_2 = [  # (area factor, yaw-inertia factor) of the six crossing beams (thesis Table 4.2)
     (1.94093, 2.585954), (2.977715, 4.504093), (2.972866, 4.348988),
     (2.554282, 4.334769), (2.259729, 3.895735), (1.616944, 2.132917)]
@@ -39,6 +48,11 @@ def div_rails(s: float) -> tuple[float, float, float]:
     y, th = centreline(s)
     off = H / math.cos(th)
     return y - off, y + off, y
+
+
+def collar_y(n: int, y_centreline: float) -> float:
+    """Lateral position (m) of the collar of long bearer ``n`` (see COLLAR_Y_38_49)."""
+    return COLLAR_Y_38_49 if 38 <= n <= 49 else y_centreline
 
 
 def nose_distance() -> float:
@@ -149,6 +163,8 @@ def make_default() -> str:
         if sep <= n <= dn_a_end or dn_b_start <= n <= 65:
             rails["div_left_a" if n <= dn_a_end else "div_left_b"] = yl
         jointed = 38 <= n <= 65
+        if jointed:
+            yc = collar_y(n, yc)
         if sep <= n <= 65 and not jointed and (n <= up_a_end or n >= up_b_start):
             rails["div_right_a"] = yr
         y_min = -1.3
@@ -186,6 +202,7 @@ def make_default() -> str:
         rails = {"up_6ft": Y_UP - H, "up_cess": Y_UP + H}
         if 38 <= n <= 65:
             yl, yr, yc = div_rails(x[n] - x_toe)
+            yc = collar_y(n, yc)
             if n <= up_a_end:
                 rails["div_right_a"] = yr
             elif n >= up_b_start:
