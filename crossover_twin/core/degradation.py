@@ -4,10 +4,13 @@ Fields mirror the degradation YAML file of issue 3 (read/written by
 ``crossover_twin.io.degradation`` in kN/mm and mm; SI here):
 
 * ``voids``        gap under a bearer side (m). On a semi-flexible bearer the gap is spread as
-                   in thesis Fig. 5.21: the full gap on the spring under the rail of that side,
-                   0.5 mm less on each adjacent spring, 1 mm less on the next (never < 0);
-                   a 6ft void on a jointed bearer also puts its gap less 1 mm on the nearest
-                   spring of the other track's part across the collar (thesis §5, Fig. 5.21).
+                   in thesis Fig. 5.21, IN METRES (``VoidSpread``, independent of our chain
+                   mesh): the full gap over one thesis body (0.6 m, §4.4) centred on the rail
+                   of that side, 0.5 mm less over the adjacent body on each side (out to 1.5
+                   bodies from the rail), nothing beyond; a 6ft void on a jointed bearer whose
+                   collar lies inside that extent also puts its gap less 1 mm on the first body
+                   (0.6 m) of the other track's part across the collar (thesis §5, text
+                   at Fig. 5.21). Each spring takes the profile's value at its own position.
                    On a rigid bearer (two springs only) it is the stiffness reduction of
                    eq. 5.2, K_eq = K / (1 + gap_mm).
 * ``connections``  state of a Down–Up joint: a preset (rigid|degraded|broken|pinned) or an
@@ -29,6 +32,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import NDArray
 
 from crossover_twin.errors import config_error
 
@@ -49,6 +53,38 @@ CONNECTION_PRESETS: dict[str, tuple[float, float]] = {
     "broken": (0.0, 0.0),
     "pinned": (0.0, 0.0),
 }
+
+
+@dataclass(frozen=True)
+class VoidSpread:
+    """How a void spreads over a semi-flexible bearer (thesis §5.2.3, text at Fig. 5.21), in
+    metres. The thesis bearer is a chain of rigid bodies, one bushing at each body centre, one
+    body under each rail, bodies at most half the track base (0.753 m) long (§4.4.2); bearer 38
+    (the body layout of 38–49, where the chapter-6 voids are) has 10 bodies over its 6.0 m
+    (§4.4.3), so a body is 0.6 m on average. Its void is "the gap below the rail, 0.5 mm less
+    on the two adjacent bushings, and possibly an extra bushing of the other track, 1 mm less".
+    Read on that body layout, the profile is a function of the lateral distance d from the
+    rail: our springs (nodes or Gauss points, any chain spacing) sample it at their positions,
+    so the void covers the same metres on any mesh (it converges as the chain is refined)."""
+
+    body_length: float = 0.6  # m, thesis body (bushing spacing): bearer 38, 6.0 m in 10 bodies (§4.4.3)
+    step: float = 0.5e-3  # m, gap reduction on the adjacent bodies (Fig. 5.21 text: 0.5 mm)
+    cross_step: float = 1.0e-3  # m, reduction on the other track's body across the collar (1 mm)
+
+    def same_part(self, gap: float, d: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Gap (m) at lateral distance ``d`` (m, ≥ 0) from the rail, on the rail's own part:
+        ``gap`` for d ≤ ℓ/2, ``gap − step`` for ℓ/2 < d ≤ 3ℓ/2 (never < 0), 0 beyond."""
+        h = 0.5 * self.body_length
+        g = np.where(d <= h + 1e-9, gap, np.where(d <= 3.0 * h + 1e-9, gap - self.step, 0.0))
+        return np.asarray(np.maximum(g, 0.0), dtype=np.float64)
+
+    def reach(self) -> float:
+        """Largest distance from the rail (m) the void covers on its own part (1.5 bodies)."""
+        return 1.5 * self.body_length
+
+
+VOID_SPREAD = VoidSpread()
+"""The one place the Fig. 5.21 spread is defined (the calibrator's void effect uses it too)."""
 
 
 @dataclass(frozen=True)
@@ -194,8 +230,10 @@ def usp_series(k_trackbed: np.ndarray, k_usp: np.ndarray) -> np.ndarray:
         return np.asarray(1.0 / (1.0 / k_trackbed + 1.0 / k_usp), dtype=np.float64)
 
 
-def apply_degradation(model: TrackModel, state: DegradationState | None) -> TrackModel:
-    """A new TrackModel with ``state`` applied to the as-designed springs and joints."""
+def apply_degradation(model: TrackModel, state: DegradationState | None,
+                      spread: VoidSpread = VOID_SPREAD) -> TrackModel:
+    """A new TrackModel with ``state`` applied to the as-designed springs and joints; voids on
+    semi-flexible bearers spread as ``spread`` says (default: thesis Fig. 5.21, in metres)."""
     from crossover_twin.core.track.assembly import support_arrays
 
     state = state or DegradationState()
@@ -225,28 +263,31 @@ def apply_degradation(model: TrackModel, state: DegradationState | None) -> Trac
             ms = m & (key_side == v.side)
             rigid_void[ms] = np.maximum(rigid_void[ms], v.gap)
             continue
-        # Fig. 5.21: full gap under the rail of that side, −0.5 mm per spring step away
+        # Fig. 5.21 in metres: full gap over the body under the rail of that side, −0.5 mm
+        # over the adjacent bodies, profile sampled at each spring's own position
         part_springs = np.nonzero(m & (basis.part >= 0))[0]
         side_springs = part_springs[key_side[part_springs] == v.side]
         if side_springs.size == 0:
             continue
-        centre = side_springs[np.argmin(np.abs(sup.y[side_springs] - basis.rail_y[side_springs]))]
+        centre = side_springs[0]
+        y_rail = float(basis.rail_y[centre])
         same_part = np.nonzero(basis.part == basis.part[centre])[0]
-        steps = np.abs(basis.order[same_part] - basis.order[centre])
-        g = np.maximum(v.gap - 0.5e-3 * steps, 0.0)
-        g[steps > 2] = 0.0
+        d = np.abs(sup.y[same_part] - y_rail)
+        g = spread.same_part(v.gap, d)
         gap[same_part] = np.maximum(gap[same_part], g)
-        void_mask[same_part[steps <= 2]] = True
-        # Fig. 5.21 / §5: a 6ft void on a jointed bearer continues onto the first spring of the
-        # other track's part across the collar, 1 mm less
-        if v.side == "6ft" and v.gap > 1.0e-3:
+        void_mask[same_part[d <= spread.reach() + 1e-9]] = True
+        # Fig. 5.21 / §5: a 6ft void on a jointed bearer whose collar lies inside the void's
+        # extent continues over the first body of the other track's part, 1 mm less
+        if v.side == "6ft" and v.gap > spread.cross_step:
             other = "up" if v.line == "down" else "down"
             j = np.nonzero(model.connections.bearer == v.bearer)[0]
             partner = np.nonzero((key_line == other) & (key_bearer == v.bearer) & basis.flexible)[0]
             if j.size and partner.size:
-                near = partner[np.argmin(np.abs(sup.y[partner] - model.connections.y[j[0]]))]
-                gap[near] = max(gap[near], v.gap - 1.0e-3)
-                void_mask[near] = True
+                yj = float(model.connections.y[j[0]])
+                if abs(yj - y_rail) <= spread.reach() + 1e-9:
+                    near = partner[np.abs(sup.y[partner] - yj) <= spread.body_length + 1e-9]
+                    gap[near] = np.maximum(gap[near], v.gap - spread.cross_step)
+                    void_mask[near] = True
     k, c, tensionless = support_arrays(lay, k_side, usp, basis, rigid_void)
     tensionless = tensionless | (gap > 0) | void_mask
     new_sup = replace(sup, k=k, c=c, gap=gap, tensionless=tensionless)

@@ -273,9 +273,10 @@ def usp_equivalents() -> list[Check]:
     return out
 
 
-def _single_bearer(flexible: bool, tensionless: bool = True) -> TrackModel:
+def _single_bearer(flexible: bool, tensionless: bool = True, seg: float | None = None,
+                   support: str = "nodes") -> TrackModel:
     """Bearer 38 of the default site alone (Down and Up parts, rigid collar), no rails, no USP,
-    40 kN/mm per sleeper end."""
+    40 kN/mm per sleeper end; ``seg``/``support``: chain spacing (m) and trackbed quadrature."""
     from crossover_twin.io.site import load_site
 
     site = load_site("default")
@@ -283,7 +284,20 @@ def _single_bearer(flexible: bool, tensionless: bool = True) -> TrackModel:
         replace(site.bearer(ln, 38), seats=(), usp="none", k_cess=None, k_6ft=None) for ln in ("down", "up")
     ]
     lay = SiteLayout("bearer38", (), tuple(parts), replace(site.params, tensionless=tensionless), site.line_y)
-    return build_track(lay, flexible_long_bearers=flexible)
+    return build_track(lay, flexible_long_bearers=flexible, bearer_max_segment=seg, bearer_support=support)
+
+
+def _void_increase(m: TrackModel, gap_m: float = 2.5e-3) -> tuple[float, float, TrackModel]:
+    """(increase under the cess rail, under the 6ft rail) [m] of bearer 38 under 5.7 t per Down
+    rail when a ``gap_m`` void is put under its Down 6ft side (Fig. 5.21 spread), and the
+    voided model."""
+    h = 0.753
+    gap = m.with_degradation(DegradationState(voids=(Void("down", 38, "6ft", gap_m),)))
+    u0 = StaticSolver(m).solve(_bearer38_load(m)).u
+    u1 = StaticSolver(gap).solve(_bearer38_load(gap)).u
+    inc_c = _bearer_disp(gap, u1, "down", -h) - _bearer_disp(m, u0, "down", -h)
+    inc_6 = _bearer_disp(gap, u1, "down", h) - _bearer_disp(m, u0, "down", h)
+    return inc_c, inc_6, gap
 
 
 def _bearer_disp(m: TrackModel, u: np.ndarray, line: str, y: float) -> float:
@@ -331,12 +345,12 @@ def long_bearer() -> list[Check]:
         )
     ]
     m = _single_bearer(True)
-    gap = m.with_degradation(DegradationState(voids=(Void("down", 38, "6ft", 2.5e-3),)))
-    u0 = StaticSolver(m).solve(_bearer38_load(m)).u
-    u1 = StaticSolver(gap).solve(_bearer38_load(gap)).u
-    inc_c = _bearer_disp(gap, u1, "down", -h) - _bearer_disp(m, u0, "down", -h)
-    inc_6 = _bearer_disp(gap, u1, "down", h) - _bearer_disp(m, u0, "down", h)
+    inc_c, inc_6, gap = _void_increase(m)
+    # the void is spread in metres (core/degradation.py VoidSpread): the same case on a 0.1 m
+    # chain with Gauss-point supports is the mesh-converged value of the same model
+    fine_c, fine_6, _ = _void_increase(_single_bearer(True, seg=0.1, support="gauss"))
     n_gapped = int(np.sum(gap.supports.gap > 0))
+    conv = f"0.1 m Gauss chain: 6ft +{fine_6 * 1e3:.3f} / cess +{fine_c * 1e3:.3f} mm"
     out.append(
         Check(
             AREA,
@@ -347,7 +361,7 @@ def long_bearer() -> list[Check]:
             "mm",
             "±40 %",
             abs(inc_6 * 1e3 - 1.4) <= 0.4 * 1.4,
-            f"{n_gapped} springs gapped (2.5 / 2.0 / 1.5 mm)",
+            f"{n_gapped} springs gapped (2.5 / 2.0 / 1.5 mm over 0.6 m thesis bodies, in metres); {conv}",
         )
     )
     out.append(
@@ -360,6 +374,7 @@ def long_bearer() -> list[Check]:
             "mm",
             "±40 %",
             abs(inc_c * 1e3 - 0.6) <= 0.4 * 0.6,
+            conv,
         )
     )
     # tensionless: a Down-only load lifts the far (Up cess) end; its support force is then zero
@@ -368,14 +383,15 @@ def long_bearer() -> list[Check]:
     s, sl = StaticSolver(m), StaticSolver(lin)
     d57 = float((m.supports.B[far] @ s.solve(_bearer38_load(m)).u).min())
     mult, lifted, detail = 0.0, False, ""
+    # the smallest load (in steps) at which the far end lifts: its tensionless springs then carry
+    # nothing while the same springs, linear, would pull
     for mult in (1.0, 2.0, 3.0, 4.0, 6.0, 8.0):
         r = s.solve(_bearer38_load(m, P=mult * 5.7e3 * 9.81))
         d_far = m.supports.B[far] @ r.u
-        if np.all(d_far < 0):
-            f_lin = lin.supports.force(
-                lin.supports.B @ sl.solve(_bearer38_load(lin, P=mult * 5.7e3 * 9.81)).u
-            )[far]
-            lifted = bool(np.all(r.support_force[far] == 0.0) and np.all(f_lin < 0))
+        u_lin = sl.solve(_bearer38_load(lin, P=mult * 5.7e3 * 9.81)).u
+        f_lin = lin.supports.force(lin.supports.B @ u_lin)[far]
+        if np.all(d_far < 0) and np.all(f_lin < 0):
+            lifted = bool(np.all(r.support_force[far] == 0.0))
             detail = (
                 f"lifts {-d_far.max() * 1e3:.3f} mm with force {r.support_force[far].max():.1f} N, a linear "
                 f"spring would pull {-f_lin.min() / 1e3:.2f} kN ({r.iterations} active-set iterations)"
@@ -391,8 +407,9 @@ def long_bearer() -> list[Check]:
             "-",
             "mechanism: d < 0 ⇒ F = 0 (linear spring would pull)",
             lifted,
-            f"at 5.7 t the far end stays compressed by {d57 * 1e3:.3f} mm (gravity preload of the 3.75 m "
-            f"Up part exceeds the uplift in our geometry); at {mult:g} × 5.7 t it {detail}",
+            f"at 5.7 t the far end stays compressed by {d57 * 1e3:.3f} mm (gravity preload of the "
+            f"{m.layout.bearer('up', 38).length:.2f} m Up part exceeds the uplift in our geometry); "
+            f"at {mult:g} × 5.7 t it {detail}",
         )
     )
     return out
