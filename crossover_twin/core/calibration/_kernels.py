@@ -19,7 +19,7 @@ A repeated set (cycling) is replaced by the union of the two (as the Python path
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
@@ -268,3 +268,159 @@ def chain_peaks_nb(
                 pk = v
         out[r] = pk
     return out
+
+
+@njit(cache=True)
+def _sos_forward_nb(x: FloatArray, start: int, sos: FloatArray, z0: FloatArray, out: FloatArray) -> None:
+    """``out[start:] = sosfilt(sos, x[start:], zi=z0)`` (direct form II transposed, section by
+    section per sample, the operation order of scipy's sosfilt); ``out[:start] = 0``."""
+    ns = sos.shape[0]
+    z = z0.copy()
+    for i in range(start):
+        out[i] = 0.0
+    for i in range(start, x.size):
+        xn = x[i]
+        for s in range(ns):
+            yc = sos[s, 0] * xn + z[s, 0]
+            z[s, 0] = sos[s, 1] * xn - sos[s, 4] * yc + z[s, 1]
+            z[s, 1] = sos[s, 2] * xn - sos[s, 5] * yc
+            xn = yc
+        out[i] = xn
+
+
+@njit(cache=True, parallel=True)
+def chain_rows_nb(
+    w: FloatArray,
+    i0: IntArray,
+    fr: FloatArray,
+    inside: BoolArray,
+    sos: FloatArray,
+    zi: FloatArray,
+    edge: int,
+    active_frac: float,
+    search_fraction: float,
+    bandwidth: float,
+) -> FloatArray:
+    """Processed peak of every row of the position histories ``w`` (n, n_X), fused and exact:
+    resampling to the time grid (``w[:, i0]·(1 − fr) + w[:, i0 + 1]·fr``, 0 where not
+    ``inside``), zero-phase band-pass (scipy ``sosfiltfilt`` with odd padding of ``edge``
+    samples and the steady-state initial conditions ``zi`` (n_sections, 2)), then the
+    :func:`chain_peaks_nb` rule. Rows run in parallel (``prange``).
+
+    Two exact shortcuts: the forward pass starts at the first non-zero sample of the padded
+    record (zero input from a zero state stays exactly zero), and the backward pass stops at
+    the start of the active part (the datum and peak use the filtered record there only)."""
+    n = w.shape[0]
+    nt = i0.size
+    ne = nt + 2 * edge
+    ns = sos.shape[0]
+    out = np.zeros(n)
+    for r in prange(n):
+        raw = np.empty(nt)
+        for i in range(nt):
+            if inside[i]:
+                raw[i] = w[r, i0[i]] * (1.0 - fr[i]) + w[r, i0[i] + 1] * fr[i]
+            else:
+                raw[i] = 0.0
+        mx = 0.0
+        for i in range(nt):
+            a = abs(raw[i])
+            if a > mx:
+                mx = a
+        thr = active_frac * max(mx, 1e-12)
+        a0 = -1
+        a1 = -1
+        for i in range(nt):
+            if abs(raw[i]) > thr:
+                if a0 < 0:
+                    a0 = i
+                a1 = i + 1
+        if a0 < 0:
+            continue
+        # odd extension (scipy odd_ext)
+        ext = np.empty(ne)
+        for i in range(edge):
+            ext[i] = 2.0 * raw[0] - raw[edge - i]
+            ext[edge + nt + i] = 2.0 * raw[nt - 1] - raw[nt - 2 - i]
+        for i in range(nt):
+            ext[edge + i] = raw[i]
+        first = 0
+        while first < ne and ext[first] == 0.0:
+            first += 1
+        z = np.empty((ns, 2))
+        for s in range(ns):
+            z[s, 0] = zi[s, 0] * ext[0]
+            z[s, 1] = zi[s, 1] * ext[0]
+        y = np.empty(ne)
+        if ext[0] == 0.0:
+            _sos_forward_nb(ext, first, sos, z, y)
+        else:
+            _sos_forward_nb(ext, 0, sos, z, y)
+        # backward pass from the end down to the active start (index edge + a0 of ext)
+        yl = y[ne - 1]
+        for s in range(ns):
+            z[s, 0] = zi[s, 0] * yl
+            z[s, 1] = zi[s, 1] * yl
+        stop = edge + a0
+        for i in range(ne - 1, stop - 1, -1):
+            xn = y[i]
+            for s in range(ns):
+                yc = sos[s, 0] * xn + z[s, 0]
+                z[s, 0] = sos[s, 1] * xn - sos[s, 4] * yc + z[s, 1]
+                z[s, 1] = sos[s, 2] * xn - sos[s, 5] * yc
+                xn = yc
+            y[i] = xn
+        act = y[edge + a0 : edge + a1].copy()
+        datum = _datum_cdf_nb(act, search_fraction, bandwidth)
+        pk = -np.inf
+        for i in range(act.size):
+            v = act[i] - datum
+            if v > pk:
+                pk = v
+        out[r] = pk
+    return out
+
+
+@njit(cache=True, parallel=True)
+def band_cho_solve_nb(cb: FloatArray, Y: FloatArray, block: int) -> None:
+    """In place ``Y ← (L Lᵀ)⁻¹ Y`` for the lower banded Cholesky factor ``cb`` (LAPACK lower
+    band storage, ``cb[i − j, j] = L[i, j]``, as ``scipy.linalg.cholesky_banded(lower=True)``
+    returns it) and many right-hand sides ``Y`` (n, m), row-major. The right-hand sides are
+    split into blocks of ``block`` columns solved in parallel; within a block each row is
+    accumulated in a local buffer by contiguous AXPYs over the block's columns (vectorised),
+    where LAPACK's ``pbtrs`` runs one right-hand side at a time (measured 3-4x less CPU for
+    the full site's 1282 right-hand sides, 3506 dofs, bandwidth 49)."""
+    bw = cb.shape[0] - 1
+    n, m = Y.shape
+    nb = (m + block - 1) // block
+    for q in prange(nb):
+        j0 = q * block
+        j1 = min(m, j0 + block)
+        w = j1 - j0
+        acc = np.empty(w)
+        # forward: L y = b
+        for i in range(n):
+            for j in range(w):
+                acc[j] = Y[i, j0 + j]
+            for k in range(1, min(bw, i) + 1):
+                lik = cb[k, i - k]
+                if lik != 0.0:
+                    row = Y[i - k, j0:j1]
+                    for j in range(w):
+                        acc[j] -= lik * row[j]
+            d = 1.0 / cb[0, i]
+            for j in range(w):
+                Y[i, j0 + j] = acc[j] * d
+        # backward: Lᵀ x = y
+        for i in range(n - 1, -1, -1):
+            for j in range(w):
+                acc[j] = Y[i, j0 + j]
+            for k in range(1, min(bw, n - 1 - i) + 1):
+                lki = cb[k, i]
+                if lki != 0.0:
+                    row = Y[i + k, j0:j1]
+                    for j in range(w):
+                        acc[j] -= lki * row[j]
+            d = 1.0 / cb[0, i]
+            for j in range(w):
+                Y[i, j0 + j] = acc[j] * d

@@ -43,11 +43,17 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 from numpy.typing import NDArray
+from scipy.signal import sosfilt_zi
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from crossover_twin.core.calibration._kernels import chain_peaks_nb, contact_columns_nb
+from crossover_twin.core.calibration._kernels import (
+    band_cho_solve_nb,
+    chain_peaks_nb,
+    chain_rows_nb,
+    contact_columns_nb,
+)
 from crossover_twin.core.processing.deflection import datum_from_cdf
-from crossover_twin.core.processing.filters import bandpass_zero_phase
+from crossover_twin.core.processing.filters import bandpass_sos, bandpass_zero_phase
 from crossover_twin.core.solver.static import StaticSolver
 from crossover_twin.core.track.model import TrackModel
 from crossover_twin.errors import SolverError
@@ -175,6 +181,16 @@ class BandedSPD:
         out[self.perm] = X
         return np.asarray(out, dtype=np.float64)
 
+    def solve_rows_permuted(self, Rt: sp.spmatrix) -> FloatArray:
+        """``(K⁻¹ Rtᵀ)[perm]`` (n, m) for the sparse right-hand sides given as the ROWS of
+        ``Rt`` (m, n): the solution in the factor's (RCM) dof order, row-major, by the
+        parallel block kernel :func:`~crossover_twin.core.calibration._kernels.band_cho_solve_nb`.
+        Staying in the permuted order saves scattering the (n, m) result back; callers permute
+        their sparse operators instead (``op[:, perm]``)."""
+        Y = np.ascontiguousarray(sp.csr_matrix(Rt)[:, self.perm].T.toarray(), dtype=np.float64)
+        band_cho_solve_nb(self._c, Y, 64)
+        return Y
+
 
 # --------------------------------------------------------------------------------------------
 # the surrogate
@@ -260,17 +276,19 @@ class QuasiStaticSurrogate:
         self.fact = BandedSPD(model.K_with_supports(self.active_g))
         U = sp.vstack([B, Cv, Cr]).tocsr()  # update rows: springs, joints (v, r)
         self.n_u = int(U.shape[0])
-        R = sp.vstack([U, sp.csr_matrix(model.seat[self.rows])]).T.toarray()
-        W = self.fact.solve(R).T  # (n_u + n_sen, n): rows · K_g⁻¹
-        self.W = W
-        G = np.asarray((U @ W.T).T, dtype=np.float64)  # (n_u + n_sen, n_u)
+        # Wp = (K_g⁻¹ [U; S]ᵀ)[perm] (n, n_u + n_sen): the rows · K_g⁻¹ in the factor's dof order
+        perm = self.fact.perm
+        self.perm = perm
+        Wp = self.fact.solve_rows_permuted(sp.vstack([U, sp.csr_matrix(model.seat[self.rows])]))
+        self.Wp = Wp
+        G = np.asarray((U[:, perm] @ Wp).T, dtype=np.float64)  # (n_u + n_sen, n_u)
         self.G_U = np.ascontiguousarray(G[: self.n_u])
         self.G_S = np.ascontiguousarray(G[self.n_u :])
         self.G_ST = np.ascontiguousarray(self.G_S.T)  # (n_u, n_sen) for the contact kernel
         self._tot: dict[tuple[object, ...], tuple[FloatArray, FloatArray]] = {}
         kg = np.where(self.active_g & self.nl, self.k0 * self.gap0, 0.0)
         r_base = model.f_gravity + B.T @ kg
-        self.base_g = W @ r_base  # [update rows; sensors] at gravity, K_g
+        self.base_g = np.asarray(Wp.T @ np.asarray(r_base)[perm])  # [update rows; sensors] at gravity, K_g
         self.s_eff0 = np.r_[np.where(self.active_g, self.k0, 0.0), self.kv0, self.kr0]
         self.c_eff0 = np.r_[
             np.where(self.active_g & self.nl, self.k0 * self.gap0, 0.0), np.zeros(2 * self.n_j)
@@ -278,6 +296,14 @@ class QuasiStaticSurrogate:
         self._grid: dict[str, tuple[float, int, FloatArray]] = {}
         for name in self.rail_names:
             self._grid[name] = self._influence(name)
+
+    @property
+    def W(self) -> FloatArray:
+        """(n_u + n_sen, n_dof) rows · K_g⁻¹ in the model's dof order (assembled on demand: the
+        surrogate keeps them in the factor's order, :attr:`Wp`)."""
+        out = np.empty((self.Wp.shape[1], self.Wp.shape[0]))
+        out[:, self.perm] = self.Wp.T
+        return out
 
     def running_rails(self, line: str) -> list[str]:
         """The two running rails of ``line`` (``<line>_cess``, ``<line>_6ft``)."""
@@ -319,10 +345,13 @@ class QuasiStaticSurrogate:
         inside = (xs >= rm.x_min) & (xs <= rm.x_max)
         dofs, N = rm.interp_many(np.asarray(xs, dtype=np.float64))
         N = np.where(inside[:, None], N, 0.0)
+        iperm = np.empty_like(self.perm)
+        iperm[self.perm] = np.arange(self.perm.size)
+        # loads in the factor's dof order (Wp is stored in that order)
         F = sp.csr_matrix(
-            (N.ravel(), (dofs.ravel(), np.repeat(np.arange(n), 4))), shape=(self.model.n_dof, n)
+            (N.ravel(), (iperm[dofs.ravel()], np.repeat(np.arange(n), 4))), shape=(self.model.n_dof, n)
         )
-        infl = np.asarray((F.T @ self.W.T).T, dtype=np.float64)  # (n_u + n_sen, n)
+        infl = np.asarray((F.T @ self.Wp).T, dtype=np.float64)  # (n_u + n_sen, n)
         return x0, n, infl
 
     # -- contact and Woodbury --------------------------------------------------------------------
@@ -636,11 +665,65 @@ def chain_peak(w_t: FloatArray, p: ChainParams) -> FloatArray:
     )
 
 
-def processed_peaks(sw: Sweep, speed: float, p: ChainParams | None = None) -> FloatArray:
-    """Processed peak per sensor of one passage at ``speed`` (m/s)."""
+def _time_weights(
+    X: FloatArray, speed: float, fs: float, pad_s: float
+) -> tuple[IntArray, FloatArray, BoolArray]:
+    """The linear-interpolation weights of :func:`resample_history` (one set for every row):
+    (left grid index i0, fraction fr, inside [X0, X_end]) per time sample."""
+    t_end = (X[-1] - X[0]) / speed
+    t = np.arange(-pad_s, t_end + pad_s, 1.0 / fs)
+    xq = X[0] + speed * t
+    n = X.size
+    q = (xq - X[0]) / (X[1] - X[0])
+    inside = (q >= 0.0) & (q <= n - 1)
+    i0 = np.clip(np.floor(q).astype(np.int64), 0, n - 2)
+    fr = np.where(inside, q - i0, 0.0)
+    return np.ascontiguousarray(i0), np.ascontiguousarray(fr), np.ascontiguousarray(inside)
+
+
+def _sosfiltfilt_setup(p: ChainParams) -> tuple[FloatArray, FloatArray, int]:
+    """(sos, steady-state zi, odd-padding length) exactly as scipy's ``sosfiltfilt`` builds them
+    for :func:`~crossover_twin.core.processing.filters.bandpass_zero_phase`."""
+    sos = bandpass_sos(p.fs, p.f_lo, p.f_hi, p.order)
+    ntaps = 2 * sos.shape[0] + 1 - min(int(np.sum(sos[:, 2] == 0)), int(np.sum(sos[:, 5] == 0)))
+    zi = np.ascontiguousarray(sosfilt_zi(sos), dtype=np.float64)
+    return np.ascontiguousarray(sos, dtype=np.float64), zi, 3 * ntaps
+
+
+def processed_peaks_reference(sw: Sweep, speed: float, p: ChainParams | None = None) -> FloatArray:
+    """:func:`processed_peaks` step by step (resample, scipy band-pass, peak rule): the
+    reference the fused kernel is tested against."""
     p = p or ChainParams()
     _, wt = resample_history(sw.w, sw.X, speed, p.fs, p.pad_s)
     return chain_peak(wt, p)
+
+
+def processed_peaks(sw: Sweep, speed: float, p: ChainParams | None = None) -> FloatArray:
+    """Processed peak per sensor of one passage at ``speed`` (m/s): resampling to the logger
+    rate, zero-phase band-pass and the datum/peak rule in one parallel kernel
+    (:func:`~crossover_twin.core.calibration._kernels.chain_rows_nb`; same values as
+    :func:`processed_peaks_reference` to rounding)."""
+    p = p or ChainParams()
+    if sw.X.size < 2 or sw.w.shape[0] == 0:
+        return processed_peaks_reference(sw, speed, p)
+    i0, fr, inside = _time_weights(sw.X, speed, p.fs, p.pad_s)
+    sos, zi, edge = _sosfiltfilt_setup(p)
+    if i0.size <= edge:
+        return processed_peaks_reference(sw, speed, p)
+    return np.asarray(
+        chain_rows_nb(
+            np.ascontiguousarray(sw.w, dtype=np.float64),
+            i0,
+            fr,
+            inside,
+            sos,
+            zi,
+            edge,
+            p.active_frac,
+            p.datum_search_fraction,
+            0.05,
+        )
+    )
 
 
 def processed_heavy_light(
