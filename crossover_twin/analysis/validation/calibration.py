@@ -95,10 +95,19 @@ def _hidden(name: str) -> list[Check]:
         warnings.simplefilter("ignore", RuntimeWarning)
         r = run_case(CASES[name], _site())
     truth = "; ".join(f"{e[0]} {e[1]} {e[2]} {e[3] or ''}".strip() for e in r.case.expect) or "nothing"
-    ours = "; ".join(f"{f[0]} {f[1]} {f[2]} {f[3] or ''}".strip() for f in r.found) or "nothing"
+    ours = (
+        "; ".join(
+            f"{a[0]} {a[1]} {'-'.join(map(str, (a[2][0], a[2][-1]))) if len(a[2]) > 1 else a[2][0]}"
+            f" {a[3] or ''}".strip()
+            for a in r.added()
+            if a[2]
+        )
+        or "nothing"
+    )
     named = (
         all(r.named(e) for e in r.case.expect)
-        and len(r.found) == len({(e[0], e[2]) for e in r.case.expect})
+        and not r.invented()
+        and len(r.added()) == len({(e[0], e[2]) for e in r.case.expect})
         or (not r.case.expect and not r.found)
     )
     out = [

@@ -60,6 +60,8 @@ class Candidate:
     err_after: float
     evidence: str = ""
     theta: FloatArray | None = field(default=None, repr=False)
+    linear: bool = False  # score and value from the linearised screening (not yet re-solved)
+    probe: float = float("nan")  # the parameter value of the linearised screening's column
 
     def as_dict(self) -> dict[str, object]:
         return {
@@ -201,6 +203,103 @@ def _gn_local(
     return th
 
 
+def _rvec(prob: CalibrationProblem, ev: Evaluation, theta: FloatArray) -> FloatArray:
+    """The penalised residual vector whose squared norm is :func:`objective` (no ratio term)."""
+    return prob.residuals(ev.pred, theta, prob.theta_initial())
+
+
+def _candidate_eval(
+    prob: CalibrationProblem,
+    eff: Effect,
+    place: Place,
+    th: FloatArray,
+    applied: Applied,
+    vals: tuple[float, ...],
+) -> Evaluation | None:
+    extra = applied.state.merged(eff.state(place, vals))
+    lf = eff.load_field(prob.base.layout, place, vals)
+    comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
+    try:
+        return prob.evaluate(th, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
+    except Exception:  # a candidate that makes the model singular is simply not it
+        return None
+
+
+def _screen_grid(
+    prob: CalibrationProblem,
+    eff: Effect,
+    place: Place,
+    th_n: FloatArray,
+    applied: Applied,
+    j0: float,
+    n: int,
+    e0: float,
+    grid: list[tuple[float, ...]],
+    cache: dict[bytes, tuple[FloatArray, float]],
+) -> Candidate | None:
+    """The best of ``grid`` at the neutral θ, each value solved exactly (on the current
+    factorisation where it changes at most LOWRANK_MAX springs)."""
+    best: Candidate | None = None
+    for vals in grid:
+        key = th_n.tobytes() + repr((eff.name, place, vals)).encode()
+        if key not in cache:
+            ev = _candidate_eval(prob, eff, place, th_n, applied, vals)
+            if ev is None:
+                continue
+            cache[key] = (_rvec(prob, ev, th_n), prob.errors(ev.pred)[0])
+        r, e1 = cache[key]
+        c = Candidate(eff, place, vals, j0 - float(r @ r) - penalty(n, eff.n_params), e0, e1)
+        c.theta = th_n
+        if best is None or c.score > best.score:
+            best = c
+    return best
+
+
+def _screen_linear(
+    prob: CalibrationProblem,
+    eff: Effect,
+    place: Place,
+    th_n: FloatArray,
+    applied: Applied,
+    j0: float,
+    n: int,
+    e0: float,
+    rvec: Callable[[FloatArray], FloatArray],
+    cache: dict[bytes, tuple[FloatArray, float]],
+) -> Candidate | None:
+    """Linearised screening of a one-parameter effect: ONE sensitivity column d = r(p) − r(p0)
+    (finite difference from the neutral value p0 to the probe p, the grid's middle value by
+    distance from p0, on the current factorisation), the Gauss-Newton step along it,
+    a* = clip(−d·r0 / d·d, 0, a_max) (a_max: the grid's farthest value), and the predicted
+    misfit |r0 + a* d|². Score = J0 − min(predicted, exact at the probe) − p ln n; the value
+    p0 + a*(p − p0) (or the probe when that was better)."""
+    spec = eff.params[0]
+    p0 = spec.origin
+    by_dist = sorted(spec.grid, key=lambda v: abs(v - p0))
+    probe = by_dist[len(by_dist) // 2]
+    if probe == p0:
+        return _screen_grid(prob, eff, place, th_n, applied, j0, n, e0, eff.grid(), cache)
+    cp = _screen_grid(prob, eff, place, th_n, applied, j0, n, e0, [(probe,)], cache)
+    if cp is None:
+        return None
+    r0 = rvec(th_n)
+    rp = cache[th_n.tobytes() + repr((eff.name, place, (probe,))).encode()][0]
+    d = rp - r0
+    dd = float(d @ d)
+    a_max = max(abs(v - p0) for v in spec.grid) / abs(probe - p0)
+    a = float(np.clip(-float(d @ r0) / dd, 0.0, a_max)) if dd > 0 else 0.0
+    rl = r0 + a * d
+    jl = float(rl @ rl)
+    jp = float(rp @ rp)
+    c = cp
+    c.linear, c.probe = True, probe
+    if jl < jp and a > 0:
+        lo, hi = min(spec.lo, spec.hi), max(spec.lo, spec.hi)
+        c.values = (float(np.clip(p0 + a * (probe - p0), lo, hi)),)
+        c.score = j0 - jl - penalty(n, eff.n_params)
+    return c
+
+
 def _evidence(c: Candidate, fmap: FailureMap, n: int) -> str:
     rows = [r for r in fmap.rows if r.bearer in c.place.bearers and (c.place.line in (None, r.line))]
     parts = [
@@ -287,6 +386,8 @@ def diagnose(
     refine: int = 4,
     max_places: int = 3,
     gn_steps: int = 2,
+    screening: str = "linear",
+    profile: str = "walk",
 ) -> list[Candidate]:
     """Ranked candidates (best first) at the calibrated θ with the effects already applied.
 
@@ -304,6 +405,16 @@ def diagnose(
     j0, n = objective(prob, ev0, theta)
     e0 = prob.errors(ev0.pred)[0]
     trials: list[Candidate] = []
+    cache: dict[bytes, tuple[FloatArray, float]] = {}  # (θ, candidate state) -> (residuals, error %)
+
+    def rvec(th: FloatArray) -> FloatArray:
+        """Penalised residuals at θ with the effects applied so far (no candidate)."""
+        key = th.tobytes()
+        if key not in cache:
+            ev = prob.evaluate(th, extra=applied.state, load_field=lf0, max_lowrank=LOWRANK_MAX)
+            cache[key] = (_rvec(prob, ev, th), prob.errors(ev.pred)[0])
+        return cache[key][0]
+
     for eff in effects.values():
         if not eff.screened:
             continue
@@ -335,25 +446,27 @@ def diagnose(
                 trials.append(c)
             continue
         for place in eff.places(lay, fmap)[:max_places]:
-            best: Candidate | None = None
             th_n = _neutral(prob, theta, place)
-            for vals in eff.grid():
-                extra = applied.state.merged(eff.state(place, vals))
-                lf = eff.load_field(lay, place, vals)
-                comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
-                try:
-                    ev = prob.evaluate(th_n, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
-                except Exception:  # a candidate that makes the model singular is simply not it
-                    continue
-                j1, _ = objective(prob, ev, th_n)
-                c = Candidate(
-                    eff, place, vals, j0 - j1 - penalty(n, eff.n_params), e0, prob.errors(ev.pred)[0]
-                )
-                c.theta = th_n
-                if best is None or c.score > best.score:
-                    best = c
-            if best is not None:
-                trials.append(best)
+            sc: Candidate | None
+            if screening == "linear" and eff.n_params == 1 and eff.params[0].continuous:
+                sc = _screen_linear(prob, eff, place, th_n, applied, j0, n, e0, rvec, cache)
+            else:
+                sc = _screen_grid(prob, eff, place, th_n, applied, j0, n, e0, eff.grid(), cache)
+            if sc is not None:
+                trials.append(sc)
+    trials.sort(key=lambda c: -c.score)
+    if screening == "linear":
+        # the top few physical candidates are re-solved exactly: the grid where the effect is
+        # not linear in its parameter (a void's gap), else the Gauss-Newton value of the column
+        for c in [t for t in trials if not t.effect.data_effect][:refine]:
+            if not c.linear or c.theta is None:
+                continue
+            vals: list[tuple[float, ...]] = (
+                c.effect.grid() if not c.effect.linear_screen else [c.values, (c.probe,)]
+            )
+            exact = _screen_grid(prob, c.effect, c.place, c.theta, applied, j0, n, e0, vals, cache)
+            if exact is not None:
+                c.values, c.score, c.err_after, c.linear = exact.values, exact.score, exact.err_after, False
     trials.sort(key=lambda c: -c.score)
 
     def refit(
@@ -412,7 +525,29 @@ def diagnose(
                 return None
 
         grid = sorted(top.effect.params[0].grid)
-        prof = [(v, at(v)) for v in grid]
+        if profile == "walk":
+            # start at the grid value nearest the screened one and its neighbours, walk while
+            # the minimum sits at an end of what was solved (same minimum on a unimodal profile)
+            done: dict[int, tuple[float, FloatArray, Evaluation] | None] = {}
+            k0 = int(np.argmin([abs(v - top.values[0]) for v in grid]))
+            lo_k, hi_k = max(k0 - 1, 0), min(k0 + 1, len(grid) - 1)
+            while True:
+                for k in range(lo_k, hi_k + 1):
+                    if k not in done:
+                        done[k] = at(grid[k])
+                have = [k for k in sorted(done) if done[k] is not None]
+                if not have:
+                    break
+                kb = min(have, key=lambda k: done[k][0])  # type: ignore[index]
+                if kb == have[0] and lo_k > 0:
+                    lo_k -= 1
+                elif kb == have[-1] and hi_k < len(grid) - 1:
+                    hi_k += 1
+                else:
+                    break
+            prof = [(grid[k], done[k]) for k in sorted(done)]
+        else:
+            prof = [(v, at(v)) for v in grid]
         ok = [(v, r) for v, r in prof if r is not None]
         if len(ok) >= 3 and idx.size:
             k = int(np.argmin([r[0] for _, r in ok]))
@@ -565,7 +700,13 @@ def run_loop(
         say(f"added {c.effect.describe(c.place, c.values)}; recalibrating")
         prob.state = base_state.merged(applied.state)
         prob.load_field = applied.load_field()
-        th_start = c.theta if c.theta is not None else theta
+        th_start = np.array(c.theta if c.theta is not None else theta, dtype=np.float64)
+        # an effect that SETS trackbed stiffness (e.g. adjacent_track_support's softened block)
+        # starts the recalibration there: those supports are parameters, and θ governs them
+        for t in c.effect.state(c.place, c.values).trackbed:
+            j = prob.key_index.get((t.line, t.bearer, t.side))
+            if j is not None:
+                th_start[j] = math.log(t.k)
         if len(prob.keys) > LOCAL_RECAL_MIN_PARAMS:
             res = recalibrate_local(prob, th_start, c.place)
         else:

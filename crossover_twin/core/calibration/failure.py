@@ -49,9 +49,20 @@ class FailureRow:
         return self.valid and abs(self.z) > Z_FAIL and abs(self.rel) > REL_FAIL
 
 
+StiffnessEntry = tuple[str, int, str, float]
+"""(line, bearer, side, k): a calibrated trackbed stiffness, k in N/m per sleeper end (e.g. 4e7)."""
+
+
 @dataclass(frozen=True)
 class FailureMap:
     rows: tuple[FailureRow, ...]
+    stiffness: tuple[StiffnessEntry, ...] = ()
+    """The calibrated trackbed stiffness of every parameter (what the baseline absorbed): a
+    broad soft zone here is the stiffness map's own description of e.g. a soft Up bed."""
+
+    def stiffness_of(self, line: str) -> dict[tuple[int, str], float]:
+        """{(bearer, side): k [N/m]} of one line."""
+        return {(b, s): k for ln, b, s, k in self.stiffness if ln == line}
 
     def hot(self, under: bool | None = True, limit: int = 6) -> list[FailureRow]:
         """Failing sensors, worst first; ``under`` True: model deflects too little (measured
@@ -143,4 +154,8 @@ def failure_map(
                 bool(valid[i]),
             )
         )
-    return FailureMap(tuple(rows))
+    th = res.theta if res is not None else ev.theta
+    stiff: tuple[StiffnessEntry, ...] = ()
+    if th is not None and len(th) == len(prob.keys):
+        stiff = tuple((k[0], k[1], k[2], float(np.exp(t))) for k, t in zip(prob.keys, th, strict=True))
+    return FailureMap(tuple(rows), stiff)

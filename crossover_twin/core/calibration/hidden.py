@@ -121,6 +121,31 @@ class CaseResult:
     def error_ratio(self) -> float:
         return self.baseline_err_pct / max(self.final_err_pct, 1e-9)
 
+    def added(self) -> list[tuple[str, str, tuple[int, ...], str | None]]:
+        """The effects the auto loop added, one per record: (effect, line, bearers, side)."""
+        out = []
+        for rec in self.loop.applied.records:
+            bs = rec.get("bearers") or []
+            side = rec.get("side")
+            out.append(
+                (
+                    str(rec["effect"]),
+                    str(rec["line"]),
+                    tuple(int(b) for b in (bs if isinstance(bs, list) else [])),
+                    None if side is None else str(side),
+                )
+            )
+        return out
+
+    def invented(self) -> list[tuple[str, str, tuple[int, ...], str | None]]:
+        """Added effects that are none of the expected ones (an expected effect added over
+        several bearers, e.g. a softened Up block containing the expected bearer, is one)."""
+        return [
+            a
+            for a in self.added()
+            if not any(a[0] == e[0] and a[1] == e[1] and e[2] in a[2] for e in self.case.expect)
+        ]
+
     def named(self, e: Expect) -> bool:
         """The auto loop added effect ``e`` (its bearer among the effect's bearers, same side
         when the expectation gives one)."""
@@ -136,9 +161,9 @@ def crop_for(site: SiteLayout, bearers: tuple[int, int]) -> SiteLayout:
     return crop_layout(site, xs[bearers[0]] - 0.01, xs[bearers[1]] + 0.01)
 
 
-def run_case(case: HiddenCase, site: SiteLayout) -> CaseResult:
-    """Campaign from the hidden truth, then the calibrator's auto loop (never sees the truth)."""
-    t0 = time.perf_counter()
+def case_problem(case: HiddenCase, site: SiteLayout) -> CalibrationProblem:
+    """The calibrator's problem of a case: campaign from the hidden truth (finer mesh, emulated
+    loggers), processed by the site chain; the calibrator's model of the crop (never the truth)."""
     small = crop_for(site, case.bearers)
     truth = build_track(small, elements_per_span=4).with_degradation(case.truth)
     inner = (case.bearers[0] + 2, case.bearers[1] - 2)
@@ -165,8 +190,15 @@ def run_case(case: HiddenCase, site: SiteLayout) -> CaseResult:
     meas = from_passages(
         found_passages, sl, train.name, lines=lines, cross_line=len(set(case.lines)) == 1, speeds=speeds
     )
+    return CalibrationProblem(build_track(small), meas, {train.name: train})
+
+
+def run_case(case: HiddenCase, site: SiteLayout) -> CaseResult:
+    """Campaign from the hidden truth, then the calibrator's auto loop (never sees the truth)."""
+    t0 = time.perf_counter()
+    prob = case_problem(case, site)
+    meas = prob.meas
     t1 = time.perf_counter()
-    prob = CalibrationProblem(build_track(small), meas, {train.name: train})
     loop = run_loop(prob, auto=True, max_effects=case.max_effects)
     t2 = time.perf_counter()
     found: list[Expect] = []
@@ -186,4 +218,4 @@ def run_case(case: HiddenCase, site: SiteLayout) -> CaseResult:
     )
 
 
-__all__ = ["CASES", "CaseResult", "HiddenCase", "crop_for", "run_case", "np"]
+__all__ = ["CASES", "CaseResult", "HiddenCase", "case_problem", "crop_for", "run_case", "np"]

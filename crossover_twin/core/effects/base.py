@@ -40,6 +40,13 @@ class ParamSpec:
     hi: float
     grid: tuple[float, ...]
     continuous: bool = True  # False: the values are codes (e.g. a pad type), not a scale
+    neutral: float | None = None
+    """The value at which the effect changes nothing (SI; None = ``lo``), e.g. gap 0, a joint's
+    stiffness fraction 1: the origin of the linearised screening's sensitivity column."""
+
+    @property
+    def origin(self) -> float:
+        return self.lo if self.neutral is None else self.neutral
 
 
 @dataclass(frozen=True)
@@ -61,6 +68,10 @@ class Effect:
     params: ClassVar[tuple[ParamSpec, ...]] = ()
     data_effect: ClassVar[bool] = False
     screened: ClassVar[bool] = True  # tried automatically by diagnosis (cheap to evaluate)
+    linear_screen: ClassVar[bool] = True
+    """The prediction change is smooth in the parameter, so diagnosis may screen it from one
+    sensitivity column (linearised) and take the Gauss-Newton value; False (a void: contact is
+    non-linear in the gap) keeps the grid search for the top candidates."""
 
     @property
     def n_params(self) -> int:

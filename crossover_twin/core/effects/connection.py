@@ -16,7 +16,7 @@ _RIGID_KV, _RIGID_KR = CONNECTION_PRESETS["rigid"]
 class ConnectionEffect(Effect):
     name = "connection"
     description = "degraded, broken or pinned Down-Up bearer joint, or an explicit stiffness"
-    params = (ParamSpec("stiffness_fraction", "-", 0.0, 1.0, (0.1, 0.01, 0.0)),)
+    params = (ParamSpec("stiffness_fraction", "-", 0.0, 1.0, (0.1, 0.01, 0.0), neutral=1.0),)
 
     def places(self, layout, fmap):  # type: ignore[no-untyped-def]
         joints = set(layout.joints())

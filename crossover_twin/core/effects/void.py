@@ -18,6 +18,7 @@ class VoidEffect(Effect):
     name = "void"
     description = "gap under a bearer side (Fig. 5.21 on flexible bearers, eq. 5.2 on rigid ones)"
     params = (ParamSpec("gap", "m", 0.0, 0.01, (0.5e-3, 1.0e-3, 1.5e-3, 2.0e-3, 3.0e-3, 4.0e-3)),)
+    linear_screen = False  # a gap closes under load: the grid search stays for the top candidates
 
     def places(self, layout, fmap):  # type: ignore[no-untyped-def]
         return [Place(r.line, (r.bearer,), r.side) for r in fmap.hot(under=True)]

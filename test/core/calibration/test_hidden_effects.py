@@ -29,18 +29,20 @@ def result(name: str) -> CaseResult:
 
 
 _JOINT = (
-    "Down trains alone: the broken joint changes the Down 47 6ft processed deflection by only 4.1 % "
-    "(neighbours 1.3 %), the Up sensors move 0.02-0.04 mm (below the MEMS noise floor). With Up "
-    "trains too (C16) the Up sensors read 0.25-1.47 mm, but the baseline per-support stiffness fits "
-    "them: mean error 1.50 % after the baseline (S3: event speeds, 1.5 m crop-end ramp; was 2.32 %), "
-    "no candidate scores above 10 and nothing is named"
+    "not identifiable with this sensor layout (S4-CALIBID, measured): the broken collar moves the "
+    "own-line deflections only (Down 47 6ft +3.9 % under Down trains, Up 47 6ft +2.5 % under Up "
+    "trains, neighbours ~1 %), about 1 sigma of the 3 % model-form floor, and a local stiffness "
+    "softening gives the same change; the cross-line signature (Up sensors of the bearer under a "
+    "Down train) is 0.051 -> 0.044 mm, below the detector's noise floor of 0.10-0.20 mm, so never "
+    "measured. Baseline J = 11.95 over 44 sensors (data chi2 10.1): the true broken joint with the "
+    "stiffness recalibrated gives J = 12.87 (worse) and 1.58 % against 1.50 %; the BIC penalty is "
+    "3.8; every connection candidate at Down 45-49 scores -2.5 to -3.9"
 )
 _SOFT_UP = (
-    "Up trackbed 10 kN/mm under 44-50: with Up trains too (C16) the Up sensors read up to 3.0 mm and "
-    "the baseline stiffness calibration recovers the soft zone itself as a stiffness map (an "
-    "equivalent description of a soft Up bed, not the adjacent_track_support effect); mean error "
-    "3.23 % after the baseline (S3 speeds and ramp; was 4.12 %); the auto loop then adds a usp at "
-    "Up 51 (3.23 -> 2.95 %), which is not the hidden effect"
+    "the soft Up bed is named (adjacent_track_support at Up 44-50, r 2.9 against the truth's 3; "
+    "S4-CALIBID: places from the calibrated Up stiffness map, smoothness relative to the prior "
+    "map), but the error falls 3.27 -> 1.55 % (x2.11), not x3: the Up sensors under Up trains "
+    "(up to 3 mm) stay the worst after the block is in"
 )
 _FLOOR = (
     "the effect is found, but the error floor of this cropped site is more than a third of the "
@@ -50,7 +52,7 @@ _FLOOR = (
     "the bearer's own stiffness. Event speeds and the 1.5 m crop-end ramp (S3-CALIB) brought it "
     "from x1.85 to"
 )
-NAMING_XFAIL: dict[str, str] = {"broken_joint": _JOINT, "soft_adjacent_track": _SOFT_UP}
+NAMING_XFAIL: dict[str, str] = {"broken_joint": _JOINT}
 FALL_XFAIL: dict[str, str] = {
     "broken_joint": _JOINT,
     "soft_adjacent_track": _SOFT_UP,
@@ -72,9 +74,9 @@ def test_pipeline_names_the_hidden_effect_and_place(name: str) -> None:
     r = result(name)
     for e in r.case.expect:
         assert r.named(e), f"{name}: expected {e}, the auto loop added {r.found}"
-    # nothing invented: every added effect is one of the expected ones
-    extra = [f for f in r.found if not any(f[0] == e[0] and f[2] == e[2] for e in r.case.expect)]
-    assert not extra, f"{name}: invented {extra}"
+    # nothing invented: every added effect (one record, possibly over several bearers) is one
+    # of the expected ones
+    assert not r.invented(), f"{name}: invented {r.invented()}"
 
 
 @pytest.mark.parametrize("name", [_mark(FALL_XFAIL, n) for n in EFFECT_CASES])
