@@ -740,11 +740,11 @@ def thesis_ch6(consist: str = "mark4", dt: float = 1e-4, x_end: float | None = N
             note=f"peak {ct[bmax_t] / 1e3:.2f} kN·m; median {rest_t / 1e3:.2f} kN·m",
         )
     )
-    # (c') why: the same run without the S&C trajectories (switch, wing rail, nose). The
-    # first jointed bearers carry the largest joint force quasi-statically: their collar (mid-
-    # way between the diverging rails, thesis §4.2) lies just outside the Down 6ft rail seat,
-    # so the short Down part hands much of that rail's load to the Up part. The nose impact
-    # is what raises the joints at the nose.
+    # (c') why: the same run without the S&C trajectories (switch, wing rail, nose). What the
+    # nose impact adds at the nose joint, against the joints away from the nose, whose peaks are
+    # quasi-static load shares: their torque is the bearer's bending moment at a collar 0.9–1.8 m
+    # from the Down 6ft rail (collars 50–65 follow the diverging centreline), about as large as
+    # the impact-driven torque at the nose (collar 1.3 m, 0.55 m from the rail: thesis §6.4.2).
     smooth = _site_run(consist, None, dt, x_end, use_sandc=False)
     cf_s = {b: smooth.connection_peaks(b)[0] for b in joints}
     ct_s = {b: smooth.connection_peaks(b)[1] for b in joints}
@@ -752,6 +752,8 @@ def thesis_ch6(consist: str = "mark4", dt: float = 1e-4, x_end: float | None = N
     jy = {b.number: b.joint_y for b in lay.bearers_of("down")}
     lever = {b: (jy[b] - seat6[b]) if (jy.get(b) is not None and seat6.get(b) is not None) else float("nan")
              for b in joints}
+    rest_t_s = float(np.median([v for b, v in ct_s.items() if abs(b - nose_b) > 3]))
+    far_lever = [lever[b] for b in joints if abs(b - nose_b) > 3]
     out.append(
         Check(
             AREA,
@@ -762,10 +764,11 @@ def thesis_ch6(consist: str = "mark4", dt: float = 1e-4, x_end: float | None = N
             "×",
             "direction: up (> 1.5×)",
             cf[nose_b] / cf_s[nose_b] > 1.5,
-            note=(f"torque {ct[nose_b] / ct_s[nose_b]:.2f}×; largest-force joint {bmax_f}: "
-                  f"{cf[bmax_f] / cf_s[bmax_f]:.2f}× (force), {ct[bmax_t] / ct_s[bmax_t]:.2f}× (torque at "
-                  f"{bmax_t}) — quasi-static, its collar {lever[bmax_f]:.2f} m outside the Down 6ft rail "
-                  f"seat (nose joint: {lever[nose_b]:.2f} m)"),
+            note=(f"torque {ct[nose_b] / ct_s[nose_b]:.2f}×; joints > 3 from the nose: median torque "
+                  f"{rest_t / rest_t_s:.2f}× with / without (quasi-static, collars {min(far_lever):.2f}–"
+                  f"{max(far_lever):.2f} m outside the Down 6ft rail seat; nose joint "
+                  f"{lever[nose_b]:.2f} m); "
+                  f"largest-force joint {bmax_f}: {cf[bmax_f] / cf_s[bmax_f]:.2f}×"),
         )
     )
     # (d) 3 mm void under the 6ft of 45, 47, 48, 49
@@ -795,9 +798,10 @@ def thesis_ch6(consist: str = "mark4", dt: float = 1e-4, x_end: float | None = N
             "%",
             "direction: up, > force change",
             t1 > t0 and (t1 / t0) > (f1 / f0),
-            note=("the voids continue onto the nearest spring of the Up part, 1 mm less (thesis "
-                  "Fig. 5.21; without that spring the torque change was negative, docs/decisions.md "
-                  "'Passage solver speed (session 2)')"),
+            note=("Fig. 5.21 spread in metres (core/degradation.py VoidSpread): full gap over the "
+                  "0.6 m thesis body under the 6ft rail, 0.5 mm less over the adjacent bodies, 1 mm less "
+                  "over the first 0.6 m of the Up part across the collar (without that, the torque "
+                  "change was negative: docs/decisions.md 'Passage solver speed (session 2)')"),
         )
     )
     d0 = base.seat_peak("down", nose_b, "6ft")

@@ -52,17 +52,17 @@ def test_smooth_track_ripple_is_mesh_independent() -> None:
 # docs/decisions.md, not asserted here): the largest connection force/torque sits at the first
 # jointed bearers (38–39) with the default nose trajectory, and the voids lower the peak
 # |torque| at joint 47 (they raise the opposite-sense torque).
-KNOWN_DISAGREEMENTS = {
-    "Connection force: largest joint and ratio to the median of the others",
-    "Connection torque: largest joint and ratio to the median of the others",
-    "3 mm voids: joint 47 torque change, larger than the force change",
-}
+# The three chapter-6 directions that used to fail (largest joint force / torque near the nose,
+# void torque change larger than the force change) hold since session 4 (S4-CH6: collars of
+# 38-49 at 1.3 m, thesis §6.4.2; void spread in metres, Fig. 5.21), so nothing is exempt.
+KNOWN_DISAGREEMENTS: set[str] = set()
 
 
 def test_thesis_chapter6_directions_cheap() -> None:
     checks = V.thesis_ch6(dt=2e-4)
     names = {c.name for c in checks}
     assert KNOWN_DISAGREEMENTS <= names
+    assert "Connection torque: largest joint and ratio to the median of the others" in names
     _assert_all([c for c in checks if c.name not in KNOWN_DISAGREEMENTS])
 
 
