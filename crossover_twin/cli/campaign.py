@@ -36,6 +36,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="lines the trains run on, alternating passage by passage: down, up or down,up (default down)",
     )
     parser.add_argument(
+        "--truth",
+        choices=("quasi-static", "dynamic"),
+        default="quasi-static",
+        help="bearer motion of the truth: quasi-static (default) or the coupled dynamic passage "
+        "(Class 91 + Mark IV rigid-body vehicles from config/vehicles.yaml, S&C wheel trajectories; "
+        "Down line only; about 10 s of CPU per passage on the default site)",
+    )
+    parser.add_argument(
+        "--no-sandc", action="store_true", help="with --truth dynamic: no S&C wheel trajectories"
+    )
+    parser.add_argument(
         "--out", type=Path, required=True, metavar="BAGDIR", help="site bag directory to write"
     )
 
@@ -60,7 +71,13 @@ def crop_arg(lay: object, text: str | None) -> object:
 
 def run(args: argparse.Namespace) -> int:
     from crossover_twin.core.calibration.forward import intercity_train
-    from crossover_twin.core.scenario import CampaignSpec, default_sensor_places, run_campaign, sensors_for
+    from crossover_twin.core.scenario import (
+        CampaignSpec,
+        DynamicTruth,
+        default_sensor_places,
+        run_campaign,
+        sensors_for,
+    )
     from crossover_twin.core.track.assembly import build_track
     from crossover_twin.io.degradation import load_degradation
     from crossover_twin.io.site import load_site
@@ -81,13 +98,28 @@ def run(args: argparse.Namespace) -> int:
         a, b = (int(v) for v in args.bearers.split(":"))
         places = default_sensor_places(truth, down=(a + 2, b - 2))
     sl = sensors_for(truth, places)
+    if not 0 <= args.coaches <= 12:
+        raise ConfigError(f"--coaches = {args.coaches} is not allowed (allowed: 0 to 12)")
     train = intercity_train(args.coaches)
+    dynamic = None
+    if args.truth == "dynamic":
+        from crossover_twin.core.vehicle import Consist
+        from crossover_twin.io.vehicles import get_consist
+
+        if lines != ("down",):
+            raise ConfigError(f"--lines = {args.lines!r} is not allowed with --truth dynamic (allowed: down)")
+        loco, coach = get_consist("class91").vehicles[0], get_consist("mark4").vehicles[0]
+        consist = Consist(train.name, (loco,) + (coach,) * args.coaches)
+        dynamic = DynamicTruth(consist, sandc=not args.no_sandc)
+    elif args.no_sandc:
+        raise ConfigError("--no-sandc is not allowed without --truth dynamic (allowed: with --truth dynamic)")
     try:
         camp = run_campaign(
             truth,
             sl,
             train,
-            CampaignSpec(n_passages=args.passages, seed=args.seed, speed=args.speed, lines=lines),
+            CampaignSpec(n_passages=args.passages, seed=args.seed, speed=args.speed, lines=lines,
+                         dynamic=dynamic),
         )
     except ValueError as e:  # a line without running rails on this (cropped) site
         raise ConfigError(f"--lines = {args.lines!r} is not allowed here ({e})") from None
@@ -98,5 +130,8 @@ def run(args: argparse.Namespace) -> int:
         for i, ((t, v, _), ln) in enumerate(zip(camp.passages, camp.lines, strict=True))
     ]
     write_site_bag(args.out, sl, streams, events, site=lay.name)
-    print(f"wrote {args.out}: {len(sl)} sensors, {len(events)} passages of {train.name}")
+    kind = "quasi-static"
+    if dynamic is not None:
+        kind = f"dynamic ({'with' if dynamic.sandc else 'no'} S&C trajectories)"
+    print(f"wrote {args.out}: {len(sl)} sensors, {len(events)} passages of {train.name}, {kind} truth")
     return 0

@@ -3,10 +3,14 @@
 The truth model is the site with a TRUTH DegradationState on a FINER mesh than the
 calibrator's (4 rail elements per bearer spacing against 2) and a smaller position step
 (0.05 m against 0.1 m). Each passage has its own speed and load factor (passenger loading)
-unless fixed. Bearer motion is QUASI-STATIC (the static solver under the moving axle loads,
-exact nonlinear supports): the dynamic passage solver is not used for campaigns yet, so the
-truth and the calibrator share the quasi-static physics but not the mesh, the step, the
-sampling, the sensor imperfections nor the processing path. The motion under each sensor is
+unless fixed. Bearer motion is QUASI-STATIC by default (the static solver under the moving axle
+loads, exact nonlinear supports), so the truth and the calibrator share the quasi-static
+physics but not the mesh, the step, the sampling, the sensor imperfections nor the processing
+path. With ``CampaignSpec.dynamic`` (:class:`DynamicTruth`) the bearer motion comes from the
+coupled dynamic passage instead (:func:`crossover_twin.core.solver.passage.simulate_passage`:
+rigid-body vehicles, Hertz contact, track inertia and damping, the S&C wheel trajectories and
+the truth's weld dips), on the same fine mesh: the calibrator's quasi-static surrogate then
+meets physics it does not have (Down passages only, as the dynamic solver). The motion under each sensor is
 then recorded by an emulated ADXL345 logger (noise, bias, scale, tilt, clock, dropouts,
 quantisation, range) and can be written as a site bag, or processed in memory.
 
@@ -29,6 +33,7 @@ from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.sensors.layout import SensorLayout, SensorSpec, seat_sensor_id
 from crossover_twin.core.sensors.mems import MemsLogger, MemsParams, draw_mems_device, logger_rng
 from crossover_twin.core.track.model import TrackModel
+from crossover_twin.core.vehicle.params import GRAVITY, Consist
 
 FloatArray = NDArray[np.float64]
 FAULT_KINDS = ("swap", "dead", "noisy", "saturate")
@@ -43,6 +48,46 @@ class SensorFault:
     line: str
     bearer: int
     side: str = "cess"
+
+
+@dataclass(frozen=True)
+class DynamicTruth:
+    """Bearer motion of a campaign from the coupled dynamic passage (see the module docstring).
+
+    ``consist``: the vehicles, front first, each with 4 axles; their body masses are set so the
+    static axle loads equal the campaign's AxleTrain (the nominal train the calibrator is told),
+    times the passage's load factor (passenger load on the body). ``sandc``: the S&C wheel
+    trajectories at the layout's switch toe and nose. ``dt_s``: the time step (s), e.g. 1e-4
+    (the passage solver's converged step)."""
+
+    consist: Consist
+    sandc: bool = True
+    dt_s: float = 1e-4
+
+    def __post_init__(self) -> None:
+        if not self.consist.vehicles or any(v.kind != "car" for v in self.consist.vehicles):
+            raise ValueError(f"DynamicTruth.consist {self.consist.name!r}: needs cars (4 axles each)")
+        if not (np.isfinite(self.dt_s) and 1e-6 <= self.dt_s <= 5e-4):
+            raise ValueError(f"DynamicTruth.dt_s = {self.dt_s}: allowed 1e-6 to 5e-4 s")
+
+
+def consist_for(train: AxleTrain, consist: Consist, load_factor: float = 1.0,
+                g: float = GRAVITY) -> Consist:
+    """``consist`` with each vehicle's body mass set so its 4 static axle loads sum to those
+    of ``train``'s matching 4 axles times ``load_factor`` (the payload rides on the body)."""
+    n = len(consist.vehicles)
+    if len(train.axle_loads) != 4 * n:
+        raise ValueError(f"consist {consist.name!r} has {n} vehicles (4 axles each) but train "
+                         f"{train.name!r} has {len(train.axle_loads)} axles")
+    out = []
+    for i, v in enumerate(consist.vehicles):
+        total = load_factor * sum(train.axle_loads[4 * i : 4 * i + 4]) / g
+        body = total - 2.0 * v.bogie_mass_kg - 4.0 * v.wheelset_mass_kg
+        if body <= 0.0:
+            raise ValueError(f"vehicle {i} ({v.name}): axle loads of {train.name!r} are below its "
+                             "bogie and wheelset weight")
+        out.append(replace(v, body_mass_kg=body))
+    return Consist(consist.name, tuple(out))
 
 
 @dataclass(frozen=True)
@@ -62,8 +107,12 @@ class CampaignSpec:
     t_origin_s: float = 10.0  # s, time of the first passage's front axle at x = 0
     lines: tuple[str, ...] = ("down",)  # lines the trains run on, e.g. ("down", "up")
     line_choice: str = "alternate"  # "alternate": lines[i % n]; "random": seeded draw per passage
+    dynamic: DynamicTruth | None = None  # None: quasi-static bearer motion
 
     def __post_init__(self) -> None:
+        if self.dynamic is not None and self.lines != ("down",):
+            raise ValueError(f"CampaignSpec.lines = {self.lines!r} with a dynamic truth: allowed down "
+                             "(the dynamic passage solver runs forward on the Down line)")
         if not self.lines or any(ln not in ("down", "up") for ln in self.lines):
             raise ValueError(f"CampaignSpec.lines = {self.lines!r}: allowed down, up (at least one)")
         if self.line_choice not in ("alternate", "random"):
@@ -175,20 +224,25 @@ def run_campaign(truth: TrackModel, layout: SensorLayout, train: AxleTrain, spec
         v = float(spec.speed) if spec.speed is not None else float(rng.uniform(spec.speed_lo, spec.speed_hi))
         lf = float(np.clip(1.0 + spec.load_sigma * rng.standard_normal(), 0.8, 1.2))
         line = spec.line_of(pi, rng)
-        sw = sur.sweep(train.scaled(lf), line=line)
-        truth_pk[:, pi] = sw.raw_peak
+        if spec.dynamic is None:
+            sw = sur.sweep(train.scaled(lf), line=line)
+            X_hist, w_hist, peak = sw.X, sw.w, sw.raw_peak
+        else:
+            X_hist, w_hist = _dynamic_motion(truth, train, spec.dynamic, lf, v, src)
+            peak = w_hist.max(axis=1)
+        truth_pk[:, pi] = peak
         # X = 0 is the front axle at the site origin; time of sample = t_next + X / v
-        t_first = t_next + float(sw.X[0]) / v
+        t_first = t_next + float(X_hist[0]) / v
         dt = 1.0 / fs_sim
         t_sim: FloatArray = np.asarray(
-            t_first + dt * np.arange(int((sw.X[-1] - sw.X[0]) / v / dt) + 1), dtype=np.float64
+            t_first + dt * np.arange(int((X_hist[-1] - X_hist[0]) / v / dt) + 1), dtype=np.float64
         )
         xq = v * (t_sim - t_next)
         for k, (lg, kind) in enumerate(loggers):
             if t_first > t_cursor:
                 rest = lg.rest(t_cursor, t_first)
                 chunks[k].append((rest.stamp_s, rest.value))
-            w = np.interp(xq, sw.X, sw.w[k])
+            w = np.interp(xq, X_hist, w_hist[k])
             if kind == "dead":
                 w = np.zeros_like(w)
             if kind == "saturate":
@@ -199,7 +253,7 @@ def run_campaign(truth: TrackModel, layout: SensorLayout, train: AxleTrain, spec
         passages.append((t_next, v, lf))
         lines.append(line)
         t_cursor = float(t_sim[-1] + dt)
-        t_next = t_cursor + spec.gap_s + (-float(sw.X[0])) / v
+        t_next = t_cursor + spec.gap_s + (-float(X_hist[0])) / v
     streams = {}
     for k, s in enumerate(sensors):
         lg, _ = loggers[k]
@@ -209,6 +263,27 @@ def run_campaign(truth: TrackModel, layout: SensorLayout, train: AxleTrain, spec
         a = np.concatenate([c[1] for c in chunks[k]])
         streams[s.sensor_id] = (t, a)
     return Campaign(layout, streams, passages, train, truth_pk, lines)
+
+
+def _dynamic_motion(truth: TrackModel, train: AxleTrain, dyn: DynamicTruth, lf: float, v: float,
+                    rows: NDArray[np.int64]) -> tuple[FloatArray, FloatArray]:
+    """(X, w): front-axle positions (m, X = 0 at the site origin) and the bearer deflection
+    under each seat of ``rows`` relative to the gravity state (m, + down), of one dynamic
+    passage (see DynamicTruth)."""
+    from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
+    from crossover_twin.core.vehicle import build_train
+
+    model = build_train(consist_for(train, dyn.consist, lf))
+    exc = site_excitation_for(truth, use_sandc=dyn.sandc)
+    rec = max(1, int(round(5e-4 / dyn.dt_s)))  # 2 kHz histories, as the quasi-static campaign
+    res = simulate_passage(truth, model, v, excitation=exc,
+                           options=PassageOptions(dt_s=dyn.dt_s, record_every=rec))
+    si = truth.seat_info
+    col = {k: j for j, k in enumerate(res.seat_keys)}
+    cols = [col[(str(si.line[i]), int(si.bearer[i]), str(si.side[i]))] for i in rows]
+    w = np.asarray(res.seat_displacement, dtype=np.float64)[:, cols] - res.static_seat[cols]
+    X = np.interp(res.t_track, res.t_wheel, res.x_front) - float(np.min(res.wheel_offset_m))
+    return np.asarray(X, dtype=np.float64), np.ascontiguousarray(w.T)
 
 
 def crop_layout(layout: SiteLayout, x0: float, x1: float, name: str | None = None) -> SiteLayout:
