@@ -37,6 +37,9 @@ class FindingSpec:
     """The thesis' own range for the value (in the check's unit); None = factor of two."""
     ratio_ref: float | None = None
     """For location findings that also state a size ("≈ 4×"): the thesis ratio."""
+    cause: str = ""
+    """What is known of a difference in size (measured evidence, S4-CH6; "" = not investigated).
+    It states causes, never a corrected value: the table's numbers are those of the checks."""
 
 
 SPECS: tuple[FindingSpec, ...] = (
@@ -55,6 +58,8 @@ SPECS: tuple[FindingSpec, ...] = (
         "Ballast force amplification under the crossing nose",
         "ballast force rises under the crossing nose (§6.1)",
         "change",
+        cause=("our nose is a synthetic effective wheel trajectory (1 mm wing dip, 2α = 6.7 mrad), "
+               "not the thesis' measured rail profiles; not tuned"),
     ),
     FindingSpec(
         "Connection force: largest joint",
@@ -67,11 +72,16 @@ SPECS: tuple[FindingSpec, ...] = (
         "connection torque largest near the nose, ≈ 8× the others (§6.1)",
         "location",
         ratio_ref=8.0,
+        cause=("the joints 50–65 carry about as much torque quasi-statically (same with and without "
+               "the S&C trajectories): their collars lie 0.9–1.8 m from the Down 6ft rail, where "
+               "the bearer's bending moment is large; the thesis gives no collar position there"),
     ),
     FindingSpec(
         "3 mm voids (45, 47–49 6ft): joint 47 force",
         "voids at the nose raise the joint force (§6.3)",
         "change",
+        cause=("the size follows the void's extent in metres (one thesis body, 0.6 m; the Fig. 5.21 "
+               "body layout is not in the text) and the collar position (1.3 m)"),
     ),
     FindingSpec(
         "Connection force at the nose joint (47): with / without",
@@ -79,7 +89,11 @@ SPECS: tuple[FindingSpec, ...] = (
         "change",
     ),
     FindingSpec(
-        "3 mm voids: joint 47 torque", "voids raise the joint torque, more than the force (§6.3)", "change"
+        "3 mm voids: joint 47 torque",
+        "voids raise the joint torque, more than the force (§6.3)",
+        "change",
+        cause=("as for the force; the torque rises more because the void continues over the first "
+               "body of the Up part across the collar (Fig. 5.21 text)"),
     ),
     FindingSpec(
         "3 mm voids: 6ft displacement", "voids raise the 6ft displacement at the nose (§6.3)", "change"
@@ -88,6 +102,8 @@ SPECS: tuple[FindingSpec, ...] = (
         "Pinned joints: 6ft displacement",
         "a pinned joint lets the nose bearer's 6ft side move more (§6.4.1)",
         "change",
+        cause=("ours splits the middle trackbed at the collar, thesis Fig. 4.13 at 1.7 m: sharing it "
+               "as the thesis does closes about a fifth of the gap (ch6-requests R1)"),
     ),
     FindingSpec(
         "USPs: mean ballast force, closure panel",
@@ -107,6 +123,8 @@ SPECS: tuple[FindingSpec, ...] = (
         "40 vs 20 kN/mm/se at bearer 47",
         "stiffer trackbed raises the composite stiffness at the nose (§6.1)",
         "change",
+        cause=("insensitive to the collar position and to the middle-trackbed split; not modelled: "
+               "check rails (§6.1: 41–49 cess), the crossing sits on one pad per bearer"),
     ),
     FindingSpec(
         "40 vs 20 kN/mm/se at bearer 13",
@@ -131,6 +149,7 @@ class Finding:
     size: bool | None
     band: str
     check: str
+    cause: str = ""
 
 
 def _num(v: float | str | None) -> float | None:
@@ -203,6 +222,7 @@ def finding_of(c: Check) -> Finding:
         size,
         band,
         c.name,
+        spec.cause if spec is not None else "",
     )
 
 
@@ -235,14 +255,17 @@ def render_findings(checks: Iterable[Check]) -> list[str]:
         f"Direction agrees in **{ok_dir} of {n_dir}** findings that have a direction; size within the "
         f"band in **{ok_size} of {n_size}** that have a size. Direction: the sign of a change (or the "
         "location test of a location finding). Band: the thesis' own range where it gives one, else "
-        "a factor of two of the thesis value. Values are those of the checks above (same runs).",
+        "a factor of two of the thesis value. Values are those of the checks above (same runs). The last "
+        "column states what is known of a difference (docs/decisions.md, S4-CH6), never a corrected value.",
         "",
-        "| finding | thesis (source) | ours | direction agrees? | size within band? | band |",
-        "|---|---|---|---|---|---|",
+        "| finding | thesis (source) | ours | direction agrees? | size within band? | band "
+        "| known cause of a difference |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r.finding} | {r.thesis} | {r.ours} | {_yn(r.direction)} | {_yn(r.size)} | {r.band} |"
+            f"| {r.finding} | {r.thesis} | {r.ours} | {_yn(r.direction)} | {_yn(r.size)} | {r.band} | "
+            f"{r.cause or '—'} |"
         )
     lines.append("")
     return lines
