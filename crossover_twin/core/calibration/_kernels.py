@@ -186,43 +186,91 @@ def contact_columns_nb(
 def _datum_cdf_nb(act: FloatArray, search_fraction: float, bandwidth: float) -> float:
     """Same rule as :func:`crossover_twin.core.processing.deflection.datum_from_cdf` (steepest
     rise of the empirical CDF among the least-downward samples; 400 bins, Gaussian smoothing,
-    parabolic refinement), for one finite record."""
+    parabolic refinement), for one finite record. No full sort (3x faster, the same value bit
+    for bit: the counts, the order statistic and every smoothing sum are the sorted rule's)."""
     n = act.size
     if n < 10:
         return float(np.median(act)) if n else np.nan
-    ws = np.sort(act)
-    lo = ws[0]
-    span = ws[-1] - ws[0]
+    lo = act[0]
+    hi = act[0]
+    for i in range(1, n):
+        v = act[i]
+        if v < lo:
+            lo = v
+        if v > hi:
+            hi = v
+    span = hi - lo
     if span <= 0.0:
         return float(lo)
     nb = 400
     h = span / nb
     edges = lo + h * np.arange(nb + 1)
-    idx = np.searchsorted(ws, edges)
-    counts = np.empty(nb)
-    tot = 0.0
-    for i in range(nb):
-        counts[i] = float(idx[i + 1] - idx[i])
-        tot += counts[i]
-    counts[nb - 1] += n - tot
+    # histogram without sorting: the bin from the division, corrected against the same edges
+    # the searchsorted rule compares with (bin i holds edges[i] <= v < edges[i + 1]; values at
+    # or above edges[nb] go to the last bin) -- the counts are exactly the sorted rule's
+    counts = np.zeros(nb)
+    binof = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        v = act[i]
+        b = min(max(int((v - lo) / h), 0), nb - 1)
+        while b > 0 and v < edges[b]:
+            b -= 1
+        while b < nb - 1 and v >= edges[b + 1]:
+            b += 1
+        binof[i] = b
+        counts[b] += 1.0
+    # the order statistic ws[k] of the sorted samples: sort only the bin that holds rank k
+    k = int(search_fraction * (n - 1))
+    cum = 0
+    bk = nb - 1
+    for b in range(nb):
+        c = int(counts[b])
+        if cum + c > k:
+            bk = b
+            break
+        cum += c
+    sub = np.empty(int(counts[bk]))
+    q = 0
+    for i in range(n):
+        if binof[i] == bk:
+            sub[q] = act[i]
+            q += 1
+    sub.sort()
+    limit = sub[k - cum]
     sig = bandwidth * nb
     half = int(np.ceil(4 * sig))
     ker = np.exp(-0.5 * (np.arange(-half, half + 1) / sig) ** 2)
-    limit = ws[int(search_fraction * (n - 1))]
-    dens = np.empty(nb)
+    # smoothed counts of the bins whose centre is at most ``limit`` (a prefix of the bins):
+    # four bins at a time, each accumulated in its own order (ascending source bin) from the
+    # zero-padded counts (an out-of-range bin adds exactly +0): four independent sums side by
+    # side instead of one serial chain, same values
+    dens = np.full(nb, -1.0)
+    n_use = 0
+    while n_use < nb and 0.5 * (edges[n_use] + edges[n_use + 1]) <= limit:
+        n_use += 1
+    cp = np.zeros(nb + 2 * half + 4)
+    cp[half : half + nb] = counts
+    for i in range(0, n_use, 4):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        s3 = 0.0
+        for m in range(2 * half + 1):
+            km = ker[2 * half - m]
+            s0 += cp[i + m] * km
+            s1 += cp[i + 1 + m] * km
+            s2 += cp[i + 2 + m] * km
+            s3 += cp[i + 3 + m] * km
+        dens[i] = s0
+        if i + 1 < n_use:
+            dens[i + 1] = s1
+        if i + 2 < n_use:
+            dens[i + 2] = s2
+        if i + 3 < n_use:
+            dens[i + 3] = s3
     best = -np.inf
     j = 0
     for i in range(nb):
-        centre = 0.5 * (edges[i] + edges[i + 1])
-        if centre <= limit:
-            acc = 0.0
-            for m in range(-half, half + 1):
-                q = i + m
-                if 0 <= q < nb:
-                    acc += counts[q] * ker[half - m]
-            dens[i] = acc
-        else:
-            dens[i] = -1.0
         if dens[i] > best:
             best = dens[i]
             j = i
@@ -288,6 +336,10 @@ def _sos_forward_nb(x: FloatArray, start: int, sos: FloatArray, z0: FloatArray, 
         out[i] = xn
 
 
+LANES = 4
+"""Rows filtered together by :func:`chain_rows_nb` (independent recursions side by side)."""
+
+
 @njit(cache=True, parallel=True)
 def chain_rows_nb(
     w: FloatArray,
@@ -304,80 +356,126 @@ def chain_rows_nb(
     """Processed peak of every row of the position histories ``w`` (n, n_X), fused and exact:
     resampling to the time grid (``w[:, i0]·(1 − fr) + w[:, i0 + 1]·fr``, 0 where not
     ``inside``), zero-phase band-pass (scipy ``sosfiltfilt`` with odd padding of ``edge``
-    samples and the steady-state initial conditions ``zi`` (n_sections, 2)), then the
-    :func:`chain_peaks_nb` rule. Rows run in parallel (``prange``).
+    samples and the steady-state initial conditions ``zi`` (n_sections, 2); the operation order
+    of scipy's direct form II transposed sections, so the values are scipy's), then the
+    :func:`chain_peaks_nb` rule.
 
-    Two exact shortcuts: the forward pass starts at the first non-zero sample of the padded
-    record (zero input from a zero state stays exactly zero), and the backward pass stops at
-    the start of the active part (the datum and peak use the filtered record there only)."""
+    Groups of LANES rows run in parallel (``prange``); within a group the rows' filter
+    recursions run side by side (time-major, independent: the CPU overlaps them). Two exact
+    shortcuts: the forward pass starts at the group's first non-zero sample of the padded
+    records (zero input from a zero state stays exactly zero), and the backward pass stops at
+    the group's earliest active start (datum and peak use the filtered record there only)."""
     n = w.shape[0]
     nt = i0.size
     ne = nt + 2 * edge
     ns = sos.shape[0]
     out = np.zeros(n)
-    for r in prange(n):
-        raw = np.empty(nt)
-        for i in range(nt):
-            if inside[i]:
-                raw[i] = w[r, i0[i]] * (1.0 - fr[i]) + w[r, i0[i] + 1] * fr[i]
-            else:
-                raw[i] = 0.0
-        mx = 0.0
-        for i in range(nt):
-            a = abs(raw[i])
-            if a > mx:
-                mx = a
-        thr = active_frac * max(mx, 1e-12)
-        a0 = -1
-        a1 = -1
-        for i in range(nt):
-            if abs(raw[i]) > thr:
-                if a0 < 0:
-                    a0 = i
-                a1 = i + 1
-        if a0 < 0:
-            continue
-        # odd extension (scipy odd_ext)
-        ext = np.empty(ne)
-        for i in range(edge):
-            ext[i] = 2.0 * raw[0] - raw[edge - i]
-            ext[edge + nt + i] = 2.0 * raw[nt - 1] - raw[nt - 2 - i]
-        for i in range(nt):
-            ext[edge + i] = raw[i]
-        first = 0
-        while first < ne and ext[first] == 0.0:
-            first += 1
-        z = np.empty((ns, 2))
-        for s in range(ns):
-            z[s, 0] = zi[s, 0] * ext[0]
-            z[s, 1] = zi[s, 1] * ext[0]
-        y = np.empty(ne)
-        if ext[0] == 0.0:
-            _sos_forward_nb(ext, first, sos, z, y)
-        else:
-            _sos_forward_nb(ext, 0, sos, z, y)
-        # backward pass from the end down to the active start (index edge + a0 of ext)
-        yl = y[ne - 1]
-        for s in range(ns):
-            z[s, 0] = zi[s, 0] * yl
-            z[s, 1] = zi[s, 1] * yl
-        stop = edge + a0
-        for i in range(ne - 1, stop - 1, -1):
-            xn = y[i]
+    ng = (n + LANES - 1) // LANES
+    for g in prange(ng):
+        r0 = g * LANES
+        nl = min(LANES, n - r0)
+        Xe = np.zeros((ne, LANES))
+        a0s = np.full(LANES, -1, dtype=np.int64)
+        a1s = np.full(LANES, -1, dtype=np.int64)
+        fst = ne
+        stop = ne
+        z = np.zeros((ns, 2, LANES))
+        for lane in range(nl):
+            r = r0 + lane
+            mx = 0.0
+            for i in range(nt):
+                v = w[r, i0[i]] * (1.0 - fr[i]) + w[r, i0[i] + 1] * fr[i] if inside[i] else 0.0
+                Xe[edge + i, lane] = v
+                a = abs(v)
+                if a > mx:
+                    mx = a
+            thr = active_frac * max(mx, 1e-12)
+            a0 = -1
+            a1 = -1
+            for i in range(nt):
+                if abs(Xe[edge + i, lane]) > thr:
+                    if a0 < 0:
+                        a0 = i
+                    a1 = i + 1
+            a0s[lane] = a0
+            a1s[lane] = a1
+            if a0 < 0:
+                continue
+            x0 = Xe[edge, lane]
+            xn1 = Xe[edge + nt - 1, lane]
+            # odd extension (scipy odd_ext)
+            for i in range(edge):
+                Xe[i, lane] = 2.0 * x0 - Xe[2 * edge - i, lane]
+                Xe[edge + nt + i, lane] = 2.0 * xn1 - Xe[edge + nt - 2 - i, lane]
+            e0 = Xe[0, lane]
             for s in range(ns):
-                yc = sos[s, 0] * xn + z[s, 0]
-                z[s, 0] = sos[s, 1] * xn - sos[s, 4] * yc + z[s, 1]
-                z[s, 1] = sos[s, 2] * xn - sos[s, 5] * yc
-                xn = yc
-            y[i] = xn
-        act = y[edge + a0 : edge + a1].copy()
-        datum = _datum_cdf_nb(act, search_fraction, bandwidth)
-        pk = -np.inf
-        for i in range(act.size):
-            v = act[i] - datum
-            if v > pk:
-                pk = v
-        out[r] = pk
+                z[s, 0, lane] = zi[s, 0] * e0
+                z[s, 1, lane] = zi[s, 1] * e0
+            f = 0
+            if e0 == 0.0:
+                while f < ne and Xe[f, lane] == 0.0:
+                    f += 1
+            fst = min(fst, f)
+            stop = min(stop, edge + a0)
+        if stop == ne:
+            continue  # no row of the group is ever active
+        xv = np.empty(LANES)
+        # forward pass, in place (inactive lanes carry zeros)
+        for i in range(fst, ne):
+            for lane in range(LANES):
+                xv[lane] = Xe[i, lane]
+            for s in range(ns):
+                b0 = sos[s, 0]
+                b1 = sos[s, 1]
+                b2 = sos[s, 2]
+                a1c = sos[s, 4]
+                a2c = sos[s, 5]
+                for lane in range(LANES):
+                    xs = xv[lane]
+                    yc = b0 * xs + z[s, 0, lane]
+                    z[s, 0, lane] = b1 * xs - a1c * yc + z[s, 1, lane]
+                    z[s, 1, lane] = b2 * xs - a2c * yc
+                    xv[lane] = yc
+            for lane in range(LANES):
+                Xe[i, lane] = xv[lane]
+        # backward pass from the end, with zi times each lane's last forward value
+        for lane in range(LANES):
+            yl = Xe[ne - 1, lane]
+            for s in range(ns):
+                z[s, 0, lane] = zi[s, 0] * yl
+                z[s, 1, lane] = zi[s, 1] * yl
+        for i in range(ne - 1, stop - 1, -1):
+            for lane in range(LANES):
+                xv[lane] = Xe[i, lane]
+            for s in range(ns):
+                b0 = sos[s, 0]
+                b1 = sos[s, 1]
+                b2 = sos[s, 2]
+                a1c = sos[s, 4]
+                a2c = sos[s, 5]
+                for lane in range(LANES):
+                    xs = xv[lane]
+                    yc = b0 * xs + z[s, 0, lane]
+                    z[s, 0, lane] = b1 * xs - a1c * yc + z[s, 1, lane]
+                    z[s, 1, lane] = b2 * xs - a2c * yc
+                    xv[lane] = yc
+            for lane in range(LANES):
+                Xe[i, lane] = xv[lane]
+        for lane in range(nl):
+            a0 = a0s[lane]
+            if a0 < 0:
+                continue
+            a1 = a1s[lane]
+            act = np.empty(a1 - a0)
+            for i in range(a1 - a0):
+                act[i] = Xe[edge + a0 + i, lane]
+            datum = _datum_cdf_nb(act, search_fraction, bandwidth)
+            pk = -np.inf
+            for i in range(act.size):
+                v = act[i] - datum
+                if v > pk:
+                    pk = v
+            out[r0 + lane] = pk
     return out
 
 

@@ -576,39 +576,45 @@ class QuasiStaticSurrogate:
         M = np.diag(1.0 / sk) + self.G_U[np.ix_(Dk, Dk)]
         return np.asarray(g - self.G_S[j, Dk] @ np.linalg.solve(M, self.G_U[Dk, : self.n_s]))
 
+    def _rows_SKinvB(self, js: IntArray, D: IntArray, s: FloatArray) -> FloatArray:
+        """Rows ``js`` of S K_A⁻¹ Bᵀ (over springs) for the Woodbury set (D, s), together:
+        ``G_S[js, :n_s] − Zᵀ G_U[Dk, :n_s]`` with ``M Z = G_S[js, Dk]ᵀ`` (M symmetric), i.e.
+        one small solve with one right-hand side per sensor, not per spring."""
+        g = self.G_S[js, : self.n_s]
+        nz = s != 0.0
+        Dk, sk = D[nz], s[nz]
+        if Dk.size == 0:
+            return np.array(g)
+        M = np.diag(1.0 / sk) + self.G_U[np.ix_(Dk, Dk)]
+        Z = np.linalg.solve(M, self.G_S[np.ix_(js, Dk)].T)  # (nk, n_js)
+        return np.asarray(g - Z.T @ self.G_U[Dk, : self.n_s])
+
     def dpeak_dk(self, sw: Sweep) -> FloatArray:
         """∂(raw peak deflection of each sensor)/∂(k of each spring) (m per N/m), exact.
 
         Envelope theorem: the derivative of a maximum over positions is the derivative at the
         maximising position; the gravity state's own change is subtracted. Sensors whose peaks
-        share one Woodbury set share one small dense solve."""
+        share one Woodbury set share one small dense solve (with the sensors as right-hand
+        sides)."""
         J = np.empty((self.n_sen, self.n_s))
         Dg, sg = sw.D_g
-        no_corr_g = not np.any(sg != 0.0)
-        cache: dict[bytes, tuple[IntArray, FloatArray]] = {}
-
-        def rows_of(j: int, D: IntArray, s: FloatArray) -> FloatArray:
-            nz = s != 0.0
-            Dk, sk = D[nz], s[nz]
-            g = self.G_S[j, : self.n_s]
-            if Dk.size == 0:
-                return g
-            key = Dk.tobytes() + sk.tobytes()
-            hit = cache.get(key)
-            if hit is None:
-                M = np.diag(1.0 / sk) + self.G_U[np.ix_(Dk, Dk)]
-                hit = (
-                    np.asarray(Dk, dtype=np.int64),
-                    np.asarray(np.linalg.solve(M, self.G_U[Dk, : self.n_s])),
-                )
-                cache[key] = hit
-            return np.asarray(g - self.G_S[j, hit[0]] @ hit[1])
-
+        allj = np.arange(self.n_sen, dtype=np.int64)
+        if np.any(sg != 0.0):
+            Gg = self._rows_SKinvB(allj, Dg, sg)
+        else:
+            Gg = self.G_S[:, : self.n_s]
+        groups: dict[bytes, list[int]] = {}
+        sets: dict[bytes, tuple[IntArray, FloatArray]] = {}
         for j in range(self.n_sen):
             D, s = sw.D_peak[j]
-            gp = rows_of(j, D, s)
-            gg = self.G_S[j, : self.n_s] if no_corr_g else rows_of(j, Dg, sg)
-            J[j] = -gp * sw.phi_peak[j] + gg * sw.phi_g
+            nz = s != 0.0
+            key = D[nz].tobytes() + s[nz].tobytes()
+            groups.setdefault(key, []).append(j)
+            sets.setdefault(key, (D, s))
+        for key, js in groups.items():
+            ja = np.asarray(js, dtype=np.int64)
+            gp = self._rows_SKinvB(ja, *sets[key])
+            J[ja] = -gp * sw.phi_peak[ja] + Gg[ja] * sw.phi_g[None, :]
         return J
 
 

@@ -75,10 +75,22 @@ class Evaluation:
     theta: FloatArray
     pred: FloatArray  # (n_sensor,) m mean processed model peak
     per_passage: FloatArray  # (n_sensor, n_passage) m
-    heavy_light: FloatArray  # (n_sensor,) -, model heavy/light axle deflection ratio
+    hl_values: FloatArray | None  # (n_sensor,) -, heavy/light ratios once computed (see heavy_light)
     jac: FloatArray | None = None  # (n_sensor, n_param) ∂pred/∂θ (m)
     sweeps: dict[str, Sweep] = field(default_factory=dict, repr=False)
     lift_off: FloatArray | None = None
+    hl_fn: Callable[[], FloatArray] | None = field(default=None, repr=False)
+
+    @property
+    def heavy_light(self) -> FloatArray:
+        """(n_sensor,) -, model heavy/light axle deflection ratio per sensor (processed trace;
+        NaN where not computed, e.g. a low-rank evaluation). Computed on first use: only the
+        failure map reads it, so the least-squares iterations do not pay for it (it cost about
+        a quarter of a full solve)."""
+        if self.hl_values is None:
+            self.hl_values = self.hl_fn() if self.hl_fn is not None else np.full(self.pred.shape, np.nan)
+            self.hl_fn = None
+        return self.hl_values
 
 
 @dataclass
@@ -224,7 +236,7 @@ class CalibrationProblem:
     ) -> Evaluation:
         m = self.meas
         per = np.full(m.peak.shape, np.nan)
-        hl = np.full(len(m.sensors), np.nan)
+        hl_jobs: list[tuple[Sweep, float, NDArray[np.int64]]] = []
         sweeps: dict[str, Sweep] = {}
         ratio = np.full(m.peak.shape, np.nan)
         lift = None
@@ -275,16 +287,24 @@ class CalibrationProblem:
                 # heavy/light ratio of each sensor from the passages on its own line
                 own = sel[np.array([m.sensors[i].line == gp.line for i in sel], dtype=bool)]
                 if own.size:
-                    subs = replace(sw, w=sw.w[own])
-                    hl[own] = processed_heavy_light(
-                        subs, gp.speed, sur.model.seat_info.x[sur.rows[own]], p=self.chain
-                    )
+                    hl_jobs.append((sw, gp.speed, own))
         use = np.isfinite(m.peak)
         with np.errstate(all="ignore"):
             pred = np.where(
                 use.any(axis=1), np.nanmean(np.where(use, per, np.nan), axis=1), np.nanmean(per, axis=1)
             )
-        ev = Evaluation(np.zeros(0), np.asarray(pred), per, hl, None, sweeps, lift)
+        n_sen = len(m.sensors)
+        chain = self.chain
+        x_seat = sur.model.seat_info.x[sur.rows]
+
+        def heavy_light() -> FloatArray:
+            hl = np.full(n_sen, np.nan)
+            for sw_h, v_h, own_h in hl_jobs:
+                subs = replace(sw_h, w=sw_h.w[own_h])
+                hl[own_h] = processed_heavy_light(subs, v_h, x_seat[own_h], p=chain)
+            return hl
+
+        ev = Evaluation(np.zeros(0), np.asarray(pred), per, None, None, sweeps, lift, heavy_light)
         ev.ratio = ratio  # type: ignore[attr-defined]
         return ev
 
