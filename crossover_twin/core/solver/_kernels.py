@@ -375,6 +375,128 @@ def pair_rows(ptr: U32Array, idx: U32Array, vals: FloatArray) -> tuple[U32Array,
     return pptr.astype(np.uint32), pidx, pval
 
 
+@njit(cache=True)
+def window_ldl(ptr: IdxArray, idx: IdxArray, val: FloatArray) -> tuple[IntArray, IntArray, FloatArray,
+                                                                       IntArray, IntArray, FloatArray]:
+    """Sparse ``A = L D Lᵀ`` of a symmetric positive definite matrix in its given ordering, as
+    the six CSC arrays of :func:`lu_solve` (``U = D Lᵀ``, diagonal last in each column; equal
+    to :func:`sparse_lu` up to rounding). ``ptr, idx, val``: CSR with sorted columns, full
+    pattern (both triangles). Up-looking factorisation over the elimination tree (symbolic,
+    then numeric; the LDL algorithm of T. A. Davis). Raises ArithmeticError on a pivot ≤ 0."""
+    n = ptr.shape[0] - 1
+    parent = np.full(n, -1, np.int64)
+    flag = np.full(n, -1, np.int64)
+    lnz = np.zeros(n, np.int64)
+    for k in range(n):
+        flag[k] = k
+        for p in range(ptr[k], ptr[k + 1]):
+            i = int(idx[p])
+            if i >= k:
+                break
+            while flag[i] != k:
+                if parent[i] == -1:
+                    parent[i] = k
+                lnz[i] += 1
+                flag[i] = k
+                i = parent[i]
+    Lp = np.zeros(n + 1, np.int64)
+    for k in range(n):
+        Lp[k + 1] = Lp[k] + lnz[k]
+    Li = np.empty(Lp[n], np.int64)
+    Lx = np.empty(Lp[n])
+    D = np.empty(n)
+    y = np.zeros(n)
+    pattern = np.empty(n, np.int64)
+    for k in range(n):
+        lnz[k] = 0
+        flag[k] = -1
+    for k in range(n):
+        top = n
+        flag[k] = k
+        for p in range(ptr[k], ptr[k + 1]):
+            i = int(idx[p])
+            if i > k:
+                break
+            y[i] += val[p]
+            ln = 0
+            while flag[i] != k:
+                pattern[ln] = i
+                ln += 1
+                flag[i] = k
+                i = parent[i]
+            while ln > 0:
+                top -= 1
+                ln -= 1
+                pattern[top] = pattern[ln]
+        dk = y[k]
+        y[k] = 0.0
+        for t in range(top, n):
+            i = pattern[t]
+            yi = y[i]
+            y[i] = 0.0
+            p2 = Lp[i] + lnz[i]
+            for p in range(Lp[i], p2):
+                y[Li[p]] -= Lx[p] * yi
+            lki = yi / D[i]
+            dk -= lki * yi
+            Li[p2] = k
+            Lx[p2] = lki
+            lnz[i] += 1
+        if not dk > 0.0:
+            raise ArithmeticError("matrix is not positive definite")
+        D[k] = dk
+    # U = D Lᵀ in CSC: column j holds the entries of row j of L (scaled), then the diagonal
+    cnt = np.ones(n, np.int64)
+    for p in range(Lp[n]):
+        cnt[Li[p]] += 1
+    Up = np.zeros(n + 1, np.int64)
+    for j in range(n):
+        Up[j + 1] = Up[j] + cnt[j]
+    Ui = np.empty(Up[n], np.int64)
+    Ux = np.empty(Up[n])
+    fill = Up[:n].copy()
+    for i in range(n):  # column i of L in increasing row order -> rows of U columns sorted
+        for p in range(Lp[i], Lp[i + 1]):
+            jj = Li[p]
+            Ui[fill[jj]] = i
+            Ux[fill[jj]] = D[i] * Lx[p]
+            fill[jj] += 1
+    for j in range(n):
+        Ui[fill[j]] = j
+        Ux[fill[j]] = D[j]
+    return Lp, Li, Lx, Up, Ui, Ux
+
+
+@njit(cache=True)
+def window_csr(ptr: IdxArray, idx: IdxArray, i0: int, i1: int) -> tuple[IntArray, IntArray, IntArray, int]:
+    """Rows and columns ``i0:i1`` of a CSR pattern with sorted columns: (local row pointers,
+    local column indices, positions of the kept entries in the full arrays, bandwidth)."""
+    n = i1 - i0
+    cnt = 0
+    for i in range(i0, i1):
+        for q in range(ptr[i], ptr[i + 1]):
+            c = idx[q]
+            if c >= i0 and c < i1:
+                cnt += 1
+    wp = np.zeros(n + 1, np.int64)
+    wi = np.empty(cnt, np.int64)
+    wq = np.empty(cnt, np.int64)
+    z = 0
+    bw = 0
+    for i in range(i0, i1):
+        for q in range(ptr[i], ptr[i + 1]):
+            c = int(idx[q])
+            if c >= i0 and c < i1:
+                wi[z] = c - i0
+                wq[z] = q
+                dd = int(c - i if c > i else i - c)
+                if dd > bw:
+                    bw = dd
+                z += 1
+        wp[i - i0 + 1] = z
+    return wp, wi, wq, bw
+
+
 def sparse_lu(A: sp.csr_matrix) -> tuple[IntArray, IntArray, FloatArray, IntArray, IntArray, FloatArray]:
     """Sparse ``A = L U`` of a symmetric positive definite matrix in its given ordering (SuperLU,
     natural column order, no pivoting) as the six CSC arrays of :func:`lu_solve`.
@@ -566,7 +688,8 @@ def run_window(
     Up: U32Array, Ui: U32Array, UV: FloatArray, MCp: U32Array, MCi: U32Array, MCv: FloatArray,
     pLp: U32Array, pLi: U32Array, pLv: FloatArray, pL10: FloatArray, pUp: U32Array, pUi: U32Array,
     pUv: FloatArray, pU01: FloatArray, pD0: FloatArray, pD1: FloatArray,
-    gcol_lo: IntArray, gcol_ptr: IntArray, gcol_val: FloatArray, dof_slot: IntArray, slots: FloatArray,
+    gcol_lo: IntArray, gcol_ptr: IntArray, gcol_end: IntArray, gcol_val: FloatArray, dof_slot: IntArray,
+    slots: FloatArray,
     du: FloatArray, dv: FloatArray, da: FloatArray, fnl_prev: FloatArray,
     gmap: IntArray, u_static: FloatArray,
     # running rails (global DOF numbering; gmap → local) --------------------------------
@@ -583,7 +706,7 @@ def run_window(
     # supports in the window (local B rows) -----------------------------------------------
     sp_ptr: IntArray, sp_idx: IntArray, sp_val: FloatArray, sp_k: FloatArray, sp_c: FloatArray,
     sp_gap: FloatArray, sp_nl: IntArray, sp_ds: FloatArray, sp_ref: IntArray, sp_side: IntArray,
-    sp_w: FloatArray,
+    sp_w: FloatArray, sp4_idx: U32Array, sp4_val: FloatArray, side_ptr: IntArray, side_q: IntArray,
     # outputs -----------------------------------------------------------------------------
     seat_p: IntArray, seat_i: IntArray, seat_x: FloatArray, seat_row: IntArray, seat_s: FloatArray,
     cv_p: IntArray, cv_i: IntArray, cv_x: FloatArray, cr_p: IntArray, cr_i: IntArray, cr_x: FloatArray,
@@ -677,6 +800,34 @@ def run_window(
     for q in range(n):
         if dof_slot[q] >= 0:
             n_used += 1
+    # compliance columns of lifted springs: one per spring ROW, K_eff⁻¹ Bᵀ_q (session 4; was
+    # one per DOF: 4 slot columns per Gauss spring), applied over their range above 1e-13
+    sp_slot = np.full(ns, -1, np.int64)
+    slot_lo = np.zeros(nslot, np.int64)
+    slot_hi = np.full(nslot, n, np.int64)
+    # support compressions d = d_static + B du and their rates B dv, B da (session 4): set up
+    # here, then one gather per spring and step (d from the corrected state) and the Newmark
+    # recursion for the rates, exact up to rounding as B is constant
+    sd = np.empty(ns)
+    svd = np.empty(ns)
+    sad = np.empty(ns)
+    dnew = np.empty(ns)
+    fq = np.empty(ns)
+    ap_lo = np.zeros(4, np.int64)
+    ap_hi = np.zeros(4, np.int64)
+    ap_base = np.zeros(4, np.int64)
+    ap_f = np.zeros(4)
+    for q in range(ns):
+        d = sp_ds[q]
+        vq = 0.0
+        aq = 0.0
+        for z in range(sp_ptr[q], sp_ptr[q + 1]):
+            d += sp_val[z] * du[sp_idx[z]]
+            vq += sp_val[z] * dv[sp_idx[z]]
+            aq += sp_val[z] * da[sp_idx[z]]
+        sd[q] = d
+        svd[q] = vq
+        sad[q] = aq
 
     step = step0
     while step < step_end:
@@ -687,12 +838,14 @@ def run_window(
         # ---- linear predictor -----------------------------------------------------------
         # rhs = A1 du + A2 dv + A3 da + α f_nl(n), A1 = a0 M + (1+α) a1 C + α K,
         # A2 = a2 M + ((1+α) a4 + α) C, A3 = a3 M + (1+α) a5 C — from the carried images
-        for i in range(n):
-            acc = (a0 * tMu[i] + a2 * tMv[i] + a3 * tMa[i]
-                   + opa * (a1 * tCu[i] + a4 * tCv[i] + a5 * tCa[i])
-                   + alpha * (tCv[i] + tKu[i] + fnl_prev[i]))
-            rhs[i] = acc
-            ustar[i] = acc
+        # (after the first step of a window it is formed in the image recursion's loop)
+        if step == step0:
+            for i in range(n):
+                acc = (a0 * tMu[i] + a2 * tMv[i] + a3 * tMa[i]
+                       + opa * (a1 * tCu[i] + a4 * tCv[i] + a5 * tCa[i])
+                       + alpha * (tCv[i] + tKu[i] + fnl_prev[i]))
+                rhs[i] = acc
+                ustar[i] = acc
         lu_solve_pairs(pLp, pLi, pLv, pL10, pUp, pUi, pUv, pU01, pD0, pD1, fUp, fUi, fUx, ustar)
         # vehicle: the matrices are block diagonal (one block per vehicle, no couplers)
         for j in range(nv):
@@ -772,14 +925,13 @@ def run_window(
                     el_nt[m] = 0
                     el_gff[m] = 0.0
                     sv = sp_ds[q]
-                    ev = -a1 * sp_ds[q]
+                    ev = -a1 * sd[q] - a4 * svd[q] - a5 * sad[q]
                     for z in range(sp_ptr[q], sp_ptr[q + 1]):
                         li = sp_idx[z]
                         el_li[m, el_nt[m]] = li
                         el_bv[m, el_nt[m]] = sp_val[z]
                         el_nt[m] += 1
                         sv += sp_val[z] * ustar[li]
-                        ev += sp_val[z] * (-a1 * du[li] - a4 * dv[li] - a5 * da[li])
                     el_s0[m] = sv
                     el_e[m] = ev
                     m += 1
@@ -792,6 +944,35 @@ def run_window(
             while True:
                 full = False
                 for i in range(m):
+                    if el_type[i] == 1:
+                        q = el_id[i]
+                        if sp_slot[q] < 0:
+                            if n_used >= nslot:
+                                full = True
+                                break
+                            sl = n_used
+                            for qq in range(n):
+                                slots[sl, qq] = 0.0
+                            for a in range(el_nt[i]):
+                                slots[sl, el_li[i, a]] += el_bv[i, a]
+                            lu_solve(fLp, fLi, fLx, fUp, fUi, fUx, slots[sl])
+                            big = 0.0
+                            for qq in range(n):
+                                if abs(slots[sl, qq]) > big:
+                                    big = abs(slots[sl, qq])
+                            thr = 1e-13 * big
+                            lo = 0
+                            while lo < n - 1 and abs(slots[sl, lo]) <= thr:
+                                lo += 1
+                            hi = n
+                            while hi > lo + 1 and abs(slots[sl, hi - 1]) <= thr:
+                                hi -= 1
+                            slot_lo[sl] = lo
+                            slot_hi[sl] = hi
+                            sp_slot[q] = sl
+                            n_used += 1
+                            stats[3] += 1
+                        continue
                     for a in range(el_nt[i]):
                         li = el_li[i, a]
                         if gcol_lo[li + i0] < 0 and dof_slot[li] < 0:
@@ -802,6 +983,8 @@ def run_window(
                                 slots[n_used, qq] = 0.0
                             slots[n_used, li] = 1.0
                             lu_solve(fLp, fLi, fLx, fUp, fUi, fUx, slots[n_used])
+                            slot_lo[n_used] = 0
+                            slot_hi[n_used] = n
                             dof_slot[li] = n_used
                             n_used += 1
                             stats[3] += 1
@@ -815,6 +998,8 @@ def run_window(
                                      "than there are slots")
                 for qq in range(n):
                     dof_slot[qq] = -1
+                for qq in range(ns):
+                    sp_slot[qq] = -1
                 n_used = 0
             for i in range(m):
                 for j in range(i, m):
@@ -827,6 +1012,15 @@ def run_window(
                             S[i, j] = 0.0
                             S[j, i] = 0.0
                             continue
+                    if el_type[j] == 1:
+                        # a spring's own column K_eff⁻¹ Bᵀ_j: S_ij = b_i · column
+                        sl = sp_slot[el_id[j]]
+                        for a in range(el_nt[i]):
+                            acc += el_bv[i, a] * slots[sl, el_li[i, a]]
+                        acc *= opa
+                        S[i, j] = acc
+                        S[j, i] = acc
+                        continue
                     # (K_eff⁻¹)_{ij} read inline (as _colval): a call per entry costs an NRT
                     # incref/decref per array argument, which was ~25 % of the passage
                     for b in range(el_nt[j]):
@@ -836,7 +1030,7 @@ def run_window(
                         bvj = el_bv[j, b]
                         if clo >= 0:
                             cq0 = gcol_ptr[gj] - clo + i0
-                            cq1 = gcol_ptr[gj + 1]
+                            cq1 = gcol_end[gj]
                             for a in range(el_nt[i]):
                                 gi = el_li[i, a] + i0
                                 if gi >= clo:
@@ -913,7 +1107,61 @@ def run_window(
             for i in range(n):
                 r[i] = ustar[i]
             for i in range(m):
-                if psi[i] != 0.0:
+                if psi[i] != 0.0 and el_type[i] == 1:
+                    sl = sp_slot[el_id[i]]
+                    fa = opa * psi[i]
+                    lo = slot_lo[sl]
+                    hi = slot_hi[sl]
+                    rr = r[lo:hi]
+                    gv = slots[sl, lo:hi]
+                    for z in range(hi - lo):
+                        rr[z] -= fa * gv[z]
+                elif psi[i] != 0.0 and el_nt[i] == 4 and gcol_lo[el_li[i, 0] + i0] >= 0 \
+                        and gcol_lo[el_li[i, 1] + i0] >= 0 and gcol_lo[el_li[i, 2] + i0] >= 0 \
+                        and gcol_lo[el_li[i, 3] + i0] >= 0:
+                    # a wheel on its element (4 DOFs with stored columns; session 4): one pass
+                    # over the rows all four columns cover (one load/store of r for four
+                    # columns), the rest column by column
+                    ilo = 0
+                    ihi = n
+                    for a in range(4):
+                        gj = el_li[i, a] + i0
+                        ca = gcol_lo[gj] - i0
+                        ap_lo[a] = ca if ca > 0 else 0
+                        e = ca + gcol_end[gj] - gcol_ptr[gj]
+                        ap_hi[a] = e if e < n else n
+                        ap_base[a] = gcol_ptr[gj] - ca
+                        ap_f[a] = opa * el_bv[i, a] * psi[i]
+                        if ap_lo[a] > ilo:
+                            ilo = ap_lo[a]
+                        if ap_hi[a] < ihi:
+                            ihi = ap_hi[a]
+                    if ihi < ilo:
+                        ihi = ilo
+                    for a in range(4):
+                        fa = ap_f[a]
+                        b0 = ap_base[a]
+                        for seg in range(2):
+                            z0 = ap_lo[a] if seg == 0 else (ihi if ihi > ap_lo[a] else ap_lo[a])
+                            z1 = (ilo if ilo < ap_hi[a] else ap_hi[a]) if seg == 0 else ap_hi[a]
+                            if z1 > z0:
+                                rr = r[z0:z1]
+                                gv = gcol_val[b0 + z0:b0 + z1]
+                                for z in range(z1 - z0):
+                                    rr[z] -= fa * gv[z]
+                    if ihi > ilo:
+                        f0 = ap_f[0]
+                        f1 = ap_f[1]
+                        f2 = ap_f[2]
+                        f3 = ap_f[3]
+                        rr = r[ilo:ihi]
+                        g0 = gcol_val[ap_base[0] + ilo:ap_base[0] + ihi]
+                        g1 = gcol_val[ap_base[1] + ilo:ap_base[1] + ihi]
+                        g2 = gcol_val[ap_base[2] + ilo:ap_base[2] + ihi]
+                        g3 = gcol_val[ap_base[3] + ilo:ap_base[3] + ihi]
+                        for z in range(ihi - ilo):
+                            rr[z] -= f0 * g0[z] + f1 * g1[z] + f2 * g2[z] + f3 * g3[z]
+                elif psi[i] != 0.0:
                     for a in range(el_nt[i]):
                         # r -= f · K_eff⁻¹ e_j, inline (as _colaxpy)
                         lj = el_li[i, a]
@@ -922,7 +1170,7 @@ def run_window(
                         clo = gcol_lo[gj]
                         if clo >= 0:
                             cq0 = gcol_ptr[gj]
-                            ln = gcol_ptr[gj + 1] - cq0
+                            ln = gcol_end[gj] - cq0
                             ca = clo - i0
                             z0 = -ca if ca < 0 else 0
                             z1 = n - ca if n - ca < ln else ln
@@ -937,11 +1185,15 @@ def run_window(
                             for ii in range(n):
                                 r[ii] -= fa * slots[sl, ii]
             added = 0
+            # compressions from the corrected state: rows padded to 4 entries (sp4_*, zero
+            # weight on padding), independent across springs (no scatter, no variable trip
+            # count); the state test in a second, branch-light loop
             for q in range(ns):
+                dnew[q] = (sp_ds[q] + sp4_val[q, 0] * r[sp4_idx[q, 0]] + sp4_val[q, 1] * r[sp4_idx[q, 1]]
+                           + sp4_val[q, 2] * r[sp4_idx[q, 2]] + sp4_val[q, 3] * r[sp4_idx[q, 3]])
+            for q in range(ns):
+                d = dnew[q]
                 if sp_nl[q] == 1 and in_set[q] == 0:
-                    d = sp_ds[q]
-                    for z in range(sp_ptr[q], sp_ptr[q + 1]):
-                        d += sp_val[z] * r[sp_idx[z]]
                     st = 1 if d > sp_gap[q] else 0
                     if st != sp_ref[q]:
                         in_set[q] = 1
@@ -1018,24 +1270,30 @@ def run_window(
             tCa[i] = ca
             tCu[i] = pc
             tKu[i] = (rhs[i] - a0 * pm) / opa - a1 * pc - fnl_prev[i]
-        for z in range(bal_rows.shape[0]):
-            bal_work[bal_rows[z]] = 0.0
+            # the next step's predictor right-hand side (as at the top of the loop)
+            acc = (a0 * pm + a2 * tMv[i] + a3 * ma + opa * (a1 * pc + a4 * tCv[i] + a5 * ca)
+                   + alpha * (tCv[i] + tKu[i] + fnl_prev[i]))
+            rhs[i] = acc
+            ustar[i] = acc
+        # support forces (branch-free; the gap is 0 for linear springs), then the ballast
+        # force per side as a gather over its springs (side_ptr / side_q), not a scatter
         for q in range(ns):
-            d = sp_ds[q]
-            vq = 0.0
-            for z in range(sp_ptr[q], sp_ptr[q + 1]):
-                d += sp_val[z] * du[sp_idx[z]]
-                vq += sp_val[z] * dv[sp_idx[z]]
-            if sp_nl[q] == 1:
-                if d > sp_gap[q]:
-                    f = sp_k[q] * (d - sp_gap[q]) + sp_c[q] * vq
-                    sup_prev_state[q] = 1
-                else:
-                    f = 0.0
-                    sup_prev_state[q] = 0
-            else:
-                f = sp_k[q] * d + sp_c[q] * vq
-            bal_work[sp_side[q]] += sp_w[q] * f
+            d = dnew[q]
+            an = a0 * (d - sd[q]) - a2 * svd[q] - a3 * sad[q]
+            vq = svd[q] + dt * ((1.0 - gam) * sad[q] + gam * an)
+            sad[q] = an
+            svd[q] = vq
+            sd[q] = d
+            g = d - sp_gap[q]
+            c_on = g > 0.0
+            sup_prev_state[q] = 1 if c_on else 0
+            f = sp_k[q] * g + sp_c[q] * vq
+            fq[q] = sp_w[q] * f if (c_on or sp_nl[q] == 0) else 0.0
+        for z in range(bal_rows.shape[0]):
+            acc = 0.0
+            for t in range(side_ptr[z], side_ptr[z + 1]):
+                acc += fq[side_q[t]]
+            bal_work[bal_rows[z]] = acc
         # ---- outputs --------------------------------------------------------------------
         for i in range(m_w):
             w = el_id[i]

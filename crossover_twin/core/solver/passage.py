@@ -314,9 +314,31 @@ def _window_pattern(A: sp.csr_matrix, vals: FloatArray, i0: int,
 
 
 def _local_csr(B: sp.csr_matrix, rows: IntArray, i0: int, i1: int) -> tuple[IntArray, IntArray, FloatArray]:
-    sub = B[rows][:, i0:i1].tocsr()
-    sub.sort_indices()
-    return (sub.indptr.astype(np.int64), sub.indices.astype(np.int64), sub.data.astype(np.float64))
+    """Rows ``rows`` of CSR ``B`` (sorted indices) in the window's local numbering; every
+    column of those rows must lie in ``i0:i1`` (the callers select them so)."""
+    start = B.indptr[rows].astype(np.int64)
+    lens = B.indptr[rows + 1].astype(np.int64) - start
+    lp = np.zeros(rows.size + 1, dtype=np.int64)
+    np.cumsum(lens, out=lp[1:])
+    take = np.repeat(start - lp[:-1], lens) + np.arange(int(lp[-1]))
+    return (lp, B.indices[take].astype(np.int64) - i0, np.asarray(B.data[take], dtype=np.float64))
+
+
+def _padded_rows(ptr: IntArray, idx: IntArray,
+                 val: FloatArray) -> tuple[NDArray[np.uint32], FloatArray]:
+    """CSR rows of at most 4 entries as (n, 4) index / value arrays, padded with index 0 and
+    weight 0 (the kernel's fixed-width support rows)."""
+    nr = ptr.size - 1
+    lens = np.diff(ptr)
+    if nr and int(lens.max()) > 4:
+        raise SolverError(f"a support row has {int(lens.max())} entries; the passage kernel takes at most 4")
+    pi = np.zeros((nr, 4), dtype=np.uint32)
+    pv = np.zeros((nr, 4))
+    rows = np.repeat(np.arange(nr), lens)
+    slot = np.arange(idx.size) - np.repeat(ptr[:-1], lens)
+    pi[rows, slot] = idx
+    pv[rows, slot] = val
+    return pi, pv
 
 
 def site_excitation_for(track: TrackModel, *, sandc: SandCGeometry | None = None,
@@ -412,6 +434,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     Keff = (a0 * Ms + opa * (a1 * Cs + Ks)).tocsr()
     for A in (Ms, Ks, Cs, Keff):
         A.sort_indices()
+    Keff_ptr, Keff_idx = Keff.indptr.astype(np.int64), Keff.indices.astype(np.int64)
     # K-free predictor (session 3): the kernel carries M·u, M·v, M·a, C·u, C·v, C·a and K·u
     # of the track state; per step it needs only M·u and C·u (pattern MC, values [M, C]); the
     # rest follow by the Newmark recursion and K·u from K_eff·u = rhs − (1+α) f_nl. The full
@@ -434,11 +457,11 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     rail_free = np.unique(np.concatenate([pos[np.r_[r.w_dof, r.t_dof]] for r in rails]))
     rail_free = rail_free[rail_free >= 0].astype(np.int64)
     col_done = np.zeros(nf, dtype=bool)
-    col_store: dict[int, tuple[int, FloatArray]] = {}
     col_reach = max(opt.margin_m - float(max(r.L.max() for r in rails)) - 0.01, 0.0)
     # the columns are solved only within this distance of their DOF (whole window if not windowed)
     col_reach_solve = col_reach if opt.window else np.inf
     Bs = (sup.B @ P.T).tocsr()
+    Bs.sort_indices()
     sp_lo, sp_hi = _row_span(Bs)
     side_S, side_keys = sup.side_matrix()
     key_row = {kk: i for i, kk in enumerate(side_keys)}
@@ -447,10 +470,13 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     sp_w_all = np.asarray(sup.weight, dtype=np.float64)
     seat_s_all = track.seat @ u_s
     seat_P = (track.seat @ P.T).tocsr()
+    seat_P.sort_indices()
     se_lo, se_hi = _row_span(seat_P)
     conn = track.connections
     Bv = (conn.Bv @ P.T).tocsr()
     Br = (conn.Br @ P.T).tocsr()
+    Bv.sort_indices()
+    Br.sort_indices()
     cv_lo, cv_hi = _row_span(Bv)
     cr_lo, cr_hi = _row_span(Br)
     c_lo = np.where(cv_lo >= 0, np.minimum(cv_lo, np.where(cr_lo >= 0, cr_lo, cv_lo)), cr_lo)
@@ -538,9 +564,14 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     pmax = 0
     t_fac = 0.0
     t_col = 0.0
+    # running-rail compliance columns, stored once each: column j in
+    # gcol_val[gcol_ptr[j]:gcol_end[j]], rows gcol_lo[j].. (sorted numbering), appended per window
     gcol_lo = np.full(nf, -1, dtype=np.int64)
-    gcol_ptr = np.zeros(nf + 1, dtype=np.int64)
-    gcol_val = np.zeros(0)
+    gcol_ptr = np.zeros(nf, dtype=np.int64)
+    gcol_end = np.zeros(nf, dtype=np.int64)
+    gcol_val = np.zeros(1 << 16)
+    gcol_used = 0
+    slot_buf = np.zeros(0)
     t_run = 0.0
     span_lo, span_hi = float(off.min()), float(off.max())
     while step < n_steps:
@@ -555,12 +586,13 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
             lo_x, hi_x = -np.inf, np.inf
         n = i1 - i0
         tw = time.perf_counter()
-        Kw = Keff[i0:i1, i0:i1].tocsr()
+        # window set-up in numba (session 4): the window's K_eff and its sparse LDLᵀ in the
+        # along-x ordering (was scipy slicing + SuperLU, ~20 % of the passage)
+        kw_ptr, kw_idx, kw_q, p = kn.window_csr(Keff_ptr, Keff_idx, i0, i1)
         try:
-            fac = kn.sparse_lu(Kw)
+            fac = kn.window_ldl(kw_ptr, kw_idx, Keff.data[kw_q])
         except ArithmeticError as exc:
             raise SolverError(f"effective stiffness not positive definite ({exc})") from None
-        p = _bandwidth(Kw)
         Uw_ptr, Uw_idx, UVw = _window_pattern(U, UV3, i0, i1)
         MCw_ptr, MCw_idx, MCVw = kn.pair_rows(*_window_pattern(MC, MCV, i0, i1))
         gidx = order[i0:i1]
@@ -574,6 +606,11 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
         cvp, cvi, cvx = _local_csr(Bv, crow, i0, i1)
         crp, cri, crx = _local_csr(Br, crow, i0, i1)
         bal_rows = np.unique(sp_side_all[srows]).astype(np.int64)
+        sp4_idx, sp4_val = _padded_rows(spp, spi, spv)
+        side_local = np.searchsorted(bal_rows, sp_side_all[srows])
+        side_q = np.argsort(side_local, kind="stable").astype(np.int64)
+        side_ptr = np.zeros(bal_rows.size + 1, dtype=np.int64)
+        np.cumsum(np.bincount(side_local, minlength=bal_rows.size), out=side_ptr[1:])
         t_fac += time.perf_counter() - tw
         du, dv, da, fnl = (du_g[i0:i1].copy(), dv_g[i0:i1].copy(), da_g[i0:i1].copy(),
                            fnl_g[i0:i1].copy())
@@ -585,21 +622,20 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
         else:
             need = rail_free[~col_done[rail_free]]
         if need.size:
-            clo, cptr, cval = kn.compliance_columns_lu(*fac, (need - i0).astype(np.int64), 1e-13,
-                                                     x_sorted[i0:i1], col_reach_solve)
-            for j in need - i0:
-                col_store[int(j + i0)] = (int(clo[j] + i0), cval[cptr[j]:cptr[j + 1]].copy())
+            jl = (need - i0).astype(np.int64)
+            clo, cptr, cval = kn.compliance_columns_lu(*fac, jl, 1e-13, x_sorted[i0:i1],
+                                                     col_reach_solve)
+            # cval holds the new columns back to back in increasing j (the others are empty)
+            if gcol_used + cval.size > gcol_val.size:
+                grown = np.zeros(max(2 * gcol_val.size, gcol_used + cval.size))
+                grown[:gcol_used] = gcol_val[:gcol_used]
+                gcol_val = grown
+            gcol_val[gcol_used:gcol_used + cval.size] = cval
+            gcol_ptr[need] = gcol_used + cptr[jl]
+            gcol_end[need] = gcol_used + cptr[jl + 1]
+            gcol_lo[need] = clo[jl] + i0
+            gcol_used += cval.size
             col_done[need] = True
-            gcol_lo = np.full(nf, -1, dtype=np.int64)
-            lens = np.zeros(nf, dtype=np.int64)
-            for j, (lo_j, v) in col_store.items():
-                gcol_lo[j] = lo_j
-                lens[j] = v.size
-            gcol_ptr = np.zeros(nf + 1, dtype=np.int64)
-            np.cumsum(lens, out=gcol_ptr[1:])
-            gcol_val = np.zeros(int(gcol_ptr[-1]))
-            for j, (_lo, v) in col_store.items():
-                gcol_val[gcol_ptr[j]:gcol_ptr[j + 1]] = v
         t_col += time.perf_counter() - tc
         # unsigned index arrays for the step kernel: numba then skips the negative-index
         # wraparound on every indirect access (2x on the triangular solves)
@@ -608,12 +644,14 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
         # the factor by column pairs for the per-step predictor solve (half the scatter chain)
         pairs = kn.build_pairs(fLp, fLi, fLx, fUp, fUi, fUx)
         dof_slot = np.full(n, -1, dtype=np.int64)
-        slots = np.zeros((N_COLUMN_SLOTS, n))
+        if slot_buf.size < N_COLUMN_SLOTS * n:  # one buffer for all windows (rows are zeroed in use)
+            slot_buf = np.zeros(N_COLUMN_SLOTS * max(n, 2048))
+        slots = slot_buf[:N_COLUMN_SLOTS * n].reshape(N_COLUMN_SLOTS, n)
         try:
             new_step = kn.run_window(
                 step, n_steps, opt.dt_s, float(speed_m_s), xs0, float(x_switch), coef,
                 i0, fLp_u, fLi_u, fLx, fUp_u, fUi_u, fUx, Uw_ptr, Uw_idx, UVw, MCw_ptr, MCw_idx, MCVw, *pairs,
-                gcol_lo, gcol_ptr, gcol_val, dof_slot, slots,
+                gcol_lo, gcol_ptr, gcol_end, gcol_val, dof_slot, slots,
                 du, dv, da, fnl, gmap, u_s,
                 rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr, rail_ept, lev_ends,
                 Mv, Cv, Kv, Kvinv, train.f_gravity, uv, vv, av, fnlv_prev,
@@ -622,7 +660,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
                 spp, spi, spv, sup.k[srows], sup.c[srows],
                 np.where(sup.nonlinear[srows], sup.gap[srows], 0.0),
                 sup.nonlinear[srows].astype(np.int64), d_s[srows], ref[srows], sp_side_all[srows],
-                sp_w_all[srows],
+                sp_w_all[srows], sp4_idx, sp4_val, side_ptr, side_q,
                 sep, sei, sev, serows.astype(np.int64), seat_s_all[serows],
                 cvp, cvi, cvx, crp, cri, crx, crow.astype(np.int64), conn.kv[crow], conn.kr[crow],
                 np.asarray(conn_sv[crow], dtype=np.float64), np.asarray(conn_sr[crow], dtype=np.float64), rec,

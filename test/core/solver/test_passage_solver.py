@@ -59,6 +59,35 @@ def test_sparse_lu_solve_matches_dense() -> None:
         kn.sparse_lu(sp.csr_matrix(np.array([[1.0, 2.0], [2.0, 1.0]])))
 
 
+def test_window_ldl_equals_superlu_and_dense() -> None:
+    """The numba LDLᵀ of the window set-up (session 4) gives the factor SuperLU gives in the
+    same (natural) ordering, in the same CSC layout, and solves like the dense inverse; a
+    sub-window of the pattern (``window_csr``) factorises as the sliced matrix."""
+    A = _spd(150, 4)
+    A.sort_indices()
+    ref = kn.sparse_lu(A)
+    fac = kn.window_ldl(A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data)
+    for a, b in zip(fac[0:2] + fac[3:5], ref[0:2] + ref[3:5], strict=True):
+        np.testing.assert_array_equal(a, b)  # same pattern, same layout
+    for a, b in ((fac[2], ref[2]), (fac[5], ref[5])):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12 * np.abs(b).max())
+    b = np.random.default_rng(2).standard_normal(150)
+    x = b.copy()
+    kn.lu_solve(*fac, x)
+    assert np.allclose(A @ x, b, rtol=0, atol=1e-10 * np.abs(b).max())
+    wp, wi, wq, bw = kn.window_csr(A.indptr, A.indices, 30, 110)
+    sub = A[30:110, 30:110].tocsr()
+    sub.sort_indices()
+    np.testing.assert_array_equal(wp, sub.indptr)
+    np.testing.assert_array_equal(wi, sub.indices)
+    np.testing.assert_array_equal(A.data[wq], sub.data)
+    coo = sub.tocoo()
+    assert bw == int(np.max(np.abs(coo.row - coo.col)))
+    with pytest.raises(ArithmeticError):
+        bad = sp.csr_matrix(np.array([[1.0, 2.0], [2.0, 1.0]]))
+        kn.window_ldl(bad.indptr, bad.indices, bad.data)
+
+
 def _chain(n: int, dx: float) -> tuple[sp.csr_matrix, np.ndarray]:
     """Mass-dominated SPD chain along x (like K_eff at a 0.1 ms step): its inverse decays
     by ~0.1 per node, as the track's does per element."""
