@@ -32,6 +32,154 @@ SINGULAR = 2
 
 
 @njit(cache=True)
+def _contact_chunk_nb(
+    base_u: FloatArray,
+    base_s: FloatArray,
+    cols: IntArray,
+    A_init: BoolArray,
+    k: FloatArray,
+    gap: FloatArray,
+    kv: FloatArray,
+    kr: FloatArray,
+    nl: BoolArray,
+    s_eff0: FloatArray,
+    c_eff0: FloatArray,
+    G_U: FloatArray,
+    G_ST: FloatArray,
+    max_iter: int,
+    c_lo: int,
+    c_hi: int,
+    U: FloatArray,
+    S: FloatArray,
+    A_out: BoolArray,
+) -> tuple[int, int]:
+    """Positions ``c_lo..c_hi-1`` of :func:`contact_columns_nb` (position-major arrays: row c
+    of ``base_u`` / ``U`` is position c); returns (status, iterations)."""
+    n_u = base_u.shape[1]
+    n_sen = base_s.shape[1]
+    n_s = k.shape[0]
+    n_j = kv.shape[0]
+    A = np.empty(n_s, dtype=np.bool_)
+    A_new = np.empty(n_s, dtype=np.bool_)
+    hist = np.empty((max_iter, n_s), dtype=np.bool_)
+    ds = np.empty(n_u)
+    dc = np.empty(n_u)
+    D = np.empty(n_u, dtype=np.int64)
+    Dk = np.empty(n_u, dtype=np.int64)
+    y = np.empty(n_u)
+    u = np.empty(n_u)
+    # the joint rows' deltas do not depend on the contact set
+    for i in range(n_s, n_u):
+        se = kv[i - n_s] if i < n_s + n_j else kr[i - n_s - n_j]
+        ds[i] = se - s_eff0[i]
+        dc[i] = 0.0 - c_eff0[i]
+    total = 0
+    for c in range(c_lo, c_hi):
+        if c > c_lo and cols[c] == cols[c - 1] + 1:
+            for i in range(n_s):
+                A[i] = A_out[c - 1, i]
+        else:
+            for i in range(n_s):
+                A[i] = A_init[c, i]
+        n_hist = 0
+        done = False
+        for _it in range(max_iter):
+            total += 1
+            nd = 0
+            nk = 0
+            for i in range(n_s):
+                se = k[i] if A[i] else 0.0
+                ce = k[i] * gap[i] if (A[i] and nl[i]) else 0.0
+                ds[i] = se - s_eff0[i]
+                dc[i] = ce - c_eff0[i]
+            for i in range(n_u):
+                if ds[i] != 0.0 or dc[i] != 0.0:
+                    D[nd] = i
+                    nd += 1
+                    if ds[i] != 0.0:
+                        Dk[nk] = i
+                        nk += 1
+            for i in range(n_u):
+                y[i] = base_u[c, i]
+            for q in range(nd):
+                jq = D[q]
+                if dc[jq] != 0.0:
+                    g = dc[jq]
+                    for i in range(n_u):
+                        y[i] += G_U[jq, i] * g
+            z = np.zeros(0)
+            if nk > 0:
+                M = np.empty((nk, nk))
+                rhs = np.empty(nk)
+                for a in range(nk):
+                    ja = Dk[a]
+                    rhs[a] = y[ja]
+                    for b in range(nk):
+                        M[a, b] = G_U[ja, Dk[b]]
+                    M[a, a] += 1.0 / ds[ja]
+                z = np.linalg.solve(M, rhs)
+                if not np.all(np.isfinite(z)):
+                    return SINGULAR, total
+                for i in range(n_u):
+                    u[i] = y[i]
+                for a in range(nk):
+                    ja = Dk[a]
+                    za = z[a]
+                    for i in range(n_u):
+                        u[i] -= G_U[ja, i] * za
+            else:
+                for i in range(n_u):
+                    u[i] = y[i]
+            same = True
+            for i in range(n_s):
+                A_new[i] = (not nl[i]) or (u[i] > gap[i])
+                if A_new[i] != A[i]:
+                    same = False
+            if same:
+                # sensor rows at the converged set
+                for r in range(n_sen):
+                    S[c, r] = base_s[c, r]
+                for q in range(nd):
+                    jq = D[q]
+                    if dc[jq] != 0.0:
+                        g = dc[jq]
+                        for r in range(n_sen):
+                            S[c, r] += G_ST[jq, r] * g
+                for a in range(nk):
+                    ja = Dk[a]
+                    za = z[a]
+                    for r in range(n_sen):
+                        S[c, r] -= G_ST[ja, r] * za
+                for i in range(n_u):
+                    U[c, i] = u[i]
+                for i in range(n_s):
+                    A_out[c, i] = A[i]
+                done = True
+                break
+            seen = False
+            for hh in range(n_hist):
+                eq = True
+                for i in range(n_s):
+                    if hist[hh, i] != A_new[i]:
+                        eq = False
+                        break
+                if eq:
+                    seen = True
+                    break
+            if seen:
+                for i in range(n_s):
+                    A[i] = A[i] or A_new[i]
+                continue
+            for i in range(n_s):
+                hist[n_hist, i] = A_new[i]
+                A[i] = A_new[i]
+            n_hist += 1
+        if not done:
+            return NOT_CONVERGED, total
+    return OK, total
+
+
+@njit(cache=True, parallel=True)
 def contact_columns_nb(
     base_u: FloatArray,
     base_s: FloatArray,
@@ -47,139 +195,42 @@ def contact_columns_nb(
     G_U: FloatArray,
     G_ST: FloatArray,
     max_iter: int,
+    n_chunks: int,
 ) -> tuple[FloatArray, FloatArray, BoolArray, int, int]:
     """Exact contact state at the positions ``cols``.
 
-    ``base_u`` (n_u, m) / ``base_s`` (n_sen, m) K_g responses of the m positions; ``A_init``
-    (n_s, m) start sets. Returns (u (n_u, m), sensor rows (n_sen, m), converged sets (n_s, m),
-    status OK|NOT_CONVERGED|SINGULAR, total iterations)."""
-    n_u, m = base_u.shape
-    n_sen = base_s.shape[0]
+    Position-major arrays: ``base_u`` (m, n_u) / ``base_s`` (m, n_sen) K_g responses of the m
+    positions (row c = position c, contiguous: the iteration reads a whole position at a
+    time); ``A_init`` (m, n_s) start sets. The positions are split into ``n_chunks``
+    contiguous chunks run in parallel, each warm-starting along its own positions (the fixed
+    point does not depend on the start, and every output is computed from the converged set
+    alone, so the values do not depend on the split). Returns (u (m, n_u), sensor rows
+    (m, n_sen), converged sets (m, n_s), status OK|NOT_CONVERGED|SINGULAR, total iterations)."""
+    m, n_u = base_u.shape
+    n_sen = base_s.shape[1]
     n_s = k.shape[0]
-    n_j = kv.shape[0]
-    U = np.empty((n_u, m))
-    S = np.empty((n_sen, m))
-    A_out = np.empty((n_s, m), dtype=np.bool_)
-    A = np.empty(n_s, dtype=np.bool_)
-    A_new = np.empty(n_s, dtype=np.bool_)
-    hist = np.empty((max_iter, n_s), dtype=np.bool_)
-    ds = np.empty(n_u)
-    dc = np.empty(n_u)
-    D = np.empty(n_u, dtype=np.int64)
-    Dk = np.empty(n_u, dtype=np.int64)
-    y = np.empty(n_u)
-    u = np.empty(n_u)
-    total = 0
-    for c in range(m):
-        if c > 0 and cols[c] == cols[c - 1] + 1:
-            for i in range(n_s):
-                A[i] = A_out[i, c - 1]
-        else:
-            for i in range(n_s):
-                A[i] = A_init[i, c]
-        n_hist = 0
-        done = False
-        nk = 0
-        for _it in range(max_iter):
-            total += 1
-            nd = 0
-            nk = 0
-            for i in range(n_u):
-                if i < n_s:
-                    se = k[i] if A[i] else 0.0
-                    ce = k[i] * gap[i] if (A[i] and nl[i]) else 0.0
-                elif i < n_s + n_j:
-                    se = kv[i - n_s]
-                    ce = 0.0
-                else:
-                    se = kr[i - n_s - n_j]
-                    ce = 0.0
-                ds[i] = se - s_eff0[i]
-                dc[i] = ce - c_eff0[i]
-                if ds[i] != 0.0 or dc[i] != 0.0:
-                    D[nd] = i
-                    nd += 1
-                    if ds[i] != 0.0:
-                        Dk[nk] = i
-                        nk += 1
-            for i in range(n_u):
-                y[i] = base_u[i, c]
-            for q in range(nd):
-                j = D[q]
-                if dc[j] != 0.0:
-                    g = dc[j]
-                    for i in range(n_u):
-                        y[i] += G_U[j, i] * g
-            if nk > 0:
-                M = np.empty((nk, nk))
-                rhs = np.empty(nk)
-                for a in range(nk):
-                    ja = Dk[a]
-                    rhs[a] = y[ja]
-                    for b in range(nk):
-                        M[a, b] = G_U[ja, Dk[b]]
-                    M[a, a] += 1.0 / ds[ja]
-                z = np.linalg.solve(M, rhs)
-                if not np.all(np.isfinite(z)):
-                    return U, S, A_out, SINGULAR, total
-                for i in range(n_u):
-                    u[i] = y[i]
-                for a in range(nk):
-                    ja = Dk[a]
-                    za = z[a]
-                    for i in range(n_u):
-                        u[i] -= G_U[ja, i] * za
-            else:
-                z = np.zeros(0)
-                for i in range(n_u):
-                    u[i] = y[i]
-            same = True
-            for i in range(n_s):
-                A_new[i] = (not nl[i]) or (u[i] > gap[i])
-                if A_new[i] != A[i]:
-                    same = False
-            if same:
-                # sensor rows at the converged set
-                for r in range(n_sen):
-                    S[r, c] = base_s[r, c]
-                for q in range(nd):
-                    j = D[q]
-                    if dc[j] != 0.0:
-                        g = dc[j]
-                        for r in range(n_sen):
-                            S[r, c] += G_ST[j, r] * g
-                for a in range(nk):
-                    ja = Dk[a]
-                    za = z[a]
-                    for r in range(n_sen):
-                        S[r, c] -= G_ST[ja, r] * za
-                for i in range(n_u):
-                    U[i, c] = u[i]
-                for i in range(n_s):
-                    A_out[i, c] = A[i]
-                done = True
-                break
-            seen = False
-            for h in range(n_hist):
-                eq = True
-                for i in range(n_s):
-                    if hist[h, i] != A_new[i]:
-                        eq = False
-                        break
-                if eq:
-                    seen = True
-                    break
-            if seen:
-                for i in range(n_s):
-                    A[i] = A[i] or A_new[i]
-                continue
-            for i in range(n_s):
-                hist[n_hist, i] = A_new[i]
-                A[i] = A_new[i]
-            n_hist += 1
-        if not done:
-            return U, S, A_out, NOT_CONVERGED, total
-    return U, S, A_out, OK, total
+    U = np.empty((m, n_u))
+    S = np.empty((m, n_sen))
+    A_out = np.empty((m, n_s), dtype=np.bool_)
+    nc = max(1, min(n_chunks, m))
+    status = np.zeros(nc, dtype=np.int64)
+    iters = np.zeros(nc, dtype=np.int64)
+    for q in prange(nc):
+        c_lo = (q * m) // nc
+        c_hi = ((q + 1) * m) // nc
+        st, it = _contact_chunk_nb(
+            base_u, base_s, cols, A_init, k, gap, kv, kr, nl, s_eff0, c_eff0, G_U, G_ST, max_iter,
+            c_lo, c_hi, U, S, A_out,
+        )
+        status[q] = st
+        iters[q] = it
+    worst = OK
+    for q in range(nc):
+        if status[q] == SINGULAR:
+            worst = SINGULAR
+        elif status[q] == NOT_CONVERGED and worst == OK:
+            worst = NOT_CONVERGED
+    return U, S, A_out, worst, int(iters.sum())
 
 
 @njit(cache=True)

@@ -69,6 +69,9 @@ became (influence line) × (a load hump centred on the crop), the response peaks
 up to 0.56 m towards the crop centre, and the sensor-array speed estimate read 19 % high
 (decision S3-CALIB-1); with 1.5 m it reads 2-5 % high there and 0.2 % on the full site."""
 BoolArray = NDArray[np.bool_]
+CONTACT_CHUNKS = 2
+"""Contiguous chunks of positions the contact fix-up kernel runs in parallel (numba threads;
+2 = the cores of the target machine). The values do not depend on it."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -507,13 +510,14 @@ class QuasiStaticSurrogate:
         d = U_all[: self.n_s]
         act = self._contact(d, pert)
         bad = np.nonzero(np.any(act != Ag[:, None], axis=0))[0].astype(np.int64)
-        A_bad = np.zeros((self.n_s, 0), dtype=bool)
+        A_bad = np.zeros((0, self.n_s), dtype=bool)
         if bad.size:
+            totT = tot[:, bad].T  # position-major for the kernel
             Ub, Sb, A_bad, status, _ = contact_columns_nb(
-                np.ascontiguousarray(tot[: self.n_u, bad]),
-                np.ascontiguousarray(tot[self.n_u :, bad]),
+                np.ascontiguousarray(totT[:, : self.n_u]),
+                np.ascontiguousarray(totT[:, self.n_u :]),
                 bad,
-                np.ascontiguousarray(act[:, bad]),
+                np.ascontiguousarray(act[:, bad].T),
                 np.asarray(pert.k, dtype=np.float64),
                 np.asarray(pert.gap, dtype=np.float64),
                 np.asarray(pert.kv, dtype=np.float64),
@@ -524,13 +528,14 @@ class QuasiStaticSurrogate:
                 self.G_U,
                 self.G_ST,
                 60,
+                CONTACT_CHUNKS,
             )
             if status == 2:
                 raise SolverError("contact set made the static system singular (a bearer lost all support)")
             if status != 0:
                 raise SolverError("quasi-static contact iteration did not settle in 60 iterations")
-            U_all[:, bad] = Ub
-            S_all[:, bad] = Sb
+            U_all[:, bad] = Ub.T
+            S_all[:, bad] = Sb.T
         slot = {int(c): q for q, c in enumerate(bad)}
         d = U_all[: self.n_s]
         w = S_all - sg[:, None]
@@ -539,7 +544,7 @@ class QuasiStaticSurrogate:
         for c in set(int(v) for v in pk):
             q = slot.get(c)
             if q is not None:
-                D, s, _ = self._update(A_bad[:, q], pert)
+                D, s, _ = self._update(A_bad[q], pert)
                 Dsets[c] = (D, s)
         raw = w[np.arange(self.n_sen), pk]
         dpk = d[:, pk].T  # (n_sensor, n_s)
