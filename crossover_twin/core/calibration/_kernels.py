@@ -107,7 +107,6 @@ def _contact_chunk_nb(
                     g = dc[jq]
                     for i in range(n_u):
                         y[i] += G_U[jq, i] * g
-            z = np.zeros(0)
             if nk > 0:
                 M = np.empty((nk, nk))
                 rhs = np.empty(nk)
@@ -128,6 +127,7 @@ def _contact_chunk_nb(
                     for i in range(n_u):
                         u[i] -= G_U[ja, i] * za
             else:
+                z = np.zeros(0)
                 for i in range(n_u):
                     u[i] = y[i]
             same = True
