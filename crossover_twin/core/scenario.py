@@ -27,6 +27,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import signal
 
 from crossover_twin.core.calibration.forward import AxleTrain, QuasiStaticSurrogate
 from crossover_twin.core.layout import SiteLayout
@@ -275,14 +276,21 @@ def _dynamic_motion(truth: TrackModel, train: AxleTrain, dyn: DynamicTruth, lf: 
 
     model = build_train(consist_for(train, dyn.consist, lf))
     exc = site_excitation_for(truth, use_sandc=dyn.sandc)
-    rec = max(1, int(round(5e-4 / dyn.dt_s)))  # 2 kHz histories, as the quasi-static campaign
+    # every step recorded, then low-passed and decimated to the campaign's 2 kHz: the impact
+    # and sleeper-passing content reaches kHz, and plain sub-sampling of the steps folded it
+    # into the 2-40 Hz band the loggers' double integration amplifies (measured: every sensor
+    # of a cropped campaign flagged frequency_limit, Up bearers read 0.5-1.3 mm for ~0.1 mm)
     res = simulate_passage(truth, model, v, excitation=exc,
-                           options=PassageOptions(dt_s=dyn.dt_s, record_every=rec))
+                           options=PassageOptions(dt_s=dyn.dt_s, record_every=1))
     si = truth.seat_info
     col = {k: j for j, k in enumerate(res.seat_keys)}
     cols = [col[(str(si.line[i]), int(si.bearer[i]), str(si.side[i]))] for i in rows]
-    w = np.asarray(res.seat_displacement, dtype=np.float64)[:, cols] - res.static_seat[cols]
+    w = np.asarray(res.seat_displacement[:, cols], dtype=np.float64) - res.static_seat[cols]
     X = np.interp(res.t_track, res.t_wheel, res.x_front) - float(np.min(res.wheel_offset_m))
+    q = int(round(5e-4 / dyn.dt_s))
+    if q > 1:
+        w = signal.decimate(w, q, ftype="fir", axis=0, zero_phase=True)
+        X = X[::q]
     return np.asarray(X, dtype=np.float64), np.ascontiguousarray(w.T)
 
 
