@@ -573,3 +573,28 @@ def band_cho_solve_nb(cb: FloatArray, Y: FloatArray, block: int) -> None:
             d = 1.0 / cb[0, i]
             for j in range(w):
                 Y[i, j0 + j] = acc[j] * d
+
+
+@njit(cache=True, parallel=True)
+def gather_axpy_nb(out: FloatArray, rows: IntArray, src: IntArray, val: FloatArray, A: FloatArray) -> None:
+    """``out[rows[t], :] += val[t] · A[src[t], :]`` for every t, ``rows`` sorted ascending
+    (the triples of one output row are contiguous, so output rows run in parallel without
+    conflicts; each row receives its terms in the given order)."""
+    nt = rows.size
+    if nt == 0:
+        return
+    # start of each run of equal output rows
+    starts = [0]
+    for t in range(1, nt):
+        if rows[t] != rows[t - 1]:
+            starts.append(t)
+    starts.append(nt)
+    st = np.asarray(starts)
+    ncol = A.shape[1]
+    for q in prange(st.size - 1):
+        r = rows[st[q]]
+        for t in range(st[q], st[q + 1]):
+            a = val[t]
+            s_ = src[t]
+            for j in range(ncol):
+                out[r, j] += a * A[s_, j]

@@ -51,6 +51,7 @@ from crossover_twin.core.calibration._kernels import (
     chain_peaks_nb,
     chain_rows_nb,
     contact_columns_nb,
+    gather_axpy_nb,
 )
 from crossover_twin.core.processing.deflection import datum_from_cdf
 from crossover_twin.core.processing.filters import bandpass_sos, bandpass_zero_phase
@@ -190,7 +191,11 @@ class BandedSPD:
         parallel block kernel :func:`~crossover_twin.core.calibration._kernels.band_cho_solve_nb`.
         Staying in the permuted order saves scattering the (n, m) result back; callers permute
         their sparse operators instead (``op[:, perm]``)."""
-        Y = np.ascontiguousarray(sp.csr_matrix(Rt)[:, self.perm].T.toarray(), dtype=np.float64)
+        iperm = np.empty_like(self.perm)
+        iperm[self.perm] = np.arange(self.n)
+        R = sp.coo_matrix(Rt)
+        Y = np.zeros((self.n, R.shape[0]))
+        np.add.at(Y, (iperm[R.col], R.row), R.data)
         band_cho_solve_nb(self._c, Y, 64)
         return Y
 
@@ -284,7 +289,8 @@ class QuasiStaticSurrogate:
         self.perm = perm
         Wp = self.fact.solve_rows_permuted(sp.vstack([U, sp.csr_matrix(model.seat[self.rows])]))
         self.Wp = Wp
-        G = np.asarray((U[:, perm] @ Wp).T, dtype=np.float64)  # (n_u + n_sen, n_u)
+        G = np.ascontiguousarray((U[:, perm] @ Wp).T, dtype=np.float64)  # (n_u + n_sen, n_u)
+        self.G_all = G  # (n_u + n_sen, n_u): [G_U; G_S]
         self.G_U = np.ascontiguousarray(G[: self.n_u])
         self.G_S = np.ascontiguousarray(G[self.n_u :])
         self.G_ST = np.ascontiguousarray(self.G_S.T)  # (n_u, n_sen) for the contact kernel
@@ -297,6 +303,7 @@ class QuasiStaticSurrogate:
             np.where(self.active_g & self.nl, self.k0 * self.gap0, 0.0), np.zeros(2 * self.n_j)
         ]
         self._grid: dict[str, tuple[float, int, FloatArray]] = {}
+        self._inflT: dict[str, FloatArray] = {}
         for name in self.rail_names:
             self._grid[name] = self._influence(name)
 
@@ -354,8 +361,9 @@ class QuasiStaticSurrogate:
         F = sp.csr_matrix(
             (N.ravel(), (iperm[dofs.ravel()], np.repeat(np.arange(n), 4))), shape=(self.model.n_dof, n)
         )
-        infl = np.asarray((F.T @ self.Wp).T, dtype=np.float64)  # (n_u + n_sen, n)
-        return x0, n, infl
+        inflT = np.ascontiguousarray(F.T @ self.Wp, dtype=np.float64)  # (n, n_u + n_sen)
+        self._inflT[rail] = inflT
+        return x0, n, inflT.T
 
     # -- contact and Woodbury --------------------------------------------------------------------
     def _update(self, A: BoolArray, pert: Perturbation) -> tuple[IntArray, FloatArray, FloatArray]:
@@ -425,19 +433,22 @@ class QuasiStaticSurrogate:
         load_field: Callable[[FloatArray], FloatArray] | None,
         line: str | None = None,
     ) -> FloatArray:
-        """K_g responses [update rows; sensors] (n_u + n_sen, n_X) to gravity + the train at
-        every front-axle position X (a sum of shifted influence lines; independent of the
-        perturbation, so cached per train by :meth:`sweep`)."""
+        """K_g responses, POSITION-major (n_X, n_u + n_sen): row c = [update rows; sensors] at
+        front-axle position X[c] under gravity + the train (a sum of shifted influence lines;
+        independent of the perturbation, so cached per train by :meth:`sweep`). The sum runs in
+        :func:`~crossover_twin.core.calibration._kernels.gather_axpy_nb` (contiguous rows)."""
         offs = np.asarray(train.offsets)
         nX = X.size
-        tot = np.zeros((self.n_u + self.n_sen, nX))
+        totT = np.empty((nX, self.n_u + self.n_sen))
+        totT[:] = self.base_g[None, :]
         cols = np.arange(nX)
         line = line or self.line
         rails = self.rail_names if line == self.line else self.running_rails(line)
         rm_lo = {n: self.model.rails[n].x_min for n in rails}
         rm_hi = {n: self.model.rails[n].x_max for n in rails}
         for name in rails:
-            gx0, gn, infl = self._grid_of(name)
+            gx0, gn, _ = self._grid_of(name)
+            inflT = self._inflT[name]
             rr: list[IntArray] = []
             cc: list[IntArray] = []
             vv: list[FloatArray] = []
@@ -458,10 +469,40 @@ class QuasiStaticSurrogate:
                 if load_field is not None and (side_only is None or name == f"{line}_{side_only}"):
                     fac = fac * np.asarray(load_field(xw), dtype=np.float64)
                 vv += [0.5 * P * fac * (1.0 - fr[ok]), 0.5 * P * fac * fr[ok]]
-            T = sp.csc_matrix((np.concatenate(vv), (np.concatenate(rr), np.concatenate(cc))), shape=(gn, nX))
-            tot += np.asarray((T.T @ infl.T).T)
-        tot += self.base_g[:, None]
-        return tot
+            r_all = np.concatenate(rr)
+            c_all = np.concatenate(cc)
+            v_all = np.concatenate(vv)
+            order = np.argsort(c_all, kind="stable")
+            gather_axpy_nb(
+                totT,
+                np.ascontiguousarray(c_all[order]),
+                np.ascontiguousarray(r_all[order]),
+                np.ascontiguousarray(v_all[order]),
+                inflT,
+            )
+        return totT
+
+    def _solve_D_T(
+        self, baseT: FloatArray, D: IntArray, s: FloatArray, c: FloatArray
+    ) -> FloatArray:
+        """:meth:`_solve_D` for position-major responses ``baseT`` (m, n_u + n_sen): the
+        responses of every position under the one Woodbury set D (a new array)."""
+        if D.size == 0:
+            return np.array(baseT)
+        yT = baseT + (self.G_all[:, D] @ c)[None, :]
+        nz = s != 0.0
+        Dk, sk = D[nz], s[nz]
+        if Dk.size == 0:
+            return np.asarray(yT)
+        M = np.diag(1.0 / sk) + self.G_U[np.ix_(Dk, Dk)]
+        try:
+            Z = np.linalg.solve(M, yT[:, Dk].T)  # (nk, m)
+        except np.linalg.LinAlgError:
+            raise SolverError(
+                "contact set made the static system singular (a bearer lost all support)"
+            ) from None
+        yT -= Z.T @ self.G_all[:, Dk].T
+        return np.asarray(yT)
 
     # -- one train -----------------------------------------------------------------------------
     def sweep(
@@ -495,29 +536,28 @@ class QuasiStaticSurrogate:
             key = (train.offsets, train.axle_loads) + (() if line == self.line else (line,))
         cached = self._tot.get(key) if key is not None else None
         if cached is not None:
-            tot = cached[1]
+            totT = cached[1]
         else:
-            tot = self._loaded(train, X, load_field, line)
+            totT = self._loaded(train, X, load_field, line)
             if key is not None:
                 if len(self._tot) >= 4:
                     self._tot.pop(next(iter(self._tot)))
-                self._tot[key] = (X, tot)
+                self._tot[key] = (X, totT)
         # all positions with the gravity contact set Ag (one block Woodbury), then fix-ups
         Dg, s_g, c_g = self._update(Ag, pert)
-        U_all, S_all = self._solve_D(tot, Dg, s_g, c_g)
-        if Dg.size == 0:  # views of the cached responses: copy before the fix-ups write
-            U_all, S_all = U_all.copy(), S_all.copy()
-        d = U_all[: self.n_s]
-        act = self._contact(d, pert)
-        bad = np.nonzero(np.any(act != Ag[:, None], axis=0))[0].astype(np.int64)
+        RT = self._solve_D_T(totT, Dg, s_g, c_g)  # (n_X, n_u + n_sen), a new array
+        d = RT[:, : self.n_s]
+        nl = self.nl[None, :]
+        act = ~nl | (d > pert.gap[None, :])
+        bad = np.nonzero(np.any(act != Ag[None, :], axis=1))[0].astype(np.int64)
         A_bad = np.zeros((0, self.n_s), dtype=bool)
         if bad.size:
-            totT = tot[:, bad].T  # position-major for the kernel
+            tb = totT[bad]
             Ub, Sb, A_bad, status, _ = contact_columns_nb(
-                np.ascontiguousarray(totT[:, : self.n_u]),
-                np.ascontiguousarray(totT[:, self.n_u :]),
+                np.ascontiguousarray(tb[:, : self.n_u]),
+                np.ascontiguousarray(tb[:, self.n_u :]),
                 bad,
-                np.ascontiguousarray(act[:, bad].T),
+                np.ascontiguousarray(act[bad]),
                 np.asarray(pert.k, dtype=np.float64),
                 np.asarray(pert.gap, dtype=np.float64),
                 np.asarray(pert.kv, dtype=np.float64),
@@ -534,11 +574,11 @@ class QuasiStaticSurrogate:
                 raise SolverError("contact set made the static system singular (a bearer lost all support)")
             if status != 0:
                 raise SolverError("quasi-static contact iteration did not settle in 60 iterations")
-            U_all[:, bad] = Ub.T
-            S_all[:, bad] = Sb.T
+            RT[bad, : self.n_u] = Ub
+            RT[bad, self.n_u :] = Sb
         slot = {int(c): q for q, c in enumerate(bad)}
-        d = U_all[: self.n_s]
-        w = S_all - sg[:, None]
+        d = RT[:, : self.n_s]
+        w = np.ascontiguousarray((RT[:, self.n_u :] - sg[None, :]).T)  # (n_sensor, n_X)
         pk = np.argmax(w, axis=1)
         Dsets: dict[int, tuple[IntArray, FloatArray]] = {}
         for c in set(int(v) for v in pk):
@@ -547,14 +587,14 @@ class QuasiStaticSurrogate:
                 D, s, _ = self._update(A_bad[q], pert)
                 Dsets[c] = (D, s)
         raw = w[np.arange(self.n_sen), pk]
-        dpk = d[:, pk].T  # (n_sensor, n_s)
+        dpk = d[pk]  # (n_sensor, n_s)
         act_pk = ~self.nl[None, :] | (dpk > pert.gap[None, :])
         phi = np.where(act_pk, np.where(self.nl[None, :], dpk - pert.gap[None, :], dpk), 0.0)
         dg = ug[: self.n_s]
         phi_g = np.where(Ag, np.where(self.nl, dg - pert.gap, dg), 0.0)
         default = (Dg, s_g)
         Dp = [Dsets.get(int(c), default) for c in pk]
-        lift = np.min(d - dg[:, None], axis=1) if keep_lift else np.zeros(0)
+        lift = np.min(d, axis=0) - dg if keep_lift else np.zeros(0)
         return Sweep(
             train,
             np.asarray(X, dtype=np.float64),

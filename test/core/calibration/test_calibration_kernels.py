@@ -33,11 +33,11 @@ def test_contact_kernel_equals_python_active_set(crossing: TrackModel) -> None:
     sw = sur.sweep(TRAIN, pert)
     assert sw.n_changed > 20  # the fix-up kernel really ran
     ug, sg, Ag = sur._active_set(sur.base_g, pert, sur._contact(sur.base_g[: sur.n_s], pert))
-    tot = sur._tot[(TRAIN.offsets, TRAIN.axle_loads)][1]
+    totT = sur._tot[(TRAIN.offsets, TRAIN.axle_loads)][1]  # position-major (n_X, n_u + n_sen)
     worst = 0.0
     for col in range(0, sw.X.size, 7):
-        d0 = sur._solve_D(tot[:, col], *sur._update(Ag, pert))[0][: sur.n_s]
-        _, sv, _ = sur._active_set(tot[:, col], pert, sur._contact(d0, pert))
+        d0 = sur._solve_D(totT[col], *sur._update(Ag, pert))[0][: sur.n_s]
+        _, sv, _ = sur._active_set(totT[col], pert, sur._contact(d0, pert))
         worst = max(worst, float(np.max(np.abs((sv - sg) - sw.w[:, col]))))
     assert worst < 1e-12 * max(float(np.abs(sw.w).max()), 1e-3), worst
 
