@@ -106,6 +106,16 @@ SPECS: tuple[FindingSpec, ...] = (
                "as the thesis does closes about a fifth of the gap (ch6-requests R1)"),
     ),
     FindingSpec(
+        "Pinned joints: the nose bearer's 6ft side changes more",
+        "a pinned joint changes mainly the 6ft side (§6.4.1)",
+        "location",
+    ),
+    FindingSpec(
+        "Jointed bearers: mean peak displacement, 6ft minus cess",
+        "on the jointed bearers the 6ft side deflects less than the cess side (§6.1, Fig. 6.5)",
+        "location",
+    ),
+    FindingSpec(
         "USPs: mean ballast force, closure panel",
         "USPs lower the closure-panel ballast force (§6.2)",
         "change",

@@ -771,6 +771,26 @@ def thesis_ch6(consist: str = "mark4", dt: float = 1e-4, x_end: float | None = N
                   f"largest-force joint {bmax_f}: {cf[bmax_f] / cf_s[bmax_f]:.2f}×"),
         )
     )
+    # (c'') thesis §6.1 (Fig. 6.5): "for the bearers connecting both tracks, overall the 6ft side
+    # deflects less than the cess side"
+    jointed = [b for b in joints if lay.has_bearer("down", b)]
+    m_c = _mean_peak(base, base.seat_peak, range(min(jointed), max(jointed) + 1), "cess")
+    m_6 = _mean_peak(base, base.seat_peak, range(min(jointed), max(jointed) + 1), "6ft")
+    n_less = sum(base.seat_peak("down", b, "6ft") < base.seat_peak("down", b, "cess") for b in jointed)
+    out.append(
+        Check(
+            AREA,
+            "Jointed bearers: mean peak displacement, 6ft minus cess",
+            "thesis §6.1 (Fig. 6.5): the 6ft side deflects less overall",
+            "< 0",
+            round((m_6 - m_c) * 1e3, 3),
+            "mm",
+            "direction: 6ft below cess",
+            m_6 < m_c,
+            note=f"bearers {min(jointed)}–{max(jointed)}: cess {m_c * 1e3:.3f} mm, 6ft {m_6 * 1e3:.3f} mm; "
+                 f"6ft below cess on {n_less} of {len(jointed)}",
+        )
+    )
     # (d) 3 mm void under the 6ft of 45, 47, 48, 49
     void = DegradationState(voids=tuple(Void("down", b, "6ft", 3e-3) for b in (45, 47, 48, 49)))
     rv = _site_run(consist, void, dt, x_end)
@@ -832,6 +852,20 @@ def thesis_ch6(consist: str = "mark4", dt: float = 1e-4, x_end: float | None = N
             "%",
             "tens of % up (10–60 %)",
             0.10 <= dp / d0 - 1 <= 0.60,
+        )
+    )
+    c0 = base.seat_peak("down", nose_b, "cess")
+    cp = rp.seat_peak("down", nose_b, "cess")
+    out.append(
+        Check(
+            AREA,
+            "Pinned joints: the nose bearer's 6ft side changes more than its cess side",
+            "thesis §6.4.1: the major difference is on the 6ft side",
+            "|Δ6ft| > |Δcess|",
+            f"Δ6ft {100 * (dp / d0 - 1):+.1f} %, Δcess {100 * (cp / c0 - 1):+.1f} %",
+            "-",
+            "direction",
+            abs(dp - d0) > abs(cp - c0),
         )
     )
     # (f) USPs lower the ballast forces
@@ -933,10 +967,12 @@ def convergence(dts: tuple[float, ...] = (2e-4, 1e-4, 5e-5)) -> list[Check]:
     ]
 
 
-@case(AREA, "Idle-rail mesh: 1 el/span on the rails no wheel runs on vs 2 (default site)")
+@case(AREA, "Idle-rail mesh: 1 el/span on the Up rails (no Down wheel runs on them) vs 2 (default site)")
 def idle_rail_mesh(consist: str = "manchester", x_end: float | None = None) -> list[Check]:
-    """Default-site passage (S&C, 50 m/s, dt 0.1 ms) on the passage mesh (Up and diverging
-    rails at ``IDLE`` el/span) against the same passage with every rail at ``EPS``. Tolerances
+    """Default-site passage (S&C, 50 m/s, dt 0.1 ms) on the passage mesh (the Up rails at
+    ``IDLE`` el/span; the diverging rails stay at ``EPS`` since session 4: coarsening them too
+    moved the joint-43 torque by 3.9 % of the largest joint on the session-4 site) against the
+    same passage with every rail at ``EPS``. Tolerances
     are the issue's convergence criteria (displacement 1 %, contact force 3 %); the connection
     peaks per joint are held to 3 % of the largest joint value (no criterion in the issue)."""
     lay = _layout("default")
