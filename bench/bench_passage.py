@@ -215,8 +215,8 @@ def run(quick: bool = False) -> list[dict]:
         {
             "name": "passage_default_manchester_50",
             "what": f"default crossover, manchester, 50 m/s, dt {opt.dt_s * 1e3:g} ms, "
-            f"{opt.elements_per_span} el/span on the running rails, {opt.idle_elements_per_span} on the "
-            f"others, window {opt.margin_m:g} m, long-bearer chains ≤ "
+            f"{opt.elements_per_span} el/span on the Down and diverging rails, "
+            f"{opt.idle_elements_per_span} on the Up rails, window {opt.margin_m:g} m, long-bearer chains ≤ "
             f"{track.params['bearer_max_segment']:g} m with {opt.bearer_support} trackbed support",
             "ours_s": wall,
             "baseline": "real time (simulated duration)",

@@ -102,11 +102,12 @@ class PassageOptions:
     track with it). Convergence study (docs/decisions.md): 2 is within 0.1 % of 4; 1 is within
     0.2 % (displacement) / 1.8 % (nose contact force) of 2 at no real saving in time."""
     idle_elements_per_span: int = 1
-    """Rail elements per span on the rails no Down wheel runs on (Up and diverging rails) [-]
-    (:func:`passage_track` builds the track with it; session 3). Default-site passage against
-    2 everywhere: peaks within 0.02 % (displacement, contact force), connection force/torque
-    per joint within 1.5 % of the largest; 15 % fewer window DOF (validation case
-    ``idle_rail_mesh``)."""
+    """Rail elements per span on the Up running rails (no Down wheel runs on them) [-]
+    (:func:`passage_track` builds the track with it; session 3; the diverging rails keep
+    ``elements_per_span`` since session 4). Default-site passage against 2 everywhere (site of
+    session 4): peaks within 0.02 % (displacement, contact force), connection force/torque per
+    joint within 1.1 / 1.0 % of the largest; 8 % fewer window DOF (validation case
+    ``idle_rail_mesh``; with the diverging rails coarse too: 3.9 % torque at joint 43)."""
     bearer_support: str = "gauss"
     """How the semi-flexible long bearers carry trackbed and mass in the passage mesh
     (:func:`passage_track` builds the track with it; ``build_track(bearer_support=)``):
@@ -218,9 +219,9 @@ class PassageResult:
 def passage_track(layout: SiteLayout, options: PassageOptions | None = None,
                   **build_kwargs: Any) -> TrackModel:
     """The track a Down passage is meant to run on: ``build_track`` with the mesh of
-    ``options`` (``elements_per_span`` on the Down running rails, ``idle_elements_per_span``
-    on the others, ``bearer_support`` on the long-bearer chains). Other keyword arguments go
-    to ``build_track``."""
+    ``options`` (``elements_per_span`` on the Down running rails and the diverging rails,
+    ``idle_elements_per_span`` on the Up rails, ``bearer_support`` on the long-bearer
+    chains). Other keyword arguments go to ``build_track``."""
     from crossover_twin.core.track.assembly import build_track
 
     opt = options or PassageOptions()

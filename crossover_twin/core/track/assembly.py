@@ -150,9 +150,12 @@ def build_track(
     """Mesh and assemble ``layout``. Keyword arguments override the layout's parameters.
 
     Mesh options (default: the layout's values, i.e. unchanged):
-    ``idle_elements_per_span`` — rail elements per span on the rails no Down wheel runs on
-    (every rail except :attr:`TrackModel.running_rails`: the Up and diverging rails), e.g. 1;
-    only for passages of Down trains (an Up train would run on a coarse rail).
+    ``idle_elements_per_span`` — rail elements per span on the running rails of the other
+    line (the Up rails: running, but not :attr:`TrackModel.running_rails`), e.g. 1; only for
+    passages of Down trains (an Up train would run on a coarse rail). The non-running rails
+    (the diverging rails of the S&C, next to the Down rails near the nose) keep
+    ``elements_per_span``: coarsening them too moved the joint-43 torque by 3.9 % of the
+    largest joint on the site of session 4 (1.0 % with the Up rails alone; S4-PERF).
     ``bearer_max_segment`` [m] — largest segment of a semi-flexible bearer's node chain, e.g.
     0.753 (half the track base: the thesis' own rule, §4.4, 9–10 bodies per bearer).
     ``bearer_support`` — how a semi-flexible bearer chain carries its trackbed and mass:
@@ -223,7 +226,9 @@ def build_track(
         xl = [sx[0]]
         yl = [sy[0]]
         node_of_seat = [(0, seats[0][1], float(sy[0]))]
-        ne = n_el if r.name in running_names else n_el_idle
+        # idle mesh: only the other line's running rails (the Up rails); the S&C's
+        # non-running (diverging) rails keep the full mesh (session 4, see build_track)
+        ne = n_el_idle if (r.running and r.name not in running_names) else n_el
         for i in range(len(seats) - 1):
             t = np.arange(1, ne + 1) / ne
             xl.extend(list(sx[i] + (sx[i + 1] - sx[i]) * t))

@@ -20,13 +20,16 @@ def layout():
 def test_idle_rails_coarse_running_rails_unchanged(layout) -> None:
     ref = build_track(layout, elements_per_span=2)
     idle = build_track(layout, elements_per_span=2, idle_elements_per_span=1)
+    running = {rs.name: rs.running for rs in layout.rails}
+    assert any(running[n] for n in ref.rails if n not in DOWN_RUNNING_RAILS)  # the Up rails
+    assert any(not running[n] for n in ref.rails)  # the diverging rails
     for name, r in ref.rails.items():
         n_span = r.x.size - 1
-        if name in DOWN_RUNNING_RAILS:
-            # same nodes on the rails a Down wheel runs on
+        if name in DOWN_RUNNING_RAILS or not running[name]:
+            # same nodes on the rails a Down wheel runs on and on the diverging rails
             np.testing.assert_array_equal(idle.rails[name].x, r.x)
         else:
-            # every other node of the 2 el/span mesh: the bearer seats only
+            # Up rails: every other node of the 2 el/span mesh, the bearer seats only
             assert idle.rails[name].x.size - 1 == n_span // 2
             np.testing.assert_allclose(idle.rails[name].x, r.x[::2])
     assert idle.n_dof < ref.n_dof
