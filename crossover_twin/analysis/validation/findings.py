@@ -133,8 +133,9 @@ SPECS: tuple[FindingSpec, ...] = (
         "40 vs 20 kN/mm/se at bearer 47",
         "stiffer trackbed raises the composite stiffness at the nose (§6.1)",
         "change",
-        cause=("insensitive to the collar position and to the middle-trackbed split; not modelled: "
-               "check rails (§6.1: 41–49 cess), the crossing sits on one pad per bearer"),
+        cause=("cause not found: insensitive to the collar position and to the middle-trackbed "
+               "split; it falls with more compliance above the trackbed (softer pads, semi-flexible "
+               "bearers), so the thesis' nose must be relatively softer there than ours"),
     ),
     FindingSpec(
         "40 vs 20 kN/mm/se at bearer 13",
