@@ -186,8 +186,7 @@ def degradation_to_msg(state: dg.DegradationState, revision: int, source: str | 
     m.trackbed = [TrackbedEntry(line=t.line, bearer=int(t.bearer), side=t.side, k_n_per_m=float(t.k))
                   for t in state.trackbed]
     m.usp = [UspEntry(line=u.line, bearer=int(u.bearer), type=u.type) for u in state.usp]
-    m.welds = [WeldEntry(line=w.line, rail=w.rail, x_m=float(w.x), depth_m=float(w.depth),
-                         length_m=float(w.length)) for w in state.welds]
+    m.welds = [_weld_entry(w) for w in state.welds]
     return m
 
 
@@ -208,8 +207,7 @@ def degradation_from_msg(m: Any) -> tuple[dg.DegradationState, int]:
         trackbed=tuple(dg.TrackbedStiffness(t.line, int(t.bearer), t.side, float(t.k_n_per_m))
                        for t in m.trackbed),
         usp=tuple(dg.UspState(u.line, int(u.bearer), u.type) for u in m.usp),
-        welds=tuple(dg.WeldDip(w.line, w.rail, float(w.x_m), float(w.depth_m), float(w.length_m))
-                    for w in m.welds),
+        welds=welds_from_msg(m.welds),
         source=str(m.source) or None,
     )
     return state, int(m.revision)
@@ -220,8 +218,21 @@ def degradation_from_msg(m: Any) -> tuple[dg.DegradationState, int]:
 # ----------------------------------------------------------------------------------------------
 
 
-def track_state_to_msg(st: SeatStiffness, revision: int, stamp_ns: int | None = None) -> TrackState:
+def _weld_entry(w: dg.WeldDip) -> WeldEntry:
+    return WeldEntry(line=w.line, rail=w.rail, x_m=float(w.x), depth_m=float(w.depth),
+                     length_m=float(w.length))
+
+
+def welds_from_msg(entries: Any) -> tuple[dg.WeldDip, ...]:
+    """WeldEntry[] (of a DegradationState or a TrackState) -> WeldDips."""
+    return tuple(dg.WeldDip(w.line, w.rail, float(w.x_m), float(w.depth_m), float(w.length_m))
+                 for w in entries)
+
+
+def track_state_to_msg(st: SeatStiffness, revision: int, stamp_ns: int | None = None,
+                       welds: tuple[dg.WeldDip, ...] = ()) -> TrackState:
     m = TrackState()
+    m.welds = [_weld_entry(w) for w in welds]
     m.header.stamp = _now(stamp_ns)
     m.header.frame_id = FRAME_ID
     m.degradation_revision = int(revision)

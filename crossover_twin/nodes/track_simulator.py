@@ -223,7 +223,8 @@ class TrackSimulator(Node):
     def publish_track_state(self) -> None:
         t0 = time.perf_counter()
         st = self.track_side(CosimOptions().dt_s).composite_stiffness()
-        self.pub_state.publish(cv.track_state_to_msg(st, self.revision))
+        welds = self.state.welds if self.state is not None else ()
+        self.pub_state.publish(cv.track_state_to_msg(st, self.revision, welds=welds))
         self.get_logger().info(f"track_state: revision {self.revision}, {st.k.size} seats "
                                f"({time.perf_counter() - t0:.2f} s)")
 

@@ -65,6 +65,7 @@ import yaml
 from crossover_twin_msgs.msg import RailDeflection, TrackState, TrainPassage, WheelRailForces
 from rclpy.node import Node
 
+from crossover_twin.core import degradation as dg
 from crossover_twin.core.excitation import Excitation
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.solver.cosim import (
@@ -87,19 +88,32 @@ from crossover_twin.nodes.graph import LaunchGate, spin_node
 from crossover_twin.nodes.track_simulator import default_state_file, read_state_doc
 
 
-def site_inputs(site: str, crop: tuple[float, float] = (0.0, 0.0),
-                sandc: bool = True) -> tuple[SiteLayout, Excitation]:
+def site_inputs(site: str, crop: tuple[float, float] = (0.0, 0.0), sandc: bool = True,
+                welds: tuple[dg.WeldDip, ...] = ()) -> tuple[SiteLayout, Excitation]:
     """(layout, excitation) of the vehicle side for ``site`` cropped to ``crop`` (x1 <= x0: all):
     the layout whose running-rail sections the equivalent track takes, and the wheels'
-    excitation — the S&C trajectories of the site when ``sandc`` (exactly
-    :func:`~crossover_twin.core.solver.passage.site_excitation_for` of the undegraded site, as
-    the fused passage and ``cosimulate`` use), else none (zeros)."""
+    excitation — the S&C trajectories of the site when ``sandc`` plus the Down-line ``welds``
+    (exactly :func:`~crossover_twin.core.solver.passage.site_excitation_for` of the site with
+    those weld dips, as the fused passage and ``cosimulate`` use)."""
     from crossover_twin.core.solver.passage import site_excitation_for
     from crossover_twin.core.track.assembly import build_track
     from crossover_twin.nodes.track_simulator import site_layout
 
     layout = site_layout(site, *crop)
-    return layout, site_excitation_for(build_track(layout), use_sandc=sandc)
+    track = build_track(layout)
+    if welds:
+        track = track.with_degradation(dg.DegradationState(welds=tuple(welds)))
+    return layout, site_excitation_for(track, use_sandc=sandc)
+
+
+def weld_excitation(x_min: float, x_max: float, welds: tuple[dg.WeldDip, ...]) -> Excitation | None:
+    """The Down-line weld dips alone over [x_min, x_max] (m), for a vehicle side without a site;
+    None when there is none."""
+    from crossover_twin.core.excitation import site_excitation
+
+    rows = tuple((0 if w.rail == "cess" else 1, float(w.x), float(w.depth), float(w.length))
+                 for w in welds if w.line == "down")
+    return site_excitation(x_min - 1.0, x_max + 1.0, welds=rows) if rows else None
 
 
 @dataclass
@@ -143,6 +157,8 @@ class VehicleContact(Node):
         self.layout: SiteLayout | None = None
         self.excitation: Excitation | None = None
         self._site_loaded = False
+        self.welds: tuple[dg.WeldDip, ...] = ()  # of the latest TrackState (its degradation)
+        self._x_range = (0.0, 0.0)  # seats of the latest TrackState [m]
         self.vehicles_file = str(self.get_parameter("vehicles_file").value or "") or None
         self.answer_timeout_s = float(self.get_parameter("answer_timeout_s").value)
         if not (math.isfinite(self.answer_timeout_s) and 0.0 <= self.answer_timeout_s <= 3600.0):
@@ -227,6 +243,10 @@ class VehicleContact(Node):
             self.get_logger().error(f"track_state dropped: {exc}")
             return
         self.equivalent, self.eq_model, self.revision = eq, None, rev
+        welds = cv.welds_from_msg(msg.welds)
+        if welds != self.welds or not self._site_loaded:
+            self.welds, self._site_loaded = welds, False  # the excitation is rebuilt with them
+            self._x_range = (float(np.min(st.x)), float(np.max(st.x))) if st.x.size else (0.0, 0.0)
         self.get_logger().info(f"track_state revision {rev}: {st.k.size} seats")
         self._next()
 
@@ -294,14 +314,22 @@ class VehicleContact(Node):
         return self._trains[consist]
 
     def _load_site(self) -> None:
-        """The site's layout (rail sections of the equivalent) and S&C excitation, once."""
-        if self._site_loaded or not self.site:
+        """The site's layout (rail sections of the equivalent) and the wheels' excitation (S&C
+        trajectories and the weld dips of the latest TrackState), rebuilt when the welds change."""
+        if self._site_loaded:
             return
-        self.layout, self.excitation = site_inputs(self.site, self.crop, self.sandc)
         self._site_loaded = True
+        n_welds = sum(w.line == "down" for w in self.welds)
+        if not self.site:
+            self.excitation = weld_excitation(*self._x_range, self.welds)
+            if n_welds:
+                self.get_logger().info(f"excitation: {n_welds} Down weld dip(s) of the track state")
+            return
+        self.layout, self.excitation = site_inputs(self.site, self.crop, self.sandc, self.welds)
         feats = [f for f in ("switch_toe", "nose") if self.layout.feature(f) is not None]
         self.get_logger().info(f"site {self.site!r}: equivalent from the site (detail {self.detail}); "
-                               f"S&C excitation {'on' if self.sandc else 'off'} (features {feats})")
+                               f"S&C excitation {'on' if self.sandc else 'off'} (features {feats}); "
+                               f"{n_welds} Down weld dip(s) of the track state")
 
     def _publish(self, a: _Active, forces: MovingForces) -> None:
         v = a.vehicle

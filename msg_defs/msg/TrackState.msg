@@ -13,3 +13,7 @@ float64[] lateral_offset_m       # lateral offset y of the seat [m], + towards t
 float64[] k_composite_n_per_m    # composite stiffness [N/m] (e.g. 6.0e7 = 60 kN/mm)
 float64[] rail_displacement_m    # static rail displacement under 100 kN [m], + down (e.g. 1.6e-3)
 float64[] bearer_displacement_m  # static bearer displacement under 100 kN [m], + down (e.g. 1.1e-3)
+
+# Weld dips of the degradation state it was built from: the wheels' excitation on the vehicle
+# side (vehicle_contact adds them to the S&C trajectories, as the fused passage does).
+WeldEntry[] welds

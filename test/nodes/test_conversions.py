@@ -42,6 +42,9 @@ def test_track_state_round_trip_keeps_inf() -> None:
     for f in ("x", "y", "k", "rail", "bearer_disp"):
         np.testing.assert_array_equal(getattr(back, f), getattr(st, f))
     assert list(back.side) == list(st.side) and list(back.bearer) == list(st.bearer)
+    assert cv.welds_from_msg(m.welds) == ()
+    welds = (dg.WeldDip("down", "6ft", 17.5, 0.5e-3, 1.0), dg.WeldDip("up", "cess", 40.0, 0.3e-3, 0.8))
+    assert cv.welds_from_msg(cv.track_state_to_msg(st, revision=4, welds=welds).welds) == welds
 
 
 def _forces(ns: int = 50, nw: int = 4) -> MovingForces:

@@ -256,3 +256,59 @@ def test_live_loop_over_the_crossing_with_sandc_agrees_with_fused(
             assert abs(peak_p / peak_p_ref - 1.0) < 0.05, (peak_p, peak_p_ref)
         finally:
             site.close()
+
+
+def test_live_loop_carries_the_weld_dips_of_the_degradation(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A weld dip of track_simulator's degradation reaches vehicle_contact through the TrackState
+    and excites the wheels there as in the fused passage of the degraded track: peak contact
+    force within 5 % of the fused one, and well above the fused passage without the weld."""
+    from crossover_twin.core import degradation as dg
+    from crossover_twin.core.solver.cosim import CosimOptions, TrackSide, VehicleSide
+    from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
+    from crossover_twin.core.track.assembly import build_track
+    from crossover_twin.core.vehicle import build_train
+    from crossover_twin.io.vehicles import get_consist
+    from crossover_twin.nodes.track_simulator import site_layout
+
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+    deg = tmp_path / "weld.yaml"
+    deg.write_text("welds: [{line: down, rail: cess, x_m: 12.0, depth_mm: 1.0, length_m: 1.0}]\n",
+                   encoding="utf-8")
+    params = tmp_path / "twin.yaml"
+    params.write_text(
+        "/track_simulator:\n  ros__parameters:\n    site: plain\n"
+        f"    initial_degradation: {deg}\n    state_file: none\n"
+        "/vehicle_contact:\n  ros__parameters:\n    site: plain\n    state_file: none\n"
+        f"    dt_s: {DT}\n    tolerance: 0.01\n    max_iterations: 6\n",
+        encoding="utf-8")
+    domain = pick_domain()
+    env = ros_env(domain)
+    with processes() as procs:
+        procs.append(node_proc("track_simulator", params, env))
+        procs.append(node_proc("vehicle_contact", params, env))
+        base = build_track(site_layout("plain", 0.0, 0.0))
+        weld = dg.WeldDip("down", "cess", 12.0, 1e-3, 1.0)
+        track = base.with_degradation(dg.DegradationState(welds=(weld,)))
+        train = build_train(get_consist("manchester"))
+        opt = CosimOptions(dt_s=DT, record_every=5)
+        eq = TrackSide(track, opt).composite_stiffness().equivalent()
+        veh = VehicleSide(train, eq, SPEED, opt, model=track)
+        popt = PassageOptions(dt_s=DT, record_every=5, x_start_m=veh.x_front0, x_end_m=veh.x_end)
+        fused = simulate_passage(track, train, SPEED, excitation=site_excitation_for(track), options=popt)
+        plain = simulate_passage(base, train, SPEED, excitation=site_excitation_for(base), options=popt)
+        p_ref, p_plain = float(fused.contact_force.max()), float(plain.contact_force.max())
+        assert p_ref > 1.3 * p_plain  # a 1 mm dip at 40 m/s: the weld's P1/P2
+        site = _Site(domain)
+        try:
+            site.spin_until(lambda: 0 in site.states and site.pub_passage.get_subscription_count() >= 2,
+                            180, "graph matching", procs)
+            site.pub_passage.publish(site.cv.passage_to_msg(1, "manchester", SPEED))
+            site.spin_until(lambda: 1 in site.final_forces, 400, "passage 1", procs)
+            p = float(site.final_forces[1].force_n.max())  # type: ignore[attr-defined]
+            print(f"graph/fused/no weld: contact force {p / 1e3:.2f}/{p_ref / 1e3:.2f}/"
+                  f"{p_plain / 1e3:.2f} kN")
+            assert abs(p / p_ref - 1.0) < 0.05, (p, p_ref)
+        finally:
+            site.close()
