@@ -1009,6 +1009,55 @@ def idle_rail_mesh(consist: str = "manchester", x_end: float | None = None) -> l
     ]
 
 
+@case(AREA, "Moving window: margin 5 m and 7 m vs the whole site (default site, manchester, 50 m/s)",
+      slow=True)
+def window_margin(margins: tuple[float, ...] = (5.0, 7.0), x_end: float | None = None) -> list[Check]:
+    """The moving window (track beyond ``margin_m`` of the outermost wheels held at its static
+    state) against the same passage integrated over the whole site (``window=False``, the
+    reference, computed here). Checks: the issue's convergence criteria on the largest Down
+    bearer displacement (1 %) and the nose contact force (3 %) at every margin; the per-joint
+    connection peaks are reported (% of the largest joint, no criterion in the issue) — the
+    window edge is their largest numerical error at the default 5 m (S4-PERF)."""
+    lay = _layout("default")
+    nose = lay.feature("nose")
+    tr = _train("manchester")
+    track = _track("default", EPS)
+    ex = site_excitation_for(track)
+
+    def run(**kw: Any) -> PassageResult:
+        return simulate_passage(track, tr, 50.0, excitation=ex, options=PassageOptions(x_end_m=x_end, **kw))
+
+    ref = run(window=False)
+    rows = [i for i, k in enumerate(ref.seat_keys) if k[0] == "down"]
+    d_ref = float(ref.peak_seat_max[rows].max())
+    p_ref = ref.contact_peak_between(nose - 1.0, nose + 2.0)
+    out: list[Check] = []
+    for m in margins:
+        res = run(margin_m=m)
+        d = float(res.peak_seat_max[rows].max())
+        p = res.contact_peak_between(nose - 1.0, nose + 2.0)
+        cf_ref, ct_ref = ref.peak_connection_force, ref.peak_connection_torque
+        dcf = np.abs(res.peak_connection_force - cf_ref) / np.max(cf_ref)
+        dct = np.abs(res.peak_connection_torque - ct_ref) / np.max(ct_ref)
+        seat = float(np.max(np.abs(res.peak_seat_max - ref.peak_seat_max)) / np.max(ref.peak_seat_max))
+        jf, jt = int(ref.joint_bearers[np.argmax(dcf)]), int(ref.joint_bearers[np.argmax(dct)])
+        details: dict[str, float | str] = {
+            "window DOF max (whole site)": f"{res.n_dof_window_max} ({ref.n_dof_window_max})",
+            "largest joint force change, % of the largest (joint)": f"{100 * dcf.max():.2f} ({jf})",
+            "largest joint torque change, % of the largest (joint)": f"{100 * dct.max():.2f} ({jt})",
+            "largest change of any seat peak, % of the largest": round(100 * seat, 3),
+        }
+        note = (f"joints: force {100 * dcf.max():.2f} % (joint {jf}), torque {100 * dct.max():.2f} % "
+                f"(joint {jt}) of the largest joint; every seat peak within {100 * seat:.2f} %")
+        out.append(Check(AREA, f"Peak Down bearer displacement, window margin {m:g} m vs whole site",
+                         "whole-site integration", round(d_ref * 1e3, 5), round(d * 1e3, 5), "mm", "±1 %",
+                         rel_err(d, d_ref) <= 0.01, note=note, details=details))
+        out.append(Check(AREA, f"Peak contact force at the nose, window margin {m:g} m vs whole site",
+                         "whole-site integration", round(p_ref / 1e3, 3), round(p / 1e3, 3), "kN", "±3 %",
+                         rel_err(p, p_ref) <= 0.03))
+    return out
+
+
 # ---- connection peaks against the bearer-chain spacing ------------------------------------
 def _richardson(f: np.ndarray, ratio: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
     """Per joint, from peaks ``f`` (3, n) on chains h, h/ratio, h/ratio²: (observed order p,

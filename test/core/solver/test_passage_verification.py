@@ -67,8 +67,8 @@ def test_thesis_chapter6_directions_cheap() -> None:
 
 
 def test_idle_rail_mesh_case() -> None:
-    # the passage mesh (Up and diverging rails at 1 el/span) against 2 el/span everywhere,
-    # run until the whole train is past the nose
+    # the passage mesh (Up rails at 1 el/span) against 2 el/span everywhere, run until the
+    # whole train is past the nose
     nose = V._layout("default").feature("nose")
     checks = V.idle_rail_mesh(x_end=nose + 5.0)
     _assert_all(checks)
@@ -76,3 +76,16 @@ def test_idle_rail_mesh_case() -> None:
     dof = checks[0].details["DOF (track) / window max"]
     before, after = (int(part.split("/")[0]) for part in str(dof).split("->"))
     assert after < 0.95 * before
+
+
+def test_window_margin_case() -> None:
+    """The moving window against the whole site (cheap variant: until the train is past the
+    nose). The criteria are the issue's; the joints' window error is recorded, and a 7 m
+    margin must not be further from the whole site than 5 m on the torque (the reference is
+    really approached)."""
+    nose = V._layout("default").feature("nose")
+    checks = V.window_margin(x_end=nose + 5.0)
+    _assert_all(checks)
+    tq = [float(str(c.details["largest joint torque change, % of the largest (joint)"]).split()[0])
+          for c in checks if c.details]
+    assert len(tq) == 2 and tq[1] <= tq[0]
