@@ -2,17 +2,21 @@
 
 Arrays and scalars only; the driver (:mod:`crossover_twin.core.solver.passage`) builds them.
 
-Factor of the window's effective stiffness (since session 2): a sparse LU from SuperLU in
-the DOF-along-x ordering (:func:`sparse_lu`, :func:`lu_solve`): 7.6 entries per row and
-triangle on the crossover window against 16.2 in its envelope. The envelope (skyline) LDLᵀ
+Factor of the window's effective stiffness: a sparse ``L D Lᵀ`` in the DOF-along-x ordering
+(:func:`window_ldl`, numba, since session 4; SuperLU's LU in the same ordering,
+:func:`sparse_lu`, gives the same arrays up to rounding and is kept as the tested reference),
+solved by :func:`lu_solve` / :func:`lu_solve_pairs`: ~7 entries per row and triangle on the
+crossover window against 16.2 in its envelope (minimum degree: 5.8, not worth a permutation
+per solve). The envelope (skyline) LDLᵀ
 (:func:`env_ldl`, :func:`env_solve`: row i keeps its entries from its first nonzero column to
 the diagonal, ~3.5× smaller than a uniform band) is kept as a tested reference.
 
 Compliance columns: ``K_eff⁻¹ e_j`` for the DOFs a wheel can load (the running rails) decay
 by ~1e-13 within 5 m, so they are stored truncated (entries above 1e-13 of the largest) as
-dense slices of the ordering: ``col_lo[j]``, ``col_ptr[j]``, ``col_val``. They give the exact
-mutual compliance of the active elements for the Newton step and apply the converged contact
-forces as a few short axpys instead of a second solve.
+dense slices of the ordering: ``col_lo[j]``, ``col_ptr[j]``, ``col_end[j]``, ``col_val``.
+They give the exact mutual compliance of the active elements for the Newton step and apply the
+converged contact forces as a few short axpys instead of a second solve. A support spring that
+changes state gets one column per spring row, ``K_eff⁻¹ Bᵀ_q`` (session 4), cached in a slot.
 
 Speed notes (session 3, measured): inside the step loop, do not call other njit functions
 with array arguments in inner loops and do not make array views per step — numba increfs and
