@@ -391,6 +391,132 @@ LANES = 4
 """Rows filtered together by :func:`chain_rows_nb` (independent recursions side by side)."""
 
 
+@njit(cache=True)
+def _chain_group_nb(
+    w: FloatArray,
+    r0: int,
+    nl: int,
+    i0: IntArray,
+    fr: FloatArray,
+    inside: BoolArray,
+    sos: FloatArray,
+    zi: FloatArray,
+    edge: int,
+    active_frac: float,
+    search_fraction: float,
+    bandwidth: float,
+    out: FloatArray,
+) -> None:
+    """Rows ``r0 .. r0 + nl - 1`` (nl ≤ LANES) of :func:`chain_rows_nb`, into ``out[row]``."""
+    nt = i0.size
+    ne = nt + 2 * edge
+    ns = sos.shape[0]
+    Xe = np.zeros((ne, LANES))
+    a0s = np.full(LANES, -1, dtype=np.int64)
+    a1s = np.full(LANES, -1, dtype=np.int64)
+    fst = ne
+    stop = ne
+    z = np.zeros((ns, 2, LANES))
+    for lane in range(nl):
+        r = r0 + lane
+        mx = 0.0
+        for i in range(nt):
+            v = w[r, i0[i]] * (1.0 - fr[i]) + w[r, i0[i] + 1] * fr[i] if inside[i] else 0.0
+            Xe[edge + i, lane] = v
+            a = abs(v)
+            if a > mx:
+                mx = a
+        thr = active_frac * max(mx, 1e-12)
+        a0 = -1
+        a1 = -1
+        for i in range(nt):
+            if abs(Xe[edge + i, lane]) > thr:
+                if a0 < 0:
+                    a0 = i
+                a1 = i + 1
+        a0s[lane] = a0
+        a1s[lane] = a1
+        if a0 < 0:
+            continue
+        x0 = Xe[edge, lane]
+        xn1 = Xe[edge + nt - 1, lane]
+        # odd extension (scipy odd_ext)
+        for i in range(edge):
+            Xe[i, lane] = 2.0 * x0 - Xe[2 * edge - i, lane]
+            Xe[edge + nt + i, lane] = 2.0 * xn1 - Xe[edge + nt - 2 - i, lane]
+        e0 = Xe[0, lane]
+        for s in range(ns):
+            z[s, 0, lane] = zi[s, 0] * e0
+            z[s, 1, lane] = zi[s, 1] * e0
+        f = 0
+        if e0 == 0.0:
+            while f < ne and Xe[f, lane] == 0.0:
+                f += 1
+        fst = min(fst, f)
+        stop = min(stop, edge + a0)
+    if stop == ne:
+        return  # no row of the group is ever active
+    xv = np.empty(LANES)
+    # forward pass, in place (inactive lanes carry zeros)
+    for i in range(fst, ne):
+        for lane in range(LANES):
+            xv[lane] = Xe[i, lane]
+        for s in range(ns):
+            b0 = sos[s, 0]
+            b1 = sos[s, 1]
+            b2 = sos[s, 2]
+            a1c = sos[s, 4]
+            a2c = sos[s, 5]
+            for lane in range(LANES):
+                xs = xv[lane]
+                yc = b0 * xs + z[s, 0, lane]
+                z[s, 0, lane] = b1 * xs - a1c * yc + z[s, 1, lane]
+                z[s, 1, lane] = b2 * xs - a2c * yc
+                xv[lane] = yc
+        for lane in range(LANES):
+            Xe[i, lane] = xv[lane]
+    # backward pass from the end, with zi times each lane's last forward value
+    for lane in range(LANES):
+        yl = Xe[ne - 1, lane]
+        for s in range(ns):
+            z[s, 0, lane] = zi[s, 0] * yl
+            z[s, 1, lane] = zi[s, 1] * yl
+    for i in range(ne - 1, stop - 1, -1):
+        for lane in range(LANES):
+            xv[lane] = Xe[i, lane]
+        for s in range(ns):
+            b0 = sos[s, 0]
+            b1 = sos[s, 1]
+            b2 = sos[s, 2]
+            a1c = sos[s, 4]
+            a2c = sos[s, 5]
+            for lane in range(LANES):
+                xs = xv[lane]
+                yc = b0 * xs + z[s, 0, lane]
+                z[s, 0, lane] = b1 * xs - a1c * yc + z[s, 1, lane]
+                z[s, 1, lane] = b2 * xs - a2c * yc
+                xv[lane] = yc
+        for lane in range(LANES):
+            Xe[i, lane] = xv[lane]
+    for lane in range(nl):
+        a0 = a0s[lane]
+        if a0 < 0:
+            continue
+        a1 = a1s[lane]
+        act = np.empty(a1 - a0)
+        for i in range(a1 - a0):
+            act[i] = Xe[edge + a0 + i, lane]
+        datum = _datum_cdf_nb(act, search_fraction, bandwidth)
+        pk = -np.inf
+        for i in range(act.size):
+            v = act[i] - datum
+            if v > pk:
+                pk = v
+        out[r0 + lane] = pk
+
+
+
+
 @njit(cache=True, parallel=True)
 def chain_rows_nb(
     w: FloatArray,
@@ -417,117 +543,60 @@ def chain_rows_nb(
     records (zero input from a zero state stays exactly zero), and the backward pass stops at
     the group's earliest active start (datum and peak use the filtered record there only)."""
     n = w.shape[0]
-    nt = i0.size
-    ne = nt + 2 * edge
-    ns = sos.shape[0]
     out = np.zeros(n)
     ng = (n + LANES - 1) // LANES
     for g in prange(ng):
         r0 = g * LANES
-        nl = min(LANES, n - r0)
-        Xe = np.zeros((ne, LANES))
-        a0s = np.full(LANES, -1, dtype=np.int64)
-        a1s = np.full(LANES, -1, dtype=np.int64)
-        fst = ne
-        stop = ne
-        z = np.zeros((ns, 2, LANES))
-        for lane in range(nl):
-            r = r0 + lane
-            mx = 0.0
-            for i in range(nt):
-                v = w[r, i0[i]] * (1.0 - fr[i]) + w[r, i0[i] + 1] * fr[i] if inside[i] else 0.0
-                Xe[edge + i, lane] = v
-                a = abs(v)
-                if a > mx:
-                    mx = a
-            thr = active_frac * max(mx, 1e-12)
-            a0 = -1
-            a1 = -1
-            for i in range(nt):
-                if abs(Xe[edge + i, lane]) > thr:
-                    if a0 < 0:
-                        a0 = i
-                    a1 = i + 1
-            a0s[lane] = a0
-            a1s[lane] = a1
-            if a0 < 0:
-                continue
-            x0 = Xe[edge, lane]
-            xn1 = Xe[edge + nt - 1, lane]
-            # odd extension (scipy odd_ext)
-            for i in range(edge):
-                Xe[i, lane] = 2.0 * x0 - Xe[2 * edge - i, lane]
-                Xe[edge + nt + i, lane] = 2.0 * xn1 - Xe[edge + nt - 2 - i, lane]
-            e0 = Xe[0, lane]
-            for s in range(ns):
-                z[s, 0, lane] = zi[s, 0] * e0
-                z[s, 1, lane] = zi[s, 1] * e0
-            f = 0
-            if e0 == 0.0:
-                while f < ne and Xe[f, lane] == 0.0:
-                    f += 1
-            fst = min(fst, f)
-            stop = min(stop, edge + a0)
-        if stop == ne:
-            continue  # no row of the group is ever active
-        xv = np.empty(LANES)
-        # forward pass, in place (inactive lanes carry zeros)
-        for i in range(fst, ne):
-            for lane in range(LANES):
-                xv[lane] = Xe[i, lane]
-            for s in range(ns):
-                b0 = sos[s, 0]
-                b1 = sos[s, 1]
-                b2 = sos[s, 2]
-                a1c = sos[s, 4]
-                a2c = sos[s, 5]
-                for lane in range(LANES):
-                    xs = xv[lane]
-                    yc = b0 * xs + z[s, 0, lane]
-                    z[s, 0, lane] = b1 * xs - a1c * yc + z[s, 1, lane]
-                    z[s, 1, lane] = b2 * xs - a2c * yc
-                    xv[lane] = yc
-            for lane in range(LANES):
-                Xe[i, lane] = xv[lane]
-        # backward pass from the end, with zi times each lane's last forward value
-        for lane in range(LANES):
-            yl = Xe[ne - 1, lane]
-            for s in range(ns):
-                z[s, 0, lane] = zi[s, 0] * yl
-                z[s, 1, lane] = zi[s, 1] * yl
-        for i in range(ne - 1, stop - 1, -1):
-            for lane in range(LANES):
-                xv[lane] = Xe[i, lane]
-            for s in range(ns):
-                b0 = sos[s, 0]
-                b1 = sos[s, 1]
-                b2 = sos[s, 2]
-                a1c = sos[s, 4]
-                a2c = sos[s, 5]
-                for lane in range(LANES):
-                    xs = xv[lane]
-                    yc = b0 * xs + z[s, 0, lane]
-                    z[s, 0, lane] = b1 * xs - a1c * yc + z[s, 1, lane]
-                    z[s, 1, lane] = b2 * xs - a2c * yc
-                    xv[lane] = yc
-            for lane in range(LANES):
-                Xe[i, lane] = xv[lane]
-        for lane in range(nl):
-            a0 = a0s[lane]
-            if a0 < 0:
-                continue
-            a1 = a1s[lane]
-            act = np.empty(a1 - a0)
-            for i in range(a1 - a0):
-                act[i] = Xe[edge + a0 + i, lane]
-            datum = _datum_cdf_nb(act, search_fraction, bandwidth)
-            pk = -np.inf
-            for i in range(act.size):
-                v = act[i] - datum
-                if v > pk:
-                    pk = v
-            out[r0 + lane] = pk
+        _chain_group_nb(
+            w, r0, min(LANES, n - r0), i0, fr, inside, sos, zi, edge, active_frac, search_fraction,
+            bandwidth, out,
+        )
     return out
+
+
+@njit(cache=True, parallel=True)
+def chain_rows_multi_nb(
+    w: FloatArray,
+    i0: IntArray,
+    fr: FloatArray,
+    inside: BoolArray,
+    tstart: IntArray,
+    sos: FloatArray,
+    zi: FloatArray,
+    edge: int,
+    active_frac: float,
+    search_fraction: float,
+    bandwidth: float,
+) -> FloatArray:
+    """:func:`chain_rows_nb` for P passages of the same histories at once (one parallel region
+    for all (passage, row group) pairs: fewer synchronisations and better balance than P
+    calls). Passage p's time weights are ``i0/fr/inside[tstart[p]:tstart[p + 1]]``. Returns
+    (n, P)."""
+    n = w.shape[0]
+    P = tstart.size - 1
+    out = np.zeros((P, n))
+    ng = (n + LANES - 1) // LANES
+    for t in prange(P * ng):
+        p = t // ng
+        r0 = (t - p * ng) * LANES
+        a = tstart[p]
+        b = tstart[p + 1]
+        _chain_group_nb(
+            w,
+            r0,
+            min(LANES, n - r0),
+            i0[a:b],
+            fr[a:b],
+            inside[a:b],
+            sos,
+            zi,
+            edge,
+            active_frac,
+            search_fraction,
+            bandwidth,
+            out[p],
+        )
+    return out.T.copy()
 
 
 @njit(cache=True, parallel=True)

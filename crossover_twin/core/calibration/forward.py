@@ -36,8 +36,9 @@ Sensitivities reuse the factorisation of the forward solve at the same parameter
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg as sla
@@ -49,6 +50,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from crossover_twin.core.calibration._kernels import (
     band_cho_solve_nb,
     chain_peaks_nb,
+    chain_rows_multi_nb,
     chain_rows_nb,
     contact_columns_nb,
     gather_axpy_nb,
@@ -732,13 +734,23 @@ def _time_weights(
     return np.ascontiguousarray(i0), np.ascontiguousarray(fr), np.ascontiguousarray(inside)
 
 
-def _sosfiltfilt_setup(p: ChainParams) -> tuple[FloatArray, FloatArray, int]:
-    """(sos, steady-state zi, odd-padding length) exactly as scipy's ``sosfiltfilt`` builds them
-    for :func:`~crossover_twin.core.processing.filters.bandpass_zero_phase`."""
-    sos = bandpass_sos(p.fs, p.f_lo, p.f_hi, p.order)
+@lru_cache(maxsize=16)
+def _sosfiltfilt_cached(
+    fs: float, f_lo: float, f_hi: float, order: int
+) -> tuple[FloatArray, FloatArray, int]:
+    sos = np.ascontiguousarray(bandpass_sos(fs, f_lo, f_hi, order), dtype=np.float64)
     ntaps = 2 * sos.shape[0] + 1 - min(int(np.sum(sos[:, 2] == 0)), int(np.sum(sos[:, 5] == 0)))
     zi = np.ascontiguousarray(sosfilt_zi(sos), dtype=np.float64)
-    return np.ascontiguousarray(sos, dtype=np.float64), zi, 3 * ntaps
+    sos.setflags(write=False)
+    zi.setflags(write=False)
+    return sos, zi, 3 * ntaps
+
+
+def _sosfiltfilt_setup(p: ChainParams) -> tuple[FloatArray, FloatArray, int]:
+    """(sos, steady-state zi, odd-padding length) exactly as scipy's ``sosfiltfilt`` builds them
+    for :func:`~crossover_twin.core.processing.filters.bandpass_zero_phase` (cached per band:
+    scipy's ``sosfilt_zi`` cost 2 s CPU over a full-site loop)."""
+    return _sosfiltfilt_cached(float(p.fs), float(p.f_lo), float(p.f_hi), int(p.order))
 
 
 def processed_peaks_reference(sw: Sweep, speed: float, p: ChainParams | None = None) -> FloatArray:
@@ -767,6 +779,39 @@ def processed_peaks(sw: Sweep, speed: float, p: ChainParams | None = None) -> Fl
             i0,
             fr,
             inside,
+            sos,
+            zi,
+            edge,
+            p.active_frac,
+            p.datum_search_fraction,
+            0.05,
+        )
+    )
+
+
+def processed_peaks_multi(sw: Sweep, speeds: Sequence[float], p: ChainParams | None = None) -> FloatArray:
+    """(n_sensor, n_speed) :func:`processed_peaks` of one sweep at several passage speeds, in
+    one parallel kernel call (:func:`~crossover_twin.core.calibration._kernels.chain_rows_multi_nb`;
+    the same values column by column)."""
+    p = p or ChainParams()
+    sp_ = [float(v) for v in speeds]
+    if not sp_:
+        return np.zeros((sw.w.shape[0], 0))
+    sos, zi, edge = _sosfiltfilt_setup(p)
+    if sw.X.size < 2 or sw.w.shape[0] == 0:
+        return np.stack([processed_peaks_reference(sw, v, p) for v in sp_], axis=1)
+    parts = [_time_weights(sw.X, v, p.fs, p.pad_s) for v in sp_]
+    if min(a[0].size for a in parts) <= edge:
+        return np.stack([processed_peaks(sw, v, p) for v in sp_], axis=1)
+    tstart = np.zeros(len(parts) + 1, dtype=np.int64)
+    tstart[1:] = np.cumsum([a[0].size for a in parts])
+    return np.asarray(
+        chain_rows_multi_nb(
+            np.ascontiguousarray(sw.w, dtype=np.float64),
+            np.concatenate([a[0] for a in parts]),
+            np.concatenate([a[1] for a in parts]),
+            np.concatenate([a[2] for a in parts]),
+            tstart,
             sos,
             zi,
             edge,

@@ -40,7 +40,7 @@ from crossover_twin.core.calibration.forward import (
     QuasiStaticSurrogate,
     Sweep,
     processed_heavy_light,
-    processed_peaks,
+    processed_peaks_multi,
 )
 from crossover_twin.core.degradation import DegradationState, TrackbedStiffness
 from crossover_twin.core.track.model import TrackModel
@@ -136,6 +136,9 @@ class CalibrationProblem:
         self.dx = dx
         self.chain = chain or ChainParams()
         self.load_field = load_field
+        # (n_sensor, n_passage) dynamic correction of the surrogate's processed peaks, held
+        # fixed while fitting (core/calibration/dynamic_correction.py); None: quasi-static
+        self.dyn_factor: FloatArray | None = None
         si = base.seat_info
         self.seat_rows = np.array([si.index(s.line, s.bearer, s.side) for s in meas.sensors], dtype=np.int64)
         self.keys = self._param_keys(neighbour_span)
@@ -271,14 +274,18 @@ class CalibrationProblem:
             else:
                 ref = None
             sub = replace(sw, w=sw.w[redo])
-            for j, p in enumerate(m.passages):
-                if passage_group(p) != name:
-                    continue
+            js = [j for j, p in enumerate(m.passages) if passage_group(p) == name]
+            # every passage of the group through the chain in one parallel kernel call
+            pk_all = (
+                processed_peaks_multi(sub, [m.passages[j].speed for j in js], self.chain)
+                if redo.size
+                else None
+            )
+            for q, j in enumerate(js):
                 if ref is not None:
                     ratio[:, j] = ref[1][:, j]
-                if redo.size:
-                    rs = processed_peaks(sub, p.speed, self.chain) / np.maximum(sw.raw_peak[redo], 1e-12)
-                    ratio[redo, j] = rs
+                if pk_all is not None:
+                    ratio[redo, j] = pk_all[:, q] / np.maximum(sw.raw_peak[redo], 1e-12)
                 ratio[rest, j] = float(np.mean(ratio[sel, j]))
                 per[:, j] = ratio[:, j] * sw.raw_peak
             self.n_chain_rows += int(redo.size) * sum(passage_group(p) == name for p in m.passages)
@@ -288,6 +295,9 @@ class CalibrationProblem:
                 own = sel[np.array([m.sensors[i].line == gp.line for i in sel], dtype=bool)]
                 if own.size:
                     hl_jobs.append((sw, gp.speed, own))
+        if self.dyn_factor is not None:  # the Jacobian takes it with the ratio (ev.ratio)
+            per = per * self.dyn_factor
+            ratio = ratio * self.dyn_factor
         use = np.isfinite(m.peak)
         with np.errstate(all="ignore"):
             pred = np.where(

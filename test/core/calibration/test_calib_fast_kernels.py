@@ -143,3 +143,13 @@ def test_grouped_sensitivities_match_finite_differences(crossing: TrackModel) ->
         sw2 = sur.sweep(TRAIN, type(pert0)(k2, pert0.gap, pert0.kv, pert0.kr))
         fd = (sw2.raw_peak[j] - sw.raw_peak[j]) / h
         assert abs(fd - J[j, i]) < 2e-3 * abs(J[j, i]) + 1e-18, (j, fd, J[j, i])
+
+
+def test_chain_of_several_passages_at_once_equals_one_by_one(void_sweep) -> None:  # type: ignore[no-untyped-def]
+    from crossover_twin.core.calibration.forward import processed_peaks_multi
+
+    _, _, sw = void_sweep
+    speeds = [38.0, 46.5, 54.1]
+    many = processed_peaks_multi(sw, speeds)
+    for q, v in enumerate(speeds):
+        assert np.array_equal(many[:, q], processed_peaks(sw, v)), v
