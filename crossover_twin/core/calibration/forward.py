@@ -583,11 +583,20 @@ class QuasiStaticSurrogate:
         w = np.ascontiguousarray((RT[:, self.n_u :] - sg[None, :]).T)  # (n_sensor, n_X)
         pk = np.argmax(w, axis=1)
         Dsets: dict[int, tuple[IntArray, FloatArray]] = {}
-        for c in set(int(v) for v in pk):
-            q = slot.get(c)
-            if q is not None:
-                D, s, _ = self._update(A_bad[q], pert)
-                Dsets[c] = (D, s)
+        pk_cols = [c for c in sorted(set(int(v) for v in pk)) if c in slot]
+        if pk_cols:
+            # the Woodbury sets of every peak position at once (as _update, vectorised)
+            Aq = A_bad[[slot[c] for c in pk_cols]]
+            ds_s = np.where(Aq, pert.k[None, :], 0.0) - self.s_eff0[None, : self.n_s]
+            dc_s = np.where(Aq & self.nl[None, :], (pert.k * pert.gap)[None, :], 0.0)
+            dc_s -= self.c_eff0[None, : self.n_s]
+            ds_j = np.r_[pert.kv, pert.kr] - self.s_eff0[self.n_s :]
+            dc_j = -self.c_eff0[self.n_s :]
+            nz_j = np.nonzero((ds_j != 0.0) | (dc_j != 0.0))[0]
+            for q, c in enumerate(pk_cols):
+                ds = np.r_[ds_s[q], ds_j]
+                nz = np.r_[np.nonzero((ds_s[q] != 0.0) | (dc_s[q] != 0.0))[0], self.n_s + nz_j]
+                Dsets[c] = (nz.astype(np.int64), ds[nz])
         raw = w[np.arange(self.n_sen), pk]
         dpk = d[pk]  # (n_sensor, n_s)
         act_pk = ~self.nl[None, :] | (dpk > pert.gap[None, :])
