@@ -845,6 +845,12 @@ def cli_cases() -> None:
         mentions={"field": "--coaches", "value": "40", "allowed": "0 to 12"},
     )
     case(
+        "cli_campaign_logger_range",
+        "campaign --logger-range 3",
+        ["campaign", "--site", "default", "--logger-range", "3", "--out", "{out}/bag"],
+        mentions={"field": "--logger-range", "value": "3", "allowed": "2, 4, 8 or 16"},
+    )
+    case(
         "cli_chunk_zero",
         "process --chunk-s 0",
         [*PROCESS[:1], "{corpus}/control_bag_ok/bag", *PROCESS[2:], "--chunk-s", "0"],

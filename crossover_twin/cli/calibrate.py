@@ -33,6 +33,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--coaches", type=int, default=4, help="coaches of the consist when the bag has no events"
     )
+    parser.add_argument(
+        "--dynamic",
+        action="store_true",
+        help="correct the quasi-static model by the dynamic passage (one coupled vehicle-track run "
+        "per 7.5 m/s of the passage speeds, with the site's S&C wheel trajectories): for data from "
+        "real trains over S&C; see core/calibration/dynamic_correction.py",
+    )
 
 
 def parse_add(text: str, layout: object) -> object:
@@ -118,6 +125,25 @@ def run(args: argparse.Namespace) -> int:
     )
     model = build_track(lay)
     prob = CalibrationProblem(model, meas, {train.name: train}, state=init)
+    if args.dynamic:
+        from crossover_twin.core.calibration.dynamic_correction import (
+            dynamic_factors,
+            passage_factors,
+            speed_grid,
+        )
+        from crossover_twin.io.vehicles import site_traffic_consist
+
+        down = [p.speed for p in meas.passages if p.line == "down"]
+        if down:
+            n_coaches = (len(train.axle_loads) - 4) // 4
+            df = dynamic_factors(prob.model_at(prob.theta_initial()), prob.seat_rows, train,
+                                 site_traffic_consist(n_coaches, train.name), speed_grid(down),
+                                 chain=prob.chain)
+            prob.dyn_factor = passage_factors(df, [p.speed for p in meas.passages],
+                                              [p.line for p in meas.passages])
+            print(f"dynamic correction: {df.speeds.size} dynamic passage(s) at "
+                  f"{', '.join(f'{v:.1f}' for v in df.speeds)} m/s, factors "
+                  f"{float(np.min(df.factor)):.2f}-{float(np.max(df.factor)):.2f} ({df.cpu_s:.1f} s CPU)")
     adds = [parse_add(a, lay) for a in args.add]
     tty = sys.stdout.isatty()
     loop = run_loop(prob, adds=adds, auto=args.auto, progress=(print if tty else None))  # type: ignore[arg-type]

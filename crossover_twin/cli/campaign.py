@@ -47,6 +47,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-sandc", action="store_true", help="with --truth dynamic: no S&C wheel trajectories"
     )
     parser.add_argument(
+        "--logger-range", type=float, default=4.0, metavar="G",
+        help="full scale of the emulated ADXL345 loggers: 2, 4, 8 or 16 g (default 4)",
+    )
+    parser.add_argument(
+        "--logger-filter-order", type=int, default=2, metavar="N",
+        help="order of the loggers' internal low-pass at ODR/2 (default 2, an assumption; a dynamic "
+        "truth's impact content aliases through a low order, see docs/decisions.md)",
+    )
+    parser.add_argument(
         "--out", type=Path, required=True, metavar="BAGDIR", help="site bag directory to write"
     )
 
@@ -78,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         run_campaign,
         sensors_for,
     )
+    from crossover_twin.core.sensors.mems import MemsParams
     from crossover_twin.core.track.assembly import build_track
     from crossover_twin.io.degradation import load_degradation
     from crossover_twin.io.site import load_site
@@ -97,20 +107,23 @@ def run(args: argparse.Namespace) -> int:
     if args.bearers:
         a, b = (int(v) for v in args.bearers.split(":"))
         places = default_sensor_places(truth, down=(a + 2, b - 2))
-    sl = sensors_for(truth, places)
+    if args.logger_range not in (2.0, 4.0, 8.0, 16.0):
+        raise ConfigError(f"--logger-range = {args.logger_range:g} is not allowed (allowed: 2, 4, 8 or 16 g)")
+    if not 1 <= args.logger_filter_order <= 12:
+        raise ConfigError(f"--logger-filter-order = {args.logger_filter_order} is not allowed "
+                          "(allowed: 1 to 12)")
+    sl = sensors_for(truth, places, range_g=args.logger_range)
+    mems = MemsParams(range_g=args.logger_range, antialias_order=args.logger_filter_order)
     if not 0 <= args.coaches <= 12:
         raise ConfigError(f"--coaches = {args.coaches} is not allowed (allowed: 0 to 12)")
     train = intercity_train(args.coaches)
     dynamic = None
     if args.truth == "dynamic":
-        from crossover_twin.core.vehicle import Consist
-        from crossover_twin.io.vehicles import get_consist
+        from crossover_twin.io.vehicles import site_traffic_consist
 
         if lines != ("down",):
             raise ConfigError(f"--lines = {args.lines!r} is not allowed with --truth dynamic (allowed: down)")
-        loco, coach = get_consist("class91").vehicles[0], get_consist("mark4").vehicles[0]
-        consist = Consist(train.name, (loco,) + (coach,) * args.coaches)
-        dynamic = DynamicTruth(consist, sandc=not args.no_sandc)
+        dynamic = DynamicTruth(site_traffic_consist(args.coaches, train.name), sandc=not args.no_sandc)
     elif args.no_sandc:
         raise ConfigError("--no-sandc is not allowed without --truth dynamic (allowed: with --truth dynamic)")
     try:
@@ -119,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
             sl,
             train,
             CampaignSpec(n_passages=args.passages, seed=args.seed, speed=args.speed, lines=lines,
-                         dynamic=dynamic),
+                         dynamic=dynamic, mems=mems),
         )
     except ValueError as e:  # a line without running rails on this (cropped) site
         raise ConfigError(f"--lines = {args.lines!r} is not allowed here ({e})") from None

@@ -153,3 +153,11 @@ def get_consist(name: str, path: str | os.PathLike[str] | None = None) -> Consis
         src = str(path) if path is not None else "config/vehicles.yaml"
         raise config_error("consist", name, f"one of {', '.join(sorted(consists))}", src)
     return consists[name]
+
+
+def site_traffic_consist(n_coaches: int, name: str, path: str | os.PathLike[str] | None = None) -> Consist:
+    """The rigid-body consist of the site traffic the calibrator's AxleTrain describes
+    (:func:`crossover_twin.core.calibration.forward.intercity_train`): the ``class91`` locomotive
+    and ``n_coaches`` ``mark4`` coaches of the vehicles file, named ``name``."""
+    loco, coach = get_consist("class91", path).vehicles[0], get_consist("mark4", path).vehicles[0]
+    return Consist(name, (loco,) + (coach,) * int(n_coaches))

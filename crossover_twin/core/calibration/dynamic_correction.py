@@ -1,0 +1,118 @@
+"""Dynamic correction of the quasi-static surrogate (``calibrate --dynamic``).
+
+The calibrator's forward model is quasi-static (:class:`~crossover_twin.core.calibration.forward.
+QuasiStaticSurrogate`). Measured by :mod:`~crossover_twin.core.calibration.dynamic_check`, it
+misses the dynamics of a real train over S&C: at 45 m/s the switch and nose bearers move up to
+1.5–1.9× their quasi-static deflection (impact loads), the others a few per cent more. On such
+data the calibrator reads the impact as a soft or voided trackbed (a dynamic-truth control
+campaign of the crossing panel gets a spurious void at the nose).
+
+The correction: one coupled dynamic passage (:func:`~crossover_twin.core.solver.passage.
+simulate_passage`, rigid-body vehicles carrying the AxleTrain's static loads, the site's S&C
+wheel trajectories) per grid speed on the calibrator's own model, and the factor per sensor
+
+    f_j(v) = processed dynamic peak / processed quasi-static peak
+
+through the same like-with-like chain; a passage at speed v gets f linearly interpolated
+between the grid speeds. The factors multiply the surrogate's predicted processed peaks and are
+held fixed while the stiffness map and effects are fitted (like the chain's processed/raw
+ratio): they are a property of the vehicle–track dynamics at the site, which a local stiffness
+change alters only to second order. Sensors whose quasi-static processed peak is below
+``min_peak_m`` keep f = 1 (a ratio of noise-sized numbers). Up-line passages keep f = 1 (the
+dynamic solver runs forward on the Down line).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crossover_twin.core.calibration.forward import (
+    AxleTrain,
+    ChainParams,
+    QuasiStaticSurrogate,
+    chain_peak,
+    processed_peaks,
+)
+from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
+from crossover_twin.core.track.model import TrackModel
+from crossover_twin.core.vehicle.params import Consist
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DynamicFactors:
+    """``factor`` (n_sensor, n_speed) at ``speeds`` (m/s, ascending) for the Down line."""
+
+    speeds: FloatArray
+    factor: FloatArray
+    cpu_s: float
+
+    def at(self, speed: float) -> FloatArray:
+        """Factors per sensor at ``speed`` (m/s), linear between the grid speeds, constant beyond."""
+        if self.speeds.size == 1:
+            return np.asarray(self.factor[:, 0], dtype=np.float64)
+        return np.asarray([np.interp(speed, self.speeds, row) for row in self.factor], dtype=np.float64)
+
+
+def speed_grid(speeds: Sequence[float], step: float = 7.5) -> FloatArray:
+    """Grid speeds covering ``speeds`` (m/s) at most ``step`` apart (e.g. 35–55 → 35, 41.7, 48.3, 55)."""
+    lo, hi = float(min(speeds)), float(max(speeds))
+    n = max(1, int(np.ceil((hi - lo) / step)) + 1) if hi > lo else 1
+    return np.linspace(lo, hi, n) if n > 1 else np.array([lo])
+
+
+def dynamic_factors(
+    model: TrackModel,
+    seat_rows: NDArray[np.int64],
+    train: AxleTrain,
+    consist: Consist,
+    speeds: Sequence[float],
+    chain: ChainParams | None = None,
+    sandc: bool = True,
+    dt_s: float = 1e-4,
+    dx: float = 0.1,
+    min_peak_m: float = 0.05e-3,
+) -> DynamicFactors:
+    """The factors on ``model`` (the calibrator's) for the sensors at ``seat_rows`` (see the
+    module docstring); ``consist`` is made to carry ``train``'s static axle loads."""
+    import time
+
+    from crossover_twin.core.scenario import consist_for
+    from crossover_twin.core.vehicle import build_train
+
+    t0 = time.process_time()
+    p = chain or ChainParams()
+    grid = np.asarray(sorted(float(v) for v in speeds), dtype=np.float64)
+    veh = build_train(consist_for(train, consist))
+    exc = site_excitation_for(model, use_sandc=sandc)
+    sur = QuasiStaticSurrogate(model, seat_rows, line="down", dx=dx)
+    sw = sur.sweep(train, line="down")
+    si = model.seat_info
+    keys = [(str(si.line[i]), int(si.bearer[i]), str(si.side[i])) for i in seat_rows]
+    out = np.ones((seat_rows.size, grid.size))
+    for k, v in enumerate(grid):
+        res = simulate_passage(model, veh, float(v), excitation=exc, options=PassageOptions(dt_s=dt_s))
+        col = {key: j for j, key in enumerate(res.seat_keys)}
+        cols = [col[key] for key in keys]
+        w = np.asarray(res.seat_displacement, dtype=np.float64)[:, cols] - res.static_seat[cols]
+        tq = np.arange(res.t_track[0] - p.pad_s, res.t_track[-1] + p.pad_s, 1.0 / p.fs)
+        wt = np.stack([np.interp(tq, res.t_track, w[:, j], left=0.0, right=0.0) for j in range(len(keys))])
+        dyn = chain_peak(wt, p)
+        qs = processed_peaks(sw, float(v), p)
+        ok = qs > min_peak_m
+        out[ok, k] = dyn[ok] / qs[ok]
+    return DynamicFactors(grid, out, time.process_time() - t0)
+
+
+def passage_factors(df: DynamicFactors, speeds: Sequence[float], lines: Sequence[str]) -> FloatArray:
+    """(n_sensor, n_passage) factors of passages at ``speeds`` on ``lines`` (Up passages: 1)."""
+    out = np.ones((df.factor.shape[0], len(speeds)))
+    for j, (v, ln) in enumerate(zip(speeds, lines, strict=True)):
+        if ln == "down":
+            out[:, j] = df.at(float(v))
+    return out
