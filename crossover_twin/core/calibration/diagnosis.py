@@ -62,6 +62,7 @@ class Candidate:
     theta: FloatArray | None = field(default=None, repr=False)
     linear: bool = False  # score and value from the linearised screening (not yet re-solved)
     probe: float = float("nan")  # the parameter value of the linearised screening's column
+    screen_score: float = float("nan")  # the score at the neutral θ, before the local refit
 
     def as_dict(self) -> dict[str, object]:
         return {
@@ -456,15 +457,16 @@ def diagnose(
                 trials.append(sc)
     trials.sort(key=lambda c: -c.score)
     if screening == "linear":
-        # the top few physical candidates are re-solved exactly: the grid where the effect is
-        # not linear in its parameter (a void's gap), else the Gauss-Newton value of the column
+        # the top few physical candidates are re-solved exactly over their grid (as the grid
+        # screening, the probe reused): the linearised score only decides which are the top few.
+        # Measured on the bench truth (S4-CALIBID): taking the Gauss-Newton value itself into
+        # the refit instead let a continuous weld dip (0.29) outscore the grid-valued void at
+        # Down 48 6ft, which the grid screening names; the leading candidate's value is made
+        # continuous by the profile below, for every effect alike.
         for c in [t for t in trials if not t.effect.data_effect][:refine]:
             if not c.linear or c.theta is None:
                 continue
-            vals: list[tuple[float, ...]] = (
-                c.effect.grid() if not c.effect.linear_screen else [c.values, (c.probe,)]
-            )
-            exact = _screen_grid(prob, c.effect, c.place, c.theta, applied, j0, n, e0, vals, cache)
+            exact = _screen_grid(prob, c.effect, c.place, c.theta, applied, j0, n, e0, c.effect.grid(), cache)
             if exact is not None:
                 c.values, c.score, c.err_after, c.linear = exact.values, exact.score, exact.err_after, False
     trials.sort(key=lambda c: -c.score)
@@ -486,6 +488,7 @@ def diagnose(
 
     refit0: dict[bytes, float] = {}
     for c in [t for t in trials if not t.effect.data_effect][:refine]:
+        c.screen_score = c.score
         extra = applied.state.merged(c.effect.state(c.place, c.values))
         lf = c.effect.load_field(lay, c.place, c.values)
         comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()

@@ -30,13 +30,13 @@ def result(name: str) -> CaseResult:
 
 _JOINT = (
     "not identifiable with this sensor layout (S4-CALIBID, measured): the broken collar moves the "
-    "own-line deflections only (Down 47 6ft +3.9 % under Down trains, Up 47 6ft +2.5 % under Up "
-    "trains, neighbours ~1 %), about 1 sigma of the 3 % model-form floor, and a local stiffness "
-    "softening gives the same change; the cross-line signature (Up sensors of the bearer under a "
-    "Down train) is 0.051 -> 0.044 mm, below the detector's noise floor of 0.10-0.20 mm, so never "
-    "measured. Baseline J = 11.95 over 44 sensors (data chi2 10.1): the true broken joint with the "
-    "stiffness recalibrated gives J = 12.87 (worse) and 1.58 % against 1.50 %; the BIC penalty is "
-    "3.8; every connection candidate at Down 45-49 scores -2.5 to -3.9"
+    "own-line deflections only (Down 47 6ft +6.6 % under Down trains, Up 47 6ft +2.4 % under Up "
+    "trains, neighbours 1-2 %, cess < 1 %), and a local stiffness softening of those sides gives the "
+    "same change at a smoothness cost far below the penalty; the cross-line signature (Up sensors "
+    "of the bearer under a Down train) is 0.055 -> 0.047 mm, below the detector's noise floor of "
+    "0.12-0.22 mm, so never measured. Baseline J = 12.17 over 44 sensors (data chi2 10.1): the true "
+    "broken joint with the stiffness recalibrated gives J = 12.23 (no better) and 1.56 % against "
+    "1.48 %; the BIC penalty is 3.8; connection candidates at Down 45-49 score -2.4 to -4.2"
 )
 _SOFT_UP = (
     "the soft Up bed is named (adjacent_track_support at Up 44-50, r 2.9 against the truth's 3; "
@@ -56,7 +56,10 @@ NAMING_XFAIL: dict[str, str] = {"broken_joint": _JOINT}
 FALL_XFAIL: dict[str, str] = {
     "broken_joint": _JOINT,
     "soft_adjacent_track": _SOFT_UP,
-    "void_long_bearer": _FLOOR + " x2.49 (2.26 % -> 0.91 %; 2.15 -> 0.92 %, x2.34 with 10 passages)",
+    "void_long_bearer": _FLOOR
+    + " x2.49 (2.26 % -> 0.91 %), and the void spread in metres (S4-CH6) to x2.70 (2.41 % -> 0.89 %, "
+    "control 0.96 %). S4-CALIBID: a tighter data weight does not reach x3 either (model-form floor "
+    "1.5 % / 1 % with a 5 um absolute floor: x2.76 / x2.90, control 0.79 / 0.71 %)",
 }
 
 
