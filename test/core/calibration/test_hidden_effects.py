@@ -41,8 +41,10 @@ _JOINT = (
 _SOFT_UP = (
     "the soft Up bed is named (adjacent_track_support at Up 44-50, r 2.9 against the truth's 3; "
     "S4-CALIBID: places from the calibrated Up stiffness map, smoothness relative to the prior "
-    "map), but the error falls 3.27 -> 1.55 % (x2.11), not x3: the Up sensors under Up trains "
-    "(up to 3 mm) stay the worst after the block is in"
+    "map), but the error falls 3.27 -> 1.55 % (x2.11), not x3: 1.55 % is the floor of a site with "
+    "trains on both lines (the broken-joint case, same crop, seed and lines, whose effect the data "
+    "cannot see, calibrates to 1.48 %); x3 would need 1.09 %. Every final residual is within "
+    "|z| < 1.3"
 )
 _FLOOR = (
     "the effect is found, but the error floor of this cropped site is more than a third of the "
