@@ -126,21 +126,14 @@ def run(args: argparse.Namespace) -> int:
     model = build_track(lay)
     prob = CalibrationProblem(model, meas, {train.name: train}, state=init)
     if args.dynamic:
-        from crossover_twin.core.calibration.dynamic_correction import (
-            dynamic_factors,
-            passage_factors,
-            speed_grid,
-        )
+        from crossover_twin.core.calibration.dynamic_correction import correct_problem
         from crossover_twin.io.vehicles import site_traffic_consist
 
-        down = [p.speed for p in meas.passages if p.line == "down"]
-        if down:
-            n_coaches = (len(train.axle_loads) - 4) // 4
-            df = dynamic_factors(prob.model_at(prob.theta_initial()), prob.seat_rows, train,
-                                 site_traffic_consist(n_coaches, train.name), speed_grid(down),
-                                 chain=prob.chain)
-            prob.dyn_factor = passage_factors(df, [p.speed for p in meas.passages],
-                                              [p.line for p in meas.passages])
+        n_coaches = (len(train.axle_loads) - 4) // 4
+        df = correct_problem(prob, train, site_traffic_consist(n_coaches, train.name))
+        if df is None:
+            print("dynamic correction: no Down passage, none applied")
+        else:
             print(f"dynamic correction: {df.speeds.size} dynamic passage(s) at "
                   f"{', '.join(f'{v:.1f}' for v in df.speeds)} m/s, factors "
                   f"{float(np.min(df.factor)):.2f}-{float(np.max(df.factor)):.2f} ({df.cpu_s:.1f} s CPU)")

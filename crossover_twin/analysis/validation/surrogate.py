@@ -76,3 +76,66 @@ def surrogate_campaign_speed() -> list[Check]:
         _check("quasi-static surrogate vs dynamic passage at 45 m/s, processed peaks, with the S&C "
                "wheel trajectories", 45.0, True, True),
     ]
+
+
+def _dynamic_control(dynamic: bool) -> tuple[float, list[str], float]:
+    """A control campaign (no hidden effect) of the crossing panel from the DYNAMIC truth,
+    calibrated with or without ``calibrate --dynamic``: (baseline mean |error| %, effects added,
+    CPU s)."""
+    import time
+
+    from crossover_twin.core.calibration.data import from_passages, speeds_by_time
+    from crossover_twin.core.calibration.diagnosis import run_loop
+    from crossover_twin.core.calibration.dynamic_correction import correct_problem
+    from crossover_twin.core.calibration.forward import intercity_train
+    from crossover_twin.core.calibration.hidden import crop_for
+    from crossover_twin.core.calibration.problem import CalibrationProblem
+    from crossover_twin.core.processing.pipeline import process_streams
+    from crossover_twin.core.scenario import (
+        CampaignSpec,
+        DynamicTruth,
+        default_sensor_places,
+        run_campaign,
+        sensors_for,
+    )
+    from crossover_twin.core.sensors.mems import MemsParams
+    from crossover_twin.core.track.assembly import build_track
+    from crossover_twin.io.site import load_site
+    from crossover_twin.io.vehicles import site_traffic_consist
+
+    t0 = time.process_time()
+    small = crop_for(load_site("default"), (38, 58))
+    truth = build_track(small, elements_per_span=4)
+    sl = sensors_for(truth, default_sensor_places(truth, down=(40, 56)), range_g=16.0)
+    train = intercity_train(4)
+    consist = site_traffic_consist(4, train.name)
+    loggers = MemsParams(range_g=16.0, antialias_order=8)
+    camp = run_campaign(truth, sl, train,
+                        CampaignSpec(n_passages=6, seed=1, dynamic=DynamicTruth(consist), mems=loggers))
+    found = process_streams(sl, camp.streams)
+    speeds = speeds_by_time(found, [t for t, _, _ in camp.passages], [v for _, v, _ in camp.passages])
+    meas = from_passages(found, sl, train.name, speeds=speeds)
+    prob = CalibrationProblem(build_track(small), meas, {train.name: train})
+    if dynamic:
+        correct_problem(prob, train, consist)
+    loop = run_loop(prob, auto=True)
+    added = [f"{r['effect']} {r['line']} {r.get('bearers')} {r.get('side')}" for r in loop.applied.records]
+    return loop.steps[0].mean_abs_error_pct, added, time.process_time() - t0
+
+
+@case(AREA, "dynamic-truth control campaign: the quasi-static calibrator with and without --dynamic",
+      slow=True)
+def dynamic_truth_control() -> list[Check]:
+    out = []
+    for dyn in (False, True):
+        err, added, cpu = _dynamic_control(dyn)
+        out.append(Check(
+            AREA, f"dynamic-truth control (crossing panel, 6 passages): effects invented, calibrate "
+                  f"{'--dynamic' if dyn else 'without --dynamic'}",
+            "issue 7: invent nothing on the control", "nothing", ", ".join(added) or "nothing", "",
+            "nothing added", not added,
+            note=(f"truth: coupled dynamic passages of Class 91 + 4 Mark IV with the S&C trajectories, "
+                  f"4 el/span; loggers ±16 g with an 8th-order internal low-pass (the default 2nd "
+                  f"order aliases the impact content, docs/decisions.md); baseline mean |error| "
+                  f"{err:.2f} %; {cpu:.0f} s CPU")))
+    return out

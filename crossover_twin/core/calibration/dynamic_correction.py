@@ -37,6 +37,7 @@ from crossover_twin.core.calibration.forward import (
     chain_peak,
     processed_peaks,
 )
+from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
 from crossover_twin.core.track.model import TrackModel
 from crossover_twin.core.vehicle.params import Consist
@@ -116,3 +117,17 @@ def passage_factors(df: DynamicFactors, speeds: Sequence[float], lines: Sequence
         if ln == "down":
             out[:, j] = df.at(float(v))
     return out
+
+
+def correct_problem(prob: CalibrationProblem, train: AxleTrain, consist: Consist) -> DynamicFactors | None:
+    """Set ``prob.dyn_factor`` from the dynamic passages of ``consist`` (carrying ``train``'s
+    loads) on the problem's initial model, at grid speeds covering its Down passages; None (and
+    nothing set) when it has no Down passage."""
+    m = prob.meas
+    down = [p.speed for p in m.passages if p.line == "down"]
+    if not down:
+        return None
+    df = dynamic_factors(prob.model_at(prob.theta_initial()), prob.seat_rows, train, consist,
+                         [float(v) for v in speed_grid(down)], chain=prob.chain, dx=prob.dx)
+    prob.dyn_factor = passage_factors(df, [p.speed for p in m.passages], [p.line for p in m.passages])
+    return df
