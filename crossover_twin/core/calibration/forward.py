@@ -590,13 +590,14 @@ class QuasiStaticSurrogate:
             ds_s = np.where(Aq, pert.k[None, :], 0.0) - self.s_eff0[None, : self.n_s]
             dc_s = np.where(Aq & self.nl[None, :], (pert.k * pert.gap)[None, :], 0.0)
             dc_s -= self.c_eff0[None, : self.n_s]
-            ds_j = np.r_[pert.kv, pert.kr] - self.s_eff0[self.n_s :]
+            ds_j = np.concatenate([pert.kv, pert.kr]) - self.s_eff0[self.n_s :]
             dc_j = -self.c_eff0[self.n_s :]
             nz_j = np.nonzero((ds_j != 0.0) | (dc_j != 0.0))[0]
+            D_j, s_j = (self.n_s + nz_j).astype(np.int64), ds_j[nz_j]
+            on_s = (ds_s != 0.0) | (dc_s != 0.0)
             for q, c in enumerate(pk_cols):
-                ds = np.r_[ds_s[q], ds_j]
-                nz = np.r_[np.nonzero((ds_s[q] != 0.0) | (dc_s[q] != 0.0))[0], self.n_s + nz_j]
-                Dsets[c] = (nz.astype(np.int64), ds[nz])
+                nz = np.nonzero(on_s[q])[0]
+                Dsets[c] = (np.concatenate([nz.astype(np.int64), D_j]), np.concatenate([ds_s[q, nz], s_j]))
         raw = w[np.arange(self.n_sen), pk]
         dpk = d[pk]  # (n_sensor, n_s)
         act_pk = ~self.nl[None, :] | (dpk > pert.gap[None, :])
