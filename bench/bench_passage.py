@@ -201,7 +201,7 @@ def run(quick: bool = False) -> list[dict]:
     ex = site_excitation_for(track)
     warm = simulate_passage(track, train, 50.0, excitation=ex, options=PassageOptions(x_end_m=5.0))
     del warm
-    reps = 1 if quick else 3
+    reps = 1 if quick else 5
     walls, cpus = [], []
     res = None
     for _ in range(reps):
