@@ -170,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
     opt = PassageOptions(**kw)
     eps = args.elements_per_span or opt.elements_per_span
     # the passage mesh: eps elements per span on the Down running rails, where the wheels run,
-    # opt.idle_elements_per_span on the others (validation case idle_rail_mesh)
+    # opt.idle_elements_per_span on the Up running rails (validation case idle_rail_mesh)
     track = passage_track(layout, replace(opt, elements_per_span=eps,
                                           idle_elements_per_span=min(eps, opt.idle_elements_per_span)))
     if state is not None:

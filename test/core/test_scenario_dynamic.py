@@ -60,5 +60,5 @@ def test_slow_dynamic_campaign_has_the_quasi_static_peaks() -> None:
     assert np.max(np.abs(rel)) < 0.015, rel
     # the sensors' records cover the passage in both (same sensors, same logger draws)
     assert set(dyn.streams) == set(qs.streams)
-    for sid, (t, a) in dyn.streams.items():
+    for t, a in dyn.streams.values():
         assert t.size == a.size and np.all(np.diff(t) > 0)
