@@ -307,6 +307,35 @@ def _evidence(c: Candidate, fmap: FailureMap, n: int) -> str:
         f"{c.effect.describe(c.place, c.values)}: mean |error| {c.err_before:.1f}% -> {c.err_after:.1f}%, "
         f"score {c.score:.1f} (penalised misfit drop) for {c.effect.n_params} parameter(s) over {n} sensors"
     ]
+    if len(c.place.bearers) > 1 and c.place.line is not None and fmap.stiffness:
+        # a block effect: what the baseline's stiffness map made of the zone (a ramp for a step)
+        km = fmap.stiffness_of(c.place.line)
+        inside = [k for (b, _s), k in km.items() if b in c.place.bearers]
+        lo_b, hi_b = min(c.place.bearers), max(c.place.bearers)
+        outside = [
+            k
+            for (b, _s), k in km.items()
+            if b not in c.place.bearers and min(abs(b - lo_b), abs(b - hi_b)) <= 4
+        ]
+        if inside and outside:
+            parts.append(
+                f"calibrated {c.place.line} bed {min(inside) / 1e6:.0f}-{max(inside) / 1e6:.0f} kN/mm over "
+                f"{lo_b}-{hi_b} against {float(np.median(outside)) / 1e6:.0f} kN/mm around it: the stiffness "
+                "map's smooth ramp for what the effect describes as a step"
+            )
+    hl_bias: dict[tuple[str, str], float] = {}
+    for key in {(r.line, r.side) for r in fmap.rows}:
+        q = [
+            r.heavy_light_meas / r.heavy_light_model
+            for r in fmap.rows
+            if (r.line, r.side) == key
+            and r.valid
+            and np.isfinite(r.heavy_light_meas)
+            and np.isfinite(r.heavy_light_model)
+            and r.heavy_light_model > 0
+        ]
+        if len(q) >= 3:
+            hl_bias[key] = float(np.median(q))
     for r in rows:
         if c.place.side not in (None, r.side):
             continue
@@ -314,11 +343,15 @@ def _evidence(c: Candidate, fmap: FailureMap, n: int) -> str:
         if r.at_lower:
             bits.append("stiffness at the 5 kN/mm bound")
         if np.isfinite(r.heavy_light_meas) and np.isfinite(r.heavy_light_model) and r.heavy_light_model > 0:
-            d = r.heavy_light_meas / r.heavy_light_model - 1.0
+            # against the line and side's own median measured/model ratio: the detector's per-axle
+            # peaks are biased against the model's by ~0.2-0.3 on a sound site (decision C8), a
+            # bias common to the sensors of a side that says nothing about a gap
+            d = r.heavy_light_meas / r.heavy_light_model / hl_bias.get((r.line, r.side), 1.0) - 1.0
             if abs(d) > 0.08:
                 bits.append(
                     f"heavy/light axle ratio {r.heavy_light_meas:.2f} measured vs {r.heavy_light_model:.2f}"
-                    f" model ({'non-proportional to load: a gap closes first' if d < 0 else 'stiffening'})"
+                    f" model, {d * 100:+.0f} % against the {r.line} {r.side} sensors' median"
+                    f" ({'non-proportional to load: a gap closes first' if d < 0 else 'stiffening'})"
                 )
         if np.isfinite(r.asym_meas) and np.isfinite(r.asym_model) and abs(r.asym_meas - r.asym_model) > 0.15:
             bits.append(f"6ft/cess {r.asym_meas:.2f} measured vs {r.asym_model:.2f} model")
