@@ -32,6 +32,15 @@ by DOFs) costs one block back-substitution. Then
 A "full solve" (the unit counted in reports) is one such forward evaluation of a changed
 model: one factorisation, one block back-substitution, every position of every train.
 Sensitivities reuse the factorisation of the forward solve at the same parameters.
+
+Where the time goes (full default site, 3506 dofs, 936 springs, 290 sensors, 10 passages, one
+BLAS thread; decision S4-CALIBFAST): the block back-substitution for the 1282 right-hand sides
+(numba block-AXPY kernel, ~0.09 s), the train sums over the influence lines (gather-AXPY
+kernel), the contact fix-ups (:func:`~crossover_twin.core.calibration._kernels.contact_columns_nb`,
+~1300 of 2195 positions, ~1.5 iterations each) and the like-with-like chain of every
+sensor-passage record (:func:`~crossover_twin.core.calibration._kernels.chain_rows_multi_nb`,
+~90 µs per record, all passages of a sweep in one parallel call). Every kernel is exact (the
+same values as the plain numpy/scipy path to rounding; tested in test_calib_fast_kernels.py).
 """
 
 from __future__ import annotations
