@@ -1,7 +1,9 @@
 """A void: a gap between a bearer side and the ballast (thesis §5.2.3).
 
-On a semi-flexible long bearer the gap is spread as in Fig. 5.21 (full under the rail of that
-side, 0.5 mm less per spring away); on a rigid sleeper it becomes the stiffness reduction of
+On a semi-flexible long bearer the gap is spread as in Fig. 5.21, in metres
+(``core/degradation.VoidSpread``: full over one 0.6 m body at the rail of that side, 0.5 mm less
+over the adjacent bodies, 1 mm less over the other part's first body when the collar is inside
+the void); on a rigid sleeper it becomes the stiffness reduction of
 eq. 5.2, K/(1 + gap_mm). Signature: the model under-predicts the deflection of that side, the
 calibrated stiffness runs to its 5 kN/mm bound, and the deflection is NOT proportional to the
 axle load (a light axle first has to close the gap), so the heavy/light axle ratio falls.
