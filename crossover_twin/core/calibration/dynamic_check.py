@@ -29,7 +29,7 @@ from crossover_twin.core.calibration.forward import (
     processed_peaks,
 )
 from crossover_twin.core.excitation import Excitation
-from crossover_twin.core.solver.passage import PassageOptions, simulate_passage
+from crossover_twin.core.solver.passage import PassageOptions, PassageResult, simulate_passage
 from crossover_twin.core.track.model import TrackModel
 from crossover_twin.core.vehicle.model import TrainModel
 
@@ -72,6 +72,20 @@ def axle_train_of(result_offsets: FloatArray, result_loads: FloatArray, name: st
     return AxleTrain(name, tuple(o - offs[0] for o in offs), tuple(axles[o] for o in offs))
 
 
+def dynamic_seat_peaks(res: PassageResult, keys: list[tuple[str, int, str]],
+                       chain: ChainParams) -> tuple[FloatArray, FloatArray]:
+    """(raw, processed) peak deflection (m, + down, from the gravity state) of a dynamic
+    passage at the rail seats ``keys``; processed = through the like-with-like chain, the
+    history resampled at the logger rate with the chain's rest padding."""
+    col = {k: j for j, k in enumerate(res.seat_keys)}
+    cols = [col[k] for k in keys]
+    W = np.asarray(res.seat_displacement, dtype=np.float64)[:, cols] - res.static_seat[cols]
+    t = res.t_track
+    tq = np.arange(t[0] - chain.pad_s, t[-1] + chain.pad_s, 1.0 / chain.fs)
+    wt = np.stack([np.interp(tq, t, W[:, j], left=0.0, right=0.0) for j in range(len(keys))])
+    return W.max(axis=0), chain_peak(wt, chain)
+
+
 def surrogate_vs_dynamic(
     track: TrackModel,
     train: TrainModel,
@@ -92,14 +106,9 @@ def surrogate_vs_dynamic(
     rows = np.array([i for i in range(len(si.line))
                      if si.line[i] == "down" and x_lo <= float(si.x[i]) <= x_hi], dtype=np.int64)
     keys = [(str(si.line[i]), int(si.bearer[i]), str(si.side[i])) for i in rows]
-    col = {k: j for j, k in enumerate(res.seat_keys)}
-    cols = [col[k] for k in keys]
-    W = np.asarray(res.seat_displacement, dtype=np.float64)[:, cols] - res.static_seat[cols]
-    t = res.t_track
-    tq = np.arange(t[0] - p.pad_s, t[-1] + p.pad_s, 1.0 / p.fs)
-    wt = np.stack([np.interp(tq, t, W[:, j], left=0.0, right=0.0) for j in range(len(keys))])
+    raw, processed = dynamic_seat_peaks(res, keys, p)
     at = axle_train_of(res.wheel_offset_m, res.static_wheel_load_N, "dynamic passage's train")
     sw = QuasiStaticSurrogate(track, rows, line="down", dx=dx).sweep(at, line="down")
-    return SurrogateCheck(keys, np.asarray(si.x[rows], dtype=np.float64), W.max(axis=0),
-                          np.asarray(sw.raw_peak, dtype=np.float64), chain_peak(wt, p),
+    return SurrogateCheck(keys, np.asarray(si.x[rows], dtype=np.float64), raw,
+                          np.asarray(sw.raw_peak, dtype=np.float64), processed,
                           processed_peaks(sw, speed_m_s, p), float(speed_m_s), at)

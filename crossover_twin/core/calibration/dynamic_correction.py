@@ -30,11 +30,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from crossover_twin.core.calibration.dynamic_check import dynamic_seat_peaks
 from crossover_twin.core.calibration.forward import (
     AxleTrain,
     ChainParams,
     QuasiStaticSurrogate,
-    chain_peak,
     processed_peaks,
 )
 from crossover_twin.core.calibration.problem import CalibrationProblem
@@ -98,12 +98,7 @@ def dynamic_factors(
     out = np.ones((seat_rows.size, grid.size))
     for k, v in enumerate(grid):
         res = simulate_passage(model, veh, float(v), excitation=exc, options=PassageOptions(dt_s=dt_s))
-        col = {key: j for j, key in enumerate(res.seat_keys)}
-        cols = [col[key] for key in keys]
-        w = np.asarray(res.seat_displacement, dtype=np.float64)[:, cols] - res.static_seat[cols]
-        tq = np.arange(res.t_track[0] - p.pad_s, res.t_track[-1] + p.pad_s, 1.0 / p.fs)
-        wt = np.stack([np.interp(tq, res.t_track, w[:, j], left=0.0, right=0.0) for j in range(len(keys))])
-        dyn = chain_peak(wt, p)
+        _, dyn = dynamic_seat_peaks(res, keys, p)
         qs = processed_peaks(sw, float(v), p)
         ok = qs > min_peak_m
         out[ok, k] = dyn[ok] / qs[ok]
