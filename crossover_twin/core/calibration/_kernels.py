@@ -391,6 +391,29 @@ LANES = 4
 """Rows filtered together by :func:`chain_rows_nb` (independent recursions side by side)."""
 
 
+@njit(cache=True, inline="always")
+def _cascade_lanes_nb(Xe: FloatArray, i: int, xv: FloatArray, z: FloatArray, sos: FloatArray) -> None:
+    """Sample ``i`` of the LANES records ``Xe[:, lane]`` through the biquad cascade ``sos``
+    with the per-lane states ``z`` (n_sections, 2, LANES), in place (direct form II
+    transposed, section by section: scipy's operation order). ``xv``: a LANES scratch row."""
+    for lane in range(LANES):
+        xv[lane] = Xe[i, lane]
+    for s in range(sos.shape[0]):
+        b0 = sos[s, 0]
+        b1 = sos[s, 1]
+        b2 = sos[s, 2]
+        a1c = sos[s, 4]
+        a2c = sos[s, 5]
+        for lane in range(LANES):
+            xs = xv[lane]
+            yc = b0 * xs + z[s, 0, lane]
+            z[s, 0, lane] = b1 * xs - a1c * yc + z[s, 1, lane]
+            z[s, 1, lane] = b2 * xs - a2c * yc
+            xv[lane] = yc
+    for lane in range(LANES):
+        Xe[i, lane] = xv[lane]
+
+
 @njit(cache=True)
 def _chain_group_nb(
     w: FloatArray,
@@ -459,22 +482,7 @@ def _chain_group_nb(
     xv = np.empty(LANES)
     # forward pass, in place (inactive lanes carry zeros)
     for i in range(fst, ne):
-        for lane in range(LANES):
-            xv[lane] = Xe[i, lane]
-        for s in range(ns):
-            b0 = sos[s, 0]
-            b1 = sos[s, 1]
-            b2 = sos[s, 2]
-            a1c = sos[s, 4]
-            a2c = sos[s, 5]
-            for lane in range(LANES):
-                xs = xv[lane]
-                yc = b0 * xs + z[s, 0, lane]
-                z[s, 0, lane] = b1 * xs - a1c * yc + z[s, 1, lane]
-                z[s, 1, lane] = b2 * xs - a2c * yc
-                xv[lane] = yc
-        for lane in range(LANES):
-            Xe[i, lane] = xv[lane]
+        _cascade_lanes_nb(Xe, i, xv, z, sos)
     # backward pass from the end, with zi times each lane's last forward value
     for lane in range(LANES):
         yl = Xe[ne - 1, lane]
@@ -482,22 +490,7 @@ def _chain_group_nb(
             z[s, 0, lane] = zi[s, 0] * yl
             z[s, 1, lane] = zi[s, 1] * yl
     for i in range(ne - 1, stop - 1, -1):
-        for lane in range(LANES):
-            xv[lane] = Xe[i, lane]
-        for s in range(ns):
-            b0 = sos[s, 0]
-            b1 = sos[s, 1]
-            b2 = sos[s, 2]
-            a1c = sos[s, 4]
-            a2c = sos[s, 5]
-            for lane in range(LANES):
-                xs = xv[lane]
-                yc = b0 * xs + z[s, 0, lane]
-                z[s, 0, lane] = b1 * xs - a1c * yc + z[s, 1, lane]
-                z[s, 1, lane] = b2 * xs - a2c * yc
-                xv[lane] = yc
-        for lane in range(LANES):
-            Xe[i, lane] = xv[lane]
+        _cascade_lanes_nb(Xe, i, xv, z, sos)
     for lane in range(nl):
         a0 = a0s[lane]
         if a0 < 0:
