@@ -110,9 +110,9 @@ def weld_excitation(x_min: float, x_max: float, welds: tuple[dg.WeldDip, ...]) -
     """The Down-line weld dips alone over [x_min, x_max] (m), for a vehicle side without a site;
     None when there is none."""
     from crossover_twin.core.excitation import site_excitation
+    from crossover_twin.core.solver.passage import down_weld_rows
 
-    rows = tuple((0 if w.rail == "cess" else 1, float(w.x), float(w.depth), float(w.length))
-                 for w in welds if w.line == "down")
+    rows = down_weld_rows(welds)
     return site_excitation(x_min - 1.0, x_max + 1.0, welds=rows) if rows else None
 
 

@@ -41,7 +41,7 @@ them (every step).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -58,6 +58,7 @@ from crossover_twin.core.vehicle.model import TrainModel, static_on_rigid_rails
 from crossover_twin.errors import SolverError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from crossover_twin.core.degradation import WeldDip
     from crossover_twin.core.layout import SiteLayout
 
 FloatArray = NDArray[np.float64]
@@ -342,6 +343,13 @@ def _padded_rows(ptr: IntArray, idx: IntArray,
     return pi, pv
 
 
+def down_weld_rows(welds: Sequence[WeldDip]) -> tuple[tuple[int, float, float, float], ...]:
+    """The Down-line weld dips as :func:`~crossover_twin.core.excitation.site_excitation` takes
+    them: (rail 0 cess | 1 6ft, x centre, depth, length) [m]."""
+    return tuple((0 if w.rail == "cess" else 1, float(w.x), float(w.depth), float(w.length))
+                 for w in welds if w.line == "down")
+
+
 def site_excitation_for(track: TrackModel, *, sandc: SandCGeometry | None = None,
                         use_sandc: bool = True,
                         irregularity: tuple[FloatArray, FloatArray] | None = None,
@@ -352,12 +360,7 @@ def site_excitation_for(track: TrackModel, *, sandc: SandCGeometry | None = None
     rails = [track.rails[n] for n in track.running_rails]
     x0 = min(r.x_min for r in rails) - 1.0
     x1 = max(r.x_max for r in rails) + 1.0
-    welds: list[tuple[int, float, float, float]] = []
-    state = track.degradation
-    if state is not None:
-        for w in state.welds:
-            if w.line == "down":
-                welds.append((0 if w.rail == "cess" else 1, float(w.x), float(w.depth), float(w.length)))
+    welds = down_weld_rows(track.degradation.welds if track.degradation is not None else ())
     irr = None
     if irregularity is not None:
         xg = grid(x0, x1)
@@ -367,7 +370,7 @@ def site_excitation_for(track: TrackModel, *, sandc: SandCGeometry | None = None
     lay = track.layout
     return site_excitation(x0, x1, switch_toe_m=lay.feature("switch_toe") if use_sandc else None,
                            nose_m=lay.feature("nose") if use_sandc else None, geometry=sandc,
-                           irregularity=irr, welds=tuple(welds))
+                           irregularity=irr, welds=welds)
 
 
 def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
