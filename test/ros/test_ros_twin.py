@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -201,6 +202,24 @@ def test_up_passage_records_readable_bag(tmp_path: Path) -> None:
 
 
 
+def _fused_passage(track: Any, reference: Any = None) -> Any:
+    """The fused solver's Manchester passage over ``track`` with its S&C trajectories and weld
+    dips, from the start to the end of the split run on ``reference`` (default: ``track``)."""
+    from crossover_twin.core.solver.cosim import CosimOptions, TrackSide, VehicleSide
+    from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
+    from crossover_twin.core.vehicle import build_train
+    from crossover_twin.io.vehicles import get_consist
+
+    ref = track if reference is None else reference
+    train = build_train(get_consist("manchester"))
+    opt = CosimOptions(dt_s=DT, record_every=5)
+    eq = TrackSide(ref, opt).composite_stiffness().equivalent()
+    veh = VehicleSide(train, eq, SPEED, opt, model=ref)  # start and end of the split run
+    return simulate_passage(track, train, SPEED, excitation=site_excitation_for(track),
+                            options=PassageOptions(dt_s=DT, record_every=5, x_start_m=veh.x_front0,
+                                                   x_end_m=veh.x_end))
+
+
 NOSE_CROP = (30.0, 60.0)  # long bearers and the cast crossing (nose at 49.4 m)
 
 
@@ -209,11 +228,7 @@ def test_live_loop_over_the_crossing_with_sandc_agrees_with_fused(
     """The graph over the crossover's nose with the S&C wheel trajectories (vehicle_contact's
     site excitation: the same ``site_excitation_for`` the fused passage uses) against the fused
     solver: peak bearer displacement within 2 %, peak contact force within 5 % (issue 6)."""
-    from crossover_twin.core.solver.cosim import CosimOptions, TrackSide, VehicleSide
-    from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
     from crossover_twin.core.track.assembly import build_track
-    from crossover_twin.core.vehicle import build_train
-    from crossover_twin.io.vehicles import get_consist
     from crossover_twin.nodes.track_simulator import site_layout
 
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -231,14 +246,7 @@ def test_live_loop_over_the_crossing_with_sandc_agrees_with_fused(
         procs.append(node_proc("track_simulator", params, env))
         procs.append(node_proc("vehicle_contact", params, env))
         # the fused reference while the nodes start
-        track = build_track(site_layout("default", *NOSE_CROP))
-        train = build_train(get_consist("manchester"))
-        opt = CosimOptions(dt_s=DT, record_every=5)
-        eq = TrackSide(track, opt).composite_stiffness().equivalent()
-        veh = VehicleSide(train, eq, SPEED, opt, model=track)  # start and end of the split run
-        fused = simulate_passage(track, train, SPEED, excitation=site_excitation_for(track),
-                                 options=PassageOptions(dt_s=DT, record_every=5,
-                                                        x_start_m=veh.x_front0, x_end_m=veh.x_end))
+        fused = _fused_passage(build_track(site_layout("default", *NOSE_CROP)))
         peak_w_ref, peak_p_ref = float(fused.seat_displacement.max()), float(fused.contact_force.max())
         # the nose impact is in the reference: well above the ~55 kN static wheel load
         assert peak_p_ref > 2.0 * float(fused.static_wheel_load_N.mean())
@@ -264,11 +272,7 @@ def test_live_loop_carries_the_weld_dips_of_the_degradation(
     and excites the wheels there as in the fused passage of the degraded track: peak contact
     force within 5 % of the fused one, and well above the fused passage without the weld."""
     from crossover_twin.core import degradation as dg
-    from crossover_twin.core.solver.cosim import CosimOptions, TrackSide, VehicleSide
-    from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
     from crossover_twin.core.track.assembly import build_track
-    from crossover_twin.core.vehicle import build_train
-    from crossover_twin.io.vehicles import get_consist
     from crossover_twin.nodes.track_simulator import site_layout
 
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -291,13 +295,8 @@ def test_live_loop_carries_the_weld_dips_of_the_degradation(
         base = build_track(site_layout("plain", 0.0, 0.0))
         weld = dg.WeldDip("down", "cess", 12.0, 1e-3, 1.0)
         track = base.with_degradation(dg.DegradationState(welds=(weld,)))
-        train = build_train(get_consist("manchester"))
-        opt = CosimOptions(dt_s=DT, record_every=5)
-        eq = TrackSide(track, opt).composite_stiffness().equivalent()
-        veh = VehicleSide(train, eq, SPEED, opt, model=track)
-        popt = PassageOptions(dt_s=DT, record_every=5, x_start_m=veh.x_front0, x_end_m=veh.x_end)
-        fused = simulate_passage(track, train, SPEED, excitation=site_excitation_for(track), options=popt)
-        plain = simulate_passage(base, train, SPEED, excitation=site_excitation_for(base), options=popt)
+        fused = _fused_passage(track)
+        plain = _fused_passage(base, reference=track)  # same start and end, no weld
         p_ref, p_plain = float(fused.contact_force.max()), float(plain.contact_force.max())
         assert p_ref > 1.3 * p_plain  # a 1 mm dip at 40 m/s: the weld's P1/P2
         site = _Site(domain)
