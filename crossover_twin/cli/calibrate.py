@@ -34,6 +34,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--coaches", type=int, default=4, help="coaches of the consist when the bag has no events"
     )
     parser.add_argument(
+        "--gain-sigma",
+        type=float,
+        default=None,
+        metavar="REL",
+        help="prior sigma of each logger's gain (relative scale error after its +-1 g calibration), "
+        "fitted as a nuisance per sensor; default 0.01 (the loggers' stated residual), 0 = off",
+    )
+    parser.add_argument(
         "--dynamic",
         action="store_true",
         help="correct the quasi-static model by the dynamic passage (one coupled vehicle-track run "
@@ -124,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
         passages, bag.layout, train.name, lines=lines, cross_line=len(set(lines)) <= 1, speeds=speeds
     )
     model = build_track(lay)
-    prob = CalibrationProblem(model, meas, {train.name: train}, state=init)
+    prob = CalibrationProblem(model, meas, {train.name: train}, state=init, gain_sigma=args.gain_sigma)
     if args.dynamic:
         from crossover_twin.core.calibration.dynamic_correction import correct_problem
         from crossover_twin.io.vehicles import site_traffic_consist

@@ -7,6 +7,10 @@
   publish, ``.steps`` the error per step, ``.diagnosis`` the first ranking.
 * :func:`auto_loop` the same with ``auto=True``.
 
+Each sensor's gain (its logger's residual scale error) is a nuisance parameter with a Gaussian
+prior of ``gain_sigma`` (decision S5-FLOOR); the reported errors count the fitted gains as part of
+the model (``CalibrationProblem.errors(pred, with_gains=False)`` gives the track model alone).
+
 ``meas`` comes from :func:`crossover_twin.core.calibration.data.from_passages` (processed site
 passages); ``trains`` maps the consist names of the passages to AxleTrains (default: the
 Class 91 + 4 Mark IV intercity of the campaigns).
@@ -35,8 +39,11 @@ def calibrate_campaign(
     min_score: float = 10.0,
     max_effects: int = 4,
     progress: Callable[[str], None] | None = None,
+    gain_sigma: float | None = None,
 ) -> LoopResult:
-    """Calibrate, map the failures, diagnose and add effects (see the module docstring)."""
+    """Calibrate, map the failures, diagnose and add effects (see the module docstring).
+    ``gain_sigma``: prior σ of each sensor's gain [-] (None: ``problem.GAIN_SIGMA`` = 0.01, the
+    loggers' stated calibration residual; 0: no gains)."""
     if trains is None:
         names = {p.train for p in meas.passages}
         trains = {}
@@ -45,7 +52,7 @@ def calibrate_campaign(
             if t is None or t.name != n:
                 raise ValueError(f"unknown consist {n!r}: pass trains={{name: AxleTrain}}")
             trains[n] = t
-    prob = CalibrationProblem(build_track(layout), meas, trains, state=init_state)
+    prob = CalibrationProblem(build_track(layout), meas, trains, state=init_state, gain_sigma=gain_sigma)
     return run_loop(
         prob, adds=list(adds), auto=auto, min_score=min_score, max_effects=max_effects, progress=progress
     )

@@ -37,7 +37,6 @@ from crossover_twin.core.calibration.problem import (
     K_MIN,
     LAM_PRIOR,
     LAM_SMOOTH,
-    MODEL_REL,
     CalibrationProblem,
     Evaluation,
     MethodResult,
@@ -121,7 +120,7 @@ def objective(
     (the per-axle peaks of the detector are not the model's), a bias far above its σ."""
     m = meas or prob.meas
     v = m.valid
-    r = (ev.pred[v] - m.mean()[v]) / m.sigma(rel_floor=MODEL_REL)[v]
+    r = (ev.pred[v] - m.mean()[v]) / prob.sigma(m)[v]  # MODEL_REL floor and the gain prior
     out = float(np.sum(r * r))
     n = int(v.sum())
     th0 = prob.theta_initial()
@@ -186,7 +185,7 @@ def _gn_local(
     parameters ``idx`` (others fixed), within the stiffness bounds."""
     assert ev.jac is not None
     v = prob.meas.valid
-    sig = prob.meas.sigma(rel_floor=MODEL_REL)
+    sig = prob.sigma()
     th0 = prob.theta_initial()
     r = prob.residuals(ev.pred, theta, th0)
     npair = prob.pairs.shape[0]

@@ -43,7 +43,9 @@ from crossover_twin.core.calibration.forward import (
     processed_peaks_multi,
 )
 from crossover_twin.core.degradation import DegradationState, TrackbedStiffness
+from crossover_twin.core.sensors.mems import MemsParams
 from crossover_twin.core.track.model import TrackModel
+from crossover_twin.errors import config_error
 
 FloatArray = NDArray[np.float64]
 K_MIN = 5e6  # N/m per sleeper end: thesis lower bound 5 kN/mm/se
@@ -58,6 +60,15 @@ MODEL_REL = 0.03
 """Relative model-form uncertainty of a deflection [-] (coarser mesh, quasi-static chain, the
 unknown per-passage load factor), added to the spread over passages: 3 % (the control case's
 worst sensors reach 2-3 %). Fixed for every case."""
+ABS_FLOOR = 2e-5
+"""Absolute floor of a deflection's uncertainty [m]: 0.02 mm (decision C7). Fixed."""
+GAIN_SIGMA = MemsParams().scale_sigma
+"""Default prior spread of each logger's gain (relative scale error of its processed deflection)
+[-]: the loggers' stated residual after a ±1 g calibration, ``MemsParams.scale_sigma`` = 0.01
+(an assumption documented in core/sensors/mems.py; the site-bag contract carries no per-sensor
+calibration figure, DESIGN §6). A user option (``CalibrationProblem(gain_sigma=)``,
+``calibrate --gain-sigma``); 0 switches the gains off (decision S5-FLOOR)."""
+GAIN_SIGMA_MAX = MemsParams().scale_max  # -, 0.10: an uncalibrated part's ±10 % is the most allowed
 CHAIN_TOL = 5e-5
 """In a low-rank evaluation, a sensor whose deflection history, normalised by its peak, moved
 by less than this from the last full solve keeps that solve's processed/raw ratio (C13). The ratio is exactly
@@ -127,7 +138,18 @@ class CalibrationProblem:
         chain: ChainParams | None = None,
         neighbour_span: int = 2,
         load_field: Callable[[FloatArray], FloatArray] | None = None,
+        gain_sigma: float | None = None,
+        model_rel: float = MODEL_REL,
     ) -> None:
+        g = GAIN_SIGMA if gain_sigma is None else float(gain_sigma)
+        if not (math.isfinite(g) and 0.0 <= g <= GAIN_SIGMA_MAX):
+            raise config_error("gain_sigma", gain_sigma, f"0 ... {GAIN_SIGMA_MAX:g} (relative, e.g. 0.01)")
+        if not (math.isfinite(model_rel) and 0.0 <= model_rel <= 0.5):
+            raise config_error("model_rel", model_rel, "0 ... 0.5 (relative, e.g. 0.03)")
+        self.gain_sigma = g
+        """Prior σ of each sensor's gain [-], e.g. 0.01 (GAIN_SIGMA); 0: no gains."""
+        self.model_rel = float(model_rel)
+        """Relative model-form σ of a deflection [-], e.g. 0.03 (MODEL_REL)."""
         self.base = base
         self.meas = meas
         self.trains = trains
@@ -394,11 +416,58 @@ class CalibrationProblem:
         return ev
 
     # -- error measures --------------------------------------------------------------------------
-    def errors(self, pred: FloatArray) -> tuple[float, float]:
-        """(mean absolute error %, rms error mm) over the valid sensors."""
+    def sigma0(self, meas: Measurements | None = None, rel: float | None = None) -> FloatArray:
+        """(n_sensor,) m uncertainty of each sensor's mean WITHOUT the gain term: spread over
+        passages/√n, the model-form floor ``rel`` (default ``model_rel``) and ABS_FLOOR."""
+        m = meas or self.meas
+        return m.sigma(rel_floor=self.model_rel if rel is None else rel, abs_floor=ABS_FLOOR)
+
+    def sigma(self, meas: Measurements | None = None, rel: float | None = None) -> FloatArray:
+        """(n_sensor,) m data σ of the objective: :meth:`sigma0` and the loggers' gain prior in
+        quadrature, ``√(σ0² + (gain_sigma·ȳ)²)``.
+
+        This is the stiffness objective with each sensor's gain γ_i (model of the measurement
+        p_i·(1 + γ_i), prior γ_i ~ N(0, gain_sigma²)) marginalised, linearised at the measured
+        mean ȳ (the same linearisation as the relative floors): minimising over γ_i at fixed θ
+        gives exactly the residual (p − ȳ)/√(σ0² + gain_sigma²ȳ²), so the stiffness estimate
+        sees the gains through this σ only; :meth:`gains` returns their estimates."""
+        m = meas or self.meas
+        s0 = self.sigma0(m, rel)
+        if self.gain_sigma <= 0.0:
+            return s0
+        y = np.nan_to_num(m.mean())
+        return np.asarray(np.sqrt(s0 * s0 + (self.gain_sigma * y) ** 2))
+
+    def gains(self, pred: FloatArray, meas: Measurements | None = None) -> FloatArray:
+        """(n_sensor,) -, each sensor's gain estimate γ̂_i at the model ``pred`` (posterior mean of
+        the linear-Gaussian model ȳ − p = ȳγ + ε, ε ~ N(0, σ0²), γ ~ N(0, gain_sigma²)):
+        ``γ̂ = gain_sigma² ȳ (ȳ − p) / (σ0² + gain_sigma² ȳ²)``; 0 where a sensor has no data or
+        the gains are off. A 1 % prior cannot take a void's 10-20 % local change: the gain
+        takes the share gain_sigma²ȳ²/(σ0² + gain_sigma²ȳ²) of a residual, whatever its size."""
+        m = meas or self.meas
+        y = m.mean()
+        if self.gain_sigma <= 0.0:
+            return np.zeros(len(m.sensors))
+        s0 = self.sigma0(m)
+        g2 = self.gain_sigma**2
+        with np.errstate(all="ignore"):
+            out = g2 * y * (y - pred) / (s0 * s0 + g2 * y * y)
+        return np.asarray(np.where(np.isfinite(out), out, 0.0))
+
+    def model_values(self, pred: FloatArray, with_gains: bool = True) -> FloatArray:
+        """(n_sensor,) m the model of each measured mean: ``pred·(1 + γ̂)`` (the gains counted),
+        or ``pred`` itself (``with_gains=False``, the track model alone)."""
+        if not with_gains or self.gain_sigma <= 0.0:
+            return np.asarray(pred)
+        return np.asarray(pred * (1.0 + self.gains(pred)))
+
+    def errors(self, pred: FloatArray, with_gains: bool = True) -> tuple[float, float]:
+        """(mean absolute error %, rms error mm) over the valid sensors of the model
+        (:meth:`model_values`: the track model times the fitted sensor gains; ``with_gains=False``
+        the track model alone) against the measured means."""
         v = self.meas.valid
         y = self.meas.mean()
-        e = pred[v] - y[v]
+        e = self.model_values(pred, with_gains)[v] - y[v]
         return float(np.mean(np.abs(e) / y[v]) * 100.0), float(np.sqrt(np.mean(e * e)) * 1e3)
 
     def residuals(
@@ -408,10 +477,12 @@ class CalibrationProblem:
         theta0: FloatArray,
         lam_smooth: float = LAM_SMOOTH,
         lam_prior: float = LAM_PRIOR,
-        sigma_rel: float = MODEL_REL,
+        sigma_rel: float | None = None,
     ) -> FloatArray:
+        """Penalised residuals: data (p − ȳ)/σ (:meth:`sigma`, the gains marginalised), the
+        smoothness of θ − θ0 along the line and the weak prior."""
         v = self.meas.valid
-        y, sig = self.meas.mean(), self.meas.sigma(rel_floor=sigma_rel)
+        y, sig = self.meas.mean(), self.sigma(rel=sigma_rel)
         r_data = (pred[v] - y[v]) / sig[v]
         # smoothness of the DEPARTURE from the prior map theta0 along the line: a stiffness step
         # that the layout or an added effect put into theta0 (a transition, eq. 5.4's softened
@@ -460,7 +531,7 @@ def thesis_iterative(
     prev = math.inf
     for _ in range(max_iter):
         ev = prob.evaluate(theta, max_lowrank=0)
-        f, _ = prob.errors(ev.pred)
+        f, _ = prob.errors(ev.pred, with_gains=False)  # the thesis method has no sensor gains
         hist.append(f)
         if best is None or f < best[0]:
             best = (f, theta.copy(), ev)
@@ -501,7 +572,7 @@ def bounded_lsq(
     lam_smooth: float = LAM_SMOOTH,
     lam_prior: float = LAM_PRIOR,
     max_nfev: int = 25,
-    sigma_rel: float = MODEL_REL,
+    sigma_rel: float | None = None,
 ) -> MethodResult:
     """Bounded least squares with analytic sensitivities, regularised along the line."""
     t0 = time.perf_counter()
@@ -512,7 +583,7 @@ def bounded_lsq(
     th_init = np.clip(th_init, lo + 1e-9, hi - 1e-9)
     hist: list[float] = []
     v = prob.meas.valid
-    sig = prob.meas.sigma(rel_floor=sigma_rel)
+    sig = prob.sigma(rel=sigma_rel)
     npair = prob.pairs.shape[0]
     nparam = len(prob.keys)
 

@@ -12,6 +12,15 @@ from crossover_twin.core.calibration.data import Measurements, PassageInfo, Sens
 from crossover_twin.core.calibration.problem import CalibrationProblem
 
 
+class _Stub(SimpleNamespace):
+    """The parts of a CalibrationProblem that errors() and residuals() use (no model)."""
+
+    sigma0 = CalibrationProblem.sigma0
+    sigma = CalibrationProblem.sigma
+    gains = CalibrationProblem.gains
+    model_values = CalibrationProblem.model_values
+
+
 def _meas(n_below: np.ndarray | None) -> Measurements:
     sensors = (
         SensorRecord("D047_cess", "down", 47, "cess"),
@@ -41,8 +50,12 @@ def test_sensor_mostly_below_the_floor_is_not_valid() -> None:
 def test_reported_error_and_objective_use_the_same_sensors() -> None:
     m = _meas(np.array([0, 0, 5]))
     pred = np.array([2.0e-3 * 1.01, 2.5e-3 * 0.98, 0.089e-3 * 0.80])  # 1 %, 2 %, 20 % off
-    prob = SimpleNamespace(
-        meas=m, pairs=np.zeros((0, 2), dtype=np.int64), sensor_param=np.zeros(3, dtype=np.int64)
+    prob = _Stub(
+        meas=m,
+        pairs=np.zeros((0, 2), dtype=np.int64),
+        sensor_param=np.zeros(3, dtype=np.int64),
+        gain_sigma=0.0,
+        model_rel=0.03,
     )
     mae, _ = CalibrationProblem.errors(prob, pred)  # type: ignore[arg-type]
     assert abs(mae - 1.5) < 1e-9  # the 20 % of the noise-limited sensor is not in it
