@@ -204,3 +204,138 @@ def array_speed_on_campaigns(n_passages: int = 2, full_every: int = 8) -> list[C
 @case(AREA, "array speed estimate on cropped and full-site campaigns")
 def array_speed_case() -> list[Check]:
     return array_speed_on_campaigns()
+
+
+# -- sensor gains as nuisance parameters (S5-FLOOR) -----------------------------------------------
+
+GAIN_CASES = ("control", "void_long_bearer")
+
+
+def drawn_logger_gains(case_name: str, meas: object) -> object:
+    """(n_sensor,) -, the effective gain of each sensor's logger in the case's campaign,
+    ``(1 + scale_error)·cos(tilt) − 1`` (the processed deflection scales with both), re-drawn
+    from the campaign's seed exactly as ``run_campaign`` draws it (logger k = k-th sensor of the
+    layout = k-th sensor of the measurements). Only for comparison: never fed to the calibrator."""
+    import numpy as np
+
+    from crossover_twin.core.scenario import CampaignSpec
+    from crossover_twin.core.sensors.mems import draw_mems_device, logger_rng
+
+    c = CASES[case_name]
+    p = CampaignSpec().mems
+    out = []
+    for k, _s in enumerate(meas.sensors):  # type: ignore[attr-defined]
+        d = draw_mems_device(logger_rng(c.seed, k), p)
+        out.append((1.0 + d.scale_error) * float(np.cos(d.tilt_rad)) - 1.0)
+    return np.asarray(out)
+
+
+def gain_runs(case_name: str, gains: tuple[float, ...] = (0.0, 0.005, 0.01, 0.02)) -> list[dict[str, float]]:
+    """The case's auto loop at each gain prior σ on ONE campaign: mean |error| baseline / final
+    with the fitted gains counted in the model and without (track model alone, against the
+    measurements the step used), and the fitted gains against the drawn ones (control only)."""
+    import numpy as np
+
+    from crossover_twin.core.calibration.diagnosis import run_loop
+    from crossover_twin.core.calibration.hidden import case_problem
+    from crossover_twin.core.calibration.problem import CalibrationProblem
+
+    c = CASES[case_name]
+    base = case_problem(c, _site())
+    out = []
+    for g in gains:
+        prob = CalibrationProblem(base.base, base.meas, base.trains, gain_sigma=g)
+        meas0 = prob.meas
+        loop = run_loop(prob, auto=True, max_effects=c.max_effects)
+        pf, pb = loop.evaluation.pred, loop.baseline.evaluation.pred
+        row = {
+            "gain_sigma": g,
+            "base": loop.steps[0].mean_abs_error_pct,
+            "final": loop.steps[-1].mean_abs_error_pct,
+            "final_track": prob.errors(pf, with_gains=False)[0],
+            "n_added": float(len(loop.applied.records)),
+        }
+        mf, prob.meas = prob.meas, meas0
+        row["base_track"] = prob.errors(pb, with_gains=False)[0]
+        prob.meas = mf
+        row["named"] = float(
+            all(
+                any(
+                    r["effect"] == e[0] and r["line"] == e[1] and e[2] in (r.get("bearers") or [])
+                    for r in loop.applied.records
+                )
+                for e in c.expect
+            )
+            and len(loop.applied.records) == len(c.expect)
+        )
+        v = prob.meas.valid
+        truth = drawn_logger_gains(case_name, prob.meas)
+        fit = prob.gains(pf)
+        row["corr"] = float(np.corrcoef(fit[v], truth[v])[0, 1]) if g > 0 else float("nan")
+        row["fit_rms"] = float(np.sqrt(np.mean(fit[v] ** 2)))
+        row["truth_rms"] = float(np.sqrt(np.mean(truth[v] ** 2)))
+        row["n_valid"] = float(v.sum())
+        out.append(row)
+    return out
+
+
+@case(AREA, "sensor gains as nuisance parameters: error floor and the drawn scale errors", slow=True)
+def gain_prior_case() -> list[Check]:
+    import math
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ctl = gain_runs("control")
+        void = gain_runs("void_long_bearer")
+    by = {r["gain_sigma"]: r for r in ctl}
+    vb = {r["gain_sigma"]: r for r in void}
+    d = by[0.01]
+    n = d["n_valid"]
+    sig2 = 2.0 / math.sqrt(max(n - 1.0, 1.0))
+    out = [
+        Check(
+            AREA,
+            "control: fitted sensor gains against the campaign's drawn logger gains (correlation)",
+            f"no relation: |r| < {sig2:.2f} (2/√(n−1), n = {n:.0f} sensors)",
+            round(sig2, 2),
+            round(d["corr"], 2),
+            "-",
+            "r > 2/√(n−1)",
+            d["corr"] > sig2,
+            f"fitted gains rms {100 * d['fit_rms']:.2f} % against drawn {100 * d['truth_rms']:.2f} %: the "
+            "smoothness prior (15 % between neighbours) lets the stiffness map take most of the "
+            "sensor-to-sensor scatter",
+        ),
+        Check(
+            AREA,
+            "control: mean abs error with the default gain prior (1 %), gains counted / track model alone",
+            "the same campaign without gains (gain_sigma 0)",
+            round(by[0.0]["final"], 3),
+            round(d["final"], 3),
+            "%",
+            "≤ the no-gain error, nothing added",
+            d["final"] <= by[0.0]["final"] + 1e-9 and all(r["n_added"] == 0 for r in ctl),
+            f"track model alone {d['final_track']:.3f} %; prior 0.5x / 2x: "
+            f"{by[0.005]['final']:.3f} / {by[0.02]['final']:.3f} %",
+        ),
+    ]
+    v1 = vb[0.01]
+    out.append(
+        Check(
+            AREA,
+            "void Down 47 6ft: error fall baseline / final with the gain prior at 0 / 0.5x / 1x / 2x",
+            "issue 7: at least 3x",
+            3.0,
+            round(v1["base"] / v1["final"], 2),
+            "x",
+            "≥ 3 at the default prior, void named at every prior",
+            v1["base"] / v1["final"] >= 3.0 and all(r["named"] == 1.0 for r in void),
+            "; ".join(
+                f"σ {100 * r['gain_sigma']:g} %: {r['base']:.3f} -> {r['final']:.3f} % "
+                f"(x{r['base'] / r['final']:.2f}; track alone "
+                f"{r['base_track']:.3f} -> {r['final_track']:.3f} %)"
+                for r in void
+            ),
+        )
+    )
+    return out

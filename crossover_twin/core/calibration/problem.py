@@ -439,20 +439,9 @@ class CalibrationProblem:
         return np.asarray(np.sqrt(s0 * s0 + (self.gain_sigma * y) ** 2))
 
     def gains(self, pred: FloatArray, meas: Measurements | None = None) -> FloatArray:
-        """(n_sensor,) -, each sensor's gain estimate γ̂_i at the model ``pred`` (posterior mean of
-        the linear-Gaussian model ȳ − p = ȳγ + ε, ε ~ N(0, σ0²), γ ~ N(0, gain_sigma²)):
-        ``γ̂ = gain_sigma² ȳ (ȳ − p) / (σ0² + gain_sigma² ȳ²)``; 0 where a sensor has no data or
-        the gains are off. A 1 % prior cannot take a void's 10-20 % local change: the gain
-        takes the share gain_sigma²ȳ²/(σ0² + gain_sigma²ȳ²) of a residual, whatever its size."""
-        m = meas or self.meas
-        y = m.mean()
-        if self.gain_sigma <= 0.0:
-            return np.zeros(len(m.sensors))
-        s0 = self.sigma0(m)
-        g2 = self.gain_sigma**2
-        with np.errstate(all="ignore"):
-            out = g2 * y * (y - pred) / (s0 * s0 + g2 * y * y)
-        return np.asarray(np.where(np.isfinite(out), out, 0.0))
+        """(n_sensor,) -, each sensor's gain estimate at the model ``pred``
+        (:func:`gain_estimates` with this problem's ``gain_sigma`` and ``model_rel``)."""
+        return gain_estimates(meas or self.meas, pred, self.gain_sigma, self.model_rel)
 
     def model_values(self, pred: FloatArray, with_gains: bool = True) -> FloatArray:
         """(n_sensor,) m the model of each measured mean: ``pred·(1 + γ̂)`` (the gains counted),
@@ -469,6 +458,11 @@ class CalibrationProblem:
         y = self.meas.mean()
         e = self.model_values(pred, with_gains)[v] - y[v]
         return float(np.mean(np.abs(e) / y[v]) * 100.0), float(np.sqrt(np.mean(e * e)) * 1e3)
+
+    def discrepancy(self, pred: FloatArray, with_gains: bool = True) -> tuple[float, int]:
+        """(χ²/n, n) of the model (:meth:`model_values`) against the passage spread alone
+        (:func:`discrepancy_of`)."""
+        return discrepancy_of(self.meas, self.model_values(pred, with_gains))
 
     def residuals(
         self,
@@ -495,6 +489,40 @@ class CalibrationProblem:
         )
         r_pr = lam_prior * (theta - theta0)
         return np.asarray(np.r_[r_data, r_sm, r_pr])
+
+
+def gain_estimates(
+    meas: Measurements, pred: FloatArray, gain_sigma: float, model_rel: float = MODEL_REL
+) -> FloatArray:
+    """(n_sensor,) -, each sensor's gain estimate γ̂ at the model ``pred`` [m]: the posterior mean
+    of the linear-Gaussian model ȳ − p = ȳγ + ε, ε ~ N(0, σ0²) (σ0: spread/√n, ``model_rel`` and
+    ABS_FLOOR), γ ~ N(0, gain_sigma²): ``γ̂ = gain_sigma² ȳ (ȳ − p) / (σ0² + gain_sigma² ȳ²)``;
+    0 where a sensor has no data or the gains are off. The gain takes the share
+    gain_sigma²ȳ²/(σ0² + gain_sigma²ȳ²) of a residual whatever its size, so a 1 % prior moves a
+    void's 10-20 % local misfit by a tenth of it (σ0 ≈ 3 %), never all of it."""
+    y = meas.mean()
+    if gain_sigma <= 0.0:
+        return np.zeros(len(meas.sensors))
+    s0 = meas.sigma(rel_floor=model_rel, abs_floor=ABS_FLOOR)
+    g2 = gain_sigma**2
+    with np.errstate(all="ignore"):
+        out = g2 * y * (y - pred) / (s0 * s0 + g2 * y * y)
+    return np.asarray(np.where(np.isfinite(out), out, 0.0))
+
+
+def discrepancy_of(meas: Measurements, model: FloatArray) -> tuple[float, int]:
+    """(χ²/n, n): ``model`` [m] (the model of each measured mean, gains included or not) against
+    the measured means with σ = the passage spread/√n alone (the measured noise of each mean),
+    over the valid sensors with at least two usable passages. The discrepancy principle's target
+    is χ²/n ≈ 1: well below, the fit follows the passage noise (a tighter data weight would only
+    fit noise); well above, the model misses something the noise cannot explain."""
+    n_u = meas.n_usable
+    sd = meas.spread() / np.sqrt(np.maximum(n_u, 1))
+    ok = meas.valid & (n_u >= 2) & (sd > 0)
+    if not ok.any():
+        return float("nan"), 0
+    e = model[ok] - meas.mean()[ok]
+    return float(np.mean((e / sd[ok]) ** 2)), int(ok.sum())
 
 
 def heavy_light_model(sw: Sweep, sur: QuasiStaticSurrogate) -> FloatArray:

@@ -128,3 +128,17 @@ def test_gains_recover_drawn_scale_errors_on_a_smooth_bed(plain) -> None:
     assert 0.7 * share < slope < 1.3 * share, (slope, share)
     pred = res.evaluation.pred
     assert prob.errors(pred)[0] < prob.errors(pred, with_gains=False)[0]
+
+
+def test_discrepancy_is_chi2_against_the_passage_spread(plain) -> None:
+    m, y = plain
+    meas = _meas(y, n_pass=4, spread_rel=0.02, seed=3)
+    prob = CalibrationProblem(m, meas, {TRAIN.name: TRAIN}, gain_sigma=0.0)
+    sd = meas.spread() / 2.0
+    pred = meas.mean() + 1.5 * sd  # every mean off by 1.5 of its own noise: chi2/n = 2.25
+    chi, n = prob.discrepancy(pred)
+    assert n == y.size and abs(chi - 2.25) < 1e-9
+    # with gains the model moves towards the data: never a larger discrepancy
+    prob.gain_sigma = 0.01
+    assert prob.discrepancy(pred)[0] < chi
+    assert np.isnan(CalibrationProblem(m, _meas(y), {TRAIN.name: TRAIN}).discrepancy(y)[0])

@@ -92,6 +92,47 @@ def test_error_falls_three_times_from_the_baseline(name: str) -> None:
     )
 
 
+def test_control_gains_follow_the_loggers_drawn_scale_errors() -> None:
+    """The fitted per-sensor gains (prior 1 %, decision S5-FLOOR) against the campaign's drawn
+    logger gains (re-drawn from its seed; never fed in): a positive correlation beyond 2σ of
+    no relation (2/√(n−1)), and far smaller than the drawn ones, because the smoothness prior
+    (15 % between neighbours) lets the stiffness map take most of the scatter."""
+    import math
+
+    import numpy as np
+
+    from crossover_twin.analysis.validation.calibration import drawn_logger_gains
+    from crossover_twin.core.calibration.problem import GAIN_SIGMA, gain_estimates
+
+    r = result("control")
+    meas = r.loop.meas
+    v = meas.valid
+    truth = np.asarray(drawn_logger_gains("control", meas))
+    fit = gain_estimates(meas, r.loop.evaluation.pred, GAIN_SIGMA)
+    n = int(v.sum())
+    c = float(np.corrcoef(fit[v], truth[v])[0, 1])
+    assert c > 2.0 / math.sqrt(n - 1), c
+    assert float(np.sqrt(np.mean(fit[v] ** 2))) < 0.5 * float(np.sqrt(np.mean(truth[v] ** 2)))
+
+
+def test_void_case_final_fit_is_at_the_passage_noise() -> None:
+    """Discrepancy principle (χ²/n against the passage spread/√n): the baseline misses the void
+    (χ²/n well above 1), the final fit is at the noise level, so a tighter data weight could
+    only fit noise; this is why the ×3 fall is not forced (see FALL_XFAIL)."""
+    from crossover_twin.core.calibration.problem import GAIN_SIGMA, discrepancy_of, gain_estimates
+
+    r = result("void_long_bearer")
+    m = r.loop.meas
+
+    def chi(pred):  # type: ignore[no-untyped-def]
+        return discrepancy_of(m, pred * (1.0 + gain_estimates(m, pred, GAIN_SIGMA)))[0]
+
+    base, final = chi(r.loop.baseline.evaluation.pred), chi(r.loop.evaluation.pred)
+    print(f"void case discrepancy chi2/n: baseline {base:.2f}, final {final:.2f}")
+    assert final < 2.0, final
+    assert base > 2.0 * final, (base, final)
+
+
 def test_control_invents_nothing() -> None:
     r = result("control")
     assert r.found == [], f"control: the auto loop added {r.found}"
