@@ -6,7 +6,9 @@ Asserted per case: the auto loop adds the right effect at the right place, nothi
 control gets nothing; the mean absolute error falls at least 3x from the baseline. Where a case
 cannot pass honestly the assertion stays and the test is a strict xfail with the measured
 reason (see docs/decisions.md C9 and the S3-CALIB section). The plain-sleeper void falls x3.09
-(1.89 % -> 0.61 %) since the event speeds and the 1.5 m crop-end ramp."""
+(1.89 % -> 0.61 %) since the event speeds and the 1.5 m crop-end ramp; x3.08 (1.84 -> 0.60 %) with
+the per-sensor gains (S5-FLOOR). The reported errors count the fitted gains as part of the model
+(``CalibrationProblem.errors``)."""
 
 from __future__ import annotations
 
@@ -36,7 +38,8 @@ _JOINT = (
     "of the bearer under a Down train) is 0.055 -> 0.047 mm, below the detector's noise floor of "
     "0.12-0.22 mm, so never measured. Baseline J = 12.17 over 44 sensors (data chi2 10.1): the true "
     "broken joint with the stiffness recalibrated gives J = 12.23 (no better) and 1.56 % against "
-    "1.48 %; the BIC penalty is 3.8; connection candidates at Down 45-49 score -2.4 to -4.2"
+    "1.48 %; the BIC penalty is 3.8; connection candidates at Down 45-49 score -2.4 to -4.2. With the "
+    "sensor gains (S5-FLOOR, prior 1 %) still nothing is named (1.40 %)"
 )
 _SOFT_UP = (
     "the soft Up bed is named (adjacent_track_support at Up 44-50, r 2.9 against the truth's 3; "
@@ -44,7 +47,9 @@ _SOFT_UP = (
     "map), but the error falls 3.27 -> 1.55 % (x2.11), not x3: 1.55 % is the floor of a site with "
     "trains on both lines (the broken-joint case, same crop, seed and lines, whose effect the data "
     "cannot see, calibrates to 1.48 %); x3 would need 1.09 %. Every final residual is within "
-    "|z| < 1.3"
+    "|z| < 1.3. With the sensor gains (S5-FLOOR, prior 1 %): 3.14 -> 1.47 % (x2.14); prior 0.5x / 2x "
+    "x2.12 / x2.23; a tighter data weight (model-form floor 0) is worse, 2.09 -> 1.18 % (x1.76): the "
+    "baseline stiffness map absorbs more of the soft bed"
 )
 _FLOOR = (
     "the effect is found, but the error floor of this cropped site is more than a third of the "
@@ -61,7 +66,13 @@ FALL_XFAIL: dict[str, str] = {
     "void_long_bearer": _FLOOR
     + " x2.49 (2.26 % -> 0.91 %), and the void spread in metres (S4-CH6) to x2.70 (2.41 % -> 0.89 %, "
     "control 0.96 %). S4-CALIBID: a tighter data weight does not reach x3 either (model-form floor "
-    "1.5 % / 1 % with a 5 um absolute floor: x2.76 / x2.90, control 0.79 / 0.71 %)",
+    "1.5 % / 1 % with a 5 um absolute floor: x2.76 / x2.90, control 0.79 / 0.71 %). S5-FLOOR: "
+    "per-sensor gains as nuisance parameters (prior 1 %, the loggers' stated residual) give "
+    "2.33 -> 0.85 % (x2.75, control 0.91 %; prior 0.5x / 2x: x2.71 / x2.91; track model alone, gains "
+    "not counted, 2.45 -> 0.90 %, x2.72): the smoothness prior lets the stiffness map take most of "
+    "the sensor scatter (fitted gains rms 0.07 % against the drawn 1.1 %). The final fit is already "
+    "at the passage noise (chi2/n 1.16 against spread/sqrt(n), the discrepancy principle's 1); with "
+    "no model-form floor x2.97 at chi2/n 0.55, i.e. fitting noise",
 }
 
 
