@@ -460,7 +460,7 @@ class CalibrationProblem:
         return float(np.mean(np.abs(e) / y[v]) * 100.0), float(np.sqrt(np.mean(e * e)) * 1e3)
 
     def discrepancy(self, pred: FloatArray, with_gains: bool = True) -> tuple[float, int]:
-        """(χ²/n, n) of the model (:meth:`model_values`) against the passage spread alone
+        """(χ²/n, n) of the model (:meth:`model_values`) against the pooled passage noise
         (:func:`discrepancy_of`)."""
         return discrepancy_of(self.meas, self.model_values(pred, with_gains))
 
@@ -510,19 +510,43 @@ def gain_estimates(
     return np.asarray(np.where(np.isfinite(out), out, 0.0))
 
 
+def pooled_passage_noise(meas: Measurements) -> tuple[float, int]:
+    """(σ [m], degrees of freedom): the noise of ONE passage's processed peak, pooled over the
+    valid sensors with ≥ 2 usable passages, after removing each passage's common scale (its load
+    factor: the median over sensors of peak / sensor mean), which the stiffness level absorbs and
+    which is no noise of the pattern. Pooled (Σ squared deviations / Σ (n_i − 1)) because a
+    sensor's own spread from 2-4 passages has 1-3 degrees of freedom: E[1/s²] is infinite for 1
+    and 3× 1/σ² for 3, so a χ² against per-sensor spreads is inflated by that much. Absolute [m],
+    as the MEMS displacement noise is (``Measurements.noise``, ~0.027 mm rms)."""
+    P = np.asarray(meas.peak, dtype=np.float64)
+    ok = meas.valid & (meas.n_usable >= 2)
+    if not ok.any():
+        return float("nan"), 0
+    Q = P[ok]
+    with np.errstate(all="ignore"):
+        c = np.nanmedian(Q / np.nanmean(Q, axis=1)[:, None], axis=0)
+        c = np.where(np.isfinite(c) & (c > 0), c, 1.0)
+        R = Q / c[None, :]
+        d = R - np.nanmean(R, axis=1)[:, None]
+    dof = int(np.sum(np.isfinite(d)) - Q.shape[0])
+    if dof <= 0:
+        return float("nan"), 0
+    return float(np.sqrt(np.nansum(d * d) / dof)), dof
+
+
 def discrepancy_of(meas: Measurements, model: FloatArray) -> tuple[float, int]:
     """(χ²/n, n): ``model`` [m] (the model of each measured mean, gains included or not) against
-    the measured means with σ = the passage spread/√n alone (the measured noise of each mean),
+    the measured means with σ_i = the pooled passage noise / √n_i (:func:`pooled_passage_noise`),
     over the valid sensors with at least two usable passages. The discrepancy principle's target
     is χ²/n ≈ 1: well below, the fit follows the passage noise (a tighter data weight would only
     fit noise); well above, the model misses something the noise cannot explain."""
-    n_u = meas.n_usable
-    sd = meas.spread() / np.sqrt(np.maximum(n_u, 1))
-    ok = meas.valid & (n_u >= 2) & (sd > 0)
-    if not ok.any():
+    s, _dof = pooled_passage_noise(meas)
+    ok = meas.valid & (meas.n_usable >= 2)
+    if not ok.any() or not (np.isfinite(s) and s > 0):
         return float("nan"), 0
+    sd = s / np.sqrt(meas.n_usable[ok])
     e = model[ok] - meas.mean()[ok]
-    return float(np.mean((e / sd[ok]) ** 2)), int(ok.sum())
+    return float(np.mean((e / sd) ** 2)), int(ok.sum())
 
 
 def heavy_light_model(sw: Sweep, sur: QuasiStaticSurrogate) -> FloatArray:

@@ -21,6 +21,7 @@ from crossover_twin.core.calibration.problem import (
     MODEL_REL,
     CalibrationProblem,
     bounded_lsq,
+    pooled_passage_noise,
 )
 from crossover_twin.core.layout import plain_layout
 from crossover_twin.core.sensors.mems import MemsParams
@@ -130,15 +131,28 @@ def test_gains_recover_drawn_scale_errors_on_a_smooth_bed(plain) -> None:
     assert prob.errors(pred)[0] < prob.errors(pred, with_gains=False)[0]
 
 
-def test_discrepancy_is_chi2_against_the_passage_spread(plain) -> None:
+def test_discrepancy_is_chi2_against_the_pooled_passage_noise(plain) -> None:
     m, y = plain
-    meas = _meas(y, n_pass=4, spread_rel=0.02, seed=3)
+    rng = np.random.default_rng(3)
+    n_pass, noise = 4, 2e-5  # m, absolute noise of one passage's peak
+    load = np.array([0.97, 1.0, 1.02, 1.04])  # per-passage common scale: no noise of the pattern
+    peak = y[:, None] * load[None, :] + noise * rng.standard_normal((y.size, n_pass))
+    nan = np.full(peak.shape, np.nan)
+    meas = Measurements(
+        tuple(SensorRecord(f"s{i}", *p) for i, p in enumerate(PLACES)),
+        tuple(PassageInfo(j, 40.0, TRAIN.name) for j in range(n_pass)),
+        peak,
+        nan,
+        np.zeros(peak.shape),
+        tuple(() for _ in PLACES),
+    )
+    s, dof = pooled_passage_noise(meas)
+    assert dof == y.size * (n_pass - 1)
+    assert abs(s / noise - 1.0) < 0.25, s  # 66 degrees of freedom: ±~9 % (1σ); the load removed
     prob = CalibrationProblem(m, meas, {TRAIN.name: TRAIN}, gain_sigma=0.0)
-    sd = meas.spread() / 2.0
-    pred = meas.mean() + 1.5 * sd  # every mean off by 1.5 of its own noise: chi2/n = 2.25
+    pred = meas.mean() + 1.5 * s / 2.0  # every mean off by 1.5 of its noise: chi2/n = 2.25
     chi, n = prob.discrepancy(pred)
     assert n == y.size and abs(chi - 2.25) < 1e-9
-    # with gains the model moves towards the data: never a larger discrepancy
-    prob.gain_sigma = 0.01
+    prob.gain_sigma = 0.01  # with gains the model moves towards the data
     assert prob.discrepancy(pred)[0] < chi
     assert np.isnan(CalibrationProblem(m, _meas(y), {TRAIN.name: TRAIN}).discrepancy(y)[0])

@@ -70,9 +70,10 @@ FALL_XFAIL: dict[str, str] = {
     "per-sensor gains as nuisance parameters (prior 1 %, the loggers' stated residual) give "
     "2.33 -> 0.85 % (x2.75, control 0.91 %; prior 0.5x / 2x: x2.71 / x2.91; track model alone, gains "
     "not counted, 2.45 -> 0.90 %, x2.72): the smoothness prior lets the stiffness map take most of "
-    "the sensor scatter (fitted gains rms 0.07 % against the drawn 1.1 %). The final fit is already "
-    "at the passage noise (chi2/n 1.16 against spread/sqrt(n), the discrepancy principle's 1); with "
-    "no model-form floor x2.97 at chi2/n 0.55, i.e. fitting noise",
+    "the sensor scatter (fitted gains rms 0.07 % against the drawn 1.1 %). Discrepancy principle "
+    "(chi2/n against the pooled passage noise, 0.031 mm per passage): baseline 11.8, final 0.66, "
+    "control 0.94 (session 4's weights: 1.07), so the final fit is already at the noise; with no "
+    "model-form floor x2.97 at chi2/n 0.39 (control 0.45), i.e. fitting noise",
 }
 
 
@@ -127,9 +128,9 @@ def test_control_gains_follow_the_loggers_drawn_scale_errors() -> None:
 
 
 def test_void_case_final_fit_is_at_the_passage_noise() -> None:
-    """Discrepancy principle (χ²/n against the passage spread/√n): the baseline misses the void
-    (χ²/n well above 1), the final fit is at the noise level, so a tighter data weight could
-    only fit noise; this is why the ×3 fall is not forced (see FALL_XFAIL)."""
+    """Discrepancy principle (χ²/n against the pooled passage noise / √n, gains counted): the
+    baseline misses the void (measured 11.8), the final fit is at the noise level (0.66), so a
+    tighter data weight could only fit noise; this is why the ×3 fall is not forced (FALL_XFAIL)."""
     from crossover_twin.core.calibration.problem import GAIN_SIGMA, discrepancy_of, gain_estimates
 
     r = result("void_long_bearer")
