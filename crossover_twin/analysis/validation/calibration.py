@@ -275,6 +275,10 @@ def gain_runs(case_name: str, gains: tuple[float, ...] = (0.0, 0.005, 0.01, 0.02
         row["fit_rms"] = float(np.sqrt(np.mean(fit[v] ** 2)))
         row["truth_rms"] = float(np.sqrt(np.mean(truth[v] ** 2)))
         row["n_valid"] = float(v.sum())
+        row["dis_final"] = prob.discrepancy(pf)[0]
+        mf, prob.meas = prob.meas, meas0
+        row["dis_base"] = prob.discrepancy(pb)[0]
+        prob.meas = mf
         out.append(row)
     return out
 
@@ -320,6 +324,23 @@ def gain_prior_case() -> list[Check]:
         ),
     ]
     v1 = vb[0.01]
+    out.append(
+        Check(
+            AREA,
+            "discrepancy principle: chi2/n of the final fit against the pooled passage noise "
+            "(control; void Down 47 6ft), default gain prior",
+            "the principle's target: residuals at the measured noise",
+            1.0,
+            round(v1["dis_final"], 2),
+            "-",
+            "≤ 2 for both finals (at the noise: a tighter data weight would fit noise), void baseline "
+            "> 2x its final",
+            d["dis_final"] <= 2.0 and v1["dis_final"] <= 2.0 and v1["dis_base"] > 2.0 * v1["dis_final"],
+            f"control {d['dis_final']:.2f}; void baseline {v1['dis_base']:.2f} -> final "
+            f"{v1['dis_final']:.2f}; no gains: control {by[0.0]['dis_final']:.2f}, void final "
+            f"{vb[0.0]['dis_final']:.2f}",
+        )
+    )
     out.append(
         Check(
             AREA,
