@@ -16,6 +16,12 @@ measured passages of the processed model peak (like with like, per passage speed
   weak prior; the Jacobian is analytic: exact sensitivities of the raw quasi-static peak
   (adjoint, same factorisation) scaled by each passage's processed/raw peak ratio.
 
+Each sensor's gain (its logger's residual scale error) is a nuisance parameter with a Gaussian
+prior (``gain_sigma``, default GAIN_SIGMA = 1 %), eliminated in closed form: the data σ carries it
+(:meth:`CalibrationProblem.sigma`), :meth:`CalibrationProblem.gains` gives the estimates and the
+reported errors count them as part of the model (decision S5-FLOOR).
+:func:`discrepancy_of` compares a fit with the pooled passage noise (the discrepancy principle).
+
 Every forward evaluation that changes the model is one "full solve" (a factorisation and a
 block back-substitution, then all passages); both methods count them the same way.
 """
