@@ -7,12 +7,19 @@ flag, not detected). The uncertainty of a sensor's mean is the spread over passa
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from crossover_twin.core.processing.matched import (
+    DEFAULT_MATCHED,
+    MatchedParams,
+    MatchedReading,
+    model_matched_reading,
+    read_points,
+)
 from crossover_twin.core.processing.pipeline import PassageResult
 from crossover_twin.core.sensors.layout import SensorLayout
 
@@ -71,6 +78,44 @@ class Measurements:
     below_noise_floor (peak < 5 x noise rms, not usable), e.g. 0 on a Down sensor, 5 of 6 on an
     Up sensor 0.08 mm from a Down train; None when not known (counted as 0)."""
 
+    matched: FloatArray | None = None
+    """(n_sensor, n_passage) m matched reading of every sensor at every passage
+    (:mod:`crossover_twin.core.processing.matched`: the processed deflection read at the
+    passage's known axle times minus its mid-vehicle rest instants, + down), INCLUDING the
+    below-floor, not-detected and other-line windows the detector drops, e.g. 0.02e-3 on an Up
+    sensor under a Down train; NaN where no reading was possible; None when not computed."""
+    matched_sigma: FloatArray | None = None
+    """(n_sensor, n_passage) m noise standard deviation of each matched reading, from the
+    sensor's quiet lead-ins (not the passage spread), e.g. 0.014e-3; None when not computed."""
+    matched_flags: tuple[tuple[str, ...], ...] | None = None
+    """Per sensor: the flags of its matched readings (e.g. ``clock_unaligned``)."""
+
+    def matched_mean(self, mask: NDArray[np.bool_] | None = None) -> tuple[FloatArray, FloatArray]:
+        """(value, sigma) per sensor [m]: the inverse-variance weighted mean of its matched
+        readings over the passages selected by ``mask`` (n_sensor, n_passage; None: all) and
+        the noise sigma of that mean, 1/sqrt(Σ 1/σ²) (the √N fall of averaging); NaN where
+        none. The readings scale with each passage's load (± a few %), which the mean keeps."""
+        n = len(self.sensors)
+        if self.matched is None or self.matched_sigma is None:
+            return np.full(n, np.nan), np.full(n, np.nan)
+        v, s = np.asarray(self.matched), np.asarray(self.matched_sigma)
+        ok = np.isfinite(v) & np.isfinite(s) & (s > 0)
+        if mask is not None:
+            ok &= np.asarray(mask, dtype=bool)
+        wgt = np.where(ok, 1.0 / np.where(ok, s, 1.0) ** 2, 0.0)
+        sw = wgt.sum(axis=1)
+        with np.errstate(all="ignore"):
+            mean = np.where(sw > 0, np.sum(wgt * np.where(ok, v, 0.0), axis=1) / sw, np.nan)
+            sig = np.where(sw > 0, 1.0 / np.sqrt(sw), np.nan)
+        return np.asarray(mean, dtype=np.float64), np.asarray(sig, dtype=np.float64)
+
+    def cross_line(self) -> NDArray[np.bool_]:
+        """(n_sensor, n_passage) True where the passage ran on the other line than the sensor's
+        (the readings the detector's peaks never use: a Down train under the Up sensors)."""
+        sl = np.array([s.line for s in self.sensors])
+        pl = np.array([p.line for p in self.passages])
+        return np.asarray(sl[:, None] != pl[None, :], dtype=bool)
+
     def noise_floor(self, factor: float = 5.0) -> FloatArray:
         """(n_sensor,) m smallest processed peak the detector tells from noise: ``factor`` ×
         the sensor's noise rms, or × the site median where the sensor has none (a sensor that
@@ -84,8 +129,9 @@ class Measurements:
 
     def __post_init__(self) -> None:
         n, m = len(self.sensors), len(self.passages)
-        for name in ("peak", "heavy_light", "trough"):
-            if getattr(self, name).shape != (n, m):
+        for name in ("peak", "heavy_light", "trough", "matched", "matched_sigma"):
+            arr = getattr(self, name)
+            if arr is not None and arr.shape != (n, m):
                 raise ValueError(f"Measurements.{name} must be ({n}, {m})")
 
     @property
@@ -160,6 +206,9 @@ class Measurements:
             flags=tuple(self.flags[k] for k in order),
             noise=None if self.noise is None else np.asarray(self.noise)[order],
             n_below_floor=None if self.n_below_floor is None else np.asarray(self.n_below_floor)[order],
+            matched=None if self.matched is None else np.asarray(self.matched)[order],
+            matched_sigma=None if self.matched_sigma is None else np.asarray(self.matched_sigma)[order],
+            matched_flags=None if self.matched_flags is None else tuple(self.matched_flags[k] for k in order),
         )
 
     def without(self, sensor_id: str) -> Measurements:
@@ -174,6 +223,8 @@ def from_passages(
     lines: Sequence[str] | str = "down",
     cross_line: bool = True,
     speeds: Sequence[float] | None = None,
+    matched: Mapping[str, Sequence[MatchedReading]] | None = None,
+    events: Sequence[int] | None = None,
 ) -> Measurements:
     """Measurements from the processing chain's passages (``process_streams`` / a site bag).
 
@@ -212,6 +263,9 @@ def from_passages(
         )
         for i in keep
     )
+    ev_kept = None if events is None else [int(events[i]) for i in keep]
+    if matched is not None and (events is None or len(events) != len(known)):
+        raise ValueError("from_passages(matched=...) needs the event index of each passage")
     passages = [passages[i] for i in keep]
     lns = [lns[i] for i in keep]
     n, m = len(sensors), len(passages)
@@ -244,9 +298,57 @@ def from_passages(
         noise = np.asarray(
             [float(np.nanmedian(r)) if np.isfinite(r).any() else np.nan for r in nz], dtype=np.float64
         )
+    mv = ms = None
+    mf = None
+    if matched is not None and ev_kept is not None:
+        mv, ms = np.full((n, m), np.nan), np.full((n, m), np.nan)
+        mfl: list[set[str]] = [set() for _ in sensors]
+        for i, s in enumerate(sensors):
+            rs = matched.get(s.sensor_id)
+            for j, k in enumerate(ev_kept):
+                if rs is None or not 0 <= k < len(rs):
+                    mfl[i].add("no_data")
+                    continue
+                mv[i, j], ms[i, j] = rs[k].value_m, rs[k].sigma_m
+                mfl[i].update(rs[k].flags)
+        mf = tuple(tuple(sorted(f)) for f in mfl)
     return Measurements(
-        sensors, infos, peak, hl, tr, tuple(tuple(sorted(f)) for f in flags), noise=noise, n_below_floor=nb
+        sensors,
+        infos,
+        peak,
+        hl,
+        tr,
+        tuple(tuple(sorted(f)) for f in flags),
+        noise=noise,
+        n_below_floor=nb,
+        matched=mv,
+        matched_sigma=ms,
+        matched_flags=mf,
     )
+
+
+def model_matched(
+    X: FloatArray,
+    w: FloatArray,
+    x_sensor_m: float,
+    speed_m_s: float,
+    axle_offsets: Sequence[float],
+    fs_hz: float = 400.0,
+    mparams: MatchedParams = DEFAULT_MATCHED,
+    fs_sim_hz: float = 2000.0,
+) -> float:
+    """The matched reading [m, + down] of a model history: ``w`` (n_X,) m bearer deflection at
+    front-axle positions ``X`` (n_X,) m (a :class:`~crossover_twin.core.calibration.forward.Sweep`
+    row), the train running at ``speed_m_s`` with ``axle_offsets`` [m], the sensor at chainage
+    ``x_sensor_m``. The history is put on a time axis (t = X / v, resampled at ``fs_sim_hz``
+    as the campaign does) and read through the measurement's own path at the same instants."""
+    X = np.asarray(X, dtype=np.float64)
+    v = float(speed_m_s)
+    dt = 1.0 / fs_sim_hz
+    t = X[0] / v + dt * np.arange(int((X[-1] - X[0]) / v / dt) + 1)
+    wt = np.interp(v * t, X, np.asarray(w, dtype=np.float64))
+    times, wts, _, _ = read_points(x_sensor_m, 0.0, v, axle_offsets, mparams.rest_gap_m)
+    return model_matched_reading(float(t[0]), dt, wt, times, wts, fs_hz=fs_hz, mparams=mparams)
 
 
 def event_of(found: Sequence[PassageResult], t_events: Sequence[float]) -> list[int]:
