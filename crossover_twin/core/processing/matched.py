@@ -205,15 +205,10 @@ def model_matched_reading(
     n_pre = max(int(np.ceil((t0_s - lo) / dt_s)), 0)
     n_post = max(int(np.ceil((hi - (t0_s + (w.size - 1) * dt_s)) / dt_s)), 0)
     wp = np.concatenate((np.full(n_pre, w[0]), w, np.full(n_post, w[-1])))
-    lg = MemsLogger(
-        MemsParams(range_g=16.0, odr_hz=fs_hz, noise_density_g=0.0, dropouts_per_hour=0.0),
-        IDEAL,
-        np.random.default_rng(0),
-    )
-    s = lg.record(t0_s - n_pre * dt_s, dt_s, wp, quantise=False)
+    st, sa = _ideal_record(t0_s - n_pre * dt_s, dt_s, wp, fs_hz)
     tg, wg, _, _ = processed_segment(
-        s.stamp_s,
-        s.value,
+        st,
+        sa,
         float(times.min()) - mparams.pre_s,
         float(times.max()) + mparams.post_s,
         fs_hz,
@@ -243,6 +238,47 @@ def _best_shift(total: FloatArray, shifts: FloatArray) -> float:
         if den < 0:
             return float(shifts[j] + 0.5 * (y0 - y2) / den * (shifts[1] - shifts[0]))
     return float(shifts[j])
+
+
+def _ideal_record(t0_s: float, dt_s: float, w: FloatArray, fs_hz: float) -> tuple[FloatArray, FloatArray]:
+    """Stamps [s] and upward acceleration [m/s²] of an ideal logger (the emulated MEMS's
+    anti-alias filter and sample instants, no noise or errors) on the motion ``w`` [m, + down]."""
+    lg = MemsLogger(
+        MemsParams(range_g=16.0, odr_hz=fs_hz, noise_density_g=0.0, dropouts_per_hour=0.0),
+        IDEAL,
+        np.random.default_rng(0),
+    )
+    s = lg.record(t0_s, dt_s, w, quantise=False)
+    return np.asarray(s.stamp_s, dtype=np.float64), np.asarray(s.value, dtype=np.float64)
+
+
+def chain_delay(
+    speed_m_s: float,
+    axle_offsets: Sequence[float] | FloatArray,
+    fs_hz: float = 400.0,
+    params: ProcessingParams = DEFAULT_PARAMS,
+    mparams: MatchedParams = DEFAULT_MATCHED,
+) -> float:
+    """Shift [s] at which the reading of a perfectly clocked logger is largest: the logger's
+    anti-alias filter is causal and delays the record (≈ 1.6 ms measured for the emulated
+    ADXL345 at 400 Hz), so the largest reading is not at the nominal instants even with an exact
+    clock. Found on a symmetric stand-in (a 1 m-wide bell under each axle) at this speed; the
+    clock offset of a logger is its best shift minus this."""
+    v = float(speed_m_s)
+    o = np.asarray(axle_offsets, dtype=np.float64)
+    dt = 1.0 / 2000.0
+    t = np.arange(-mparams.pre_s - 1.0, (float(o.max()) + 20.0) / v + mparams.post_s + 1.0, dt)
+    d = v * t[:, None] - o[None, :]
+    w = np.asarray(1e-3 * np.sum(np.exp(-0.5 * d**2), axis=1), dtype=np.float64)
+    ts, a = _ideal_record(float(t[0]), dt, w, fs_hz)
+    times, wts, _, _ = read_points(0.0, 0.0, v, o, mparams.rest_gap_m)
+    tg, wg, _, _ = processed_segment(
+        ts, a, float(times.min()) - mparams.pre_s, float(times.max()) + mparams.post_s, fs_hz, params
+    )
+    shifts = np.arange(
+        -mparams.max_shift_s, mparams.max_shift_s + 0.5 * mparams.shift_step_s, mparams.shift_step_s
+    )
+    return _best_shift(_curve(tg, wg, times, wts, shifts), shifts)
 
 
 def matched_readings(
@@ -279,6 +315,14 @@ def matched_readings(
         -mparams.max_shift_s, mparams.max_shift_s + 0.5 * mparams.shift_step_s, mparams.shift_step_s
     )
     i0 = int(np.argmin(np.abs(shifts)))
+    cache: dict[tuple[float, float], float] = {}
+
+    def delay_of(v: float, fs: float) -> float:
+        key = (round(v, 1), fs)
+        if key not in cache:
+            cache[key] = chain_delay(key[0], o, fs, params, mparams)
+        return cache[key]
+
     out: dict[str, list[MatchedReading]] = {}
     for s in layout:
         st = streams.get(s.sensor_id)
@@ -327,14 +371,17 @@ def matched_readings(
         # the logger's clock offset from its clear passages
         total = np.zeros(shifts.size)
         n_clear = 0
-        for r in rows:
+        delays = []
+        for r, vk in zip(rows, vs, strict=True):
             if r is None or r[2] is None or not np.isfinite(r[1]) or not np.isfinite(r[2]).all():
                 continue
             c = r[2]
             if np.nanmax(c) > mparams.align_snr * r[1]:
                 total += c / np.nanmax(c)
                 n_clear += 1
-        shift = _best_shift(total, shifts) if n_clear else 0.0
+                delays.append(delay_of(vk, fs))
+        # the logger's clock offset: its best shift less the chain's own delay at those speeds
+        clock = _best_shift(total, shifts) - float(np.mean(delays)) if n_clear else 0.0
         res = []
         for r in rows:
             if r is None:
@@ -345,10 +392,10 @@ def matched_readings(
                 flags = [*flags, "clock_unaligned"]
             val = float("nan")
             if curve is not None:
-                val = float(np.interp(shift, shifts, curve)) if np.isfinite(curve).all() else curve[i0]
+                val = float(np.interp(clock, shifts, curve)) if np.isfinite(curve).all() else curve[i0]
             if not np.isfinite(val):
                 flags = [*flags, "no_data"]
             rms = float(np.sqrt(Rp[0])) if Rp is not None else float("nan")
-            res.append(MatchedReading(val, sig, rms, na, nr, tuple(sorted(set(flags))), shift))
+            res.append(MatchedReading(val, sig, rms, na, nr, tuple(sorted(set(flags))), clock))
         out[s.sensor_id] = res
     return out

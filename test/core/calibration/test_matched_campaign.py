@@ -1,0 +1,82 @@
+"""Matched readings on a campaign with known truth (the broken-joint hidden case: Down and Up
+trains, emulated loggers with noise, scale error, tilt and clock offsets): every sensor read
+at every passage, checked against the same reading of the campaign's NOISE-FREE bearer
+motion; the stated sigma is the scatter; Measurements carries them (not excluded)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from crossover_twin.core.calibration.data import model_matched
+from crossover_twin.core.calibration.forward import QuasiStaticSurrogate
+from crossover_twin.core.calibration.hidden import CASES, crop_for
+from crossover_twin.core.calibration.matched_evidence import case_problem_matched, matched_mask
+from crossover_twin.core.track.assembly import build_track
+from crossover_twin.io.site import load_site
+
+CASE = CASES["broken_joint"]
+
+
+@pytest.fixture(scope="module")
+def setup() -> tuple:
+    site = load_site("default")
+    prob, camp = case_problem_matched(CASE, site)
+    truth = build_track(crop_for(site, CASE.bearers), elements_per_span=4).with_degradation(CASE.truth)
+    si = truth.seat_info
+    rows = np.array([si.index(s.line, s.bearer, s.side) for s in camp.layout], dtype=np.int64)
+    sur = QuasiStaticSurrogate(truth, rows, dx=0.05)
+    clean = np.full((len(rows), len(camp.passages)), np.nan)
+    for j, (_, v, lf) in enumerate(camp.passages):
+        sw = sur.sweep(camp.train.scaled(lf), line=camp.lines[j])
+        for i, s in enumerate(camp.layout):
+            clean[i, j] = model_matched(sw.X, sw.w[i], float(s.x_m), v, camp.train.offsets)
+    return prob, camp, clean
+
+
+def test_matched_readings_against_the_noise_free_truth(setup: tuple) -> None:
+    prob, camp, clean = setup
+    m = prob.meas
+    assert m.matched is not None and m.matched_sigma is not None
+    # the campaign's events are the Measurements' passages, in order (4 found of 4)
+    assert [p.line for p in m.passages] == camp.lines
+    ids = [s.sensor_id for s in camp.layout]
+    assert ids == [s.sensor_id for s in m.sensors]
+    cross = m.cross_line()
+    z = (m.matched - clean) / m.matched_sigma
+    zc = z[cross]
+    # below the floor (Up sensors under Down trains and vice versa, 0.01-0.05 mm): the reading
+    # is the truth plus noise of the stated sigma (88 readings: mean within ±0.35, std 0.7-1.3)
+    assert zc.size == 88 and np.all(np.isfinite(zc))
+    assert abs(float(np.mean(zc))) < 0.35
+    assert 0.7 < float(np.std(zc)) < 1.3
+    assert float(np.max(np.abs(clean[cross]))) < 0.06e-3  # these are below the detector floor
+    assert float(np.median(m.matched_sigma[cross])) < 0.02e-3
+    # on the own line (0.4-1.1 mm) the reading is the truth within the loggers' scale error
+    # (σ 1 %, a few up to 2.7 %) and the noise: after the clock-offset correction
+    rel = np.abs(m.matched[~cross] / clean[~cross] - 1.0)
+    assert float(np.median(rel)) < 0.02 and float(np.max(rel)) < 0.08
+    # every logger's clock offset was measured on its own line's passages (σ 5 ms)
+    assert all("clock_unaligned" not in f for f in (m.matched_flags or ()))
+
+
+def test_measurements_keep_the_below_floor_readings(setup: tuple) -> None:
+    prob, _, _ = setup
+    m = prob.meas
+    assert m.matched is not None and m.matched_sigma is not None
+    cross = m.cross_line()
+    # with cross_line=False the detector's peaks of other-line passages are not kept at all,
+    # the matched readings are (that is their point)
+    assert not np.isfinite(m.peak[cross]).any()
+    assert np.isfinite(m.matched[cross]).all()
+    mask = matched_mask(m)
+    assert np.array_equal(mask, cross)
+    # averaging over passages: sigma of the mean = 1/sqrt(sum 1/sigma^2), i.e. ~1/sqrt(2) of
+    # one passage for the two passages of each line
+    mean, sig = m.matched_mean(cross)
+    one = np.nanmedian(np.where(cross, m.matched_sigma, np.nan), axis=1)
+    assert np.allclose(sig / one, 1 / np.sqrt(2), rtol=0.15)
+    # swapping a bearer's loggers moves their readings with them
+    i, j = m.index("up", 47, "cess"), m.index("up", 47, "6ft")
+    s = m.swapped("up", 47)
+    assert s.matched is not None and np.array_equal(s.matched[i], m.matched[j])
