@@ -204,3 +204,103 @@ def array_speed_on_campaigns(n_passages: int = 2, full_every: int = 8) -> list[C
 @case(AREA, "array speed estimate on cropped and full-site campaigns")
 def array_speed_case() -> list[Check]:
     return array_speed_on_campaigns()
+
+
+# --- below-floor matched readings and the broken joint (session 5, S5-JOINT) ---------------------
+
+
+_MATCHED_CACHE: dict[str, tuple] = {}  # type: ignore[type-arg]
+
+
+def matched_truth_setup() -> tuple:  # type: ignore[type-arg]
+    """(problem with matched readings, campaign, noise-free readings) of the broken-joint case's
+    campaign (4 passages, Down and Up): the campaign's own quasi-static bearer motion (truth
+    model, no logger) read through the same matched path. Computed once per process."""
+    if "broken_joint" not in _MATCHED_CACHE:
+        import numpy as np
+
+        from crossover_twin.core.calibration.data import model_matched
+        from crossover_twin.core.calibration.forward import QuasiStaticSurrogate
+        from crossover_twin.core.calibration.matched_evidence import case_problem_matched
+        from crossover_twin.core.track.assembly import build_track
+
+        c = CASES["broken_joint"]
+        site = _site()
+        prob, camp = case_problem_matched(c, site)
+        truth = build_track(crop_for(site, c.bearers), elements_per_span=4).with_degradation(c.truth)
+        si = truth.seat_info
+        rows = np.array([si.index(s.line, s.bearer, s.side) for s in camp.layout], dtype=np.int64)
+        sur = QuasiStaticSurrogate(truth, rows, dx=0.05)
+        clean = np.full((len(rows), len(camp.passages)), np.nan)
+        for j, (_, v, lf) in enumerate(camp.passages):
+            sw = sur.sweep(camp.train.scaled(lf), line=camp.lines[j])
+            for i, s in enumerate(camp.layout):
+                clean[i, j] = model_matched(sw.X, sw.w[i], float(s.x_m), v, camp.train.offsets)
+        _MATCHED_CACHE["broken_joint"] = (prob, camp, clean)
+    return _MATCHED_CACHE["broken_joint"]
+
+
+@case(AREA, "matched readings below the detector floor against the noise-free truth")
+def matched_readings_case() -> list[Check]:
+    import numpy as np
+
+    prob, _, clean = matched_truth_setup()
+    m = prob.meas
+    cross = m.cross_line()
+    z = ((m.matched - clean) / m.matched_sigma)[cross]
+    sig = float(np.median(m.matched_sigma[cross])) * 1e3
+    src = "broken-joint campaign (4 passages, Down+Up), its quasi-static motion read through the same path"
+    return [
+        Check(
+            AREA,
+            "matched reading - truth, other-line sensors: std of (reading - truth)/sigma",
+            src,
+            1.0,
+            round(float(np.std(z)), 3),
+            "-",
+            "0.7-1.3 (88 readings)",
+            bool(0.7 < np.std(z) < 1.3 and abs(np.mean(z)) < 0.35),
+            f"mean z {np.mean(z):+.2f}; median sigma {sig:.4f} mm per passage; other-line motion "
+            f"{np.min(np.abs(clean[cross])) * 1e3:.3f}-{np.max(np.abs(clean[cross])) * 1e3:.3f} mm, "
+            "below the detector floor of 0.12-0.22 mm",
+        ),
+        Check(
+            AREA,
+            "matched reading - truth, own-line sensors: median relative error",
+            src + "; loggers' scale error sigma 1 %",
+            0.0,
+            round(float(np.median(np.abs(m.matched[~cross] / clean[~cross] - 1))) * 100, 3),
+            "%",
+            "< 2 %",
+            bool(np.median(np.abs(m.matched[~cross] / clean[~cross] - 1)) < 0.02),
+            "after each logger's clock offset (sigma 5 ms) is measured on its clear passages",
+        ),
+    ]
+
+
+@case(AREA, "broken joint: evidence with the below-floor matched readings (4 passages)", slow=True)
+def broken_joint_matched_case() -> list[Check]:
+    from crossover_twin.core.calibration.matched_evidence import evidence
+    from crossover_twin.core.calibration.problem import bounded_lsq
+    from crossover_twin.core.degradation import ConnectionState, DegradationState
+
+    prob, _, _ = matched_truth_setup()
+    base = bounded_lsq(prob)
+    ex = DegradationState(connections=(ConnectionState(47, "broken"),))
+    e0 = evidence(prob, base.theta, ex, 47, use_matched=False)
+    e1 = evidence(prob, base.theta, ex, 47, use_matched=True)
+    return [
+        Check(
+            AREA,
+            "true broken joint at 47: score without / with matched readings",
+            "auto loop adds an effect when its score > 10 (min_score); score = J drop - BIC penalty",
+            10.0,
+            f"{e0.score:.2f} / {e1.score:.2f}",
+            "-",
+            "> 10 to be named",
+            bool(e1.score > 10.0),
+            f"J drop {e0.j0 - e0.j1:+.2f} (peaks only, penalty {e0.penalty:.2f}) / "
+            f"{e1.j0 - e1.j1:+.2f} (with {e1.n_matched} matched readings, penalty {e1.penalty:.2f}); "
+            "measured at 10 passages: see docs/decisions.md (S5-JOINT)",
+        )
+    ]

@@ -8,30 +8,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crossover_twin.core.calibration.data import model_matched
-from crossover_twin.core.calibration.forward import QuasiStaticSurrogate
-from crossover_twin.core.calibration.hidden import CASES, crop_for
-from crossover_twin.core.calibration.matched_evidence import case_problem_matched, matched_mask
-from crossover_twin.core.track.assembly import build_track
-from crossover_twin.io.site import load_site
-
-CASE = CASES["broken_joint"]
+from crossover_twin.analysis.validation.calibration import matched_readings_case, matched_truth_setup
+from crossover_twin.core.calibration.matched_evidence import matched_mask
 
 
 @pytest.fixture(scope="module")
 def setup() -> tuple:
-    site = load_site("default")
-    prob, camp = case_problem_matched(CASE, site)
-    truth = build_track(crop_for(site, CASE.bearers), elements_per_span=4).with_degradation(CASE.truth)
-    si = truth.seat_info
-    rows = np.array([si.index(s.line, s.bearer, s.side) for s in camp.layout], dtype=np.int64)
-    sur = QuasiStaticSurrogate(truth, rows, dx=0.05)
-    clean = np.full((len(rows), len(camp.passages)), np.nan)
-    for j, (_, v, lf) in enumerate(camp.passages):
-        sw = sur.sweep(camp.train.scaled(lf), line=camp.lines[j])
-        for i, s in enumerate(camp.layout):
-            clean[i, j] = model_matched(sw.X, sw.w[i], float(s.x_m), v, camp.train.offsets)
-    return prob, camp, clean
+    return matched_truth_setup()
+
+
+def test_validation_case_passes(setup: tuple) -> None:
+    for c in matched_readings_case():
+        assert c.passed, c
 
 
 def test_matched_readings_against_the_noise_free_truth(setup: tuple) -> None:
