@@ -68,3 +68,21 @@ def test_measurements_keep_the_below_floor_readings(setup: tuple) -> None:
     i, j = m.index("up", 47, "cess"), m.index("up", 47, "6ft")
     s = m.swapped("up", 47)
     assert s.matched is not None and np.array_equal(s.matched[i], m.matched[j])
+
+
+def test_the_other_line_readings_point_at_the_broken_joint(setup: tuple) -> None:
+    from crossover_twin.core.calibration.matched_evidence import evidence
+    from crossover_twin.core.degradation import ConnectionState, DegradationState
+
+    prob, _, _ = setup
+    th = prob.theta_initial()  # the truth's trackbed (the case hides only the joint)
+    drop = {}
+    for b in (45, 47, 49):
+        ex = DegradationState(connections=(ConnectionState(b, "broken"),))
+        e = evidence(prob, th, ex, b, gn_steps=0)  # no refit: the joint alone
+        assert e.n_matched == 88
+        drop[b] = e.j0_matched - e.j1_matched
+    # the true place explains part of the 88 below-floor readings (expected (delta/sigma)^2
+    # sum 4.8, measured 6.0); a joint broken one collar off makes them worse
+    assert drop[47] > 3.0
+    assert drop[45] < 0.0 and drop[49] < 0.0
