@@ -301,7 +301,8 @@ def matched_readings(
     per-axle detail: a 10 ms clock offset at 45 m/s lowers a Down cess reading by a third,
     measured), so each logger's clock offset is measured once, on its passages whose reading
     at the best shift exceeds ``align_snr`` × sigma (the shift of the largest summed reading
-    over those passages, searched over ±``max_shift_s``), and applied to all its readings. A
+    over those passages, searched over ±``max_shift_s``, less the chain's own delay
+    :func:`chain_delay`), and applied to all its readings. A
     sensor with no such passage is read at offset 0 and flagged ``clock_unaligned`` (its
     readings are then biased low by the unknown offset). Sensors without a chainage (``x_m``
     None) or a stream get ``no_data`` readings."""
