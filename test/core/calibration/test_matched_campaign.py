@@ -1,0 +1,88 @@
+"""Matched readings on a campaign with known truth (the broken-joint hidden case: Down and Up
+trains, emulated loggers with noise, scale error, tilt and clock offsets): every sensor read
+at every passage, checked against the same reading of the campaign's NOISE-FREE bearer
+motion; the stated sigma is the scatter; Measurements carries them (not excluded)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from crossover_twin.analysis.validation.calibration import matched_readings_case, matched_truth_setup
+from crossover_twin.core.calibration.matched_evidence import matched_mask
+
+
+@pytest.fixture(scope="module")
+def setup() -> tuple:
+    return matched_truth_setup()
+
+
+def test_validation_case_passes(setup: tuple) -> None:
+    for c in matched_readings_case():
+        assert c.passed, c
+
+
+def test_matched_readings_against_the_noise_free_truth(setup: tuple) -> None:
+    prob, camp, clean = setup
+    m = prob.meas
+    assert m.matched is not None and m.matched_sigma is not None
+    # the campaign's events are the Measurements' passages, in order (4 found of 4)
+    assert [p.line for p in m.passages] == camp.lines
+    ids = [s.sensor_id for s in camp.layout]
+    assert ids == [s.sensor_id for s in m.sensors]
+    cross = m.cross_line()
+    z = (m.matched - clean) / m.matched_sigma
+    zc = z[cross]
+    # below the floor (Up sensors under Down trains and vice versa, 0.01-0.05 mm): the reading
+    # is the truth plus noise of the stated sigma (88 readings: mean within ±0.35, std 0.7-1.3)
+    assert zc.size == 88 and np.all(np.isfinite(zc))
+    assert abs(float(np.mean(zc))) < 0.35
+    assert 0.7 < float(np.std(zc)) < 1.3
+    assert float(np.max(np.abs(clean[cross]))) < 0.06e-3  # these are below the detector floor
+    assert float(np.median(m.matched_sigma[cross])) < 0.02e-3
+    # on the own line (0.4-1.1 mm) the reading is the truth within the loggers' scale error
+    # (σ 1 %, a few up to 2.7 %) and the noise: after the clock-offset correction
+    rel = np.abs(m.matched[~cross] / clean[~cross] - 1.0)
+    assert float(np.median(rel)) < 0.02 and float(np.max(rel)) < 0.08
+    # every logger's clock offset was measured on its own line's passages (σ 5 ms)
+    assert all("clock_unaligned" not in f for f in (m.matched_flags or ()))
+
+
+def test_measurements_keep_the_below_floor_readings(setup: tuple) -> None:
+    prob, _, _ = setup
+    m = prob.meas
+    assert m.matched is not None and m.matched_sigma is not None
+    cross = m.cross_line()
+    # with cross_line=False the detector's peaks of other-line passages are not kept at all,
+    # the matched readings are (that is their point)
+    assert not np.isfinite(m.peak[cross]).any()
+    assert np.isfinite(m.matched[cross]).all()
+    mask = matched_mask(m)
+    assert np.array_equal(mask, cross)
+    # averaging over passages: sigma of the mean = 1/sqrt(sum 1/sigma^2), i.e. ~1/sqrt(2) of
+    # one passage for the two passages of each line
+    mean, sig = m.matched_mean(cross)
+    one = np.nanmedian(np.where(cross, m.matched_sigma, np.nan), axis=1)
+    assert np.allclose(sig / one, 1 / np.sqrt(2), rtol=0.15)
+    # swapping a bearer's loggers moves their readings with them
+    i, j = m.index("up", 47, "cess"), m.index("up", 47, "6ft")
+    s = m.swapped("up", 47)
+    assert s.matched is not None and np.array_equal(s.matched[i], m.matched[j])
+
+
+def test_the_other_line_readings_point_at_the_broken_joint(setup: tuple) -> None:
+    from crossover_twin.core.calibration.matched_evidence import evidence
+    from crossover_twin.core.degradation import ConnectionState, DegradationState
+
+    prob, _, _ = setup
+    th = prob.theta_initial()  # the truth's trackbed (the case hides only the joint)
+    drop = {}
+    for b in (45, 47, 49):
+        ex = DegradationState(connections=(ConnectionState(b, "broken"),))
+        e = evidence(prob, th, ex, b, gn_steps=0)  # no refit: the joint alone
+        assert e.n_matched == 88
+        drop[b] = e.j0_matched - e.j1_matched
+    # the true place explains part of the 88 below-floor readings (expected (delta/sigma)^2
+    # sum 4.8, measured 6.0); a joint broken one collar off makes them worse
+    assert drop[47] > 3.0
+    assert drop[45] < 0.0 and drop[49] < 0.0
