@@ -39,7 +39,12 @@ _JOINT = (
     "0.12-0.22 mm, so never measured. Baseline J = 12.17 over 44 sensors (data chi2 10.1): the true "
     "broken joint with the stiffness recalibrated gives J = 12.23 (no better) and 1.56 % against "
     "1.48 %; the BIC penalty is 3.8; connection candidates at Down 45-49 score -2.4 to -4.2. With the "
-    "sensor gains (S5-FLOOR, prior 1 %) still nothing is named (1.40 %)"
+    "sensor gains (S5-FLOOR, prior 1 %) still nothing is named (1.40 %). S5-JOINT: read below the "
+    "detector floor at the known axle times (matched readings), the cross-line signature (D047 cess "
+    "under Up trains -0.025 -> -0.011 mm, Up 46-48 under Down trains +-0.006-0.008 mm, sigma "
+    "0.011-0.019 mm per passage) gives the true joint a score of -3.3 at these 4 passages, +8.5 at "
+    "10 and +23.6 at 20 (named above 10), but the calibrator's objective does not use the matched "
+    "readings yet"
 )
 _SOFT_UP = (
     "the soft Up bed is named (adjacent_track_support at Up 44-50, r 2.9 against the truth's 3; "
