@@ -56,7 +56,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--irregularity-seed", type=int, default=None,
                         help="synthetic irregularity (German low-disturbance spectrum) with this seed")
     parser.add_argument("--no-sandc", action="store_true", help="no switch/crossing trajectories")
-    parser.add_argument("--elements-per-span", type=int, default=None, help="rail elements per bearer span")
+    parser.add_argument("--mesh", choices=("accurate", "fast"), default="accurate",
+                        help="passage mesh preset (default accurate: 2 el/span on the Down and "
+                             "diverging rails, long-bearer chains 0.4 m; fast: 1 el/span, chains 0.6 m, "
+                             "~1.5x faster, validation case fast_mesh)")
+    parser.add_argument("--elements-per-span", type=int, default=None,
+                        help="rail elements per bearer span (overrides the mesh preset's)")
     parser.add_argument("--alpha", type=float, default=None, help="HHT-α in [-1/3, 0]")
     parser.add_argument("--no-window", action="store_true", help="integrate the whole site every step")
 
@@ -167,10 +172,11 @@ def run(args: argparse.Namespace) -> int:
         kw["alpha"] = args.alpha
     if args.no_window:
         kw["window"] = False
-    opt = PassageOptions(**kw)
+    opt = PassageOptions.for_mesh(args.mesh, **kw)
     eps = args.elements_per_span or opt.elements_per_span
-    # the passage mesh: eps elements per span on the Down running rails, where the wheels run,
-    # opt.idle_elements_per_span on the Up running rails (validation case idle_rail_mesh)
+    # the passage mesh: eps elements per span on the Down running and diverging rails,
+    # opt.idle_elements_per_span on the Up running rails (validation case idle_rail_mesh),
+    # the preset's long-bearer chain spacing (validation case fast_mesh for "fast")
     track = passage_track(layout, replace(opt, elements_per_span=eps,
                                           idle_elements_per_span=min(eps, opt.idle_elements_per_span)))
     if state is not None:
@@ -206,7 +212,9 @@ def run(args: argparse.Namespace) -> int:
             bar.close()
     extra = {"site": str(args.site), "consist": args.consist,
              "degradation": str(args.degradation) if args.degradation else None,
+             "mesh": args.mesh,
              "elements_per_span": eps,
+             "bearer_max_segment_m": float(track.params.get("bearer_max_segment", float("nan"))),
              "idle_elements_per_span": int(track.params.get("idle_elements_per_span", eps)),
              "bearer_support": str(track.params.get("bearer_support", "nodes")),
              "alpha": opt.alpha, "window": opt.window,

@@ -26,6 +26,7 @@ from crossover_twin.core.layout import Bearer, SiteLayout
 from crossover_twin.core.solver.passage import (
     PassageOptions,
     PassageResult,
+    passage_track,
     simulate_passage,
     site_excitation_for,
 )
@@ -918,19 +919,27 @@ def thesis_ch6(consist: str = "mark4", dt: float = 1e-4, x_end: float | None = N
 
 
 # ---- time-step convergence study --------------------------------------------------------------
+def _study_peaks(res: PassageResult, nose: float) -> tuple[float, float]:
+    """The convergence study's two quantities: the largest Down bearer displacement under the
+    seats of bearers 1–117 [m] and the largest contact force near the nose [N]."""
+    rows = [i for i, k in enumerate(res.seat_keys) if k[0] == "down" and 1 <= k[1] <= 117]
+    return float(res.peak_seat_max[rows].max()), res.contact_peak_between(nose - 1.0, nose + 2.0)
+
+
+@lru_cache(maxsize=8)
+def _convergence_peaks(eps: int, dt: float) -> tuple[float, float]:
+    """:func:`_study_peaks` of the default-site passage (manchester, 50 m/s) on ``_track(eps)``
+    at step ``dt`` (cached: the finest reference serves ``convergence`` and ``fast_mesh``)."""
+    track = _track("default", eps)
+    res = simulate_passage(track, _train("manchester"), 50.0, excitation=site_excitation_for(track),
+                           options=PassageOptions(dt_s=dt))
+    return _study_peaks(res, _layout("default").feature("nose"))
+
+
 @case(AREA, "Time-step and mesh convergence (default site, manchester, 50 m/s)", slow=True)
 def convergence(dts: tuple[float, ...] = (2e-4, 1e-4, 5e-5)) -> list[Check]:
-    lay = _layout("default")
-    nose = lay.feature("nose")
-    tr = _train("manchester")
-
     def one(eps: int, dt: float) -> tuple[float, float]:
-        track = _track("default", eps)
-        res = simulate_passage(
-            track, tr, 50.0, excitation=site_excitation_for(track), options=PassageOptions(dt_s=dt)
-        )
-        rows = [i for i, k in enumerate(res.seat_keys) if k[0] == "down" and 1 <= k[1] <= 117]
-        return float(res.peak_seat_max[rows].max()), res.contact_peak_between(nose - 1.0, nose + 2.0)
+        return _convergence_peaks(eps, dt)
 
     ref_d, ref_p = one(4, 5e-5)
     d1, p1 = one(EPS, 1e-4)
@@ -1006,6 +1015,77 @@ def idle_rail_mesh(consist: str = "manchester", x_end: float | None = None) -> l
         Check(AREA, "Connection force and torque per joint, idle-rail mesh",
               f"all rails {EPS} el/span", 0.0, round(100 * max(dcf, dct), 3), "% of the largest joint",
               "≤ 3 % (force and torque, every joint)", max(dcf, dct) <= 0.03),
+    ]
+
+
+FAST_JOINT_TOL = 0.07
+"""Per-joint connection force / torque of the fast mesh against the accurate mesh, as a
+fraction of the largest joint: 7 %, the size of the moving window's own error at its default
+5 m margin (case ``window_margin``: 6.72 % torque, S4-PERF) — the fast mesh may not be read
+more finely than the window allows anyway. Not an issue criterion."""
+
+
+@case(AREA, "Fast passage mesh (1 el/span, chains 0.6 m) vs the finest reference and the accurate mesh "
+            "(default site, manchester, 50 m/s)", slow=True)
+def fast_mesh(ref: tuple[int, float] = (4, 5e-5), x_end: float | None = None,
+              joint_tol: float = FAST_JOINT_TOL) -> list[Check]:
+    """``PassageOptions.fast()`` (every rail 1 el/span, long-bearer chains ≤ 0.6 m, Gauss
+    support; ``passage_track``) at dt 0.1 ms. Checks: the issue's convergence criteria —
+    peak Down bearer displacement within 1 % and peak contact force at the nose within 3 % of
+    the finest reference (``ref`` = (el/span on every rail, dt): 4 el/span, dt 0.05 ms, as the
+    case ``convergence``; computed here) — and the per-joint connection force and torque
+    against the accurate (default) mesh, as % of the largest joint, within ``joint_tol``
+    (:data:`FAST_JOINT_TOL`). The tests call a cheap variant (``ref`` on the accurate mesh,
+    ``x_end`` past the nose)."""
+    lay = _layout("default")
+    nose = lay.feature("nose")
+    tr = _train("manchester")
+    fopt = PassageOptions.fast(x_end_m=x_end)
+    ftrack = passage_track(lay, fopt)
+    fres = simulate_passage(ftrack, tr, 50.0, excitation=site_excitation_for(ftrack), options=fopt)
+    atrack = _track("default", EPS)
+    ares = simulate_passage(atrack, tr, 50.0, excitation=site_excitation_for(atrack),
+                            options=PassageOptions(x_end_m=x_end))
+    if x_end is None:
+        ref_d, ref_p = _convergence_peaks(*ref)
+    else:
+        rtrack = _track("default", ref[0])
+        ref_d, ref_p = _study_peaks(simulate_passage(
+            rtrack, tr, 50.0, excitation=site_excitation_for(rtrack),
+            options=PassageOptions(dt_s=ref[1], x_end_m=x_end)), nose)
+    d, p = _study_peaks(fres, nose)
+    d_a, p_a = _study_peaks(ares, nose)
+    cf_a, ct_a = ares.peak_connection_force, ares.peak_connection_torque
+    dcf = np.abs(fres.peak_connection_force - cf_a) / np.max(cf_a)
+    dct = np.abs(fres.peak_connection_torque - ct_a) / np.max(ct_a)
+    jf, jt = int(ares.joint_bearers[np.argmax(dcf)]), int(ares.joint_bearers[np.argmax(dct)])
+    seat = float(np.max(np.abs(fres.peak_seat_max - ares.peak_seat_max)) / np.max(ares.peak_seat_max))
+    ref_lbl = f"{ref[0]} el/span, dt {ref[1] * 1e3:g} ms"
+    details: dict[str, float | str] = {
+        "window DOF max, fast / accurate": f"{fres.n_dof_window_max} / {ares.n_dof_window_max}",
+        "track DOF, fast / accurate": f"{ftrack.n_dof} / {atrack.n_dof}",
+        "accurate mesh: disp mm / nose P kN": f"{d_a * 1e3:.4f} / {p_a / 1e3:.2f}",
+        "largest joint force change, % of the largest (joint)": f"{100 * dcf.max():.2f} ({jf})",
+        "largest joint torque change, % of the largest (joint)": f"{100 * dct.max():.2f} ({jt})",
+        "largest change of any seat peak, % of the largest": round(100 * seat, 3),
+        "largest joint force / torque kN, kN·m: fast / accurate":
+            f"{fres.peak_connection_force.max() / 1e3:.3f} / {cf_a.max() / 1e3:.3f}, "
+            f"{fres.peak_connection_torque.max() / 1e3:.3f} / {ct_a.max() / 1e3:.3f}",
+    }
+    worst = max(float(dcf.max()), float(dct.max()))
+    return [
+        Check(AREA, "Peak bearer displacement at dt = 0.1 ms, fast mesh vs finest", ref_lbl,
+              round(ref_d * 1e3, 4), round(d * 1e3, 4), "mm", "±1 %", rel_err(d, ref_d) <= 0.01,
+              details=details),
+        Check(AREA, "Peak contact force at the nose at dt = 0.1 ms, fast mesh vs finest", ref_lbl,
+              round(ref_p / 1e3, 2), round(p / 1e3, 2), "kN", "±3 %", rel_err(p, ref_p) <= 0.03),
+        Check(AREA, "Connection force and torque per joint, fast mesh vs accurate mesh",
+              f"accurate mesh ({EPS} el/span, chains {lay.params.bearer_max_segment:g} m)", 0.0,
+              round(100 * worst, 2), "% of the largest joint",
+              f"≤ {100 * joint_tol:g} % (force and torque, every joint; the 5 m window alone: 6.7 %)",
+              worst <= joint_tol,
+              note=f"force {100 * dcf.max():.2f} % (joint {jf}), torque {100 * dct.max():.2f} % "
+                   f"(joint {jt}) of the largest joint"),
     ]
 
 

@@ -119,9 +119,31 @@ class PassageOptions:
     per-joint connection force / torque are within 9.7 / 12.4 % of the largest joint with
     ``"nodes"`` and 3.2 / 1.5 % with ``"gauss"``; displacement and contact force move < 0.1 %.
     Cost: +39 % CPU per passage (more springs, 4×4 spring blocks in the M/C product)."""
+    bearer_max_segment: float | None = None
+    """Largest segment of the long-bearer node chains in the passage mesh [m]
+    (:func:`passage_track` builds the track with it; ``build_track(bearer_max_segment=)``);
+    None = the layout's value (0.4 m on the default site); e.g. 0.6 in the ``"fast"`` mesh."""
     contact: HertzContact = field(default_factory=HertzContact)
     """Rail side of the Hertz contact (crown radius etc.); the wheel radius comes from the
     vehicle."""
+
+    @classmethod
+    def for_mesh(cls, mesh: str = "accurate", **kw: Any) -> PassageOptions:
+        """Options with the passage mesh preset ``mesh`` (:data:`MESH_PRESETS`: ``"accurate"``
+        = the defaults, ``"fast"`` = 1 el/span on every rail and long-bearer chains ≤ 0.6 m);
+        other fields from ``kw`` (which override the preset)."""
+        if mesh not in MESH_PRESETS:
+            raise ValueError(f"mesh {mesh!r} is not known (allowed: {', '.join(MESH_PRESETS)})")
+        return cls(**{**MESH_PRESETS[mesh], **kw})
+
+    @classmethod
+    def fast(cls, **kw: Any) -> PassageOptions:
+        """The ``"fast"`` passage mesh (S5-PERF): ``elements_per_span = 1`` (every rail),
+        ``bearer_max_segment = 0.6`` m, Gauss trackbed support on the chains. Validation case
+        ``fast_mesh`` (default site, manchester 50 m/s, dt 0.1 ms) holds the issue's convergence
+        criteria against the finest reference and reports the per-joint connection peaks against
+        the accurate mesh (docs/decisions.md, "Passage solver speed, session 5")."""
+        return cls.for_mesh("fast", **kw)
 
     def scheme(self) -> FloatArray:
         """[a0, a1, a2, a3, a4, a5, α, γ, β] of HHT-α."""
@@ -132,6 +154,15 @@ class PassageOptions:
         return np.array([1.0 / (beta * dt * dt), gamma / (beta * dt), 1.0 / (beta * dt),
                          0.5 / beta - 1.0, gamma / beta - 1.0, dt * (0.5 * gamma / beta - 1.0),
                          a, gamma, beta])
+
+
+MESH_PRESETS: dict[str, dict[str, Any]] = {
+    "accurate": {},
+    "fast": {"elements_per_span": 1, "idle_elements_per_span": 1, "bearer_max_segment": 0.6},
+}
+"""Passage mesh presets (:meth:`PassageOptions.for_mesh`): the PassageOptions fields each one
+sets. ``"accurate"``: the defaults (2 el/span on the Down running and diverging rails, 1 on the
+Up rails, chains at the layout's 0.4 m). ``"fast"``: 1 el/span everywhere, chains ≤ 0.6 m."""
 
 
 @dataclass
@@ -221,14 +252,17 @@ def passage_track(layout: SiteLayout, options: PassageOptions | None = None,
                   **build_kwargs: Any) -> TrackModel:
     """The track a Down passage is meant to run on: ``build_track`` with the mesh of
     ``options`` (``elements_per_span`` on the Down running rails and the diverging rails,
-    ``idle_elements_per_span`` on the Up rails, ``bearer_support`` on the long-bearer
-    chains). Other keyword arguments go to ``build_track``."""
+    ``idle_elements_per_span`` on the Up rails,
+    ``bearer_support`` and ``bearer_max_segment`` on the long-bearer chains). Other keyword
+    arguments go to ``build_track`` (and override those)."""
     from crossover_twin.core.track.assembly import build_track
 
     opt = options or PassageOptions()
     kw: dict[str, Any] = {"elements_per_span": opt.elements_per_span,
                           "idle_elements_per_span": opt.idle_elements_per_span,
                           "bearer_support": opt.bearer_support}
+    if opt.bearer_max_segment is not None:
+        kw["bearer_max_segment"] = opt.bearer_max_segment
     kw.update(build_kwargs)
     return build_track(layout, **kw)
 

@@ -89,3 +89,14 @@ def test_window_margin_case() -> None:
     tq = [float(str(c.details["largest joint torque change, % of the largest (joint)"]).split()[0])
           for c in checks if c.details]
     assert len(tq) == 2 and tq[1] <= tq[0]
+
+
+def test_fast_mesh_case() -> None:
+    """The fast mesh (cheap variant: until the train is past the nose, the reference on the
+    accurate mesh at dt 0.05 ms instead of 4 el/span): the issue's criteria and the per-joint
+    connection peaks against the accurate mesh; the fast mesh really is smaller."""
+    nose = V._layout("default").feature("nose")
+    checks = V.fast_mesh(ref=(V.EPS, 5e-5), x_end=nose + 5.0)
+    _assert_all(checks)
+    win = str(checks[0].details["window DOF max, fast / accurate"]).split("/")
+    assert int(win[0]) < 0.8 * int(win[1])

@@ -85,3 +85,29 @@ def test_passage_track_uses_the_passage_mesh(layout) -> None:
 def test_bad_mesh_options(layout, kw) -> None:
     with pytest.raises(ConfigError):
         build_track(layout, **kw)
+
+
+def test_fast_mesh_preset(layout) -> None:
+    # the "fast" preset: 1 el/span on every rail, long-bearer chains of at most 0.6 m; the
+    # "accurate" preset is the PassageOptions default (its mesh is unchanged)
+    fast = PassageOptions.fast()
+    assert fast == PassageOptions.for_mesh("fast")
+    assert PassageOptions.for_mesh("accurate") == PassageOptions()
+    assert PassageOptions().bearer_max_segment is None
+    assert PassageOptions.fast(dt_s=5e-5).dt_s == 5e-5  # other fields pass through
+    tf = passage_track(layout, fast)
+    ta = passage_track(layout, PassageOptions())
+    assert tf.params["elements_per_span"] == 1 and tf.params["idle_elements_per_span"] == 1
+    assert tf.params["bearer_max_segment"] == 0.6
+    assert tf.params["bearer_support"] == ta.params["bearer_support"] == "gauss"
+    assert ta.params["bearer_max_segment"] == layout.params.bearer_max_segment
+    for name, r in tf.rails.items():  # one element per bearer span: nodes at the seats only
+        assert r.x.size - 1 <= (ta.rails[name].x.size - 1)
+    for flexible, ys, _w, _r in tf.params["bearer_dofs"].values():
+        if flexible:
+            assert np.max(np.diff(ys)) <= 0.6 + 1e-9
+    assert tf.n_dof < 0.8 * ta.n_dof
+    # keyword arguments of passage_track still override the options
+    assert passage_track(layout, fast, bearer_max_segment=0.4).params["bearer_max_segment"] == 0.4
+    with pytest.raises(ValueError):
+        PassageOptions.for_mesh("coarse")
