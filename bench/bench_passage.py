@@ -2,7 +2,10 @@
 
 1. **Target case** — default crossover, ``manchester`` at 50 m/s, dt = 0.1 ms, after JIT
    warm-up, one process (numba is single-threaded here). Baseline: real time (the simulated
-   duration), so ``ratio`` is the real-time factor (issue 4 target ≥ 5×, aim 20×).
+   duration), so ``ratio`` is the real-time factor (issue 4 target ≥ 5×, aim 20×). Two rows,
+   timed alternately: ``passage_default_manchester_50`` on the fast mesh
+   (``PassageOptions.fast()``, validation case ``fast_mesh``: the configuration reported against
+   the target) and ``passage_default_manchester_50_accurate`` on the default (accurate) mesh.
 2. **Same model, reduced case** — a single wheelset at 50 m/s over a 15 m plain track (the
    track model of ``build_track``, Hertz contact moving through the consistent Timoshenko
    interpolation, tensionless supports, rigid run-in), integrated (a) by our solver and (b)
@@ -194,54 +197,70 @@ def run(quick: bool = False) -> list[dict]:
     from crossover_twin.io.vehicles import get_consist
 
     rows: list[dict] = []
-    # ---- 1. target case ----------------------------------------------------------------------
-    opt = PassageOptions()
-    track = passage_track(load_site("default"), opt)
+    # ---- 1. target case: the fast mesh (the configuration reported against the issue's 5x)
+    # and the accurate default mesh, timed alternately in this process (same load for both)
+    lay = load_site("default")
     train = build_train(get_consist("manchester"))
-    ex = site_excitation_for(track)
-    warm = simulate_passage(track, train, 50.0, excitation=ex, options=PassageOptions(x_end_m=5.0))
-    del warm
+    cases = []
+    for mesh in ("fast", "accurate"):
+        opt = PassageOptions.for_mesh(mesh)
+        track = passage_track(lay, opt)
+        ex = site_excitation_for(track)
+        warm = PassageOptions.for_mesh(mesh, x_end_m=5.0)
+        simulate_passage(track, train, 50.0, excitation=ex, options=warm)
+        cases.append((mesh, opt, track, ex, [], [], []))
     reps = 1 if quick else 5
-    walls, cpus = [], []
-    res = None
     for _ in range(reps):
-        c0, t0 = time.process_time(), time.perf_counter()
-        res = simulate_passage(track, train, 50.0, excitation=ex, options=opt)
-        walls.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
-    assert res is not None
-    wall = min(walls)
-    rows.append(
-        {
-            "name": "passage_default_manchester_50",
-            "what": f"default crossover, manchester, 50 m/s, dt {opt.dt_s * 1e3:g} ms, "
-            f"{opt.elements_per_span} el/span on the Down and diverging rails, "
-            f"{opt.idle_elements_per_span} on the Up rails, window {opt.margin_m:g} m, long-bearer chains ≤ "
-            f"{track.params['bearer_max_segment']:g} m with {opt.bearer_support} trackbed support",
-            "ours_s": wall,
-            "baseline": "real time (simulated duration)",
-            "baseline_s": res.simulated_s,
-            "ratio": res.simulated_s / wall,
-            "dof": res.n_dof,
-            "steps": res.n_steps,
-            "notes": f"real-time factor (target 5x, aim 20x); window ≤ {res.n_dof_window_max} DOF; "
-            f"best of {reps}",
-            "extra": {
-                "cpu_s": min(cpus),
-                "realtime_factor_cpu": res.simulated_s / min(cpus),
-                "us_per_step": 1e6 * wall / res.n_steps,
-                "us_per_step_cpu": 1e6 * min(cpus) / res.n_steps,
-                "window_dof_max": res.n_dof_window_max,
-                "bearer_support": opt.bearer_support,
-                "supports": int(track.supports.n),
-                "newton_iterations_per_step": res.newton_iterations / res.n_steps,
-                "windows": res.n_windows,
-                "window_setup_s": res.timings.get("windows_setup_s", 0.0),
-                "columns_s": res.timings.get("columns_s", 0.0),
-                "peak_contact_kN": float(res.peak_contact.max()) / 1e3,
-            },
-        }
-    )
+        for _mesh, opt, track, ex, walls, cpus, out in cases:
+            c0, t0 = time.process_time(), time.perf_counter()
+            res = simulate_passage(track, train, 50.0, excitation=ex, options=opt)
+            walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
+            out[:] = [res]
+    for mesh, opt, track, _ex, walls, cpus, out in cases:
+        res = out[0]
+        wall = min(walls)
+        cpu = min(cpus)
+        fast = mesh == "fast"
+        rows.append(
+            {
+                "name": "passage_default_manchester_50" + ("" if fast else "_accurate"),
+                "what": f"default crossover, manchester, 50 m/s, dt {opt.dt_s * 1e3:g} ms, {mesh} mesh "
+                f"(PassageOptions.for_mesh({mesh!r})): {opt.elements_per_span} el/span on the Down and "
+                f"diverging rails, {min(opt.idle_elements_per_span, opt.elements_per_span)} on the Up rails, "
+                f"long-bearer chains ≤ {track.params['bearer_max_segment']:g} m with {opt.bearer_support} "
+                f"trackbed support, window {opt.margin_m:g} m",
+                "ours_s": wall,
+                "baseline": "real time (simulated duration)",
+                "baseline_s": res.simulated_s,
+                "ratio": res.simulated_s / wall,
+                "dof": res.n_dof,
+                "steps": res.n_steps,
+                "notes": (f"real-time factor (target 5x, aim 20x), {mesh} mesh"
+                          + (" (validation case fast_mesh)" if fast else " (the default)"))
+                + f"; window ≤ {res.n_dof_window_max} DOF; best of {reps}, timed alternately with the "
+                + ("accurate" if fast else "fast") + " mesh",
+                "extra": {
+                    "mesh": mesh,
+                    "cpu_s": cpu,
+                    "realtime_factor_cpu": res.simulated_s / cpu,
+                    "us_per_step": 1e6 * wall / res.n_steps,
+                    "us_per_step_cpu": 1e6 * cpu / res.n_steps,
+                    "window_dof_max": res.n_dof_window_max,
+                    "bearer_support": opt.bearer_support,
+                    "bearer_max_segment_m": float(track.params["bearer_max_segment"]),
+                    "supports": int(track.supports.n),
+                    "newton_iterations_per_step": res.newton_iterations / res.n_steps,
+                    "windows": res.n_windows,
+                    "window_setup_s": res.timings.get("windows_setup_s", 0.0),
+                    "columns_s": res.timings.get("columns_s", 0.0),
+                    "peak_contact_kN": float(res.peak_contact.max()) / 1e3,
+                    "peak_seat_mm": float(res.peak_seat_max.max()) * 1e3,
+                },
+            }
+        )
+    if len(rows) == 2:
+        rows[0]["extra"]["speedup_vs_accurate_cpu"] = rows[1]["extra"]["cpu_s"] / rows[0]["extra"]["cpu_s"]
     # ---- 2. same model, reduced case, vs solve_ivp BDF -----------------------------------------
     small = build_track(_reduced_layout(12), elements_per_span=1)
     ws = build_train(get_consist("wheelset"))
