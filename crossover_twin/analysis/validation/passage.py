@@ -1028,15 +1028,19 @@ more finely than the window allows anyway. Not an issue criterion."""
 @case(AREA, "Fast passage mesh (1 el/span, chains 0.6 m) vs the finest reference and the accurate mesh "
             "(default site, manchester, 50 m/s)", slow=True)
 def fast_mesh(ref: tuple[int, float] = (4, 5e-5), x_end: float | None = None,
-              joint_tol: float = FAST_JOINT_TOL) -> list[Check]:
+              joint_tol: float = FAST_JOINT_TOL, chain_ref: float | None = 0.1,
+              chain_tol: float = 0.05) -> list[Check]:
     """``PassageOptions.fast()`` (every rail 1 el/span, long-bearer chains ≤ 0.6 m, Gauss
     support; ``passage_track``) at dt 0.1 ms. Checks: the issue's convergence criteria —
     peak Down bearer displacement within 1 % and peak contact force at the nose within 3 % of
     the finest reference (``ref`` = (el/span on every rail, dt): 4 el/span, dt 0.05 ms, as the
     case ``convergence``; computed here) — and the per-joint connection force and torque
     against the accurate (default) mesh, as % of the largest joint, within ``joint_tol``
-    (:data:`FAST_JOINT_TOL`). The tests call a cheap variant (``ref`` on the accurate mesh,
-    ``x_end`` past the nose)."""
+    (:data:`FAST_JOINT_TOL`). With ``chain_ref`` (m): the chain-spacing story of case
+    ``connection_chain_convergence`` at the fast mesh's 0.6 m — the same rail mesh with chains
+    of ``chain_ref`` as the reference, every joint within ``chain_tol`` (5 %, that case's
+    tolerance) of the largest. The tests call a cheap variant (``ref`` on the accurate mesh,
+    ``x_end`` past the nose, no chain reference)."""
     lay = _layout("default")
     nose = lay.feature("nose")
     tr = _train("manchester")
@@ -1073,6 +1077,23 @@ def fast_mesh(ref: tuple[int, float] = (4, 5e-5), x_end: float | None = None,
             f"{fres.peak_connection_torque.max() / 1e3:.3f} / {ct_a.max() / 1e3:.3f}",
     }
     worst = max(float(dcf.max()), float(dct.max()))
+    chain: list[Check] = []
+    if chain_ref is not None:
+        seg = float(ftrack.params["bearer_max_segment"])
+        ctrack = passage_track(lay, fopt, bearer_max_segment=chain_ref)
+        cres = simulate_passage(ctrack, tr, 50.0, excitation=site_excitation_for(ctrack), options=fopt)
+        cf_c, ct_c = cres.peak_connection_force, cres.peak_connection_torque
+        ccf = np.abs(fres.peak_connection_force - cf_c) / np.max(cf_c)
+        cct = np.abs(fres.peak_connection_torque - ct_c) / np.max(ct_c)
+        cw = max(float(ccf.max()), float(cct.max()))
+        chain.append(Check(
+            AREA, f"Connection force and torque per joint, fast mesh chain {seg:g} m vs {chain_ref:g} m",
+            f"fast mesh rails, chains {chain_ref:g} m", 0.0, round(100 * cw, 2), "% of the largest joint",
+            f"≤ {100 * chain_tol:g} % (force and torque, every joint; as connection_chain_convergence)",
+            cw <= chain_tol,
+            note=f"force {100 * ccf.max():.2f} % (joint {int(cres.joint_bearers[np.argmax(ccf)])}), torque "
+                 f"{100 * cct.max():.2f} % (joint {int(cres.joint_bearers[np.argmax(cct)])}) of the largest "
+                 f"joint; window DOF max {cres.n_dof_window_max}"))
     return [
         Check(AREA, "Peak bearer displacement at dt = 0.1 ms, fast mesh vs finest", ref_lbl,
               round(ref_d * 1e3, 4), round(d * 1e3, 4), "mm", "±1 %", rel_err(d, ref_d) <= 0.01,
@@ -1086,7 +1107,7 @@ def fast_mesh(ref: tuple[int, float] = (4, 5e-5), x_end: float | None = None,
               worst <= joint_tol,
               note=f"force {100 * dcf.max():.2f} % (joint {jf}), torque {100 * dct.max():.2f} % "
                    f"(joint {jt}) of the largest joint"),
-    ]
+    ] + chain
 
 
 @case(AREA, "Moving window: margin 5 m and 7 m vs the whole site (default site, manchester, 50 m/s)",

@@ -794,6 +794,11 @@ def run_window(
     dofs = np.empty(4, np.int64)
     Nw = np.empty(4)
     wheel_level = np.zeros(nw)
+    # contact force of each wheel at the last step (the Newton start of the next; session 5):
+    # from the recorded (float32) history at the window start — only a starting point
+    psi_w = np.empty(nw)
+    for w in range(nw):
+        psi_w[w] = out_P[step0, w]
     fnl_idx = np.zeros(4 * mmax, np.int64)
     fnl_cnt = 0
     seat_val = np.empty(seat_row.shape[0])
@@ -1008,13 +1013,18 @@ def run_window(
             for i in range(m):
                 for j in range(i, m):
                     acc = 0.0
-                    if el_type[i] == 0 and el_type[j] == 0 and wheel_veh[el_id[i]] != wheel_veh[el_id[j]]:
-                        # different vehicles: coupled only through the track, whose compliance
-                        # columns are zero (< 1e-13) beyond ~5 m
+                    if el_type[i] == 0 and el_type[j] == 0:
+                        # the track part of two wheels' mutual compliance is zero when one is off
+                        # the rails or they are more than 8 m apart (the compliance columns are
+                        # zero, < 1e-13, beyond ~5 m); wheels of one vehicle keep the vehicle's
+                        # (the other bogie; session 5: skips the zero track reads, exact)
                         far = abs(wheel_off[el_id[i]] - wheel_off[el_id[j]]) > 8.0
                         if el_nt[i] == 0 or el_nt[j] == 0 or far:
-                            S[i, j] = 0.0
-                            S[j, i] = 0.0
+                            acc = 0.0
+                            if wheel_veh[el_id[i]] == wheel_veh[el_id[j]]:
+                                acc = opa * Gvv[el_id[i], el_id[j]]
+                            S[i, j] = acc
+                            S[j, i] = acc
                             continue
                     if el_type[j] == 1:
                         # a spring's own column K_eff⁻¹ Bᵀ_j: S_ij = b_i · column
@@ -1053,8 +1063,17 @@ def run_window(
             # independent groups of elements (mutual compliance below 1e-10 of the geometric
             # mean of the own ones counts as none): long consists solve per bogie, not m³
             ncomp = _components(S, m, comp, 1e-10)
+            # Newton start (session 5): the wheels' compressions under last step's contact
+            # forces, s = s0 − (S + g_ff) ψ_prev (the forces change little in one step; 3.9 →
+            # ~2 iterations per step on the fast mesh); the springs from their predictor value.
+            # The iteration converges to the same root (monotone ψ, S ≥ 0) to its tolerance.
             for i in range(m):
-                s[i] = el_s0[i]
+                acc = el_s0[i]
+                if i < m_w:
+                    acc -= el_gff[i] * psi_w[el_id[i]]
+                    for j in range(m_w):
+                        acc -= S[i, j] * psi_w[el_id[j]]
+                s[i] = acc
             for _it in range(40):
                 for i in range(m):
                     if el_type[i] == 0:
@@ -1302,6 +1321,7 @@ def run_window(
         for i in range(m_w):
             w = el_id[i]
             out_P[step + 1, w] = psi[i]
+            psi_w[w] = psi[i]
             if psi[i] > pk_P[w]:
                 pk_P[w] = psi[i]
             wr = wheel_level[w] + el_gff[i] * psi[i]

@@ -96,7 +96,7 @@ def test_fast_mesh_case() -> None:
     accurate mesh at dt 0.05 ms instead of 4 el/span): the issue's criteria and the per-joint
     connection peaks against the accurate mesh; the fast mesh really is smaller."""
     nose = V._layout("default").feature("nose")
-    checks = V.fast_mesh(ref=(V.EPS, 5e-5), x_end=nose + 5.0)
+    checks = V.fast_mesh(ref=(V.EPS, 5e-5), x_end=nose + 5.0, chain_ref=None)
     _assert_all(checks)
     win = str(checks[0].details["window DOF max, fast / accurate"]).split("/")
     assert int(win[0]) < 0.8 * int(win[1])
