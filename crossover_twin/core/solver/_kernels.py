@@ -799,6 +799,7 @@ def run_window(
     psi_w = np.empty(nw)
     for w in range(nw):
         psi_w[w] = out_P[step0, w]
+    wheel_node = np.full(nw, -1, np.int64)
     fnl_idx = np.zeros(4 * mmax, np.int64)
     fnl_cnt = 0
     seat_val = np.empty(seat_row.shape[0])
@@ -878,7 +879,40 @@ def run_window(
             p0 = rail_ptr[rl]
             p1 = rail_ptr[rl + 1]
             e0 = rail_ept[rl]
-            on = rail_interp_at(xw, rail_x, rail_w, rail_t, rail_L, rail_phi, p0, p1, e0, dofs, Nw)
+            # the wheel's rail node: from last step's by a forward walk (the wheels only move
+            # forward; session 5), a binary search at the window start — the same node as
+            # rail_interp_at's search (largest node ≤ x, at most the last element's start)
+            on = xw >= rail_x[p0] and xw <= rail_x[p1 - 1]
+            lo = wheel_node[w]
+            if on:
+                if lo < p0 or lo > p1 - 2 or rail_x[lo] > xw:
+                    lo = p0
+                    hi = p1 - 1
+                    while hi - lo > 1:
+                        mid = (lo + hi) // 2
+                        if rail_x[mid] <= xw:
+                            lo = mid
+                        else:
+                            hi = mid
+                else:
+                    while lo + 1 < p1 - 1 and rail_x[lo + 1] <= xw:
+                        lo += 1
+                wheel_node[w] = lo
+                ee = e0 + lo - p0
+                Le = rail_L[ee]
+                xi = (xw - rail_x[lo]) / Le
+                ph = rail_phi[ee]
+                dd = 1.0 / (1.0 + ph)
+                x2 = xi * xi
+                x3 = x2 * xi
+                Nw[0] = dd * (2.0 * x3 - 3.0 * x2 - ph * xi + 1.0 + ph)
+                Nw[1] = dd * Le * (x3 - (2.0 + 0.5 * ph) * x2 + (1.0 + 0.5 * ph) * xi)
+                Nw[2] = dd * (-2.0 * x3 + 3.0 * x2 + ph * xi)
+                Nw[3] = dd * Le * (x3 - (1.0 - 0.5 * ph) * x2 - 0.5 * ph * xi)
+                dofs[0] = rail_w[lo]
+                dofs[1] = rail_t[lo]
+                dofs[2] = rail_w[lo + 1]
+                dofs[3] = rail_t[lo + 1]
             el_type[m] = 0
             el_id[m] = w
             sv = 0.0
@@ -903,17 +937,8 @@ def run_window(
                         el_bv[m, el_nt[m]] = -Nw[a]
                         el_nt[m] += 1
                         sv -= Nw[a] * ustar[li]
-                # in-element deflection of the clamped element under its own load (exact statics)
-                lo = 0
-                hi = p1 - p0 - 1
-                while hi - lo > 1:
-                    mid = (lo + hi) // 2
-                    if rail_x[p0 + mid] <= xw:
-                        lo = mid
-                    else:
-                        hi = mid
-                ee = e0 + lo
-                xi = (xw - rail_x[p0 + lo]) / rail_L[ee]
+                # in-element deflection of the clamped element under its own load (exact
+                # statics), on the element found above (ee, xi)
                 el_gff[m] = clamped_compliance_nb(xi, rail_L[ee], rail_EI[ee], rail_kGA[ee])
             else:
                 lev = rail_end_level[2 * rl] if xw < rail_x[p0] else rail_end_level[2 * rl + 1]

@@ -327,26 +327,26 @@ def _bandwidth(A: sp.csr_matrix) -> int:
 def _row_span(B: sp.csr_matrix) -> tuple[IntArray, IntArray]:
     """(min column, max column) of each row of B (n_rows,), -1 for empty rows."""
     B = B.tocsr()
-    lo = np.full(B.shape[0], -1, dtype=np.int64)
-    hi = np.full(B.shape[0], -1, dtype=np.int64)
-    for q in range(B.shape[0]):
-        c = B.indices[B.indptr[q]:B.indptr[q + 1]]
-        if c.size:
-            lo[q], hi[q] = c.min(), c.max()
+    nr = B.shape[0]
+    lo = np.full(nr, -1, dtype=np.int64)
+    hi = np.full(nr, -1, dtype=np.int64)
+    lens = np.diff(B.indptr)
+    rows = np.nonzero(lens > 0)[0]
+    if rows.size:
+        # reduceat over the non-empty rows only (an empty row would take its neighbour's entry)
+        idx = B.indices.astype(np.int64)
+        lo[rows] = np.minimum.reduceat(idx, B.indptr[rows])
+        hi[rows] = np.maximum.reduceat(idx, B.indptr[rows])
     return lo, hi
 
 
-def _window_pattern(A: sp.csr_matrix, vals: FloatArray, i0: int,
+def _window_pattern(ptr: IntArray, idx: IntArray, vals: FloatArray, i0: int,
                     i1: int) -> tuple[NDArray[np.uint32], NDArray[np.uint32], FloatArray]:
-    """Rows and columns ``i0:i1`` of the sorted CSR pattern ``A`` with its per-entry values
-    ``vals`` (nnz, k): (row pointers, local column indices, values (nnz_w, k)), unsigned."""
-    q0, q1 = int(A.indptr[i0]), int(A.indptr[i1])
-    cols = A.indices[q0:q1]
-    keep = (cols >= i0) & (cols < i1)
-    rows = np.repeat(np.arange(i1 - i0), np.diff(A.indptr[i0:i1 + 1]))[keep]
-    ptr = np.zeros(i1 - i0 + 1, dtype=np.uint32)
-    np.cumsum(np.bincount(rows, minlength=i1 - i0), out=ptr[1:])
-    return ptr, (cols[keep] - i0).astype(np.uint32), np.ascontiguousarray(vals[q0:q1][keep])
+    """Rows and columns ``i0:i1`` of a CSR pattern with sorted columns (``ptr``, ``idx``,
+    int64) with its per-entry values ``vals`` (nnz, k): (row pointers, local column indices,
+    values (nnz_w, k)), unsigned (:func:`kn.window_csr`, numba; was numpy masks, session 5)."""
+    wp, wi, wq, _ = kn.window_csr(ptr, idx, i0, i1)
+    return wp.astype(np.uint32), wi.astype(np.uint32), np.ascontiguousarray(vals[wq])
 
 
 def _local_csr(B: sp.csr_matrix, rows: IntArray, i0: int, i1: int) -> tuple[IntArray, IntArray, FloatArray]:
@@ -490,6 +490,8 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     MCV = np.empty((mr.size, 2))
     MCV[:, 0] = np.asarray(Ms[mr, mc]).ravel()
     MCV[:, 1] = np.asarray(Cs[mr, mc]).ravel()
+    U_ptr, U_idx = U.indptr.astype(np.int64), U.indices.astype(np.int64)
+    MC_ptr, MC_idx = MC.indptr.astype(np.int64), MC.indices.astype(np.int64)
     # running-rail DOFs (sorted numbering): their compliance columns are computed window by
     # window, once each, where the DOF lies at least `col_reach` from the window's ends
     rail_free = np.unique(np.concatenate([pos[np.r_[r.w_dof, r.t_dof]] for r in rails]))
@@ -631,8 +633,8 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
             fac = kn.window_ldl(kw_ptr, kw_idx, Keff.data[kw_q])
         except ArithmeticError as exc:
             raise SolverError(f"effective stiffness not positive definite ({exc})") from None
-        Uw_ptr, Uw_idx, UVw = _window_pattern(U, UV3, i0, i1)
-        MCw_ptr, MCw_idx, MCVw = kn.pair_rows(*_window_pattern(MC, MCV, i0, i1))
+        Uw_ptr, Uw_idx, UVw = _window_pattern(U_ptr, U_idx, UV3, i0, i1)
+        MCw_ptr, MCw_idx, MCVw = kn.pair_rows(*_window_pattern(MC_ptr, MC_idx, MCV, i0, i1))
         gidx = order[i0:i1]
         gmap = np.full(track.n_dof, -1, dtype=np.int64)
         gmap[gidx] = np.arange(n)
