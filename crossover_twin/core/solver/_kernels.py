@@ -1160,10 +1160,10 @@ def run_window(
                     fa = opa * psi[i]
                     lo = slot_lo[sl]
                     hi = slot_hi[sl]
-                    rr = r[lo:hi]
-                    gv = slots[sl, lo:hi]
-                    for z in range(hi - lo):
-                        rr[z] -= fa * gv[z]
+                    ur = np.uint64(lo)
+                    us = np.uint64(sl)
+                    for z in range(np.uint64(hi - lo)):
+                        r[ur + z] -= fa * slots[us, ur + z]
                 elif psi[i] != 0.0 and el_nt[i] == 4 and gcol_lo[el_li[i, 0] + i0] >= 0 \
                         and gcol_lo[el_li[i, 1] + i0] >= 0 and gcol_lo[el_li[i, 2] + i0] >= 0 \
                         and gcol_lo[el_li[i, 3] + i0] >= 0:
@@ -1193,22 +1193,25 @@ def run_window(
                             z0 = ap_lo[a] if seg == 0 else (ihi if ihi > ap_lo[a] else ap_lo[a])
                             z1 = (ilo if ilo < ap_hi[a] else ap_hi[a]) if seg == 0 else ap_hi[a]
                             if z1 > z0:
-                                rr = r[z0:z1]
-                                gv = gcol_val[b0 + z0:b0 + z1]
-                                for z in range(z1 - z0):
-                                    rr[z] -= fa * gv[z]
+                                # unsigned offsets instead of views (session 5): no wraparound
+                                # test and no NRT incref/decref pair per view (~13 per wheel)
+                                ur = np.uint64(z0)
+                                ug = np.uint64(b0 + z0)
+                                for z in range(np.uint64(z1 - z0)):
+                                    r[ur + z] -= fa * gcol_val[ug + z]
                     if ihi > ilo:
                         f0 = ap_f[0]
                         f1 = ap_f[1]
                         f2 = ap_f[2]
                         f3 = ap_f[3]
-                        rr = r[ilo:ihi]
-                        g0 = gcol_val[ap_base[0] + ilo:ap_base[0] + ihi]
-                        g1 = gcol_val[ap_base[1] + ilo:ap_base[1] + ihi]
-                        g2 = gcol_val[ap_base[2] + ilo:ap_base[2] + ihi]
-                        g3 = gcol_val[ap_base[3] + ilo:ap_base[3] + ihi]
-                        for z in range(ihi - ilo):
-                            rr[z] -= f0 * g0[z] + f1 * g1[z] + f2 * g2[z] + f3 * g3[z]
+                        ur = np.uint64(ilo)
+                        u0 = np.uint64(ap_base[0] + ilo)
+                        u1 = np.uint64(ap_base[1] + ilo)
+                        u2 = np.uint64(ap_base[2] + ilo)
+                        u3 = np.uint64(ap_base[3] + ilo)
+                        for z in range(np.uint64(ihi - ilo)):
+                            r[ur + z] -= (f0 * gcol_val[u0 + z] + f1 * gcol_val[u1 + z]
+                                          + f2 * gcol_val[u2 + z] + f3 * gcol_val[u3 + z])
                 elif psi[i] != 0.0:
                     for a in range(el_nt[i]):
                         # r -= f · K_eff⁻¹ e_j, inline (as _colaxpy)
@@ -1223,11 +1226,11 @@ def run_window(
                             z0 = -ca if ca < 0 else 0
                             z1 = n - ca if n - ca < ln else ln
                             if z1 > z0:
-                                # two views, then a loop from 0: no wraparound test, vectorised
-                                rr = r[ca + z0:ca + z1]
-                                gv = gcol_val[cq0 + z0:cq0 + z1]
-                                for z in range(z1 - z0):
-                                    rr[z] -= fa * gv[z]
+                                # unsigned offsets (no wraparound test, no view; session 5)
+                                ur = np.uint64(ca + z0)
+                                ug = np.uint64(cq0 + z0)
+                                for z in range(np.uint64(z1 - z0)):
+                                    r[ur + z] -= fa * gcol_val[ug + z]
                         else:
                             sl = dof_slot[lj]
                             for ii in range(n):
