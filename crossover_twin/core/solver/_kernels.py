@@ -701,7 +701,7 @@ def run_window(
     rail_EI: FloatArray, rail_kGA: FloatArray,
     rail_ptr: IntArray, rail_ept: IntArray, rail_end_level: FloatArray,
     # vehicle ---------------------------------------------------------------------------
-    Mv: FloatArray, Cv: FloatArray, Kv: FloatArray, Kvinv: FloatArray, fgv: FloatArray,
+    Pv1: FloatArray, Pv2: FloatArray, Pv3: FloatArray, Kvinv: FloatArray, qv: FloatArray,
     uv: FloatArray, vv: FloatArray, av: FloatArray, fnlv_prev: FloatArray,
     Wg: FloatArray, Gvv: FloatArray, wheel_off: FloatArray, wheel_side: IntArray, wheel_ch: FloatArray,
     vb_lo: IntArray, vb_hi: IntArray, wheel_veh: IntArray,
@@ -729,6 +729,10 @@ def run_window(
     images M·u, M·v, M·a, C·u, C·v, C·a, K·u of the state); ``MCv`` (nnz, 2) holds [M, C] on
     the row pairs ``MCp, MCi`` of :func:`pair_rows` as (nnz, 4) [M, C of row 2p, M, C of row
     2p+1] (one product per step: the predictor needs no K product).
+    Vehicle: ``Kvinv`` = K_v,eff⁻¹ and the vehicle predictor u*_v = qv + Pv1 u_v + Pv2 v_v +
+    Pv3 a_v + α Kvinv f_nl,v (qv = K_v,eff⁻¹ f_g; Pv1 = K_v,eff⁻¹ (a0 M + (1+α) a1 C + α K),
+    Pv2 = K_v,eff⁻¹ (a2 M + ((1+α) a4 + α) C), Pv3 = K_v,eff⁻¹ (a3 M + (1+α) a5 C)), all
+    block diagonal (one block per vehicle).
     ``du, dv, da`` (track perturbation from the static state, window DOFs) and ``uv, vv, av``
     (vehicle, total) are updated in place. Per step: one envelope solve (linear predictor),
     a Newton iteration on the compressions of the active elements (wheels and the supports
@@ -771,7 +775,6 @@ def run_window(
             tKu[i] += UV[q, 2] * du[c]
     rv = np.empty(nv)
     uvs = np.empty(nv)
-    rhs_v = np.empty(nv)
     el_type = np.zeros(mmax, np.int64)
     el_id = np.zeros(mmax, np.int64)
     el_nt = np.zeros(mmax, np.int64)
@@ -858,18 +861,14 @@ def run_window(
                 ustar[i] = acc
         lu_solve_pairs(pLp, pLi, pLv, pL10, pUp, pUi, pUv, pU01, pD0, pD1, fUp, fUi, fUx, ustar)
         # vehicle: the matrices are block diagonal (one block per vehicle, no couplers)
+        # (session 5: one pass with K_v,eff⁻¹ premultiplied, Pv1..3 and qv from passage.py;
+        # was the right-hand side M_v(..) + C_v(..) + α K_v u_v, then a K_v,eff⁻¹ product)
         for j in range(nv):
-            rv[j] = a0 * uv[j] + a2 * vv[j] + a3 * av[j]
-            uvs[j] = opa * (a1 * uv[j] + a4 * vv[j] + a5 * av[j]) + alpha * vv[j]
+            rv[j] = alpha * fnlv_prev[j]
         for i in range(nv):
-            acc = fgv[i] + alpha * fnlv_prev[i]
+            acc = qv[i]
             for j in range(vb_lo[i], vb_hi[i]):
-                acc += Mv[i, j] * rv[j] + Cv[i, j] * uvs[j] + alpha * Kv[i, j] * uv[j]
-            rhs_v[i] = acc
-        for i in range(nv):
-            acc = 0.0
-            for j in range(vb_lo[i], vb_hi[i]):
-                acc += Kvinv[i, j] * rhs_v[j]
+                acc += Pv1[i, j] * uv[j] + Pv2[i, j] * vv[j] + Pv3[i, j] * av[j] + Kvinv[i, j] * rv[j]
             uvs[i] = acc
         # ---- wheels --------------------------------------------------------------------
         m = 0

@@ -542,6 +542,11 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     Mv, Cv, Kv = train.M, train.C, train.K
     Kv_eff = a0 * Mv + opa * (a1 * Cv + Kv)
     Kvinv = np.asarray(np.linalg.inv(Kv_eff), dtype=np.float64)
+    # the vehicle predictor with K_v,eff⁻¹ premultiplied (run_window's docstring; session 5)
+    Pv1 = np.ascontiguousarray(Kvinv @ (a0 * Mv + opa * a1 * Cv + opt.alpha * Kv))
+    Pv2 = np.ascontiguousarray(Kvinv @ (float(coef[2]) * Mv + (opa * float(coef[4]) + opt.alpha) * Cv))
+    Pv3 = np.ascontiguousarray(Kvinv @ (float(coef[3]) * Mv + opa * float(coef[5]) * Cv))
+    qv = np.ascontiguousarray(Kvinv @ train.f_gravity)
     Wg = np.ascontiguousarray(train.wheel_g)
     Gvv = Wg @ Kvinv @ Wg.T
     wheel_side = train.wheel_side.astype(np.int64)
@@ -694,7 +699,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
                 gcol_lo, gcol_ptr, gcol_end, gcol_val, dof_slot, slots,
                 du, dv, da, fnl, gmap, u_s,
                 rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr, rail_ept, lev_ends,
-                Mv, Cv, Kv, Kvinv, train.f_gravity, uv, vv, av, fnlv_prev,
+                Pv1, Pv2, Pv3, Kvinv, qv, uv, vv, av, fnlv_prev,
                 Wg, Gvv, off, wheel_side, ch, vb_lo, vb_hi, wheel_veh,
                 excitation.x0, excitation.dx, np.ascontiguousarray(excitation.eta, dtype=np.float64),
                 spp, spi, spv, sup.k[srows], sup.c[srows],
