@@ -299,11 +299,15 @@ def dof_positions(track: TrackModel) -> FloatArray:
     sup = track.supports
     bx = {(b.line, b.number): b.x for b in track.layout.bearers}
     B = sup.B.tocsr()
-    for q in range(sup.n):
-        cols = B.indices[B.indptr[q]:B.indptr[q + 1]]
-        xq = bx.get((str(sup.line[q]), int(sup.bearer[q])))
-        if xq is not None:
-            x[cols] = np.where(np.isnan(x[cols]), xq, x[cols])
+    # each DOF of a support row without an x yet takes the row's bearer x, the first row (in
+    # row order) with a known bearer winning (vectorised, session 5; was a loop over rows)
+    xq = np.array([bx.get((str(a), int(b)), np.nan) for a, b in zip(sup.line, sup.bearer, strict=True)])
+    rows = np.repeat(np.arange(sup.n), np.diff(B.indptr))
+    ok = ~np.isnan(xq[rows])
+    cols_u, first = np.unique(B.indices[ok], return_index=True)
+    x_new = xq[rows[ok][first]]
+    unset = np.isnan(x[cols_u])
+    x[cols_u[unset]] = x_new[unset]
     A = (abs(track.K) + abs(track.M)).tocsr()
     for _ in range(50):
         miss = np.nonzero(np.isnan(x))[0]
