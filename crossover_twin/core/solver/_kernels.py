@@ -472,6 +472,42 @@ def window_ldl(ptr: IdxArray, idx: IdxArray, val: FloatArray) -> tuple[IntArray,
 
 
 @njit(cache=True)
+def local_rows(ptr: IdxArray, idx: IdxArray, val: FloatArray, rows: IntArray,
+               i0: int) -> tuple[IntArray, IntArray, FloatArray]:
+    """Rows ``rows`` of a CSR matrix (``ptr, idx, val``) with the column indices shifted by
+    ``-i0`` (the window's local numbering): (row pointers, local columns, values)."""
+    nr = rows.shape[0]
+    lp = np.zeros(nr + 1, np.int64)
+    for k in range(nr):
+        q = rows[k]
+        lp[k + 1] = lp[k] + ptr[q + 1] - ptr[q]
+    li = np.empty(lp[nr], np.int64)
+    lv = np.empty(lp[nr])
+    for k in range(nr):
+        q = rows[k]
+        z = lp[k]
+        for t in range(ptr[q], ptr[q + 1]):
+            li[z] = idx[t] - i0
+            lv[z] = val[t]
+            z += 1
+    return lp, li, lv
+
+
+@njit(cache=True)
+def padded_rows(ptr: IntArray, idx: IntArray, val: FloatArray) -> tuple[U32Array, FloatArray]:
+    """CSR rows of at most 4 entries (the caller checks) as (n, 4) index / value arrays,
+    padded with index 0 and weight 0."""
+    nr = ptr.shape[0] - 1
+    pi = np.zeros((nr, 4), np.uint32)
+    pv = np.zeros((nr, 4))
+    for q in range(nr):
+        for t in range(ptr[q], ptr[q + 1]):
+            pi[q, t - ptr[q]] = idx[t]
+            pv[q, t - ptr[q]] = val[t]
+    return pi, pv
+
+
+@njit(cache=True)
 def window_csr(ptr: IdxArray, idx: IdxArray, i0: int, i1: int) -> tuple[IntArray, IntArray, IntArray, int]:
     """Rows and columns ``i0:i1`` of a CSR pattern with sorted columns: (local row pointers,
     local column indices, positions of the kept entries in the full arrays, bandwidth)."""

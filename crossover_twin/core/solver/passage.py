@@ -353,15 +353,12 @@ def _window_pattern(ptr: IntArray, idx: IntArray, vals: FloatArray, i0: int,
     return wp.astype(np.uint32), wi.astype(np.uint32), np.ascontiguousarray(vals[wq])
 
 
-def _local_csr(B: sp.csr_matrix, rows: IntArray, i0: int, i1: int) -> tuple[IntArray, IntArray, FloatArray]:
-    """Rows ``rows`` of CSR ``B`` (sorted indices) in the window's local numbering; every
-    column of those rows must lie in ``i0:i1`` (the callers select them so)."""
-    start = B.indptr[rows].astype(np.int64)
-    lens = B.indptr[rows + 1].astype(np.int64) - start
-    lp = np.zeros(rows.size + 1, dtype=np.int64)
-    np.cumsum(lens, out=lp[1:])
-    take = np.repeat(start - lp[:-1], lens) + np.arange(int(lp[-1]))
-    return (lp, B.indices[take].astype(np.int64) - i0, np.asarray(B.data[take], dtype=np.float64))
+def _local_csr(B: tuple[IntArray, IntArray, FloatArray], rows: IntArray, i0: int,
+               i1: int) -> tuple[IntArray, IntArray, FloatArray]:
+    """Rows ``rows`` of the CSR arrays ``B`` = (indptr, indices, data) (int64, sorted
+    indices) in the window's local numbering; every column of those rows must lie in
+    ``i0:i1`` (the callers select them so). numba (:func:`kn.local_rows`) since session 5."""
+    return kn.local_rows(B[0], B[1], B[2], rows.astype(np.int64), i0)
 
 
 def _padded_rows(ptr: IntArray, idx: IntArray,
@@ -369,16 +366,10 @@ def _padded_rows(ptr: IntArray, idx: IntArray,
     """CSR rows of at most 4 entries as (n, 4) index / value arrays, padded with index 0 and
     weight 0 (the kernel's fixed-width support rows)."""
     nr = ptr.size - 1
-    lens = np.diff(ptr)
-    if nr and int(lens.max()) > 4:
-        raise SolverError(f"a support row has {int(lens.max())} entries; the passage kernel takes at most 4")
-    pi = np.zeros((nr, 4), dtype=np.uint32)
-    pv = np.zeros((nr, 4))
-    rows = np.repeat(np.arange(nr), lens)
-    slot = np.arange(idx.size) - np.repeat(ptr[:-1], lens)
-    pi[rows, slot] = idx
-    pv[rows, slot] = val
-    return pi, pv
+    if nr and int(np.max(np.diff(ptr))) > 4:
+        raise SolverError(f"a support row has {int(np.max(np.diff(ptr)))} entries; the passage "
+                          "kernel takes at most 4")
+    return kn.padded_rows(ptr, idx, val)
 
 
 def down_weld_rows(welds: Sequence[WeldDip]) -> tuple[tuple[int, float, float, float], ...]:
@@ -525,6 +516,9 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     cr_lo, cr_hi = _row_span(Br)
     c_lo = np.where(cv_lo >= 0, np.minimum(cv_lo, np.where(cr_lo >= 0, cr_lo, cv_lo)), cr_lo)
     c_hi = np.maximum(cv_hi, cr_hi)
+    # int64 CSR arrays of the row selections made per window (kn.local_rows)
+    Bs_a, seat_a, Bv_a, Br_a = ((A.indptr.astype(np.int64), A.indices.astype(np.int64),
+                                 np.asarray(A.data, dtype=np.float64)) for A in (Bs, seat_P, Bv, Br))
     conn_sv = conn.kv * (conn.Bv @ u_s)
     conn_sr = conn.kr * (conn.Br @ u_s)
     f_sup_s = sup.force(d_s)
@@ -648,12 +642,12 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
         gmap = np.full(track.n_dof, -1, dtype=np.int64)
         gmap[gidx] = np.arange(n)
         srows = np.nonzero((sp_lo >= i0) & (sp_hi < i1))[0]
-        spp, spi, spv = _local_csr(Bs, srows, i0, i1)
+        spp, spi, spv = _local_csr(Bs_a, srows, i0, i1)
         serows = np.nonzero((se_lo >= i0) & (se_hi < i1))[0]
-        sep, sei, sev = _local_csr(seat_P, serows, i0, i1)
+        sep, sei, sev = _local_csr(seat_a, serows, i0, i1)
         crow = np.nonzero((c_lo >= i0) & (c_hi < i1))[0]
-        cvp, cvi, cvx = _local_csr(Bv, crow, i0, i1)
-        crp, cri, crx = _local_csr(Br, crow, i0, i1)
+        cvp, cvi, cvx = _local_csr(Bv_a, crow, i0, i1)
+        crp, cri, crx = _local_csr(Br_a, crow, i0, i1)
         bal_rows = np.unique(sp_side_all[srows]).astype(np.int64)
         sp4_idx, sp4_val = _padded_rows(spp, spi, spv)
         side_local = np.searchsorted(bal_rows, sp_side_all[srows])
