@@ -472,6 +472,42 @@ def window_ldl(ptr: IdxArray, idx: IdxArray, val: FloatArray) -> tuple[IntArray,
 
 
 @njit(cache=True)
+def local_rows(ptr: IdxArray, idx: IdxArray, val: FloatArray, rows: IntArray,
+               i0: int) -> tuple[IntArray, IntArray, FloatArray]:
+    """Rows ``rows`` of a CSR matrix (``ptr, idx, val``) with the column indices shifted by
+    ``-i0`` (the window's local numbering): (row pointers, local columns, values)."""
+    nr = rows.shape[0]
+    lp = np.zeros(nr + 1, np.int64)
+    for k in range(nr):
+        q = rows[k]
+        lp[k + 1] = lp[k] + ptr[q + 1] - ptr[q]
+    li = np.empty(lp[nr], np.int64)
+    lv = np.empty(lp[nr])
+    for k in range(nr):
+        q = rows[k]
+        z = lp[k]
+        for t in range(ptr[q], ptr[q + 1]):
+            li[z] = idx[t] - i0
+            lv[z] = val[t]
+            z += 1
+    return lp, li, lv
+
+
+@njit(cache=True)
+def padded_rows(ptr: IntArray, idx: IntArray, val: FloatArray) -> tuple[U32Array, FloatArray]:
+    """CSR rows of at most 4 entries (the caller checks) as (n, 4) index / value arrays,
+    padded with index 0 and weight 0."""
+    nr = ptr.shape[0] - 1
+    pi = np.zeros((nr, 4), np.uint32)
+    pv = np.zeros((nr, 4))
+    for q in range(nr):
+        for t in range(ptr[q], ptr[q + 1]):
+            pi[q, t - ptr[q]] = idx[t]
+            pv[q, t - ptr[q]] = val[t]
+    return pi, pv
+
+
+@njit(cache=True)
 def window_csr(ptr: IdxArray, idx: IdxArray, i0: int, i1: int) -> tuple[IntArray, IntArray, IntArray, int]:
     """Rows and columns ``i0:i1`` of a CSR pattern with sorted columns: (local row pointers,
     local column indices, positions of the kept entries in the full arrays, bandwidth)."""
@@ -701,7 +737,7 @@ def run_window(
     rail_EI: FloatArray, rail_kGA: FloatArray,
     rail_ptr: IntArray, rail_ept: IntArray, rail_end_level: FloatArray,
     # vehicle ---------------------------------------------------------------------------
-    Mv: FloatArray, Cv: FloatArray, Kv: FloatArray, Kvinv: FloatArray, fgv: FloatArray,
+    Pv1: FloatArray, Pv2: FloatArray, Pv3: FloatArray, Kvinv: FloatArray, qv: FloatArray,
     uv: FloatArray, vv: FloatArray, av: FloatArray, fnlv_prev: FloatArray,
     Wg: FloatArray, Gvv: FloatArray, wheel_off: FloatArray, wheel_side: IntArray, wheel_ch: FloatArray,
     vb_lo: IntArray, vb_hi: IntArray, wheel_veh: IntArray,
@@ -729,6 +765,10 @@ def run_window(
     images M·u, M·v, M·a, C·u, C·v, C·a, K·u of the state); ``MCv`` (nnz, 2) holds [M, C] on
     the row pairs ``MCp, MCi`` of :func:`pair_rows` as (nnz, 4) [M, C of row 2p, M, C of row
     2p+1] (one product per step: the predictor needs no K product).
+    Vehicle: ``Kvinv`` = K_v,eff⁻¹ and the vehicle predictor u*_v = qv + Pv1 u_v + Pv2 v_v +
+    Pv3 a_v + α Kvinv f_nl,v (qv = K_v,eff⁻¹ f_g; Pv1 = K_v,eff⁻¹ (a0 M + (1+α) a1 C + α K),
+    Pv2 = K_v,eff⁻¹ (a2 M + ((1+α) a4 + α) C), Pv3 = K_v,eff⁻¹ (a3 M + (1+α) a5 C)), all
+    block diagonal (one block per vehicle).
     ``du, dv, da`` (track perturbation from the static state, window DOFs) and ``uv, vv, av``
     (vehicle, total) are updated in place. Per step: one envelope solve (linear predictor),
     a Newton iteration on the compressions of the active elements (wheels and the supports
@@ -771,7 +811,6 @@ def run_window(
             tKu[i] += UV[q, 2] * du[c]
     rv = np.empty(nv)
     uvs = np.empty(nv)
-    rhs_v = np.empty(nv)
     el_type = np.zeros(mmax, np.int64)
     el_id = np.zeros(mmax, np.int64)
     el_nt = np.zeros(mmax, np.int64)
@@ -794,6 +833,12 @@ def run_window(
     dofs = np.empty(4, np.int64)
     Nw = np.empty(4)
     wheel_level = np.zeros(nw)
+    # contact force of each wheel at the last step (the Newton start of the next; session 5):
+    # from the recorded (float32) history at the window start — only a starting point
+    psi_w = np.empty(nw)
+    for w in range(nw):
+        psi_w[w] = out_P[step0, w]
+    wheel_node = np.full(nw, -1, np.int64)
     fnl_idx = np.zeros(4 * mmax, np.int64)
     fnl_cnt = 0
     seat_val = np.empty(seat_row.shape[0])
@@ -852,18 +897,14 @@ def run_window(
                 ustar[i] = acc
         lu_solve_pairs(pLp, pLi, pLv, pL10, pUp, pUi, pUv, pU01, pD0, pD1, fUp, fUi, fUx, ustar)
         # vehicle: the matrices are block diagonal (one block per vehicle, no couplers)
+        # (session 5: one pass with K_v,eff⁻¹ premultiplied, Pv1..3 and qv from passage.py;
+        # was the right-hand side M_v(..) + C_v(..) + α K_v u_v, then a K_v,eff⁻¹ product)
         for j in range(nv):
-            rv[j] = a0 * uv[j] + a2 * vv[j] + a3 * av[j]
-            uvs[j] = opa * (a1 * uv[j] + a4 * vv[j] + a5 * av[j]) + alpha * vv[j]
+            rv[j] = alpha * fnlv_prev[j]
         for i in range(nv):
-            acc = fgv[i] + alpha * fnlv_prev[i]
+            acc = qv[i]
             for j in range(vb_lo[i], vb_hi[i]):
-                acc += Mv[i, j] * rv[j] + Cv[i, j] * uvs[j] + alpha * Kv[i, j] * uv[j]
-            rhs_v[i] = acc
-        for i in range(nv):
-            acc = 0.0
-            for j in range(vb_lo[i], vb_hi[i]):
-                acc += Kvinv[i, j] * rhs_v[j]
+                acc += Pv1[i, j] * uv[j] + Pv2[i, j] * vv[j] + Pv3[i, j] * av[j] + Kvinv[i, j] * rv[j]
             uvs[i] = acc
         # ---- wheels --------------------------------------------------------------------
         m = 0
@@ -873,7 +914,40 @@ def run_window(
             p0 = rail_ptr[rl]
             p1 = rail_ptr[rl + 1]
             e0 = rail_ept[rl]
-            on = rail_interp_at(xw, rail_x, rail_w, rail_t, rail_L, rail_phi, p0, p1, e0, dofs, Nw)
+            # the wheel's rail node: from last step's by a forward walk (the wheels only move
+            # forward; session 5), a binary search at the window start — the same node as
+            # rail_interp_at's search (largest node ≤ x, at most the last element's start)
+            on = xw >= rail_x[p0] and xw <= rail_x[p1 - 1]
+            lo = wheel_node[w]
+            if on:
+                if lo < p0 or lo > p1 - 2 or rail_x[lo] > xw:
+                    lo = p0
+                    hi = p1 - 1
+                    while hi - lo > 1:
+                        mid = (lo + hi) // 2
+                        if rail_x[mid] <= xw:
+                            lo = mid
+                        else:
+                            hi = mid
+                else:
+                    while lo + 1 < p1 - 1 and rail_x[lo + 1] <= xw:
+                        lo += 1
+                wheel_node[w] = lo
+                ee = e0 + lo - p0
+                Le = rail_L[ee]
+                xi = (xw - rail_x[lo]) / Le
+                ph = rail_phi[ee]
+                dd = 1.0 / (1.0 + ph)
+                x2 = xi * xi
+                x3 = x2 * xi
+                Nw[0] = dd * (2.0 * x3 - 3.0 * x2 - ph * xi + 1.0 + ph)
+                Nw[1] = dd * Le * (x3 - (2.0 + 0.5 * ph) * x2 + (1.0 + 0.5 * ph) * xi)
+                Nw[2] = dd * (-2.0 * x3 + 3.0 * x2 + ph * xi)
+                Nw[3] = dd * Le * (x3 - (1.0 - 0.5 * ph) * x2 - 0.5 * ph * xi)
+                dofs[0] = rail_w[lo]
+                dofs[1] = rail_t[lo]
+                dofs[2] = rail_w[lo + 1]
+                dofs[3] = rail_t[lo + 1]
             el_type[m] = 0
             el_id[m] = w
             sv = 0.0
@@ -898,17 +972,8 @@ def run_window(
                         el_bv[m, el_nt[m]] = -Nw[a]
                         el_nt[m] += 1
                         sv -= Nw[a] * ustar[li]
-                # in-element deflection of the clamped element under its own load (exact statics)
-                lo = 0
-                hi = p1 - p0 - 1
-                while hi - lo > 1:
-                    mid = (lo + hi) // 2
-                    if rail_x[p0 + mid] <= xw:
-                        lo = mid
-                    else:
-                        hi = mid
-                ee = e0 + lo
-                xi = (xw - rail_x[p0 + lo]) / rail_L[ee]
+                # in-element deflection of the clamped element under its own load (exact
+                # statics), on the element found above (ee, xi)
                 el_gff[m] = clamped_compliance_nb(xi, rail_L[ee], rail_EI[ee], rail_kGA[ee])
             else:
                 lev = rail_end_level[2 * rl] if xw < rail_x[p0] else rail_end_level[2 * rl + 1]
@@ -1008,13 +1073,18 @@ def run_window(
             for i in range(m):
                 for j in range(i, m):
                     acc = 0.0
-                    if el_type[i] == 0 and el_type[j] == 0 and wheel_veh[el_id[i]] != wheel_veh[el_id[j]]:
-                        # different vehicles: coupled only through the track, whose compliance
-                        # columns are zero (< 1e-13) beyond ~5 m
+                    if el_type[i] == 0 and el_type[j] == 0:
+                        # the track part of two wheels' mutual compliance is zero when one is off
+                        # the rails or they are more than 8 m apart (the compliance columns are
+                        # zero, < 1e-13, beyond ~5 m); wheels of one vehicle keep the vehicle's
+                        # (the other bogie; session 5: skips the zero track reads, exact)
                         far = abs(wheel_off[el_id[i]] - wheel_off[el_id[j]]) > 8.0
                         if el_nt[i] == 0 or el_nt[j] == 0 or far:
-                            S[i, j] = 0.0
-                            S[j, i] = 0.0
+                            acc = 0.0
+                            if wheel_veh[el_id[i]] == wheel_veh[el_id[j]]:
+                                acc = opa * Gvv[el_id[i], el_id[j]]
+                            S[i, j] = acc
+                            S[j, i] = acc
                             continue
                     if el_type[j] == 1:
                         # a spring's own column K_eff⁻¹ Bᵀ_j: S_ij = b_i · column
@@ -1053,8 +1123,17 @@ def run_window(
             # independent groups of elements (mutual compliance below 1e-10 of the geometric
             # mean of the own ones counts as none): long consists solve per bogie, not m³
             ncomp = _components(S, m, comp, 1e-10)
+            # Newton start (session 5): the wheels' compressions under last step's contact
+            # forces, s = s0 − (S + g_ff) ψ_prev (the forces change little in one step; 3.9 →
+            # ~2 iterations per step on the fast mesh); the springs from their predictor value.
+            # The iteration converges to the same root (monotone ψ, S ≥ 0) to its tolerance.
             for i in range(m):
-                s[i] = el_s0[i]
+                acc = el_s0[i]
+                if i < m_w:
+                    acc -= el_gff[i] * psi_w[el_id[i]]
+                    for j in range(m_w):
+                        acc -= S[i, j] * psi_w[el_id[j]]
+                s[i] = acc
             for _it in range(40):
                 for i in range(m):
                     if el_type[i] == 0:
@@ -1116,10 +1195,10 @@ def run_window(
                     fa = opa * psi[i]
                     lo = slot_lo[sl]
                     hi = slot_hi[sl]
-                    rr = r[lo:hi]
-                    gv = slots[sl, lo:hi]
-                    for z in range(hi - lo):
-                        rr[z] -= fa * gv[z]
+                    ur = np.uint64(lo)
+                    us = np.uint64(sl)
+                    for z in range(np.uint64(hi - lo)):
+                        r[ur + z] -= fa * slots[us, ur + z]
                 elif psi[i] != 0.0 and el_nt[i] == 4 and gcol_lo[el_li[i, 0] + i0] >= 0 \
                         and gcol_lo[el_li[i, 1] + i0] >= 0 and gcol_lo[el_li[i, 2] + i0] >= 0 \
                         and gcol_lo[el_li[i, 3] + i0] >= 0:
@@ -1149,22 +1228,25 @@ def run_window(
                             z0 = ap_lo[a] if seg == 0 else (ihi if ihi > ap_lo[a] else ap_lo[a])
                             z1 = (ilo if ilo < ap_hi[a] else ap_hi[a]) if seg == 0 else ap_hi[a]
                             if z1 > z0:
-                                rr = r[z0:z1]
-                                gv = gcol_val[b0 + z0:b0 + z1]
-                                for z in range(z1 - z0):
-                                    rr[z] -= fa * gv[z]
+                                # unsigned offsets instead of views (session 5): no wraparound
+                                # test and no NRT incref/decref pair per view (~13 per wheel)
+                                ur = np.uint64(z0)
+                                ug = np.uint64(b0 + z0)
+                                for z in range(np.uint64(z1 - z0)):
+                                    r[ur + z] -= fa * gcol_val[ug + z]
                     if ihi > ilo:
                         f0 = ap_f[0]
                         f1 = ap_f[1]
                         f2 = ap_f[2]
                         f3 = ap_f[3]
-                        rr = r[ilo:ihi]
-                        g0 = gcol_val[ap_base[0] + ilo:ap_base[0] + ihi]
-                        g1 = gcol_val[ap_base[1] + ilo:ap_base[1] + ihi]
-                        g2 = gcol_val[ap_base[2] + ilo:ap_base[2] + ihi]
-                        g3 = gcol_val[ap_base[3] + ilo:ap_base[3] + ihi]
-                        for z in range(ihi - ilo):
-                            rr[z] -= f0 * g0[z] + f1 * g1[z] + f2 * g2[z] + f3 * g3[z]
+                        ur = np.uint64(ilo)
+                        u0 = np.uint64(ap_base[0] + ilo)
+                        u1 = np.uint64(ap_base[1] + ilo)
+                        u2 = np.uint64(ap_base[2] + ilo)
+                        u3 = np.uint64(ap_base[3] + ilo)
+                        for z in range(np.uint64(ihi - ilo)):
+                            r[ur + z] -= (f0 * gcol_val[u0 + z] + f1 * gcol_val[u1 + z]
+                                          + f2 * gcol_val[u2 + z] + f3 * gcol_val[u3 + z])
                 elif psi[i] != 0.0:
                     for a in range(el_nt[i]):
                         # r -= f · K_eff⁻¹ e_j, inline (as _colaxpy)
@@ -1179,11 +1261,11 @@ def run_window(
                             z0 = -ca if ca < 0 else 0
                             z1 = n - ca if n - ca < ln else ln
                             if z1 > z0:
-                                # two views, then a loop from 0: no wraparound test, vectorised
-                                rr = r[ca + z0:ca + z1]
-                                gv = gcol_val[cq0 + z0:cq0 + z1]
-                                for z in range(z1 - z0):
-                                    rr[z] -= fa * gv[z]
+                                # unsigned offsets (no wraparound test, no view; session 5)
+                                ur = np.uint64(ca + z0)
+                                ug = np.uint64(cq0 + z0)
+                                for z in range(np.uint64(z1 - z0)):
+                                    r[ur + z] -= fa * gcol_val[ug + z]
                         else:
                             sl = dof_slot[lj]
                             for ii in range(n):
@@ -1302,6 +1384,7 @@ def run_window(
         for i in range(m_w):
             w = el_id[i]
             out_P[step + 1, w] = psi[i]
+            psi_w[w] = psi[i]
             if psi[i] > pk_P[w]:
                 pk_P[w] = psi[i]
             wr = wheel_level[w] + el_gff[i] * psi[i]

@@ -119,9 +119,31 @@ class PassageOptions:
     per-joint connection force / torque are within 9.7 / 12.4 % of the largest joint with
     ``"nodes"`` and 3.2 / 1.5 % with ``"gauss"``; displacement and contact force move < 0.1 %.
     Cost: +39 % CPU per passage (more springs, 4×4 spring blocks in the M/C product)."""
+    bearer_max_segment: float | None = None
+    """Largest segment of the long-bearer node chains in the passage mesh [m]
+    (:func:`passage_track` builds the track with it; ``build_track(bearer_max_segment=)``);
+    None = the layout's value (0.4 m on the default site); e.g. 0.6 in the ``"fast"`` mesh."""
     contact: HertzContact = field(default_factory=HertzContact)
     """Rail side of the Hertz contact (crown radius etc.); the wheel radius comes from the
     vehicle."""
+
+    @classmethod
+    def for_mesh(cls, mesh: str = "accurate", **kw: Any) -> PassageOptions:
+        """Options with the passage mesh preset ``mesh`` (:data:`MESH_PRESETS`: ``"accurate"``
+        = the defaults, ``"fast"`` = 1 el/span on every rail and long-bearer chains ≤ 0.6 m);
+        other fields from ``kw`` (which override the preset)."""
+        if mesh not in MESH_PRESETS:
+            raise ValueError(f"mesh {mesh!r} is not known (allowed: {', '.join(MESH_PRESETS)})")
+        return cls(**{**MESH_PRESETS[mesh], **kw})
+
+    @classmethod
+    def fast(cls, **kw: Any) -> PassageOptions:
+        """The ``"fast"`` passage mesh (S5-PERF): ``elements_per_span = 1`` (every rail),
+        ``bearer_max_segment = 0.6`` m, Gauss trackbed support on the chains. Validation case
+        ``fast_mesh`` (default site, manchester 50 m/s, dt 0.1 ms) holds the issue's convergence
+        criteria against the finest reference and reports the per-joint connection peaks against
+        the accurate mesh (docs/decisions.md, "Passage solver speed, session 5")."""
+        return cls.for_mesh("fast", **kw)
 
     def scheme(self) -> FloatArray:
         """[a0, a1, a2, a3, a4, a5, α, γ, β] of HHT-α."""
@@ -132,6 +154,15 @@ class PassageOptions:
         return np.array([1.0 / (beta * dt * dt), gamma / (beta * dt), 1.0 / (beta * dt),
                          0.5 / beta - 1.0, gamma / beta - 1.0, dt * (0.5 * gamma / beta - 1.0),
                          a, gamma, beta])
+
+
+MESH_PRESETS: dict[str, dict[str, Any]] = {
+    "accurate": {},
+    "fast": {"elements_per_span": 1, "idle_elements_per_span": 1, "bearer_max_segment": 0.6},
+}
+"""Passage mesh presets (:meth:`PassageOptions.for_mesh`): the PassageOptions fields each one
+sets. ``"accurate"``: the defaults (2 el/span on the Down running and diverging rails, 1 on the
+Up rails, chains at the layout's 0.4 m). ``"fast"``: 1 el/span everywhere, chains ≤ 0.6 m."""
 
 
 @dataclass
@@ -221,14 +252,17 @@ def passage_track(layout: SiteLayout, options: PassageOptions | None = None,
                   **build_kwargs: Any) -> TrackModel:
     """The track a Down passage is meant to run on: ``build_track`` with the mesh of
     ``options`` (``elements_per_span`` on the Down running rails and the diverging rails,
-    ``idle_elements_per_span`` on the Up rails, ``bearer_support`` on the long-bearer
-    chains). Other keyword arguments go to ``build_track``."""
+    ``idle_elements_per_span`` on the Up rails,
+    ``bearer_support`` and ``bearer_max_segment`` on the long-bearer chains). Other keyword
+    arguments go to ``build_track`` (and override those)."""
     from crossover_twin.core.track.assembly import build_track
 
     opt = options or PassageOptions()
     kw: dict[str, Any] = {"elements_per_span": opt.elements_per_span,
                           "idle_elements_per_span": opt.idle_elements_per_span,
                           "bearer_support": opt.bearer_support}
+    if opt.bearer_max_segment is not None:
+        kw["bearer_max_segment"] = opt.bearer_max_segment
     kw.update(build_kwargs)
     return build_track(layout, **kw)
 
@@ -265,11 +299,15 @@ def dof_positions(track: TrackModel) -> FloatArray:
     sup = track.supports
     bx = {(b.line, b.number): b.x for b in track.layout.bearers}
     B = sup.B.tocsr()
-    for q in range(sup.n):
-        cols = B.indices[B.indptr[q]:B.indptr[q + 1]]
-        xq = bx.get((str(sup.line[q]), int(sup.bearer[q])))
-        if xq is not None:
-            x[cols] = np.where(np.isnan(x[cols]), xq, x[cols])
+    # each DOF of a support row without an x yet takes the row's bearer x, the first row (in
+    # row order) with a known bearer winning (vectorised, session 5; was a loop over rows)
+    xq = np.array([bx.get((str(a), int(b)), np.nan) for a, b in zip(sup.line, sup.bearer, strict=True)])
+    rows = np.repeat(np.arange(sup.n), np.diff(B.indptr))
+    ok = ~np.isnan(xq[rows])
+    cols_u, first = np.unique(B.indices[ok], return_index=True)
+    x_new = xq[rows[ok][first]]
+    unset = np.isnan(x[cols_u])
+    x[cols_u[unset]] = x_new[unset]
     A = (abs(track.K) + abs(track.M)).tocsr()
     for _ in range(50):
         miss = np.nonzero(np.isnan(x))[0]
@@ -293,37 +331,34 @@ def _bandwidth(A: sp.csr_matrix) -> int:
 def _row_span(B: sp.csr_matrix) -> tuple[IntArray, IntArray]:
     """(min column, max column) of each row of B (n_rows,), -1 for empty rows."""
     B = B.tocsr()
-    lo = np.full(B.shape[0], -1, dtype=np.int64)
-    hi = np.full(B.shape[0], -1, dtype=np.int64)
-    for q in range(B.shape[0]):
-        c = B.indices[B.indptr[q]:B.indptr[q + 1]]
-        if c.size:
-            lo[q], hi[q] = c.min(), c.max()
+    nr = B.shape[0]
+    lo = np.full(nr, -1, dtype=np.int64)
+    hi = np.full(nr, -1, dtype=np.int64)
+    lens = np.diff(B.indptr)
+    rows = np.nonzero(lens > 0)[0]
+    if rows.size:
+        # reduceat over the non-empty rows only (an empty row would take its neighbour's entry)
+        idx = B.indices.astype(np.int64)
+        lo[rows] = np.minimum.reduceat(idx, B.indptr[rows])
+        hi[rows] = np.maximum.reduceat(idx, B.indptr[rows])
     return lo, hi
 
 
-def _window_pattern(A: sp.csr_matrix, vals: FloatArray, i0: int,
+def _window_pattern(ptr: IntArray, idx: IntArray, vals: FloatArray, i0: int,
                     i1: int) -> tuple[NDArray[np.uint32], NDArray[np.uint32], FloatArray]:
-    """Rows and columns ``i0:i1`` of the sorted CSR pattern ``A`` with its per-entry values
-    ``vals`` (nnz, k): (row pointers, local column indices, values (nnz_w, k)), unsigned."""
-    q0, q1 = int(A.indptr[i0]), int(A.indptr[i1])
-    cols = A.indices[q0:q1]
-    keep = (cols >= i0) & (cols < i1)
-    rows = np.repeat(np.arange(i1 - i0), np.diff(A.indptr[i0:i1 + 1]))[keep]
-    ptr = np.zeros(i1 - i0 + 1, dtype=np.uint32)
-    np.cumsum(np.bincount(rows, minlength=i1 - i0), out=ptr[1:])
-    return ptr, (cols[keep] - i0).astype(np.uint32), np.ascontiguousarray(vals[q0:q1][keep])
+    """Rows and columns ``i0:i1`` of a CSR pattern with sorted columns (``ptr``, ``idx``,
+    int64) with its per-entry values ``vals`` (nnz, k): (row pointers, local column indices,
+    values (nnz_w, k)), unsigned (:func:`kn.window_csr`, numba; was numpy masks, session 5)."""
+    wp, wi, wq, _ = kn.window_csr(ptr, idx, i0, i1)
+    return wp.astype(np.uint32), wi.astype(np.uint32), np.ascontiguousarray(vals[wq])
 
 
-def _local_csr(B: sp.csr_matrix, rows: IntArray, i0: int, i1: int) -> tuple[IntArray, IntArray, FloatArray]:
-    """Rows ``rows`` of CSR ``B`` (sorted indices) in the window's local numbering; every
-    column of those rows must lie in ``i0:i1`` (the callers select them so)."""
-    start = B.indptr[rows].astype(np.int64)
-    lens = B.indptr[rows + 1].astype(np.int64) - start
-    lp = np.zeros(rows.size + 1, dtype=np.int64)
-    np.cumsum(lens, out=lp[1:])
-    take = np.repeat(start - lp[:-1], lens) + np.arange(int(lp[-1]))
-    return (lp, B.indices[take].astype(np.int64) - i0, np.asarray(B.data[take], dtype=np.float64))
+def _local_csr(B: tuple[IntArray, IntArray, FloatArray], rows: IntArray, i0: int,
+               i1: int) -> tuple[IntArray, IntArray, FloatArray]:
+    """Rows ``rows`` of the CSR arrays ``B`` = (indptr, indices, data) (int64, sorted
+    indices) in the window's local numbering; every column of those rows must lie in
+    ``i0:i1`` (the callers select them so). numba (:func:`kn.local_rows`) since session 5."""
+    return kn.local_rows(B[0], B[1], B[2], rows.astype(np.int64), i0)
 
 
 def _padded_rows(ptr: IntArray, idx: IntArray,
@@ -331,16 +366,10 @@ def _padded_rows(ptr: IntArray, idx: IntArray,
     """CSR rows of at most 4 entries as (n, 4) index / value arrays, padded with index 0 and
     weight 0 (the kernel's fixed-width support rows)."""
     nr = ptr.size - 1
-    lens = np.diff(ptr)
-    if nr and int(lens.max()) > 4:
-        raise SolverError(f"a support row has {int(lens.max())} entries; the passage kernel takes at most 4")
-    pi = np.zeros((nr, 4), dtype=np.uint32)
-    pv = np.zeros((nr, 4))
-    rows = np.repeat(np.arange(nr), lens)
-    slot = np.arange(idx.size) - np.repeat(ptr[:-1], lens)
-    pi[rows, slot] = idx
-    pv[rows, slot] = val
-    return pi, pv
+    if nr and int(np.max(np.diff(ptr))) > 4:
+        raise SolverError(f"a support row has {int(np.max(np.diff(ptr)))} entries; the passage "
+                          "kernel takes at most 4")
+    return kn.padded_rows(ptr, idx, val)
 
 
 def down_weld_rows(welds: Sequence[WeldDip]) -> tuple[tuple[int, float, float, float], ...]:
@@ -456,6 +485,8 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     MCV = np.empty((mr.size, 2))
     MCV[:, 0] = np.asarray(Ms[mr, mc]).ravel()
     MCV[:, 1] = np.asarray(Cs[mr, mc]).ravel()
+    U_ptr, U_idx = U.indptr.astype(np.int64), U.indices.astype(np.int64)
+    MC_ptr, MC_idx = MC.indptr.astype(np.int64), MC.indices.astype(np.int64)
     # running-rail DOFs (sorted numbering): their compliance columns are computed window by
     # window, once each, where the DOF lies at least `col_reach` from the window's ends
     rail_free = np.unique(np.concatenate([pos[np.r_[r.w_dof, r.t_dof]] for r in rails]))
@@ -485,6 +516,9 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     cr_lo, cr_hi = _row_span(Br)
     c_lo = np.where(cv_lo >= 0, np.minimum(cv_lo, np.where(cr_lo >= 0, cr_lo, cv_lo)), cr_lo)
     c_hi = np.maximum(cv_hi, cr_hi)
+    # int64 CSR arrays of the row selections made per window (kn.local_rows)
+    Bs_a, seat_a, Bv_a, Br_a = ((A.indptr.astype(np.int64), A.indices.astype(np.int64),
+                                 np.asarray(A.data, dtype=np.float64)) for A in (Bs, seat_P, Bv, Br))
     conn_sv = conn.kv * (conn.Bv @ u_s)
     conn_sr = conn.kr * (conn.Br @ u_s)
     f_sup_s = sup.force(d_s)
@@ -506,6 +540,11 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     Mv, Cv, Kv = train.M, train.C, train.K
     Kv_eff = a0 * Mv + opa * (a1 * Cv + Kv)
     Kvinv = np.asarray(np.linalg.inv(Kv_eff), dtype=np.float64)
+    # the vehicle predictor with K_v,eff⁻¹ premultiplied (run_window's docstring; session 5)
+    Pv1 = np.ascontiguousarray(Kvinv @ (a0 * Mv + opa * a1 * Cv + opt.alpha * Kv))
+    Pv2 = np.ascontiguousarray(Kvinv @ (float(coef[2]) * Mv + (opa * float(coef[4]) + opt.alpha) * Cv))
+    Pv3 = np.ascontiguousarray(Kvinv @ (float(coef[3]) * Mv + opa * float(coef[5]) * Cv))
+    qv = np.ascontiguousarray(Kvinv @ train.f_gravity)
     Wg = np.ascontiguousarray(train.wheel_g)
     Gvv = Wg @ Kvinv @ Wg.T
     wheel_side = train.wheel_side.astype(np.int64)
@@ -597,18 +636,18 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
             fac = kn.window_ldl(kw_ptr, kw_idx, Keff.data[kw_q])
         except ArithmeticError as exc:
             raise SolverError(f"effective stiffness not positive definite ({exc})") from None
-        Uw_ptr, Uw_idx, UVw = _window_pattern(U, UV3, i0, i1)
-        MCw_ptr, MCw_idx, MCVw = kn.pair_rows(*_window_pattern(MC, MCV, i0, i1))
+        Uw_ptr, Uw_idx, UVw = _window_pattern(U_ptr, U_idx, UV3, i0, i1)
+        MCw_ptr, MCw_idx, MCVw = kn.pair_rows(*_window_pattern(MC_ptr, MC_idx, MCV, i0, i1))
         gidx = order[i0:i1]
         gmap = np.full(track.n_dof, -1, dtype=np.int64)
         gmap[gidx] = np.arange(n)
         srows = np.nonzero((sp_lo >= i0) & (sp_hi < i1))[0]
-        spp, spi, spv = _local_csr(Bs, srows, i0, i1)
+        spp, spi, spv = _local_csr(Bs_a, srows, i0, i1)
         serows = np.nonzero((se_lo >= i0) & (se_hi < i1))[0]
-        sep, sei, sev = _local_csr(seat_P, serows, i0, i1)
+        sep, sei, sev = _local_csr(seat_a, serows, i0, i1)
         crow = np.nonzero((c_lo >= i0) & (c_hi < i1))[0]
-        cvp, cvi, cvx = _local_csr(Bv, crow, i0, i1)
-        crp, cri, crx = _local_csr(Br, crow, i0, i1)
+        cvp, cvi, cvx = _local_csr(Bv_a, crow, i0, i1)
+        crp, cri, crx = _local_csr(Br_a, crow, i0, i1)
         bal_rows = np.unique(sp_side_all[srows]).astype(np.int64)
         sp4_idx, sp4_val = _padded_rows(spp, spi, spv)
         side_local = np.searchsorted(bal_rows, sp_side_all[srows])
@@ -658,7 +697,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
                 gcol_lo, gcol_ptr, gcol_end, gcol_val, dof_slot, slots,
                 du, dv, da, fnl, gmap, u_s,
                 rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr, rail_ept, lev_ends,
-                Mv, Cv, Kv, Kvinv, train.f_gravity, uv, vv, av, fnlv_prev,
+                Pv1, Pv2, Pv3, Kvinv, qv, uv, vv, av, fnlv_prev,
                 Wg, Gvv, off, wheel_side, ch, vb_lo, vb_hi, wheel_veh,
                 excitation.x0, excitation.dx, np.ascontiguousarray(excitation.eta, dtype=np.float64),
                 spp, spi, spv, sup.k[srows], sup.c[srows],
