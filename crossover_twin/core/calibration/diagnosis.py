@@ -25,7 +25,8 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -63,9 +64,17 @@ class Candidate:
     linear: bool = False  # score and value from the linearised screening (not yet re-solved)
     probe: float = float("nan")  # the parameter value of the linearised screening's column
     screen_score: float = float("nan")  # the score at the neutral θ, before the local refit
+    j_ref: float = float("nan")  # penalised misfit J of the reference (no candidate, same local refit)
+    j_fit: float = float("nan")  # J with the candidate after its local refit: score = j_ref − j_fit − p ln n
+    partner: Candidate | None = None
+    """A second effect added together with this one (a pair, decision S5-VOIDS-4): ``score`` is
+    then the weaker member's score given the other, both at the pair's joint refit."""
+    nb_gaps: dict[int, float] = field(default_factory=dict)
+    """Refitted gaps (m) of already applied neighbour voids, by index in ``Applied.state.voids``:
+    taken over when this candidate is added (decision S5-VOIDS-3)."""
 
     def as_dict(self) -> dict[str, object]:
-        return {
+        out: dict[str, object] = {
             "effect": self.effect.name,
             "line": self.place.line,
             "bearers": list(self.place.bearers) or None,
@@ -75,6 +84,9 @@ class Candidate:
             "params": self.effect.params_dict(self.values)
             or ({"fault": self.place.detail} if self.effect.data_effect else None),
         }
+        if self.partner is not None:
+            out["together_with"] = self.partner.as_dict()
+        return out
 
 
 @dataclass
@@ -99,7 +111,15 @@ class Step:
         }
 
 
+GAP_SCALE = 1e-3  # m, natural step of a refitted neighbour gap (forward difference: a quarter)
+GAP_MAX = 0.01  # m, the void effect's upper bound
+NB_SPAN = 2  # bearers: an applied void this close to a candidate has its gap refitted with it
 LOWRANK_MAX = 64  # changed springs beyond which diagnosis refactorises instead of Woodbury
+LOWRANK_MAX_JOINT = 128
+"""The same for the fits that move applied voids' gaps or two candidates at once (S5-VOIDS):
+their ~8-9 springs per void come on top of the local stiffness step (~50 springs), which
+pushed most of them just past 64 into a full factorisation (measured: 39 against 6 full solves
+in one full-site diagnosis round)."""
 HL_SIGMA = 0.03  # absolute uncertainty floor of a heavy/light axle deflection ratio [-]
 DEAD_MIN_M = 0.2e-3  # m: a sensor with no usable passage where the model expects more is dead
 DEAD_SNR = 3.0  # -, ... and more than this many times the detector's noise floor (5 x noise rms)
@@ -202,6 +222,57 @@ def _gn_local(
     th = theta.copy()
     th[idx] = np.clip(th[idx] + np.clip(step, -1.5, 1.5), math.log(K_MIN), math.log(K_MAX))
     return th
+
+
+def _gn_local_extra(
+    prob: CalibrationProblem,
+    ev: Evaluation,
+    theta: FloatArray,
+    idx: NDArray[np.int64],
+    p: FloatArray,
+    eval_p: Callable[[FloatArray], Evaluation],
+    scale: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    damp: float = 0.1,
+) -> tuple[FloatArray, FloatArray]:
+    """One damped Gauss–Newton step of the penalised problem on the stiffnesses ``idx`` AND
+    effect parameters ``p`` (SI, e.g. void gaps in m; their columns by a forward difference of
+    ``scale``/4 through ``eval_p(p)``, which evaluates the model at θ with those values).
+    ``scale`` is a parameter's natural step (gap 1 mm, load increment 0.1): it sets the damping
+    and clips a step to ±scale; values stay within ``lo``..``hi``."""
+    assert ev.jac is not None
+    v = prob.meas.valid
+    sig = prob.meas.sigma(rel_floor=MODEL_REL)
+    th0 = prob.theta_initial()
+    r = prob.residuals(ev.pred, theta, th0)
+    npair = prob.pairs.shape[0]
+    nparam = len(prob.keys)
+    Js = np.zeros((npair, nparam))
+    if npair:
+        Js[np.arange(npair), prob.pairs[:, 0]] = LAM_SMOOTH
+        Js[np.arange(npair), prob.pairs[:, 1]] = -LAM_SMOOTH
+    Jfull = np.vstack([ev.jac[v] / sig[v][:, None], Js, LAM_PRIOR * np.eye(nparam)])
+    cols = [Jfull[:, idx]]
+    for k in range(p.size):
+        q = p.copy()
+        h = 0.25 * scale[k] if p[k] + 0.25 * scale[k] <= hi[k] else -0.25 * scale[k]
+        q[k] += h
+        cols.append(((prob.residuals(eval_p(q).pred, theta, th0) - r) / h)[:, None])
+    J = np.hstack(cols)
+    sc = np.r_[np.ones(idx.size), scale]
+    Jn = J * sc
+    A = Jn.T @ Jn + damp * np.eye(J.shape[1])
+    step = -np.linalg.solve(A, Jn.T @ r) * sc
+    th = theta.copy()
+    th[idx] = np.clip(th[idx] + np.clip(step[: idx.size], -1.5, 1.5), math.log(K_MIN), math.log(K_MAX))
+    p_new = np.clip(p + np.clip(step[idx.size :], -scale, scale), lo, hi)
+    return th, p_new
+
+
+def _without_voids(state: DegradationState, keys: set[tuple[str, int, str]]) -> DegradationState:
+    """``state`` without its voids at the (line, bearer, side) ``keys``."""
+    return replace(state, voids=tuple(v for v in state.voids if (v.line, v.bearer, v.side) not in keys))
 
 
 def _rvec(prob: CalibrationProblem, ev: Evaluation, theta: FloatArray) -> FloatArray:
@@ -411,6 +482,159 @@ def _dead_sensors(prob: CalibrationProblem, ev: Evaluation) -> list[tuple[int, s
     return out
 
 
+PAIR_LOG: list[tuple[str, str, float, list[float]]] = []  # (a, b, J, free gaps) of each pair tried
+PAIR_SPAN = 4  # bearers: two candidate places this close may interact (tried as a pair)
+
+
+def _joint_refit(
+    prob: CalibrationProblem,
+    applied: Applied,
+    members: list[Candidate],
+    values: list[float],
+    free: tuple[int, ...],
+    idx: NDArray[np.int64],
+    start: FloatArray,
+    steps: int,
+) -> tuple[float, FloatArray, Evaluation, list[float], list[float]]:
+    """Penalised Gauss-Newton on the stiffnesses ``idx``, the one continuous parameter of each
+    of ``members`` (starting at ``values``) and the gaps of the applied voids ``free`` (indices
+    into ``applied.state.voids``), ``steps`` steps kept while J falls. Returns J, θ, the
+    evaluation, the members' values and the free gaps."""
+    lay = prob.base.layout
+    nf = len(free)
+    p = np.array([applied.state.voids[i].gap for i in free] + list(values), dtype=np.float64)
+    scale = np.array(
+        [GAP_SCALE] * nf + [(m.effect.params[0].hi - m.effect.params[0].lo) / 10.0 for m in members]
+    )
+    lo = np.array([0.0] * nf + [m.effect.params[0].lo for m in members])
+    hi = np.array([GAP_MAX] * nf + [m.effect.params[0].hi for m in members])
+
+    def ev_at(th: FloatArray, q: FloatArray, jac: bool = False) -> Evaluation:
+        vs = list(applied.state.voids)
+        for k, i in enumerate(free):
+            vs[i] = replace(vs[i], gap=float(q[k]))
+        st = replace(applied.state, voids=tuple(vs))
+        fields = list(applied.fields)
+        for k, m in enumerate(members):
+            val = (float(q[nf + k]),)
+            st = st.merged(m.effect.state(m.place, val))
+            lf = m.effect.load_field(lay, m.place, val)
+            if lf is not None:
+                fields.append(lf)
+        comb = Applied(st, fields).load_field()
+        return prob.evaluate(th, jac=jac, extra=st, load_field=comb, max_lowrank=LOWRANK_MAX_JOINT)
+
+    saved = prob.state
+    prob.state = _without_voids(
+        saved,
+        {
+            (applied.state.voids[i].line, applied.state.voids[i].bearer, applied.state.voids[i].side)
+            for i in free
+        },
+    )
+    try:
+        th = start.copy()
+        ev = ev_at(th, p, True)
+        j_cur = objective(prob, ev, th)[0]
+        for _ in range(steps):
+            at_th: Callable[[FloatArray], Evaluation] = partial(ev_at, th)
+            th_new, p_new = _gn_local_extra(prob, ev, th, idx, p, at_th, scale, lo, hi)
+            ev_new = ev_at(th_new, p_new, True)
+            j_new = objective(prob, ev_new, th_new)[0]
+            if not j_new < j_cur:
+                break
+            th, p, ev, j_cur = th_new, p_new, ev_new, j_new
+    finally:
+        prob.state = saved
+    return j_cur, th, ev, [float(x) for x in p[nf:]], [float(x) for x in p[:nf]]
+
+
+def _pair_candidate(
+    prob: CalibrationProblem,
+    theta: FloatArray,
+    applied: Applied,
+    refined: list[Candidate],
+    j0: float,
+    n: int,
+    steps: int,
+) -> Candidate | None:
+    """Two interacting effects added together (decision S5-VOIDS-4). The single-effect scores
+    of neighbouring effects are not additive: each one alone is partly absorbed by the
+    stiffness map and by the other's unexplained residual. The two best candidate places
+    (refined singles, at most PAIR_SPAN bearers apart, up to two effect types each) are fitted
+    jointly (:func:`_joint_refit`; applied voids next to them have their gaps refitted too) and
+    the best pair is scored as its WEAKER member's evidence given the other:
+    min over members of J(other alone, same refit) − J(pair) − p ln n. So a pair is only
+    added when each of its effects, with the other present, clears the same threshold as a
+    single effect."""
+    places: dict[tuple[str, tuple[int, ...], str | None], list[Candidate]] = {}
+    for c in refined:
+        if c.effect.n_params != 1 or not c.effect.params[0].continuous or c.place.line is None:
+            continue
+        key = (c.place.line, c.place.bearers, c.place.side)
+        if len(places.setdefault(key, [])) < 2:
+            places[key].append(c)
+    keys = list(places)[:2]
+    if len(keys) < 2:
+        return None
+    (la, ba, _), (lb, bb, _) = keys
+    if la != lb or min(abs(x - y) for x in ba for y in bb) > PAIR_SPAN:
+        return None
+    union = Place(la, tuple(sorted(set(ba) | set(bb))), None)
+    idx = _local_params(prob, union)
+    if idx.size == 0:
+        return None
+    free = tuple(
+        i
+        for i, v in enumerate(applied.state.voids)
+        if v.line == la and any(abs(v.bearer - b) <= NB_SPAN for b in union.bearers)
+    )
+    start = _neutral(prob, _neutral(prob, theta, places[keys[0]][0].place), places[keys[1]][0].place)
+    Fit = tuple[float, FloatArray, Evaluation, list[float], list[float]]
+    best: tuple[float, Candidate, Candidate, Fit] | None = None
+    for a in places[keys[0]]:
+        for b in places[keys[1]]:
+            try:
+                r = _joint_refit(prob, applied, [a, b], [a.values[0], b.values[0]], free, idx, start, steps)
+            except Exception:
+                continue
+            PAIR_LOG.append(
+                (a.effect.describe(a.place, (r[3][0],)), b.effect.describe(b.place, (r[3][1],)), r[0], r[4])
+            )
+            if best is None or r[0] < best[0]:
+                best = (r[0], a, b, r)
+    if best is None:
+        return None
+    jp, a, b, (_, thp, evp, vals, gaps) = best
+    try:
+        # each member alone, the other removed, from the pair's fit (same refit, same freedom)
+        ja = _joint_refit(prob, applied, [a], [vals[0]], free, idx, thp, steps)[0]
+        jb = _joint_refit(prob, applied, [b], [vals[1]], free, idx, thp, steps)[0]
+        jr = _joint_refit(prob, applied, [], [], free, idx, theta, steps)[0]
+    except Exception:
+        return None
+    pen = penalty(n, 1)
+    cond_a, cond_b = jb - jp - pen, ja - jp - pen  # a given b, b given a
+    partner = Candidate(b.effect, b.place, (vals[1],), cond_b, a.err_before, prob.errors(evp.pred)[0])
+    c = Candidate(a.effect, a.place, (vals[0],), min(cond_a, cond_b), a.err_before, prob.errors(evp.pred)[0])
+    c.partner, c.theta = partner, thp
+    c.j_ref, c.j_fit = min(j0, jr), jp
+    c.nb_gaps = {i: g for i, g in zip(free, gaps, strict=True)}
+    desc_nb = ", ".join(
+        f"{applied.state.voids[i].bearer} {applied.state.voids[i].gap * 1e3:.1f} -> {g * 1e3:.1f} mm"
+        for i, g in c.nb_gaps.items()
+    )
+    c.evidence = (
+        f"{a.effect.describe(a.place, (vals[0],))} together with {b.effect.describe(b.place, (vals[1],))}: "
+        f"penalised misfit {min(j0, jr):.1f} -> {jp:.1f} for 2 parameters (pair score "
+        f"{min(j0, jr) - jp - 2 * pen:.1f}); each given the other: {cond_a:.1f} and {cond_b:.1f} "
+        f"(alone {a.score:.1f} and {b.score:.1f}: not additive, the stiffness map absorbs one alone)"
+        + (f"; applied neighbour voids refitted: {desc_nb}" if desc_nb else "")
+        + f"; mean |error| {a.err_before:.2f}% -> {c.err_after:.2f}%"
+    )
+    return c
+
+
 def diagnose(
     prob: CalibrationProblem,
     theta: FloatArray,
@@ -422,6 +646,10 @@ def diagnose(
     gn_steps: int = 2,
     screening: str = "linear",
     profile: str = "walk",
+    n_profile: int = 1,
+    free_neighbours: bool = True,
+    pairs: bool = True,
+    pair_below: float | None = 10.0,
 ) -> list[Candidate]:
     """Ranked candidates (best first) at the calibrated θ with the effects already applied.
 
@@ -509,15 +737,71 @@ def diagnose(
         comb: Callable[[FloatArray], FloatArray] | None,
         idx: NDArray[np.int64],
         start: FloatArray,
+        free: tuple[int, ...] = (),
     ) -> tuple[float, FloatArray, Evaluation]:
+        """``gn_steps`` penalised Gauss-Newton steps on the stiffnesses ``idx`` and, with
+        ``free``, on the gaps of those voids of ``extra`` (already applied neighbours, decision
+        S5-VOIDS-3; their gaps are in ``last_gaps`` afterwards): a step is kept only while J
+        falls (a gap is non-linear in contact)."""
         th = start.copy()
-        ev = prob.evaluate(th, jac=gn_steps > 0, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
-        for k in range(gn_steps):
-            th = _gn_local(prob, ev, th, idx)
-            # the sensitivities only where another step follows (the last one's were never used)
-            last = k == gn_steps - 1
-            ev = prob.evaluate(th, jac=not last, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
-        return objective(prob, ev, th)[0], th, ev
+        if not free:
+            ev = prob.evaluate(th, jac=gn_steps > 0, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
+            for k in range(gn_steps):
+                th = _gn_local(prob, ev, th, idx)
+                # the sensitivities only where another step follows (the last one's were never used)
+                last = k == gn_steps - 1
+                ev = prob.evaluate(th, jac=not last, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
+            return objective(prob, ev, th)[0], th, ev
+        gaps = np.array([extra.voids[i].gap for i in free])
+
+        def with_gaps(g: FloatArray) -> DegradationState:
+            vs = list(extra.voids)
+            for i, gi in zip(free, g, strict=True):
+                vs[i] = replace(vs[i], gap=float(gi))
+            return replace(extra, voids=tuple(vs))
+
+        def ev_at(t: FloatArray, g: FloatArray, jac: bool = False) -> Evaluation:
+            return prob.evaluate(
+                t, jac=jac, extra=with_gaps(g), load_field=comb, max_lowrank=LOWRANK_MAX_JOINT
+            )
+
+        # the problem's own state carries the applied voids too (run_loop merges them in) and
+        # coinciding voids take the LARGER gap: take the freed ones out of it meanwhile
+        freed = {(extra.voids[i].line, extra.voids[i].bearer, extra.voids[i].side) for i in free}
+        saved = prob.state
+        prob.state = _without_voids(saved, freed)
+        try:
+            ev = ev_at(th, gaps, True)
+            j_cur = objective(prob, ev, th)[0]
+            for _ in range(gn_steps):
+                m = gaps.size
+                at_th: Callable[[FloatArray], Evaluation] = partial(ev_at, th)
+                th_new, g_new = _gn_local_extra(
+                    prob, ev, th, idx, gaps, at_th, np.full(m, GAP_SCALE), np.zeros(m), np.full(m, GAP_MAX)
+                )
+                ev_new = ev_at(th_new, g_new, True)
+                j_new = objective(prob, ev_new, th_new)[0]
+                if not j_new < j_cur:
+                    break
+                th, gaps, ev, j_cur = th_new, g_new, ev_new, j_new
+        finally:
+            prob.state = saved
+        last_gaps[:] = [float(g) for g in gaps]
+        return j_cur, th, ev
+
+    last_gaps: list[float] = []
+
+    def nb_voids(place: Place) -> tuple[int, ...]:
+        """Applied voids of the same line within NB_SPAN bearers of ``place`` (not at it)."""
+        if not free_neighbours or place.line is None:
+            return ()
+        return tuple(
+            i
+            for i, v in enumerate(applied.state.voids)
+            if v.line == place.line
+            and any(0 < abs(v.bearer - b) <= NB_SPAN for b in place.bearers)
+            and not (v.bearer in place.bearers and v.side == place.side)
+        )
 
     refit0: dict[bytes, float] = {}
     for c in [t for t in trials if not t.effect.data_effect][:refine]:
@@ -528,37 +812,47 @@ def diagnose(
         idx = _local_params(prob, c.place)
         if idx.size == 0:
             continue
+        free = nb_voids(c.place)
         try:
-            j1, th1, ev1 = refit(extra, comb, idx, c.theta if c.theta is not None else theta)
-            key = idx.tobytes()
+            j1, th1, ev1 = refit(extra, comb, idx, c.theta if c.theta is not None else theta, free)
+            if free:
+                c.nb_gaps = {free[k]: g for k, g in enumerate(last_gaps)}
+            key = idx.tobytes() + repr(free).encode()
             if key not in refit0:
-                refit0[key] = refit(applied.state, lf0, idx, theta)[0]
+                refit0[key] = refit(applied.state, lf0, idx, theta, free)[0]
             j0r = refit0[key]
         except Exception:
             continue
         c.score = min(j0, j0r) - j1 - penalty(n, c.effect.n_params)
+        c.j_ref, c.j_fit = min(j0, j0r), j1
         c.err_after, c.theta = prob.errors(ev1.pred)[0], th1
     trials.sort(key=lambda c: -c.score)
-    # the leading physical candidate: profile its parameter over the grid with the local refit,
-    # then a parabolic step between the best grid neighbours (a continuous estimate)
-    top = next((t for t in trials if not t.effect.data_effect), None)
-    if (
-        top is not None
-        and top.effect.n_params == 1
-        and top.effect.params[0].continuous
-        and top.theta is not None
-    ):
+    # the leading physical candidates (``n_profile`` of them, decision S5-VOIDS-2): profile each
+    # one's parameter over its grid WITH the local refit, then a parabolic step between the best
+    # grid neighbours (a continuous estimate). Profiling only the leader compared an optimised
+    # leader against runners-up held at the value chosen at the neutral θ: on the full-site
+    # bench truth the void at Down 48 6ft was scored at its screened 1.0 mm (score 5.7) where
+    # its refitted optimum is 2.0 mm.
+
+    def profile_one(top: Candidate) -> None:
         idx = _local_params(prob, top.place)
-        j0r = min(j0, refit0.get(idx.tobytes(), j0))
+        if idx.size == 0 or top.theta is None:
+            return
+        free = nb_voids(top.place)
+        j0r = min(j0, refit0.get(idx.tobytes() + repr(free).encode(), j0))
+        gaps_at: dict[float, dict[int, float]] = {}
 
         def at(v: float) -> tuple[float, FloatArray, Evaluation] | None:
             extra = applied.state.merged(top.effect.state(top.place, (v,)))
             lf = top.effect.load_field(lay, top.place, (v,))
             comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
             try:
-                return refit(extra, comb, idx, _neutral(prob, theta, top.place))
+                out = refit(extra, comb, idx, _neutral(prob, theta, top.place), free)
             except Exception:
                 return None
+            if free:
+                gaps_at[v] = {free[k]: g for k, g in enumerate(last_gaps)}
+            return out
 
         grid = sorted(top.effect.params[0].grid)
         if profile == "walk":
@@ -585,24 +879,48 @@ def diagnose(
         else:
             prof = [(v, at(v)) for v in grid]
         ok = [(v, r) for v, r in prof if r is not None]
-        if len(ok) >= 3 and idx.size:
-            k = int(np.argmin([r[0] for _, r in ok]))
-            best_v, best_r = ok[k]
-            if 0 < k < len(ok) - 1:
-                (x0, r0), (x1, r1), (x2, r2) = ok[k - 1], ok[k], ok[k + 1]
-                f0, f1, f2 = r0[0], r1[0], r2[0]
-                den = (x0 - x1) * (x0 - x2) * (x1 - x2)
-                qa = (x2 * (f1 - f0) + x1 * (f0 - f2) + x0 * (f2 - f1)) / den
-                qb = (x2 * x2 * (f0 - f1) + x1 * x1 * (f2 - f0) + x0 * x0 * (f1 - f2)) / den
-                if qa > 0:
-                    xv = float(np.clip(-qb / (2 * qa), x0, x2))
-                    rv = at(xv)
-                    if rv is not None and rv[0] < best_r[0]:
-                        best_v, best_r = xv, rv
-            top.values = (best_v,)
-            top.score = j0r - best_r[0] - penalty(n, 1)
-            top.err_after, top.theta = prob.errors(best_r[2].pred)[0], best_r[1]
+        if len(ok) < 3:
+            return
+        k = int(np.argmin([r[0] for _, r in ok]))
+        best_v, best_r = ok[k]
+        if 0 < k < len(ok) - 1:
+            (x0, r0), (x1, r1), (x2, r2) = ok[k - 1], ok[k], ok[k + 1]
+            f0, f1, f2 = r0[0], r1[0], r2[0]
+            den = (x0 - x1) * (x0 - x2) * (x1 - x2)
+            qa = (x2 * (f1 - f0) + x1 * (f0 - f2) + x0 * (f2 - f1)) / den
+            qb = (x2 * x2 * (f0 - f1) + x1 * x1 * (f2 - f0) + x0 * x0 * (f1 - f2)) / den
+            if qa > 0:
+                xv = float(np.clip(-qb / (2 * qa), x0, x2))
+                rv = at(xv)
+                if rv is not None and rv[0] < best_r[0]:
+                    best_v, best_r = xv, rv
+        top.values = (best_v,)
+        if free:
+            top.nb_gaps = gaps_at.get(best_v, {})
+        top.score = j0r - best_r[0] - penalty(n, 1)
+        top.j_ref, top.j_fit = j0r, best_r[0]
+        top.err_after, top.theta = prob.errors(best_r[2].pred)[0], best_r[1]
+
+    for top in [t for t in trials if not t.effect.data_effect][:n_profile]:
+        if top.effect.n_params == 1 and top.effect.params[0].continuous:
+            profile_one(top)
     trials.sort(key=lambda c: -c.score)
+    best_single = max((t.score for t in trials if not t.effect.data_effect), default=-math.inf)
+    if pairs and (pair_below is None or best_single <= pair_below):
+        # the look-ahead when no single effect clears the threshold (a greedy search that stalls):
+        # two interacting effects fitted together (S5-VOIDS-4); skipped otherwise for its cost
+        pc = _pair_candidate(
+            prob,
+            theta,
+            applied,
+            [t for t in trials if not t.effect.data_effect and np.isfinite(t.j_fit)],
+            j0,
+            n,
+            gn_steps,
+        )
+        if pc is not None:
+            trials.append(pc)
+            trials.sort(key=lambda c: -c.score)
     for c in trials:
         if not c.evidence:
             c.evidence = _evidence(c, fmap, n)
@@ -632,6 +950,22 @@ def _apply(prob: CalibrationProblem, applied: Applied, c: Candidate) -> None:
     if c.effect.data_effect:
         prob.meas = c.effect.edit_measurements(prob.meas, c.place, c.values)
     else:
+        if c.nb_gaps:
+            # the neighbour voids' gaps refitted together with this candidate (S5-VOIDS-3)
+            vs = list(applied.state.voids)
+            for i, g in c.nb_gaps.items():
+                old = vs[i]
+                vs[i] = replace(old, gap=float(g))
+                for j, rec in enumerate(applied.records):
+                    if (rec["effect"], rec["line"], rec["side"], rec["bearers"]) == (
+                        "void",
+                        old.line,
+                        old.side,
+                        [old.bearer],
+                    ):
+                        # a new dict: the earlier step's effects_added keeps the value it added
+                        applied.records[j] = {**rec, "params": {"gap_mm": round(float(g) * 1e3, 4)}}
+            applied.state = replace(applied.state, voids=tuple(vs))
         applied.state = applied.state.merged(c.effect.state(c.place, c.values))
         lf = c.effect.load_field(lay, c.place, c.values)
         if lf is not None:
@@ -719,7 +1053,7 @@ def run_loop(
     fmap = failure_map(prob, res.evaluation, res)
     history = [("baseline", fmap)]
     say("diagnosis")
-    diag = diagnose(prob, theta, fmap, applied)
+    diag = diagnose(prob, theta, fmap, applied, pair_below=min_score)
     first_diag = diag
     diagnoses = [diag]
     queue = list(adds or [])
@@ -732,27 +1066,45 @@ def run_loop(
             break
         t1 = time.perf_counter()
         n1, l1 = prob.n_full_solves, prob.n_lowrank
+        vs0 = applied.state.voids
+        refitted = "; ".join(
+            f"void {vs0[i].line} {vs0[i].bearer} {vs0[i].side} gap refitted "
+            f"{vs0[i].gap * 1e3:.1f} -> {g * 1e3:.1f} mm"
+            for i, g in c.nb_gaps.items()
+            if abs(g - vs0[i].gap) > 1e-6
+        )
         _apply(prob, applied, c)
-        say(f"added {c.effect.describe(c.place, c.values)}; recalibrating")
+        added = [c] + ([c.partner] if c.partner is not None else [])
+        if c.partner is not None:
+            _apply(prob, applied, c.partner)
+        what = " + ".join(a.effect.describe(a.place, a.values) for a in added) + (
+            f" ({refitted})" if refitted else ""
+        )
+        say(f"added {what}; recalibrating")
         prob.state = base_state.merged(applied.state)
         prob.load_field = applied.load_field()
         th_start = np.array(c.theta if c.theta is not None else theta, dtype=np.float64)
         # an effect that SETS trackbed stiffness (e.g. adjacent_track_support's softened block)
         # starts the recalibration there: those supports are parameters, and θ governs them
-        for t in c.effect.state(c.place, c.values).trackbed:
-            j = prob.key_index.get((t.line, t.bearer, t.side))
-            if j is not None:
-                th_start[j] = math.log(t.k)
+        for a in added:
+            for t in a.effect.state(a.place, a.values).trackbed:
+                j = prob.key_index.get((t.line, t.bearer, t.side))
+                if j is not None:
+                    th_start[j] = math.log(t.k)
+        where = c.place
+        if c.partner is not None:
+            both = tuple(sorted(set(c.place.bearers) | set(c.partner.place.bearers)))
+            where = Place(c.place.line, both, None)
         if len(prob.keys) > LOCAL_RECAL_MIN_PARAMS:
-            res = recalibrate_local(prob, th_start, c.place)
+            res = recalibrate_local(prob, th_start, where)
         else:
             res = bounded_lsq(prob, theta0=th_start)
         theta = res.theta
         e, rms = prob.errors(res.evaluation.pred)
         steps.append(
             Step(
-                f"+ {c.effect.describe(c.place, c.values)}",
-                [applied.records[-1]],
+                f"+ {what}",
+                applied.records[-len(added) :],
                 e,
                 rms,
                 prob.n_full_solves - n1,
@@ -763,7 +1115,7 @@ def run_loop(
         fmap = failure_map(prob, res.evaluation, res)
         history.append((steps[-1].name, fmap))
         if queue or (auto and len(applied.records) < max_effects):
-            diag = diagnose(prob, theta, fmap, applied)
+            diag = diagnose(prob, theta, fmap, applied, pair_below=min_score)
             diagnoses.append(diag)
     final_state = prob.state_at(theta)
     return LoopResult(
