@@ -1071,7 +1071,7 @@ def run_loop(
             f"void {vs0[i].line} {vs0[i].bearer} {vs0[i].side} gap refitted "
             f"{vs0[i].gap * 1e3:.1f} -> {g * 1e3:.1f} mm"
             for i, g in c.nb_gaps.items()
-            if abs(g - vs0[i].gap) > 1e-6
+            if abs(g - vs0[i].gap) > 0.05e-3  # what the one-decimal mm print can show
         )
         _apply(prob, applied, c)
         added = [c] + ([c.partner] if c.partner is not None else [])
