@@ -190,10 +190,14 @@ class Applied:
         return comb
 
 
-def _local_params(prob: CalibrationProblem, place: Place, span: int = 2) -> NDArray[np.int64]:
+def _local_params(
+    prob: CalibrationProblem, place: Place, span: int = 2, both_lines: bool = False
+) -> NDArray[np.int64]:
+    """Indices of the stiffness parameters within ``span`` bearers of ``place``: of its line (an
+    Up place, or ``both_lines``: of both lines, the bearer numbers of joined bearers coincide)."""
     out = []
     for i, (line, b, _s) in enumerate(prob.keys):
-        if place.line in (None, line) or place.line == "up":
+        if place.line in (None, line) or place.line == "up" or both_lines:
             if any(abs(b - pb) <= span for pb in place.bearers):
                 out.append(i)
     return np.asarray(out, dtype=np.int64)
@@ -995,7 +999,11 @@ def recalibrate_local(
     new reference factorisation) for the failure map."""
     t0 = time.perf_counter()
     n0 = prob.n_full_solves
-    idx = _local_params(prob, place, span=LOCAL_RECAL_SPAN)
+    # both lines (S5-VOIDS-6): a Down 6ft void on a joined bearer continues over the Up part's
+    # first body across the collar, and the collar couples the two parts: with the Down
+    # stiffnesses alone, the recalibration after the voids at Down 47/48 left the Up 6ft sensors
+    # of 46-48 at +22-29 % (from 1-5 %), and the mean |error| did not fall although J did
+    idx = _local_params(prob, place, span=LOCAL_RECAL_SPAN, both_lines=True)
     th = np.asarray(theta, dtype=np.float64).copy()
     ev = prob.evaluate(th, jac=True, max_lowrank=LOWRANK_MAX)
     j_cur = objective(prob, ev, th)[0]
