@@ -89,7 +89,12 @@ def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
                 "lsq_no_prior_err_pct": round(err_l, 3),
                 "lsq_no_prior_full_solves": lsq_free.n_full_solves,
                 "lsq_no_prior_s": round(lsq_free_s, 1),
-                "effects_added": [r["effect"] for r in loop.applied.records],
+                # effect, place and final parameters (a refitted neighbour void shows its final gap)
+                "effects_added": [
+                    f"{r['effect']} {r['line']} {','.join(map(str, r['bearers'] or []))} {r['side'] or ''} "
+                    f"{r['params']}".replace("  ", " ")
+                    for r in loop.applied.records
+                ],
                 "n_lowrank": prob.n_lowrank,
                 "speed_source": sorted({p.speed_source for p in meas.passages}),
                 # on a shared, loaded 2-core machine multi-threaded BLAS oversubscribes (S3): one SVD

@@ -1034,8 +1034,12 @@ def run_loop(
     min_score: float = 10.0,
     max_effects: int = 4,
     progress: Callable[[str], None] | None = None,
+    lookahead: bool = False,
 ) -> LoopResult:
-    """Baseline calibration, failure map, diagnosis, effects added one at a time."""
+    """Baseline calibration, failure map, diagnosis, effects added one at a time. ``lookahead``:
+    when no single effect clears ``min_score``, try two interacting ones together (S5-VOIDS-4;
+    off by default: after S5-VOIDS-6 it changed nothing on the measured cases and it costs one
+    pair search in the last round, ~20 s on the full site)."""
     say = progress or (lambda s: None)
     steps: list[Step] = []
     applied = Applied()
@@ -1061,7 +1065,7 @@ def run_loop(
     fmap = failure_map(prob, res.evaluation, res)
     history = [("baseline", fmap)]
     say("diagnosis")
-    diag = diagnose(prob, theta, fmap, applied, pair_below=min_score)
+    diag = diagnose(prob, theta, fmap, applied, pairs=lookahead, pair_below=min_score)
     first_diag = diag
     diagnoses = [diag]
     queue = list(adds or [])
@@ -1123,7 +1127,7 @@ def run_loop(
         fmap = failure_map(prob, res.evaluation, res)
         history.append((steps[-1].name, fmap))
         if queue or (auto and len(applied.records) < max_effects):
-            diag = diagnose(prob, theta, fmap, applied, pair_below=min_score)
+            diag = diagnose(prob, theta, fmap, applied, pairs=lookahead, pair_below=min_score)
             diagnoses.append(diag)
     final_state = prob.state_at(theta)
     return LoopResult(
