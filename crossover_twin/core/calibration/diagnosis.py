@@ -486,7 +486,7 @@ def _dead_sensors(prob: CalibrationProblem, ev: Evaluation) -> list[tuple[int, s
     return out
 
 
-PAIR_LOG: list[tuple[str, str, float, list[float]]] = []  # (a, b, J, free gaps) of each pair tried
+PAIR_LOG: list[tuple[str, str, float, list[float]]] = []  # (a, b, J, free gaps) of the last pair search
 PAIR_SPAN = 4  # bearers: two candidate places this close may interact (tried as a pair)
 
 
@@ -571,6 +571,7 @@ def _pair_candidate(
     min over members of J(other alone, same refit) − J(pair) − p ln n. So a pair is only
     added when each of its effects, with the other present, clears the same threshold as a
     single effect."""
+    PAIR_LOG.clear()  # the last search only (a long-running calibrator node must not accumulate)
     places: dict[tuple[str, tuple[int, ...], str | None], list[Candidate]] = {}
     for c in refined:
         if c.effect.n_params != 1 or not c.effect.params[0].continuous or c.place.line is None:
