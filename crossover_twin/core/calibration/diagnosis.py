@@ -14,6 +14,13 @@ no usable data where the model expects > 0.2 mm is flagged dead (not fitted). Th
 sentence names the error drop, the score per parameter, the bound, the 6ft/cess asymmetry,
 the heavy/light axle ratio (load non-proportionality) and the quality flags.
 
+Session 5 (S5-VOIDS, docs/decisions.md): a candidate within NB_SPAN bearers of an applied void
+is refitted together with that void's gap (and so is its no-effect reference), and the refitted
+gap replaces the applied one when the candidate is added; with ``run_loop(lookahead=True)``, when
+no single effect clears the threshold, the two best neighbouring places are fitted as a pair and
+scored by the weaker member's evidence given the other (the single-effect evidence of adjacent
+voids is not additive); the recalibration after an addition on a whole site refits both lines.
+
 :func:`run_loop` is the product: baseline calibration (bounded least squares), failure map,
 diagnosis; then each ``--add`` effect, or with ``auto`` the best candidate while its score
 exceeds ``min_score`` (10); after each addition the stiffness is recalibrated, the step
