@@ -547,13 +547,15 @@ def _joint_refit(
         th = start.copy()
         ev = ev_at(th, p, True)
         j_cur = objective(prob, ev, th)[0]
-        for _ in range(steps):
+        for k in range(steps):
             at_th: Callable[[FloatArray], Evaluation] = partial(ev_at, th)
             th_new, p_new = _gn_local_extra(prob, ev, th, idx, p, at_th, scale, lo, hi)
-            ev_new = ev_at(th_new, p_new, True)
+            ev_new = ev_at(th_new, p_new)
             j_new = objective(prob, ev_new, th_new)[0]
             if not j_new < j_cur:
                 break
+            if k < steps - 1:  # sensitivities only where another step follows (same point: cached)
+                ev_new = ev_at(th_new, p_new, True)
             th, p, ev, j_cur = th_new, p_new, ev_new, j_new
     finally:
         prob.state = saved
@@ -785,16 +787,18 @@ def diagnose(
         try:
             ev = ev_at(th, gaps, True)
             j_cur = objective(prob, ev, th)[0]
-            for _ in range(gn_steps):
+            for k in range(gn_steps):
                 m = gaps.size
                 at_th: Callable[[FloatArray], Evaluation] = partial(ev_at, th)
                 th_new, g_new = _gn_local_extra(
                     prob, ev, th, idx, gaps, at_th, np.full(m, GAP_SCALE), np.zeros(m), np.full(m, GAP_MAX)
                 )
-                ev_new = ev_at(th_new, g_new, True)
+                ev_new = ev_at(th_new, g_new)
                 j_new = objective(prob, ev_new, th_new)[0]
                 if not j_new < j_cur:
                     break
+                if k < gn_steps - 1:  # sensitivities only where another step follows (same point: cached)
+                    ev_new = ev_at(th_new, g_new, True)
                 th, gaps, ev, j_cur = th_new, g_new, ev_new, j_new
         finally:
             prob.state = saved
