@@ -56,6 +56,11 @@ from crossover_twin.core.effects import Effect, Place, all_effects
 
 FloatArray = NDArray[np.float64]
 
+# what a candidate's model may raise when it is numerically not viable (singular, non-finite,
+# a bound crossed; SolverError is a RuntimeError, numpy's LinAlgError a ValueError); a coding
+# error (NameError, TypeError, ...) must not be taken for a rejected candidate
+_NOT_VIABLE = (ArithmeticError, ValueError, RuntimeError)
+
 
 @dataclass
 class Candidate:
@@ -253,7 +258,7 @@ def _gn_local_extra(
     and clips a step to ±scale; values stay within ``lo``..``hi``."""
     assert ev.jac is not None
     v = prob.meas.valid
-    sig = prob.meas.sigma(rel_floor=MODEL_REL)
+    sig = prob.sigma()  # the MODEL_REL floor and the gain prior, as _gn_local
     th0 = prob.theta_initial()
     r = prob.residuals(ev.pred, theta, th0)
     npair = prob.pairs.shape[0]
@@ -303,7 +308,7 @@ def _candidate_eval(
     comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
     try:
         return prob.evaluate(th, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
-    except Exception:  # a candidate that makes the model singular is simply not it
+    except _NOT_VIABLE:  # a candidate that makes the model singular is simply not it
         return None
 
 
@@ -609,7 +614,7 @@ def _pair_candidate(
         for b in places[keys[1]]:
             try:
                 r = _joint_refit(prob, applied, [a, b], [a.values[0], b.values[0]], free, idx, start, steps)
-            except Exception:
+            except _NOT_VIABLE:
                 continue
             PAIR_LOG.append(
                 (a.effect.describe(a.place, (r[3][0],)), b.effect.describe(b.place, (r[3][1],)), r[0], r[4])
@@ -624,7 +629,7 @@ def _pair_candidate(
         ja = _joint_refit(prob, applied, [a], [vals[0]], free, idx, thp, steps)[0]
         jb = _joint_refit(prob, applied, [b], [vals[1]], free, idx, thp, steps)[0]
         jr = _joint_refit(prob, applied, [], [], free, idx, theta, steps)[0]
-    except Exception:
+    except _NOT_VIABLE:
         return None
     pen = penalty(n, 1)
     cond_a, cond_b = jb - jp - pen, ja - jp - pen  # a given b, b given a
@@ -836,7 +841,7 @@ def diagnose(
             if key not in refit0:
                 refit0[key] = refit(applied.state, lf0, idx, theta, free)[0]
             j0r = refit0[key]
-        except Exception:
+        except _NOT_VIABLE:
             continue
         c.score = min(j0, j0r) - j1 - penalty(n, c.effect.n_params)
         c.j_ref, c.j_fit = min(j0, j0r), j1
@@ -863,7 +868,7 @@ def diagnose(
             comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
             try:
                 out = refit(extra, comb, idx, _neutral(prob, theta, top.place), free)
-            except Exception:
+            except _NOT_VIABLE:
                 return None
             if free:
                 gaps_at[v] = {free[k]: g for k, g in enumerate(last_gaps)}
