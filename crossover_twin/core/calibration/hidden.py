@@ -15,12 +15,13 @@ import numpy as np
 
 from crossover_twin.core.calibration.data import Measurements, from_passages, lines_by_time, speeds_by_time
 from crossover_twin.core.calibration.diagnosis import LoopResult, run_loop
-from crossover_twin.core.calibration.forward import intercity_train
+from crossover_twin.core.calibration.forward import AxleTrain, intercity_train
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.degradation import ConnectionState, DegradationState, TrackbedStiffness, Void
 from crossover_twin.core.layout import SiteLayout
-from crossover_twin.core.processing.pipeline import process_streams
+from crossover_twin.core.processing.pipeline import PassageResult, process_streams
 from crossover_twin.core.scenario import (
+    Campaign,
     CampaignSpec,
     SensorFault,
     crop_layout,
@@ -28,6 +29,7 @@ from crossover_twin.core.scenario import (
     run_campaign,
     sensors_for,
 )
+from crossover_twin.core.sensors.layout import SensorLayout
 from crossover_twin.core.track.assembly import build_track
 
 Expect = tuple[str, str, int, str | None]
@@ -161,9 +163,33 @@ def crop_for(site: SiteLayout, bearers: tuple[int, int]) -> SiteLayout:
     return crop_layout(site, xs[bearers[0]] - 0.01, xs[bearers[1]] + 0.01)
 
 
-def case_problem(case: HiddenCase, site: SiteLayout) -> CalibrationProblem:
-    """The calibrator's problem of a case: campaign from the hidden truth (finer mesh, emulated
-    loggers), processed by the site chain; the calibrator's model of the crop (never the truth)."""
+@dataclass(frozen=True)
+class CaseCampaign:
+    """A hidden case's campaign as the calibrator receives it (never the truth model)."""
+
+    layout: SiteLayout
+    """The cropped site the calibrator models."""
+    sensors: SensorLayout
+    """The campaign's sensor layout (SensorLayout entries)."""
+    train: AxleTrain
+    """The nominal consist the calibrator is told (AxleTrain)."""
+    campaign: Campaign
+    """The emulated loggers' streams and the passage events."""
+    found: list[PassageResult]
+    """The site chain's processed passages."""
+    event_times: list[float]
+    """Each passage event's time [s]."""
+    lines: list[str]
+    """Each processed passage's line (from the events)."""
+    speeds: list[float] | None
+    """Each processed passage's speed from its event [m/s], or None (array estimate)."""
+
+
+def case_campaign(
+    case: HiddenCase, site: SiteLayout, n_passages: int | None = None, seed: int | None = None
+) -> CaseCampaign:
+    """The campaign of a case from its hidden truth (finer mesh, emulated loggers), processed by
+    the site chain; ``n_passages`` / ``seed`` override the case's."""
     small = crop_for(site, case.bearers)
     truth = build_track(small, elements_per_span=4).with_degradation(case.truth)
     inner = (case.bearers[0] + 2, case.bearers[1] - 2)
@@ -174,12 +200,13 @@ def case_problem(case: HiddenCase, site: SiteLayout) -> CalibrationProblem:
         places = [p for p in places if p[0] == "down" or inner[0] <= p[1] <= inner[1]]
     sl = sensors_for(truth, places)
     train = intercity_train(4)
-    camp = run_campaign(
-        truth,
-        sl,
-        train,
-        CampaignSpec(n_passages=case.n_passages, seed=case.seed, faults=case.faults, lines=case.lines),
+    spec = CampaignSpec(
+        n_passages=case.n_passages if n_passages is None else n_passages,
+        seed=case.seed if seed is None else seed,
+        faults=case.faults,
+        lines=case.lines,
     )
+    camp = run_campaign(truth, sl, train, spec)
     found_passages = process_streams(sl, camp.streams)
     t_ev = [t for t, _, _ in camp.passages]
     lines = lines_by_time(found_passages, t_ev, camp.lines)
@@ -187,10 +214,22 @@ def case_problem(case: HiddenCase, site: SiteLayout) -> CalibrationProblem:
     speeds = None
     if case.event_speed:
         speeds = speeds_by_time(found_passages, t_ev, [v for _, v, _ in camp.passages])
+    return CaseCampaign(small, sl, train, camp, found_passages, t_ev, lines, speeds)
+
+
+def case_problem(case: HiddenCase, site: SiteLayout) -> CalibrationProblem:
+    """The calibrator's problem of a case: :func:`case_campaign`, and the calibrator's model of
+    the crop (never the truth)."""
+    cc = case_campaign(case, site)
     meas = from_passages(
-        found_passages, sl, train.name, lines=lines, cross_line=len(set(case.lines)) == 1, speeds=speeds
+        cc.found,
+        cc.sensors,
+        cc.train.name,
+        lines=cc.lines,
+        cross_line=len(set(case.lines)) == 1,
+        speeds=cc.speeds,
     )
-    return CalibrationProblem(build_track(small), meas, {train.name: train})
+    return CalibrationProblem(build_track(cc.layout), meas, {cc.train.name: cc.train})
 
 
 def run_case(case: HiddenCase, site: SiteLayout) -> CaseResult:

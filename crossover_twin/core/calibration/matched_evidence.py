@@ -29,13 +29,10 @@ from crossover_twin.core.calibration.data import (
     Measurements,
     event_of,
     from_passages,
-    lines_by_time,
     model_matched,
-    speeds_by_time,
 )
 from crossover_twin.core.calibration.diagnosis import penalty
-from crossover_twin.core.calibration.forward import intercity_train
-from crossover_twin.core.calibration.hidden import HiddenCase, crop_for
+from crossover_twin.core.calibration.hidden import HiddenCase, case_campaign
 from crossover_twin.core.calibration.problem import (
     K_MAX,
     K_MIN,
@@ -46,13 +43,8 @@ from crossover_twin.core.calibration.problem import (
 from crossover_twin.core.degradation import DegradationState
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.processing.matched import matched_readings
-from crossover_twin.core.processing.pipeline import process_streams
 from crossover_twin.core.scenario import (
     Campaign,
-    CampaignSpec,
-    default_sensor_places,
-    run_campaign,
-    sensors_for,
 )
 from crossover_twin.core.track.assembly import build_track
 
@@ -66,38 +58,25 @@ def case_problem_matched(
     (same crop, sensors, train, lines, event speeds, ``cross_line``), plus the matched readings
     of every sensor at every passage (``Measurements.matched``); ``n_passages`` / ``seed``
     override the case's. Returns (problem, campaign)."""
-    small = crop_for(site, case.bearers)
-    truth = build_track(small, elements_per_span=4).with_degradation(case.truth)
-    inner = (case.bearers[0] + 2, case.bearers[1] - 2)
-    places = default_sensor_places(truth, down=inner)
-    if "up" in case.lines:
-        places = [p for p in places if p[0] == "down" or inner[0] <= p[1] <= inner[1]]
-    sl = sensors_for(truth, places)
-    train = intercity_train(4)
-    spec = CampaignSpec(
-        n_passages=case.n_passages if n_passages is None else n_passages,
-        seed=case.seed if seed is None else seed,
-        faults=case.faults,
-        lines=case.lines,
+    cc = case_campaign(case, site, n_passages, seed)
+    mr = matched_readings(
+        cc.sensors,
+        cc.campaign.streams,
+        cc.event_times,
+        [v for _, v, _ in cc.campaign.passages],
+        cc.train.offsets,
     )
-    camp = run_campaign(truth, sl, train, spec)
-    found = process_streams(sl, camp.streams)
-    t_ev = [t for t, _, _ in camp.passages]
-    v_ev = [v for _, v, _ in camp.passages]
-    lines = lines_by_time(found, t_ev, camp.lines)
-    speeds = speeds_by_time(found, t_ev, v_ev) if case.event_speed else None
-    mr = matched_readings(sl, camp.streams, t_ev, v_ev, train.offsets)
     meas = from_passages(
-        found,
-        sl,
-        train.name,
-        lines=lines,
+        cc.found,
+        cc.sensors,
+        cc.train.name,
+        lines=cc.lines,
         cross_line=len(set(case.lines)) == 1,
-        speeds=speeds,
+        speeds=cc.speeds,
         matched=mr,
-        events=event_of(found, t_ev),
+        events=event_of(cc.found, cc.event_times),
     )
-    return CalibrationProblem(build_track(small), meas, {train.name: train}), camp
+    return CalibrationProblem(build_track(cc.layout), meas, {cc.train.name: cc.train}), cc.campaign
 
 
 def model_matched_all(prob: CalibrationProblem, ev: Evaluation, mask: NDArray[np.bool_]) -> FloatArray:
