@@ -243,7 +243,9 @@ def apply_degradation(model: TrackModel, state: DegradationState | None,
 
     # side-level overrides -------------------------------------------------------------
     k_side = basis.k_side.copy()
-    usp = basis.usp.copy()
+    # a wider string dtype: the basis array is as wide as its longest kind ("<U4" on a site
+    # with no medium USP), and numpy would silently cut "medium" to "medi"
+    usp = basis.usp.astype("<U16")
     key_line, key_bearer, key_side = sup.line, sup.bearer, sup.side
     for t in state.trackbed:
         m = (key_line == t.line) & (key_bearer == t.bearer) & (key_side == t.side)
