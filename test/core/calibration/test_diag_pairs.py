@@ -51,6 +51,9 @@ class _Prob:
     def theta_initial(self) -> np.ndarray:
         return np.zeros(1)
 
+    def sigma(self) -> np.ndarray:  # the data σ of the objective (CalibrationProblem.sigma)
+        return self.meas.sigma()
+
     def residuals(self, pred, theta, theta0):  # type: ignore[no-untyped-def]
         return np.r_[(pred - self.y) / 0.01, 0.05 * (theta - theta0)]
 
