@@ -851,6 +851,27 @@ def cli_cases() -> None:
         mentions={"field": "--logger-range", "value": "3", "allowed": "2, 4, 8 or 16"},
     )
     case(
+        "cli_calibrate_gain_sigma",
+        "calibrate --gain-sigma 0.5 (above an uncalibrated logger's 10 %)",
+        [
+            "calibrate",
+            "{corpus}/control_bag_ok/bag",
+            "--site",
+            site,
+            "--gain-sigma",
+            "0.5",
+            "--report",
+            "{out}/cal",
+        ],
+        mentions={"field": "--gain-sigma", "value": "0.5", "allowed": "0 ... 0.1"},
+    )
+    case(
+        "cli_simulate_mesh",
+        "simulate --mesh coarse (not a preset)",
+        [*sim, "--speed", "40", "--mesh", "coarse"],
+        mentions={"field": "--mesh", "value": "coarse", "allowed": "accurate"},
+    )
+    case(
         "cli_chunk_zero",
         "process --chunk-s 0",
         [*PROCESS[:1], "{corpus}/control_bag_ok/bag", *PROCESS[2:], "--chunk-s", "0"],

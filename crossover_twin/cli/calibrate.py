@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from crossover_twin.errors import ConfigError
+from crossover_twin.errors import ConfigError, config_error
 
 NAME = "calibrate"
 HELP = "calibrate trackbed stiffness on a site bag, map failures, diagnose and add effects"
@@ -87,6 +87,7 @@ def parse_add(text: str, layout: object) -> object:
 
 
 def run(args: argparse.Namespace) -> int:
+    import math
     import time
     import warnings
 
@@ -97,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.core.calibration.data import from_passages, lines_by_time, speeds_by_time
     from crossover_twin.core.calibration.diagnosis import run_loop
     from crossover_twin.core.calibration.forward import intercity_train
-    from crossover_twin.core.calibration.problem import CalibrationProblem
+    from crossover_twin.core.calibration.problem import GAIN_SIGMA_MAX, CalibrationProblem
     from crossover_twin.core.processing.pipeline import process_streams
     from crossover_twin.core.track.assembly import build_track
     from crossover_twin.io.degradation import degradation_to_dict, load_degradation
@@ -108,6 +109,11 @@ def run(args: argparse.Namespace) -> int:
     # numpy's warnings about their empty means say nothing the report does not.
     warnings.filterwarnings("ignore", "Mean of empty slice|Degrees of freedom", RuntimeWarning)
     t0 = time.perf_counter()
+    if args.gain_sigma is not None and not (
+        math.isfinite(args.gain_sigma) and 0.0 <= args.gain_sigma <= GAIN_SIGMA_MAX
+    ):
+        # checked before the bag is read and processed (minutes on a long campaign)
+        raise config_error("--gain-sigma", args.gain_sigma, f"0 ... {GAIN_SIGMA_MAX:g} (relative, e.g. 0.01)")
     lay = crop_arg(load_site(args.site), args.bearers)
     init = load_degradation(args.degradation, lay) if args.degradation else None
     bag = read_site_bag(args.bag)
@@ -142,9 +148,11 @@ def run(args: argparse.Namespace) -> int:
         if df is None:
             print("dynamic correction: no Down passage, none applied")
         else:
-            print(f"dynamic correction: {df.speeds.size} dynamic passage(s) at "
-                  f"{', '.join(f'{v:.1f}' for v in df.speeds)} m/s, factors "
-                  f"{float(np.min(df.factor)):.2f}-{float(np.max(df.factor)):.2f} ({df.cpu_s:.1f} s CPU)")
+            print(
+                f"dynamic correction: {df.speeds.size} dynamic passage(s) at "
+                f"{', '.join(f'{v:.1f}' for v in df.speeds)} m/s, factors "
+                f"{float(np.min(df.factor)):.2f}-{float(np.max(df.factor)):.2f} ({df.cpu_s:.1f} s CPU)"
+            )
     adds = [parse_add(a, lay) for a in args.add]
     tty = sys.stdout.isatty()
     loop = run_loop(prob, adds=adds, auto=args.auto, progress=(print if tty else None))  # type: ignore[arg-type]
