@@ -214,16 +214,16 @@ def _local_params(
     return np.asarray(out, dtype=np.int64)
 
 
-def _gn_local(
-    prob: CalibrationProblem, ev: Evaluation, theta: FloatArray, idx: NDArray[np.int64], damp: float = 0.1
-) -> FloatArray:
-    """One damped Gauss–Newton step of the penalised problem (data + smoothness + prior) on the
-    parameters ``idx`` (others fixed), within the stiffness bounds."""
+def _penalised_system(
+    prob: CalibrationProblem, ev: Evaluation, theta: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """(residuals, Jacobian in θ) of the penalised problem at ``ev``/``theta``: the data rows
+    over the data σ (:meth:`CalibrationProblem.sigma`: the MODEL_REL floor and the gain prior),
+    the smoothness pairs and the weak prior, as :meth:`CalibrationProblem.residuals` orders them."""
     assert ev.jac is not None
     v = prob.meas.valid
     sig = prob.sigma()
-    th0 = prob.theta_initial()
-    r = prob.residuals(ev.pred, theta, th0)
+    r = prob.residuals(ev.pred, theta, prob.theta_initial())
     npair = prob.pairs.shape[0]
     nparam = len(prob.keys)
     Js = np.zeros((npair, nparam))
@@ -231,6 +231,15 @@ def _gn_local(
         Js[np.arange(npair), prob.pairs[:, 0]] = LAM_SMOOTH
         Js[np.arange(npair), prob.pairs[:, 1]] = -LAM_SMOOTH
     Jfull = np.vstack([ev.jac[v] / sig[v][:, None], Js, LAM_PRIOR * np.eye(nparam)])
+    return r, Jfull
+
+
+def _gn_local(
+    prob: CalibrationProblem, ev: Evaluation, theta: FloatArray, idx: NDArray[np.int64], damp: float = 0.1
+) -> FloatArray:
+    """One damped Gauss–Newton step of the penalised problem (data + smoothness + prior) on the
+    parameters ``idx`` (others fixed), within the stiffness bounds."""
+    r, Jfull = _penalised_system(prob, ev, theta)
     J = Jfull[:, idx]
     A = J.T @ J + damp * np.eye(idx.size)
     step = -np.linalg.solve(A, J.T @ r)
@@ -256,24 +265,13 @@ def _gn_local_extra(
     ``scale``/4 through ``eval_p(p)``, which evaluates the model at θ with those values).
     ``scale`` is a parameter's natural step (gap 1 mm, load increment 0.1): it sets the damping
     and clips a step to ±scale; values stay within ``lo``..``hi``."""
-    assert ev.jac is not None
-    v = prob.meas.valid
-    sig = prob.sigma()  # the MODEL_REL floor and the gain prior, as _gn_local
-    th0 = prob.theta_initial()
-    r = prob.residuals(ev.pred, theta, th0)
-    npair = prob.pairs.shape[0]
-    nparam = len(prob.keys)
-    Js = np.zeros((npair, nparam))
-    if npair:
-        Js[np.arange(npair), prob.pairs[:, 0]] = LAM_SMOOTH
-        Js[np.arange(npair), prob.pairs[:, 1]] = -LAM_SMOOTH
-    Jfull = np.vstack([ev.jac[v] / sig[v][:, None], Js, LAM_PRIOR * np.eye(nparam)])
+    r, Jfull = _penalised_system(prob, ev, theta)
     cols = [Jfull[:, idx]]
     for k in range(p.size):
         q = p.copy()
         h = 0.25 * scale[k] if p[k] + 0.25 * scale[k] <= hi[k] else -0.25 * scale[k]
         q[k] += h
-        cols.append(((prob.residuals(eval_p(q).pred, theta, th0) - r) / h)[:, None])
+        cols.append(((prob.residuals(eval_p(q).pred, theta, prob.theta_initial()) - r) / h)[:, None])
     J = np.hstack(cols)
     sc = np.r_[np.ones(idx.size), scale]
     Jn = J * sc

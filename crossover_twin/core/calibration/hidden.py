@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -184,6 +185,20 @@ class CaseCampaign:
     speeds: list[float] | None
     """Each processed passage's speed from its event [m/s], or None (array estimate)."""
 
+    def problem(self, case: HiddenCase, **from_passages_kw: Any) -> CalibrationProblem:
+        """The calibrator's problem: the measurements (:func:`from_passages`, with extra keyword
+        arguments such as ``matched=``) and its own model of the crop (never the truth)."""
+        meas = from_passages(
+            self.found,
+            self.sensors,
+            self.train.name,
+            lines=self.lines,
+            cross_line=len(set(case.lines)) == 1,
+            speeds=self.speeds,
+            **from_passages_kw,
+        )
+        return CalibrationProblem(build_track(self.layout), meas, {self.train.name: self.train})
+
 
 def case_campaign(
     case: HiddenCase, site: SiteLayout, n_passages: int | None = None, seed: int | None = None
@@ -220,16 +235,7 @@ def case_campaign(
 def case_problem(case: HiddenCase, site: SiteLayout) -> CalibrationProblem:
     """The calibrator's problem of a case: :func:`case_campaign`, and the calibrator's model of
     the crop (never the truth)."""
-    cc = case_campaign(case, site)
-    meas = from_passages(
-        cc.found,
-        cc.sensors,
-        cc.train.name,
-        lines=cc.lines,
-        cross_line=len(set(case.lines)) == 1,
-        speeds=cc.speeds,
-    )
-    return CalibrationProblem(build_track(cc.layout), meas, {cc.train.name: cc.train})
+    return case_campaign(case, site).problem(case)
 
 
 def run_case(case: HiddenCase, site: SiteLayout) -> CaseResult:

@@ -28,7 +28,6 @@ from numpy.typing import NDArray
 from crossover_twin.core.calibration.data import (
     Measurements,
     event_of,
-    from_passages,
     model_matched,
 )
 from crossover_twin.core.calibration.diagnosis import penalty
@@ -46,7 +45,6 @@ from crossover_twin.core.processing.matched import matched_readings
 from crossover_twin.core.scenario import (
     Campaign,
 )
-from crossover_twin.core.track.assembly import build_track
 
 FloatArray = NDArray[np.float64]
 
@@ -66,17 +64,8 @@ def case_problem_matched(
         [v for _, v, _ in cc.campaign.passages],
         cc.train.offsets,
     )
-    meas = from_passages(
-        cc.found,
-        cc.sensors,
-        cc.train.name,
-        lines=cc.lines,
-        cross_line=len(set(case.lines)) == 1,
-        speeds=cc.speeds,
-        matched=mr,
-        events=event_of(cc.found, cc.event_times),
-    )
-    return CalibrationProblem(build_track(cc.layout), meas, {cc.train.name: cc.train}), cc.campaign
+    prob = cc.problem(case, matched=mr, events=event_of(cc.found, cc.event_times))
+    return prob, cc.campaign
 
 
 def model_matched_all(prob: CalibrationProblem, ev: Evaluation, mask: NDArray[np.bool_]) -> FloatArray:

@@ -34,7 +34,7 @@ import scipy.sparse.linalg as spla
 from numba import njit
 from numpy.typing import NDArray
 
-from crossover_twin.core.track.beam import clamped_compliance_nb
+from crossover_twin.core.track.beam import clamped_compliance_nb, shape_w_nb
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -614,73 +614,6 @@ def csr_matvec_add(indptr: IntArray, indices: IntArray, data: FloatArray, x: Flo
 
 
 @njit(cache=True)
-def rail_interp(x: float, xn: FloatArray, wdof: IntArray, tdof: IntArray, L: FloatArray,
-                phi: FloatArray, dofs: IntArray, N: FloatArray) -> bool:
-    """Consistent Timoshenko interpolation (as ``track.model.rail_interp_nb``); False when x is
-    off the rail (the wheel is then on the rigid run-in / run-out)."""
-    n = xn.shape[0]
-    if x < xn[0] or x > xn[n - 1]:
-        return False
-    lo = 0
-    hi = n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if xn[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    e = lo
-    xi = (x - xn[e]) / L[e]
-    ph = phi[e]
-    Le = L[e]
-    d = 1.0 / (1.0 + ph)
-    x2 = xi * xi
-    x3 = x2 * xi
-    N[0] = d * (2.0 * x3 - 3.0 * x2 - ph * xi + 1.0 + ph)
-    N[1] = d * Le * (x3 - (2.0 + 0.5 * ph) * x2 + (1.0 + 0.5 * ph) * xi)
-    N[2] = d * (-2.0 * x3 + 3.0 * x2 + ph * xi)
-    N[3] = d * Le * (x3 - (1.0 - 0.5 * ph) * x2 - 0.5 * ph * xi)
-    dofs[0] = wdof[e]
-    dofs[1] = tdof[e]
-    dofs[2] = wdof[e + 1]
-    dofs[3] = tdof[e + 1]
-    return True
-
-
-@njit(cache=True, inline="always")
-def rail_interp_at(x: float, xn: FloatArray, wdof: IntArray, tdof: IntArray, L: FloatArray,
-                   phi: FloatArray, p0: int, p1: int, e0: int, dofs: IntArray, N: FloatArray) -> bool:
-    """:func:`rail_interp` on the rail whose nodes are ``p0:p1`` and elements start at ``e0``
-    of the concatenated arrays (no array views: each view costs an NRT incref/decref)."""
-    if x < xn[p0] or x > xn[p1 - 1]:
-        return False
-    lo = p0
-    hi = p1 - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if xn[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    e = e0 + lo - p0
-    Le = L[e]
-    xi = (x - xn[lo]) / Le
-    ph = phi[e]
-    d = 1.0 / (1.0 + ph)
-    x2 = xi * xi
-    x3 = x2 * xi
-    N[0] = d * (2.0 * x3 - 3.0 * x2 - ph * xi + 1.0 + ph)
-    N[1] = d * Le * (x3 - (2.0 + 0.5 * ph) * x2 + (1.0 + 0.5 * ph) * xi)
-    N[2] = d * (-2.0 * x3 + 3.0 * x2 + ph * xi)
-    N[3] = d * Le * (x3 - (1.0 - 0.5 * ph) * x2 - 0.5 * ph * xi)
-    dofs[0] = wdof[lo]
-    dofs[1] = tdof[lo]
-    dofs[2] = wdof[lo + 1]
-    dofs[3] = tdof[lo + 1]
-    return True
-
-
-@njit(cache=True)
 def _colval(gcol_lo: IntArray, gcol_ptr: IntArray, gcol_val: FloatArray, i0: int, n: int,
             dof_slot: IntArray, slots: FloatArray, j: int, i: int) -> float:
     """(K_eff⁻¹)_{ij} for local DOFs i, j (column j must be available)."""
@@ -916,7 +849,7 @@ def run_window(
             e0 = rail_ept[rl]
             # the wheel's rail node: from last step's by a forward walk (the wheels only move
             # forward; session 5), a binary search at the window start — the same node as
-            # rail_interp_at's search (largest node ≤ x, at most the last element's start)
+            # the element search (largest node ≤ x, at most the last element's start)
             on = xw >= rail_x[p0] and xw <= rail_x[p1 - 1]
             lo = wheel_node[w]
             if on:
@@ -937,13 +870,7 @@ def run_window(
                 Le = rail_L[ee]
                 xi = (xw - rail_x[lo]) / Le
                 ph = rail_phi[ee]
-                dd = 1.0 / (1.0 + ph)
-                x2 = xi * xi
-                x3 = x2 * xi
-                Nw[0] = dd * (2.0 * x3 - 3.0 * x2 - ph * xi + 1.0 + ph)
-                Nw[1] = dd * Le * (x3 - (2.0 + 0.5 * ph) * x2 + (1.0 + 0.5 * ph) * xi)
-                Nw[2] = dd * (-2.0 * x3 + 3.0 * x2 + ph * xi)
-                Nw[3] = dd * Le * (x3 - (1.0 - 0.5 * ph) * x2 - 0.5 * ph * xi)
+                shape_w_nb(xi, Le, ph, Nw)
                 dofs[0] = rail_w[lo]
                 dofs[1] = rail_t[lo]
                 dofs[2] = rail_w[lo + 1]
