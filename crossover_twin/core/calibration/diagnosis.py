@@ -499,6 +499,36 @@ PAIR_LOG: list[tuple[str, str, float, list[float]]] = []  # (a, b, J, free gaps)
 PAIR_SPAN = 4  # bearers: two candidate places this close may interact (tried as a pair)
 
 
+def _descend(
+    prob: CalibrationProblem,
+    ev_at: Callable[..., Evaluation],
+    th: FloatArray,
+    p: FloatArray,
+    idx: NDArray[np.int64],
+    scale: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    steps: int,
+) -> tuple[float, FloatArray, FloatArray, Evaluation]:
+    """Up to ``steps`` damped Gauss–Newton steps (:func:`_gn_local_extra`) on the stiffnesses
+    ``idx`` and the effect parameters ``p``, each kept only while the penalised misfit falls.
+    ``ev_at(θ, p, jac=False)`` evaluates the model. Returns (J, θ, p, evaluation) at the last
+    accepted point."""
+    ev = ev_at(th, p, True)
+    j_cur = objective(prob, ev, th)[0]
+    for k in range(steps):
+        at_th: Callable[[FloatArray], Evaluation] = partial(ev_at, th)
+        th_new, p_new = _gn_local_extra(prob, ev, th, idx, p, at_th, scale, lo, hi)
+        ev_new = ev_at(th_new, p_new)
+        j_new = objective(prob, ev_new, th_new)[0]
+        if not j_new < j_cur:
+            break
+        if k < steps - 1:  # sensitivities only where another step follows (same point: cached)
+            ev_new = ev_at(th_new, p_new, True)
+        th, p, ev, j_cur = th_new, p_new, ev_new, j_new
+    return j_cur, th, p, ev
+
+
 def _joint_refit(
     prob: CalibrationProblem,
     applied: Applied,
@@ -546,19 +576,7 @@ def _joint_refit(
         },
     )
     try:
-        th = start.copy()
-        ev = ev_at(th, p, True)
-        j_cur = objective(prob, ev, th)[0]
-        for k in range(steps):
-            at_th: Callable[[FloatArray], Evaluation] = partial(ev_at, th)
-            th_new, p_new = _gn_local_extra(prob, ev, th, idx, p, at_th, scale, lo, hi)
-            ev_new = ev_at(th_new, p_new)
-            j_new = objective(prob, ev_new, th_new)[0]
-            if not j_new < j_cur:
-                break
-            if k < steps - 1:  # sensitivities only where another step follows (same point: cached)
-                ev_new = ev_at(th_new, p_new, True)
-            th, p, ev, j_cur = th_new, p_new, ev_new, j_new
+        j_cur, th, p, ev = _descend(prob, ev_at, start.copy(), p, idx, scale, lo, hi, steps)
     finally:
         prob.state = saved
     return j_cur, th, ev, [float(x) for x in p[nf:]], [float(x) for x in p[:nf]]
@@ -787,21 +805,10 @@ def diagnose(
         saved = prob.state
         prob.state = _without_voids(saved, freed)
         try:
-            ev = ev_at(th, gaps, True)
-            j_cur = objective(prob, ev, th)[0]
-            for k in range(gn_steps):
-                m = gaps.size
-                at_th: Callable[[FloatArray], Evaluation] = partial(ev_at, th)
-                th_new, g_new = _gn_local_extra(
-                    prob, ev, th, idx, gaps, at_th, np.full(m, GAP_SCALE), np.zeros(m), np.full(m, GAP_MAX)
-                )
-                ev_new = ev_at(th_new, g_new)
-                j_new = objective(prob, ev_new, th_new)[0]
-                if not j_new < j_cur:
-                    break
-                if k < gn_steps - 1:  # sensitivities only where another step follows (same point: cached)
-                    ev_new = ev_at(th_new, g_new, True)
-                th, gaps, ev, j_cur = th_new, g_new, ev_new, j_new
+            m = gaps.size
+            j_cur, th, gaps, ev = _descend(
+                prob, ev_at, th, gaps, idx, np.full(m, GAP_SCALE), np.zeros(m), np.full(m, GAP_MAX), gn_steps
+            )
         finally:
             prob.state = saved
         last_gaps[:] = [float(g) for g in gaps]
