@@ -40,18 +40,21 @@ def plain() -> tuple[object, np.ndarray]:
     return m, np.asarray(y)
 
 
-def _meas(y: np.ndarray, n_pass: int = 1, spread_rel: float = 0.0, seed: int = 0) -> Measurements:
-    rng = np.random.default_rng(seed)
-    peak = y[:, None] * (1.0 + spread_rel * rng.standard_normal((y.size, n_pass)))
-    nan = np.full(peak.shape, np.nan)
+def _meas_of(peak: np.ndarray) -> Measurements:
+    """Measurements of the PLACES sensors with these peaks (n_sensor, n_passage), no flags."""
     return Measurements(
         tuple(SensorRecord(f"s{i}", *p) for i, p in enumerate(PLACES)),
-        tuple(PassageInfo(j, 40.0, TRAIN.name) for j in range(n_pass)),
+        tuple(PassageInfo(j, 40.0, TRAIN.name) for j in range(peak.shape[1])),
         peak,
-        nan,
+        np.full(peak.shape, np.nan),
         np.zeros(peak.shape),
         tuple(() for _ in PLACES),
     )
+
+
+def _meas(y: np.ndarray, n_pass: int = 1, spread_rel: float = 0.0, seed: int = 0) -> Measurements:
+    rng = np.random.default_rng(seed)
+    return _meas_of(y[:, None] * (1.0 + spread_rel * rng.standard_normal((y.size, n_pass))))
 
 
 def test_default_prior_is_the_loggers_stated_residual() -> None:
@@ -136,16 +139,7 @@ def test_discrepancy_is_chi2_against_the_pooled_passage_noise(plain) -> None:
     rng = np.random.default_rng(3)
     n_pass, noise = 4, 2e-5  # m, absolute noise of one passage's peak
     load = np.array([0.97, 1.0, 1.02, 1.04])  # per-passage common scale: no noise of the pattern
-    peak = y[:, None] * load[None, :] + noise * rng.standard_normal((y.size, n_pass))
-    nan = np.full(peak.shape, np.nan)
-    meas = Measurements(
-        tuple(SensorRecord(f"s{i}", *p) for i, p in enumerate(PLACES)),
-        tuple(PassageInfo(j, 40.0, TRAIN.name) for j in range(n_pass)),
-        peak,
-        nan,
-        np.zeros(peak.shape),
-        tuple(() for _ in PLACES),
-    )
+    meas = _meas_of(y[:, None] * load[None, :] + noise * rng.standard_normal((y.size, n_pass)))
     s, dof = pooled_passage_noise(meas)
     assert dof == y.size * (n_pass - 1)
     assert abs(s / noise - 1.0) < 0.25, s  # 66 degrees of freedom: ±~9 % (1σ); the load removed
