@@ -266,12 +266,13 @@ def _gn_local_extra(
     ``scale`` is a parameter's natural step (gap 1 mm, load increment 0.1): it sets the damping
     and clips a step to ±scale; values stay within ``lo``..``hi``."""
     r, Jfull = _penalised_system(prob, ev, theta)
+    th0 = prob.theta_initial()
     cols = [Jfull[:, idx]]
     for k in range(p.size):
         q = p.copy()
         h = 0.25 * scale[k] if p[k] + 0.25 * scale[k] <= hi[k] else -0.25 * scale[k]
         q[k] += h
-        cols.append(((prob.residuals(eval_p(q).pred, theta, prob.theta_initial()) - r) / h)[:, None])
+        cols.append(((prob.residuals(eval_p(q).pred, theta, th0) - r) / h)[:, None])
     J = np.hstack(cols)
     sc = np.r_[np.ones(idx.size), scale]
     Jn = J * sc
