@@ -4,6 +4,7 @@ bearer cess/6ft, the error per step, the failure map). Written atomically."""
 from __future__ import annotations
 
 import io
+import math
 import textwrap
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,49 @@ def _png(fig: Any, path: Path) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
     atomic_write_bytes(path, buf.getvalue())
+
+
+def _num(x: float, scale: float = 1.0, nd: int = 4) -> float | None:
+    """A finite float rounded for the report, or None (JSON has no NaN)."""
+    x = float(x)
+    return round(x * scale, nd) if math.isfinite(x) else None
+
+
+def comparison(loop: Any, prob: Any) -> list[dict[str, Any]]:
+    """Per sensor, the final calibrated model against the measurement: the measured mean and the
+    track model [mm], the fitted logger gain [%] (the nuisance parameter of the sensor's scale,
+    prior ``prob.gain_sigma``) and the model with it (what the reported error compares), the error
+    [%], the uncertainty of the mean [mm] and z of the failure map, whether the side's stiffness
+    sits at a bound, the usable passages and the quality flags."""
+    m = loop.meas
+    pred = np.asarray(loop.evaluation.pred)
+    gains = prob.gains(pred)
+    with_g = prob.model_values(pred)
+    n_use = m.n_usable
+    out = []
+    for i, r in enumerate(loop.failure.rows):
+        err = (with_g[i] - r.measured) / r.measured if r.measured else math.nan
+        out.append(
+            {
+                "sensor": r.sensor_id,
+                "line": r.line,
+                "bearer": int(r.bearer),
+                "side": r.side,
+                "measured_mm": _num(r.measured, 1e3),
+                "model_mm": _num(r.model, 1e3),
+                "gain_pct": _num(gains[i], 100.0, 3),
+                "model_with_gain_mm": _num(with_g[i], 1e3),
+                "error_pct": _num(err, 100.0, 2),
+                "sigma_mm": _num(r.sigma, 1e3),
+                "z": _num(r.z, 1.0, 2),
+                "fails": bool(r.fails),
+                "at_bound": "lower" if r.at_lower else ("upper" if r.at_upper else None),
+                "n_passages": int(n_use[i]),
+                "flags": list(r.flags),
+                "valid": bool(r.valid),
+            }
+        )
+    return out
 
 
 def write_report(
@@ -33,6 +77,7 @@ def write_report(
         "steps": steps,
         "diagnosis": [c.as_dict() for c in loop.diagnosis[:12]],
         "final": {"mean_abs_error_pct": steps[-1]["mean_abs_error_pct"], "degradation": degradation},
+        "sensors": comparison(loop, prob),
         **extra,
     }
     atomic_write_json(out / "report.json", report)
@@ -117,5 +162,4 @@ def write_report(
     ]
     lines += [f"{i + 1}. ({c.score:.1f}) {c.evidence}" for i, c in enumerate(loop.diagnosis[:10])]
     atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
-    _ = np
     return report

@@ -73,6 +73,15 @@ def test_campaign_then_calibrate_auto_writes_the_report(bag: Path, tmp_path: Pat
     assert doc["steps"][0]["n_full_solves"] >= 1
     assert (rep / "report.md").is_file()
     assert len(list(rep.glob("*.png"))) >= 3
+    # the per-sensor comparison: the final error is the mean of its valid sensors' |error|, and
+    # each error is the model with its fitted logger gain against the measured mean
+    rows = [r for r in doc["sensors"] if r["valid"]]
+    assert rows and all(r["line"] in ("down", "up") and r["side"] in ("cess", "6ft") for r in rows)
+    mean_abs = sum(abs(r["error_pct"]) for r in rows) / len(rows)
+    assert mean_abs == pytest.approx(doc["final"]["mean_abs_error_pct"], abs=0.01)
+    for r in rows:
+        assert r["model_with_gain_mm"] == pytest.approx(r["model_mm"] * (1 + r["gain_pct"] / 100), abs=2e-4)
+        assert abs(r["gain_pct"]) < 5.0  # a 1 % prior: a few per cent at most
     # the hidden void is the top diagnosis
     top = doc["diagnosis"][0]
     assert (top["effect"], top["line"], top["bearers"], top["side"]) == ("void", "down", [47], "6ft")
