@@ -1,9 +1,10 @@
 """Failure map: where the calibrated model still fails, per bearer and side, and how sure we are.
 
 Per sensor: residual (model − measured, m and %), its uncertainty (spread over passages / √n
-with a floor), z = residual / uncertainty, whether the stiffness parameter of that side sits at
-a bound, the cess/6ft asymmetry measured against modelled, the passage spread, the heavy/light
-axle ratio measured against modelled (load non-proportionality), and the quality flags.
+with the model-form floor and the loggers' gain prior: ``CalibrationProblem.sigma``),
+z = residual / uncertainty, whether the stiffness parameter of that side sits at a bound, the
+cess/6ft asymmetry measured against modelled, the passage spread, the heavy/light axle ratio
+measured against modelled (load non-proportionality), and the quality flags.
 """
 
 from __future__ import annotations
@@ -110,7 +111,9 @@ def failure_map(
     meas: Measurements | None = None,
 ) -> FailureMap:
     m = meas or prob.meas
-    y, sig = m.mean(), m.sigma()
+    # the uncertainty of the comparison: the spread over passages/√n with the problem's model-form
+    # floor, and the loggers' gain prior in quadrature (CalibrationProblem.sigma, the objective's σ)
+    y, sig = m.mean(), prob.sigma(m)
     valid = m.valid
     with np.errstate(all="ignore"):
         spread = m.spread() / y

@@ -150,3 +150,21 @@ def test_discrepancy_is_chi2_against_the_pooled_passage_noise(plain) -> None:
     prob.gain_sigma = 0.01  # with gains the model moves towards the data
     assert prob.discrepancy(pred)[0] < chi
     assert np.isnan(CalibrationProblem(m, _meas(y), {TRAIN.name: TRAIN}).discrepancy(y)[0])
+
+
+def test_failure_map_uncertainty_carries_the_gain_prior(plain) -> None:
+    """The failure map judges a residual against the objective's σ (spread/√n, model floor and
+    the gain prior in quadrature): at zero spread and a 5 % prior, σ = √(0.03² + 0.05²)·ȳ,
+    not the 3 % floor alone, so a 12 % misfit is z ≈ 2 (inside), not 4 (failing)."""
+    from crossover_twin.core.calibration.failure import failure_map
+
+    m, y = plain
+    meas = _meas(y, n_pass=3, spread_rel=0.0)
+    prob = CalibrationProblem(m, meas, {TRAIN.name: TRAIN}, gain_sigma=0.05)
+    ev = prob.evaluate(prob.theta_initial(), max_lowrank=0)
+    fmap = failure_map(prob, ev)
+    ybar = meas.mean()
+    for i, r in enumerate(fmap.rows):
+        expect = np.sqrt((MODEL_REL * ybar[i]) ** 2 + (0.05 * ybar[i]) ** 2 + ABS_FLOOR**2)
+        assert r.sigma == pytest.approx(expect, rel=1e-9)
+        assert r.z == pytest.approx((ev.pred[i] - ybar[i]) / expect, rel=1e-9)
