@@ -21,7 +21,7 @@ from crossover_twin.core.processing.deflection import WindowResult, analyse_wind
 from crossover_twin.core.processing.params import DEFAULT_PARAMS, ProcessingParams
 from crossover_twin.core.processing.speed import SpeedEstimate, estimate_speed
 from crossover_twin.core.sensors.layout import SensorLayout
-from crossover_twin.core.sensors.mems import IDEAL, MemsLogger, MemsParams
+from crossover_twin.core.sensors.mems import G0, IDEAL, MemsLogger, MemsParams
 
 
 @dataclass(frozen=True)
@@ -237,6 +237,7 @@ def model_to_measured(
     fs_hz: float = 400.0,
     params: ProcessingParams = DEFAULT_PARAMS,
     sensor_id: str = "model",
+    logger: bool = True,
 ) -> WindowResult:
     """Pass a model bearer displacement through the measurement chain (like with like).
 
@@ -247,6 +248,12 @@ def model_to_measured(
     through the same detector, window, band-pass, double integration, datum and peak as the
     measurements. Returns the processed :class:`WindowResult` (``peak_m`` is what a site
     measurement of this motion would report).
+
+    ``logger=False`` leaves the logger out: the displacement is sampled at the ``fs_hz`` grid
+    and its acceleration taken by the fourth-order central difference (:func:`exact_acceleration`),
+    so the chain sees the motion itself, without the emulated anti-alias filter and its sampling
+    (the reference of the like-with-like tests, decision S6-FLOOR: the emulated logger's 2nd-order
+    anti-alias filter lets acceleration content above ``fs_hz``/2 fold into the 2-40 Hz band).
     """
     w = np.asarray(w_down_m, dtype=np.float64).ravel()
     p = params
@@ -254,6 +261,13 @@ def model_to_measured(
     n_post = int(np.ceil((p.hold_s + p.post_s + 1.0) / dt_s))
     wp = np.concatenate((np.full(n_pre, w[0]), w, np.full(n_post, w[-1])))
     start = t0_s - n_pre * dt_s
+    if not logger:
+        tg = start + np.arange(int(np.floor((wp.size - 1) * dt_s * fs_hz)) + 1) / fs_hz
+        ws = np.interp(tg, start + dt_s * np.arange(wp.size), wp)
+        acc = G0 - exact_acceleration(ws, 1.0 / fs_hz)
+        ch0 = SensorChannel(sensor_id, fs_hz, None, p)
+        wins0 = ch0.feed(tg, acc) + ch0.flush()
+        return _one_window(wins0, tg, acc, t0_s, w.size, dt_s, fs_hz, p, sensor_id)
     mp = ideal_mems()
     lg = MemsLogger(
         MemsParams(range_g=mp.range_g, odr_hz=fs_hz, noise_density_g=0.0, dropouts_per_hour=0.0),
@@ -263,14 +277,43 @@ def model_to_measured(
     s = lg.record(start, dt_s, wp, quantise=False)
     ch = SensorChannel(sensor_id, fs_hz, None, p)
     wins = ch.feed(s.stamp_s, s.value) + ch.flush()
+    return _one_window(wins, s.stamp_s, s.value, t0_s, w.size, dt_s, fs_hz, p, sensor_id)
+
+
+def _one_window(
+    wins: list[WindowResult],
+    t: NDArray[np.float64],
+    a: NDArray[np.float64],
+    t0_s: float,
+    n: int,
+    dt_s: float,
+    fs_hz: float,
+    p: ProcessingParams,
+    sensor_id: str,
+) -> WindowResult:
+    """The passage window of a model record (stamps ``t`` [s], upward acceleration ``a``
+    [m/s²]) from the detector's ``wins``; one window over the record when the motion was not
+    detected or split in several bursts."""
     wins = [x for x in wins if "truncated_window" not in x.flags] or wins
     if len(wins) == 1:
         return wins[0]
-    # Not detected (too small a motion) or split in several bursts: one window over the record.
     on = wins[0].onset_s if wins else t0_s
-    end = wins[-1].end_s if wins else t0_s + (w.size - 1) * dt_s
+    end = wins[-1].end_s if wins else t0_s + (n - 1) * dt_s
     flags = ("not_detected",) if not wins else ()
-    return analyse_window(sensor_id, s.stamp_s, s.value, on, end, fs_hz, None, p, flags)
+    return analyse_window(sensor_id, t, a, on, end, fs_hz, None, p, flags)
+
+
+def exact_acceleration(w: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+    """d²w/dt² of a record sampled at step ``dt`` [s] by the fourth-order central difference
+    (-w[k-2] + 16 w[k-1] - 30 w[k] + 16 w[k+1] - w[k+2]) / (12 dt²): relative gain error
+    θ⁴/90 (θ = 2π f dt), i.e. 1e-4 at 20 Hz and 0.2 % at 40 Hz for 400 Hz samples (the
+    three-point difference: 0.8 % and 3.3 %); the two samples at each end are 0 (the record
+    starts and ends at rest)."""
+    w = np.asarray(w, dtype=np.float64)
+    a = np.zeros_like(w)
+    if w.size >= 5:
+        a[2:-2] = (-w[:-4] + 16.0 * w[1:-3] - 30.0 * w[2:-2] + 16.0 * w[3:-1] - w[4:]) / (12.0 * dt * dt)
+    return a
 
 
 def model_to_measured_many(
