@@ -460,3 +460,156 @@ def broken_joint_matched_case() -> list[Check]:
             "measured at 10 passages: see docs/decisions.md (S5-JOINT)",
         )
     ]
+
+
+_FLOOR_CACHE: dict[str, dict[str, float]] = {}
+
+
+def floor_decomposition(case_name: str = "control") -> dict[str, float]:
+    """The cropped site's error floor, stage by stage (decision S6-FLOOR), in % (mean absolute
+    error after the baseline calibration, gains counted, over the Down sensors valid with the
+    case's loggers). Diagnosis-only campaigns: the case's own truth, crop, sensors, seed and
+    passages, with the loggers' device errors (bias, scale, tilt, clock, dropouts) switched off
+    (``ideal``) and also the noise (``ideal_nonoise``); never used by the hidden cases. Stages:
+    ``case`` the case's loggers; ``ideal``; ``ideal_nonoise`` (same sensor set) and
+    ``ideal_nonoise_all`` (every sensor the noise-free detector keeps: S3-4's 1.8 % oddity);
+    ``exact_site_chain`` the site chain on the truth's motion itself (no logger:
+    ``model_to_measured(logger=False)``, the passages' speeds and loads); ``model_chain`` the
+    calibrator's own chain on the truth's motion; ``chain_bias_pct`` / ``chain_sd_pct`` mean and
+    sd of calibrator chain / site chain - 1 on that same motion, per record."""
+    if case_name in _FLOOR_CACHE:
+        return _FLOOR_CACHE[case_name]
+    from dataclasses import replace
+
+    import numpy as np
+
+    from crossover_twin.core.calibration.data import from_passages, lines_by_time, speeds_by_time
+    from crossover_twin.core.calibration.forward import QuasiStaticSurrogate, processed_peaks_multi
+    from crossover_twin.core.calibration.hidden import case_problem
+    from crossover_twin.core.calibration.problem import CalibrationProblem, bounded_lsq
+    from crossover_twin.core.processing.pipeline import model_to_measured, process_streams
+    from crossover_twin.core.scenario import CampaignSpec, default_sensor_places, run_campaign, sensors_for
+    from crossover_twin.core.sensors.mems import MemsParams
+    from crossover_twin.core.track.assembly import build_track
+
+    c = CASES[case_name]
+    site = _site()
+    small = crop_for(site, c.bearers)
+    prob0 = case_problem(c, site)
+    keep = prob0.meas.valid & np.array([s.line == "down" for s in prob0.meas.sensors])
+    keep_ids = {s.sensor_id for s, k in zip(prob0.meas.sensors, keep, strict=True) if k}
+
+    def floor(meas, restrict: bool = True) -> float:  # type: ignore[no-untyped-def]
+        if restrict:
+            drop = tuple(s.sensor_id for s in meas.sensors if s.sensor_id not in keep_ids)
+            meas = replace(meas, excluded=drop)
+        prob = CalibrationProblem(build_track(small), meas, prob0.trains)
+        return float(prob.errors(bounded_lsq(prob).evaluation.pred)[0])
+
+    out = {"case": floor(prob0.meas)}
+    truth = build_track(small, elements_per_span=4).with_degradation(c.truth)
+    sl = sensors_for(truth, default_sensor_places(truth, down=(c.bearers[0] + 2, c.bearers[1] - 2)))
+    train = next(iter(prob0.trains.values()))
+    ideal = replace(
+        MemsParams(range_g=4.0),
+        bias_sigma_g=0.0,
+        scale_sigma=0.0,
+        tilt_sigma_rad=0.0,
+        clock_offset_sigma_s=0.0,
+        clock_drift_sigma_ppm=0.0,
+        dropouts_per_hour=0.0,
+    )
+    camp = None
+    for name, mp in (("ideal", ideal), ("ideal_nonoise", replace(ideal, noise_density_g=0.0))):
+        spec = CampaignSpec(n_passages=c.n_passages, seed=c.seed, faults=c.faults, lines=c.lines, mems=mp)
+        camp = run_campaign(truth, sl, train, spec)
+        found = process_streams(sl, camp.streams)
+        t_ev = [t for t, _, _ in camp.passages]
+        meas = from_passages(
+            found,
+            sl,
+            train.name,
+            lines=lines_by_time(found, t_ev, camp.lines),
+            speeds=speeds_by_time(found, t_ev, [v for _, v, _ in camp.passages]),
+        )
+        out[name] = floor(meas)
+        if name == "ideal_nonoise":
+            out["ideal_nonoise_all"] = floor(meas, restrict=False)
+            out["n_valid_nonoise_all"] = float(meas.valid.sum())
+            base = meas
+    assert camp is not None
+    out["n_valid"] = float(len(keep_ids))
+    # the truth's own motion, per passage (speed, load), through the site chain and the model chain
+    si = truth.seat_info
+    rows = np.array([si.index(s.line, s.bearer, s.side) for s in sl], dtype=np.int64)
+    sur = QuasiStaticSurrogate(truth, rows, dx=0.05)
+    ids = [s.sensor_id for s in sl]
+    sel = [i for i, s in enumerate(ids) if s in keep_ids]
+    exact = np.full(base.peak.shape, np.nan)
+    chain = np.full(base.peak.shape, np.nan)
+    for j, pinfo in enumerate(base.passages):
+        _, v, lf = camp.passages[pinfo.passage_id]
+        sw = sur.sweep(train.scaled(lf), line=camp.lines[pinfo.passage_id])
+        chain[:, j] = processed_peaks_multi(sw, [v])[:, 0]
+        for i in sel:
+            exact[i, j] = model_to_measured(0.0, sw.dx / v, sw.w[i], logger=False).peak_m
+    out["exact_site_chain"] = floor(replace(base, peak=exact))
+    out["model_chain"] = floor(replace(base, peak=np.where(np.isfinite(exact), chain, np.nan)))
+    r = (chain[sel] / exact[sel] - 1.0) * 100.0
+    out["chain_bias_pct"] = float(np.mean(r))
+    out["chain_sd_pct"] = float(np.std(r))
+    _FLOOR_CACHE[case_name] = out
+    return out
+
+
+@case(AREA, "error floor of the cropped control: the comparison against the loggers (S6-FLOOR)", slow=True)
+def floor_decomposition_case() -> list[Check]:
+    f = floor_decomposition("control")
+    src = (
+        "control crop Down 40-54, 4 passages, seed 3; diagnosis campaigns with ideal loggers; "
+        "the truth's own motion (no logger) through the site chain and the calibrator's chain"
+    )
+    stages = (
+        f"case loggers {f['case']:.3f} %, ideal loggers {f['ideal']:.3f} %, ideal without noise "
+        f"{f['ideal_nonoise']:.3f} %, site chain on the exact motion {f['exact_site_chain']:.3f} %, "
+        f"calibrator chain on it {f['model_chain']:.3f} % ({int(f['n_valid'])} Down sensors)"
+    )
+    return [
+        Check(
+            AREA,
+            "floor of the comparison: the truth's exact motion through the site chain, calibrated",
+            src,
+            0.0,
+            round(f["exact_site_chain"], 3),
+            "%",
+            "< 0.15 % (the comparison and the mesh add nothing)",
+            bool(f["exact_site_chain"] < 0.15),
+            stages,
+        ),
+        Check(
+            AREA,
+            "calibrator chain / site chain - 1 on the same motion, per record: sd",
+            src,
+            0.0,
+            round(f["chain_sd_pct"], 3),
+            "%",
+            "< 0.5 % (a common bias is absorbed by the stiffness)",
+            bool(f["chain_sd_pct"] < 0.5),
+            f"mean {f['chain_bias_pct']:+.3f} %: the site chain's double integration (trapezoid rule, "
+            "detrends) reads +0.36 % (36 m/s) to +0.59 % (54 m/s) lower than the band-passed "
+            "displacement under the same datum rule, the rest is its window/datum region",
+        ),
+        Check(
+            AREA,
+            "S3-4's noise-free 1.8 % oddity: extra sensors the noise-free detector keeps",
+            "S3-4: a noise-free logger gave a floor of 1.8 % against 0.54 % with noise",
+            f["n_valid"],
+            f"{int(f['n_valid_nonoise_all'])} sensors, {f['ideal_nonoise_all']:.3f} %",
+            "sensors",
+            "more sensors valid than with noise; on the same sensors the noise-free floor is below "
+            "the noisy one",
+            bool(f["n_valid_nonoise_all"] > f["n_valid"] and f["ideal_nonoise"] < f["ideal"]),
+            "the extra sensors are the Up ones under Down trains (0.05-0.08 mm), flagged below the "
+            "noise floor whenever the logger has noise; their relative errors (25-67 %) dominate the mean",
+        ),
+    ]

@@ -63,8 +63,9 @@ def test_exact_acceleration_is_fourth_order() -> None:
 def test_calibrator_chain_is_the_site_chain_on_the_same_motion(crop, speed: float) -> None:  # type: ignore[no-untyped-def]
     """Measured (S6-FLOOR): calibrator chain / site chain - 1 = +0.70 % (sd 0.14 %) at 36 m/s and
     +0.59 % (sd 0.23 %) at 54 m/s over the 22 Down sensors of the crop: a common bias the
-    stiffness absorbs (the site chain's trapezoid double integration reads the 10-40 Hz part
-    low), and a record-to-record scatter far below the campaigns' 2-4 % per passage."""
+    stiffness absorbs (the site chain's double integration, trapezoid rule and detrends, reads
+    +0.36 % / +0.59 % lower under the same datum rule; the rest is its window/datum region),
+    and a record-to-record scatter far below the campaigns' 2-4 % per passage."""
     _, model, places = crop
     si = model.seat_info
     rows = np.array([si.index(*p) for p in places], dtype=np.int64)
