@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from crossover_twin.core.calibration.data import Measurements
 from crossover_twin.core.calibration.failure import FailureMap, failure_map
+from crossover_twin.core.calibration.matched_rows import MatchedRows, matched_rows
 from crossover_twin.core.calibration.problem import (
     K_MAX,
     K_MIN,
@@ -83,6 +84,8 @@ class Candidate:
     nb_gaps: dict[int, float] = field(default_factory=dict)
     """Refitted gaps (m) of already applied neighbour voids, by index in ``Applied.state.voids``:
     taken over when this candidate is added (decision S5-VOIDS-3)."""
+    matched: MatchedScore | None = None
+    """Set when the candidate was re-scored with the cross-line matched readings (S6-JOINT)."""
 
     def as_dict(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -97,7 +100,26 @@ class Candidate:
         }
         if self.partner is not None:
             out["together_with"] = self.partner.as_dict()
+        if self.matched is not None:
+            out["peak_only_score"] = (
+                round(self.matched.peak_score, 2) if np.isfinite(self.matched.peak_score) else None
+            )
+            out["cross_line_readings"] = self.matched.n_readings
         return out
+
+
+@dataclass(frozen=True)
+class MatchedScore:
+    """A candidate's re-scoring with the cross-line matched readings (decision S6-JOINT): the
+    peak-only score it had (NaN: proposed by the readings themselves), the readings' χ² near the
+    place at the reference's and the candidate's local refit, how many readings were near the
+    place and how many were added to the BIC data count."""
+
+    peak_score: float
+    chi2_ref: float
+    chi2_fit: float
+    n_near: int
+    n_readings: int
 
 
 @dataclass
@@ -670,6 +692,209 @@ def _pair_candidate(
     return c
 
 
+MATCHED_RESCORE = 3
+"""Leading physical candidates (by their peak-only score) re-scored with the cross-line matched
+readings (decision S6-JOINT)."""
+MATCHED_JOINTS = 2
+"""Joints the matched readings point at (best screening drop) proposed as connection candidates,
+each with a void at the same bearer's Down 6ft end as its competitor."""
+MATCHED_SPAN = 2
+"""Bearers: the matched re-scoring refits the stiffnesses of BOTH lines within this span (a
+joint couples the Down and Up parts of the bearer)."""
+MATCHED_NEAR = 4
+"""Bearers: the readings of sensors this close to the place are the ones whose χ² is compared
+(the refit moves the stiffness within MATCHED_SPAN; beyond MATCHED_SPAN + 2 the readings do not
+change; the BIC data count takes ALL readings)."""
+MATCHED_SCREEN_NEAR = 0
+"""Bearers: the readings compared when the joints are screened: the bearer's own four sensors
+(the broken collar's largest cross-line terms, D047 cess and 6ft under Up trains, U047 under
+Down trains, decision S5-JOINT-5; the neighbours' ±0.006 mm follow in the re-scoring)."""
+
+Refit = Callable[..., tuple[float, FloatArray, Evaluation]]
+
+
+def _matched_rescore(
+    prob: CalibrationProblem,
+    theta: FloatArray,
+    applied: Applied,
+    effects: dict[str, Effect],
+    trials: list[Candidate],
+    rows: MatchedRows,
+    ev0: Evaluation,
+    j0: float,
+    n: int,
+    e0: float,
+    refit: Refit,
+    nb_voids: Callable[[Place], tuple[int, ...]],
+    gaps_of_last: Callable[[], list[float]],
+    n_rescore: int,
+    n_joints: int,
+) -> tuple[Candidate, float] | None:
+    """Re-score candidates with the cross-line matched readings as extra data rows (S6-JOINT).
+
+    The readings are 0.01-0.05 mm against σ 0.011-0.019 mm per passage and one model reading
+    costs ~2.3 ms, so they are not in the stiffness objective: each re-scored candidate and its
+    no-effect reference get the diagnosis's local refit (``refit``: penalised Gauss-Newton on
+    the PEAK rows, here on both lines' stiffnesses within MATCHED_SPAN bearers) and then the
+    readings' χ² near the place (MATCHED_NEAR) at each refitted θ:
+
+        score = (J_ref + χ²_ref) − (J_fit + χ²_fit) − p ln(n + n_readings)
+
+    (the readings barely move the stiffness: it is set by the 0.4-1.1 mm peaks). Re-scored:
+    the leading ``n_rescore`` physical candidates; connections at the ``n_joints`` joints with
+    the largest screening drop of J + χ² near the joint (each grid value at the neutral θ, no
+    refit: a broken collar's own-line signature is absorbed by the baseline's stiffness map, so
+    the failure map offers no place for it, S4-CALIBID-2), and at each of those joints the
+    competitor at the same place, a void under its Down 6ft end (the own-line signature a
+    void also gives; the local stiffness softening is the reference itself). Candidates are
+    updated in place or appended to ``trials``. Returns the peak-only leader and its score."""
+    lay = prob.base.layout
+    phys = [t for t in trials if not t.effect.data_effect]
+    peak_lead = (phys[0], phys[0].score) if phys else None
+    n_all = n + rows.n
+    todo: list[Candidate] = [t for t in phys if np.isfinite(t.j_fit)][:n_rescore]
+    have = {
+        (t.effect.name, t.place.line, t.place.bearers, t.place.side): t for t in phys if t.partner is None
+    }
+
+    def take(c: Candidate) -> None:
+        """Re-score ``c``, or the peak-scored trial at the same effect and place if there is one."""
+        old = have.get((c.effect.name, c.place.line, c.place.bearers, c.place.side))
+        if old is None:
+            trials.append(c)
+            have[(c.effect.name, c.place.line, c.place.bearers, c.place.side)] = c
+            old = c
+        if not any(t is old for t in todo):
+            todo.append(old)
+
+    def screen(
+        eff: Effect, place: Place, mk: NDArray[np.bool_], grid: list[tuple[float, ...]] | None = None
+    ) -> Candidate | None:
+        """The best value of ``grid`` (default the effect's) at ``place`` by J + χ² (readings
+        ``mk``) at the neutral θ, no refit; score = that drop against no effect at the same θ
+        − penalty."""
+        th_n = _neutral(prob, theta, place)
+        ev_n = prob.evaluate(
+            th_n, extra=applied.state, load_field=applied.load_field(), max_lowrank=LOWRANK_MAX
+        )
+        r_n = _rvec(prob, ev_n, th_n)
+        base = float(r_n @ r_n) + rows.chi2(prob, ev_n, mk)
+        best: Candidate | None = None
+        for vals in eff.grid() if grid is None else grid:
+            ev = _candidate_eval(prob, eff, place, th_n, applied, vals)
+            if ev is None:
+                continue
+            r = _rvec(prob, ev, th_n)
+            drop = base - float(r @ r) - rows.chi2(prob, ev, mk)
+            c = Candidate(eff, place, vals, drop - penalty(n_all, eff.n_params), e0, prob.errors(ev.pred)[0])
+            c.theta = th_n
+            if best is None or c.score > best.score:
+                best = c
+        return best
+
+    conn, void = effects.get("connection"), effects.get("void")
+    if conn is not None and n_joints > 0:
+        # every joint at the grid's farthest value from an intact collar (broken), then the best
+        # few over the whole grid (one model reading costs ~2.3 ms: 4 sensors x the other line's
+        # passages per evaluation here)
+        spec = conn.params[0]
+        far: list[tuple[float, ...]] = [(max(spec.grid, key=lambda v: abs(v - spec.origin)),)]
+        props = []
+        for b in lay.joints():
+            mk = rows.near((b,), MATCHED_SCREEN_NEAR)
+            if not mk.any():
+                continue
+            c = screen(conn, Place("down", (b,), None), mk, far)
+            if c is not None:
+                props.append(c)
+        props.sort(key=lambda c: -c.score)
+        for c0 in props[:n_joints]:
+            c = screen(conn, c0.place, rows.near(c0.place.bearers, MATCHED_SCREEN_NEAR)) or c0
+            c.screen_score = c.score
+            take(c)
+            vp = Place("down", c.place.bearers, "6ft")
+            if void is None or ("void", "down", vp.bearers, "6ft") in have:
+                if void is not None:
+                    take(have[("void", "down", vp.bearers, "6ft")])
+                continue
+            try:
+                prob.meas.index("down", vp.bearers[0], "6ft")
+            except KeyError:
+                continue
+            vc = screen(void, vp, rows.near(vp.bearers, MATCHED_SCREEN_NEAR))
+            if vc is not None:
+                vc.screen_score = vc.score
+                take(vc)
+    ref_cache: dict[bytes, tuple[float, float]] = {}
+    for c in todo:
+        place = c.place
+        idx = _local_params(prob, place, span=MATCHED_SPAN, both_lines=True)
+        if idx.size == 0:
+            continue
+        mk = rows.near(place.bearers, MATCHED_NEAR)
+        free = nb_voids(place)
+        extra = applied.state.merged(c.effect.state(place, c.values))
+        lf = c.effect.load_field(lay, place, c.values)
+        comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
+        try:
+            key = idx.tobytes() + repr(free).encode() + mk.tobytes()
+            if key not in ref_cache:
+                jr, _, evr = refit(applied.state, applied.load_field(), idx, theta, free)
+                cands = [(jr, rows.chi2(prob, evr, mk)), (j0, rows.chi2(prob, ev0, mk))]
+                ref_cache[key] = min(cands, key=lambda t: t[0] + t[1])
+            jr, xr = ref_cache[key]
+            jf, thf, evf = refit(extra, comb, idx, c.theta if c.theta is not None else theta, free)
+            gaps = gaps_of_last()
+            xf = rows.chi2(prob, evf, mk)
+        except _NOT_VIABLE:
+            continue
+        peak = c.score if c in phys and np.isfinite(c.j_fit) else math.nan
+        c.matched = MatchedScore(peak, xr, xf, int(np.count_nonzero(mk)), rows.n)
+        c.score = (jr + xr) - (jf + xf) - penalty(n_all, c.effect.n_params)
+        c.j_ref, c.j_fit = jr + xr, jf + xf
+        c.err_after, c.theta, c.linear = prob.errors(evf.pred)[0], thf, False
+        if free:
+            c.nb_gaps = {free[k]: g for k, g in enumerate(gaps)}
+    return peak_lead
+
+
+def _matched_words(c: Candidate, n: int) -> str:
+    """What the cross-line matched readings said about one re-scored candidate."""
+    m = c.matched
+    assert m is not None
+    peak = (
+        f"peaks alone score {m.peak_score:.1f}"
+        if np.isfinite(m.peak_score)
+        else "no place from the peaks (proposed by the readings)"
+    )
+    return (
+        f"cross-line matched readings (the other line's trains, below the detector floor): "
+        f"chi2 of the {m.n_near} near the place {m.chi2_ref:.1f} -> {m.chi2_fit:.1f} "
+        f"({m.chi2_ref - m.chi2_fit:+.1f}); {peak}, with the readings {c.score:.1f} "
+        f"(penalty over {n} + {m.n_readings} data)"
+    )
+
+
+def _decided_words(lead: Candidate, peak_lead: tuple[Candidate, float] | None, decide_at: float) -> str:
+    """What the cross-line matched readings did to the leading candidate."""
+    m = lead.matched
+    assert m is not None
+    if peak_lead is None:
+        before = "the peaks alone gave no candidate"
+    elif peak_lead[0] is not lead:
+        before = (
+            f"the peaks' leader was {peak_lead[0].effect.describe(peak_lead[0].place, peak_lead[0].values)}"
+            f" ({peak_lead[1]:.1f})"
+        )
+    else:
+        before = f"{m.peak_score:.1f} from the peaks alone"
+    if lead.score <= decide_at:
+        return f"the cross-line readings lead here but not above {decide_at:g} ({lead.score:.1f}; {before})"
+    if peak_lead is None or peak_lead[0] is not lead or not m.peak_score > decide_at:
+        return f"the cross-line readings decided it: {before}"
+    return f"the cross-line readings agree with the peaks ({before})"
+
+
 def diagnose(
     prob: CalibrationProblem,
     theta: FloatArray,
@@ -685,6 +910,10 @@ def diagnose(
     free_neighbours: bool = True,
     pairs: bool = True,
     pair_below: float | None = 10.0,
+    matched: bool = True,
+    matched_rescore: int = MATCHED_RESCORE,
+    matched_joints: int = MATCHED_JOINTS,
+    decide_at: float = 10.0,
 ) -> list[Candidate]:
     """Ranked candidates (best first) at the calibrated θ with the effects already applied.
 
@@ -694,7 +923,13 @@ def diagnose(
     given to both sides, so only what stiffness cannot explain counts. Data effects: a swap is
     scored by the misfit drop when the two records are exchanged (− ln n); a sensor without
     usable data where the model expects a clear signal is reported as dead (flagged, not
-    fitted), with score = number of passages."""
+    fitted), with score = number of passages.
+
+    ``matched`` (decision S6-JOINT): when the measurements carry usable cross-line matched
+    readings (:func:`~crossover_twin.core.calibration.matched_rows.matched_rows`), the leading
+    ``matched_rescore`` physical candidates, connections at the ``matched_joints`` joints the
+    readings point at and a void at each such joint's Down 6ft end are re-scored with those
+    readings as extra data rows (:func:`_matched_rescore`)."""
     effects = effects or all_effects()
     lay = prob.base.layout
     lf0 = applied.load_field()
@@ -931,6 +1166,27 @@ def diagnose(
         if top.effect.n_params == 1 and top.effect.params[0].continuous:
             profile_one(top)
     trials.sort(key=lambda c: -c.score)
+    rows = matched_rows(prob.meas) if matched else None
+    peak_lead: tuple[Candidate, float] | None = None
+    if rows is not None:
+        peak_lead = _matched_rescore(
+            prob,
+            theta,
+            applied,
+            effects,
+            trials,
+            rows,
+            ev0,
+            j0,
+            n,
+            e0,
+            refit,
+            nb_voids,
+            lambda: list(last_gaps),
+            matched_rescore,
+            matched_joints,
+        )
+        trials.sort(key=lambda c: -c.score)
     best_single = max((t.score for t in trials if not t.effect.data_effect), default=-math.inf)
     if pairs and (pair_below is None or best_single <= pair_below):
         # the look-ahead when no single effect clears the threshold (a greedy search that stalls):
@@ -950,6 +1206,11 @@ def diagnose(
     for c in trials:
         if not c.evidence:
             c.evidence = _evidence(c, fmap, n)
+            if c.matched is not None:
+                c.evidence += ". " + _matched_words(c, n)
+    lead = next((t for t in trials if not t.effect.data_effect), None)
+    if rows is not None and lead is not None and lead.matched is not None:
+        lead.evidence += ". " + _decided_words(lead, peak_lead, decide_at)
     return trials
 
 
@@ -1057,11 +1318,14 @@ def run_loop(
     max_effects: int = 4,
     progress: Callable[[str], None] | None = None,
     lookahead: bool = False,
+    matched: bool = True,
 ) -> LoopResult:
     """Baseline calibration, failure map, diagnosis, effects added one at a time. ``lookahead``:
     when no single effect clears ``min_score``, try two interacting ones together (S5-VOIDS-4;
     off by default: after S5-VOIDS-6 it changed nothing on the measured cases and it costs one
-    pair search in the last round, ~20 s on the full site)."""
+    pair search in the last round, ~20 s on the full site). ``matched``: the diagnosis
+    re-scores its leading candidates with the cross-line matched readings when the
+    measurements carry usable ones (decision S6-JOINT; nothing changes without them)."""
     say = progress or (lambda s: None)
     steps: list[Step] = []
     applied = Applied()
@@ -1087,7 +1351,16 @@ def run_loop(
     fmap = failure_map(prob, res.evaluation, res)
     history = [("baseline", fmap)]
     say("diagnosis")
-    diag = diagnose(prob, theta, fmap, applied, pairs=lookahead, pair_below=min_score)
+    diag = diagnose(
+        prob,
+        theta,
+        fmap,
+        applied,
+        pairs=lookahead,
+        pair_below=min_score,
+        matched=matched,
+        decide_at=min_score,
+    )
     first_diag = diag
     diagnoses = [diag]
     queue = list(adds or [])
@@ -1149,7 +1422,16 @@ def run_loop(
         fmap = failure_map(prob, res.evaluation, res)
         history.append((steps[-1].name, fmap))
         if queue or (auto and len(applied.records) < max_effects):
-            diag = diagnose(prob, theta, fmap, applied, pairs=lookahead, pair_below=min_score)
+            diag = diagnose(
+                prob,
+                theta,
+                fmap,
+                applied,
+                pairs=lookahead,
+                pair_below=min_score,
+                matched=matched,
+                decide_at=min_score,
+            )
             diagnoses.append(diag)
     final_state = prob.state_at(theta)
     return LoopResult(

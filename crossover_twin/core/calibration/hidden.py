@@ -14,12 +14,19 @@ from typing import Any
 
 import numpy as np
 
-from crossover_twin.core.calibration.data import Measurements, from_passages, lines_by_time, speeds_by_time
+from crossover_twin.core.calibration.data import (
+    Measurements,
+    event_of,
+    from_passages,
+    lines_by_time,
+    speeds_by_time,
+)
 from crossover_twin.core.calibration.diagnosis import LoopResult, run_loop
 from crossover_twin.core.calibration.forward import AxleTrain, intercity_train
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.degradation import ConnectionState, DegradationState, TrackbedStiffness, Void
 from crossover_twin.core.layout import SiteLayout
+from crossover_twin.core.processing.matched import matched_readings
 from crossover_twin.core.processing.pipeline import PassageResult, process_streams
 from crossover_twin.core.scenario import (
     Campaign,
@@ -232,19 +239,37 @@ def case_campaign(
     return CaseCampaign(small, sl, train, camp, found_passages, t_ev, lines, speeds)
 
 
-def case_problem(case: HiddenCase, site: SiteLayout) -> CalibrationProblem:
-    """The calibrator's problem of a case: :func:`case_campaign`, and the calibrator's model of
-    the crop (never the truth)."""
-    return case_campaign(case, site).problem(case)
+def case_problem(
+    case: HiddenCase, site: SiteLayout, matched: bool = False, cc: CaseCampaign | None = None
+) -> CalibrationProblem:
+    """The calibrator's problem of a case: :func:`case_campaign` (or ``cc``), and the
+    calibrator's model of the crop (never the truth); ``matched``: with every sensor's matched
+    reading at every passage (``Measurements.matched``, decision S5-JOINT), as a site bag with
+    passage events allows."""
+    cc = cc or case_campaign(case, site)
+    if not matched:
+        return cc.problem(case)
+    mr = matched_readings(
+        cc.sensors,
+        cc.campaign.streams,
+        cc.event_times,
+        [v for _, v, _ in cc.campaign.passages],
+        cc.train.offsets,
+    )
+    return cc.problem(case, matched=mr, events=event_of(cc.found, cc.event_times))
 
 
-def run_case(case: HiddenCase, site: SiteLayout) -> CaseResult:
-    """Campaign from the hidden truth, then the calibrator's auto loop (never sees the truth)."""
+def run_case(case: HiddenCase, site: SiteLayout, matched: bool = True) -> CaseResult:
+    """Campaign from the hidden truth, then the calibrator's auto loop (never sees the truth).
+    ``matched``: the measurements carry the matched readings and the diagnosis re-scores its
+    leading candidates with the cross-line ones (decision S6-JOINT; they are only usable when
+    both lines' trains were measured: a one-line campaign's other-line loggers have no clear
+    passage to measure their clocks on, so those cases are unchanged)."""
     t0 = time.perf_counter()
-    prob = case_problem(case, site)
+    prob = case_problem(case, site, matched=matched)
     meas = prob.meas
     t1 = time.perf_counter()
-    loop = run_loop(prob, auto=True, max_effects=case.max_effects)
+    loop = run_loop(prob, auto=True, max_effects=case.max_effects, matched=matched)
     t2 = time.perf_counter()
     found: list[Expect] = []
     for rec in loop.applied.records:

@@ -25,28 +25,17 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from crossover_twin.core.calibration.data import (
-    Measurements,
-    event_of,
-    model_matched,
-)
 from crossover_twin.core.calibration.diagnosis import penalty
-from crossover_twin.core.calibration.hidden import HiddenCase, case_campaign
-from crossover_twin.core.calibration.problem import (
-    K_MAX,
-    K_MIN,
-    CalibrationProblem,
-    Evaluation,
-    passage_group,
-)
+from crossover_twin.core.calibration.hidden import HiddenCase, case_campaign, case_problem
+from crossover_twin.core.calibration.matched_rows import matched_mask, model_matched_all
+from crossover_twin.core.calibration.problem import K_MAX, K_MIN, CalibrationProblem
 from crossover_twin.core.degradation import DegradationState
 from crossover_twin.core.layout import SiteLayout
-from crossover_twin.core.processing.matched import matched_readings
-from crossover_twin.core.scenario import (
-    Campaign,
-)
+from crossover_twin.core.scenario import Campaign
 
 FloatArray = NDArray[np.float64]
+
+__all__ = ["Evidence", "case_problem_matched", "evidence", "matched_mask", "model_matched_all"]
 
 
 def case_problem_matched(
@@ -57,50 +46,7 @@ def case_problem_matched(
     of every sensor at every passage (``Measurements.matched``); ``n_passages`` / ``seed``
     override the case's. Returns (problem, campaign)."""
     cc = case_campaign(case, site, n_passages, seed)
-    mr = matched_readings(
-        cc.sensors,
-        cc.campaign.streams,
-        cc.event_times,
-        [v for _, v, _ in cc.campaign.passages],
-        cc.train.offsets,
-    )
-    prob = cc.problem(case, matched=mr, events=event_of(cc.found, cc.event_times))
-    return prob, cc.campaign
-
-
-def model_matched_all(prob: CalibrationProblem, ev: Evaluation, mask: NDArray[np.bool_]) -> FloatArray:
-    """(n_sensor, n_passage) m the model's matched readings where ``mask`` (NaN elsewhere), from
-    the evaluation's sweeps (one per consist and line) at each passage's speed."""
-    m = prob.meas
-    out = np.full(mask.shape, np.nan)
-    xs = prob.base.seat_info.x[prob.seat_rows]
-    for j, p in enumerate(m.passages):
-        sw = ev.sweeps[passage_group(p)]
-        offs = prob.trains[p.train].offsets
-        for i in np.flatnonzero(mask[:, j]):
-            out[i, j] = model_matched(sw.X, sw.w[i], float(xs[i]), p.speed, offs)
-    return out
-
-
-def matched_mask(meas: Measurements, cross_only: bool = True) -> NDArray[np.bool_]:
-    """The matched readings to use: finite value and sigma, the sensor not excluded nor
-    ``clock_unaligned``, and (``cross_only``) the passage on the other line (the readings the
-    peak objective does not already hold)."""
-    assert meas.matched is not None and meas.matched_sigma is not None
-    ok = np.isfinite(meas.matched) & np.isfinite(meas.matched_sigma) & (meas.matched_sigma > 0)
-    ex = set(meas.excluded)
-    good = np.array(
-        [
-            s.sensor_id not in ex
-            and "clock_unaligned" not in (meas.matched_flags or ((),) * len(meas.sensors))[i]
-            for i, s in enumerate(meas.sensors)
-        ],
-        dtype=bool,
-    )
-    ok &= good[:, None]
-    if cross_only:
-        ok &= meas.cross_line()
-    return np.asarray(ok, dtype=bool)
+    return case_problem(case, site, matched=True, cc=cc), cc.campaign
 
 
 @dataclass
