@@ -42,6 +42,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "fitted as a nuisance per sensor; default 0.01 (the loggers' stated residual), 0 = off",
     )
     parser.add_argument(
+        "--no-matched",
+        action="store_true",
+        help="do not read every sensor at every passage event (matched readings, below the detector "
+        "floor); by default they are read when every event carries a speed, and the diagnosis "
+        "re-scores its leading candidates with the other line's readings",
+    )
+    parser.add_argument(
         "--dynamic",
         action="store_true",
         help="correct the quasi-static model by the dynamic passage (one coupled vehicle-track run "
@@ -134,8 +141,26 @@ def run(args: argparse.Namespace) -> int:
     lines = lines_by_time(passages, t_ev, [e.line for e in evs])
     # the event's speed when the bag carries one, else the sensor-array estimate (PassageInfo.speed_source)
     speeds = speeds_by_time(passages, t_ev, [e.speed_m_per_s for e in evs])
+    # matched readings (decision S6-JOINT): every sensor read at every passage event's axle
+    # times, which needs each event's speed; used by the diagnosis when both lines ran
+    matched_kw: dict[str, object] = {}
+    ev_speeds = [float(e.speed_m_per_s) for e in evs]
+    if not args.no_matched and evs and all(math.isfinite(v) and v > 0 for v in ev_speeds):
+        from crossover_twin.core.calibration.data import event_of
+        from crossover_twin.core.processing.matched import matched_readings
+
+        matched_kw = {
+            "matched": matched_readings(bag.layout, bag.streams, t_ev, ev_speeds, train.offsets),
+            "events": event_of(passages, t_ev),
+        }
     meas = from_passages(
-        passages, bag.layout, train.name, lines=lines, cross_line=len(set(lines)) <= 1, speeds=speeds
+        passages,
+        bag.layout,
+        train.name,
+        lines=lines,
+        cross_line=len(set(lines)) <= 1,
+        speeds=speeds,
+        **matched_kw,  # type: ignore[arg-type]
     )
     model = build_track(lay)
     prob = CalibrationProblem(model, meas, {train.name: train}, state=init, gain_sigma=args.gain_sigma)
@@ -164,6 +189,7 @@ def run(args: argparse.Namespace) -> int:
         deg,
         {
             "n_passages": len(passages),
+            "matched_readings": bool(matched_kw),
             "wall_s": round(time.perf_counter() - t0, 1),
             "passage_speeds": [
                 {

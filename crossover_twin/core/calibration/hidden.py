@@ -80,6 +80,17 @@ CASES: dict[str, HiddenCase] = {
             DegradationState(connections=(ConnectionState(47, "broken"),)),
             (("connection", "down", 47, None),),
             lines=("down", "up"),
+            # 14 passages (7 Down + 7 Up), not 4 (decision S6-JOINT): the broken collar's
+            # own-line change is absorbed by a local softening, and its cross-line signature is
+            # ~0.01 mm per passage (D047 cess under Up trains -0.025 -> -0.011 mm, Up 46-48 under
+            # Down trains +-0.006-0.008 mm) against the matched readings' sigma 0.011-0.019 mm,
+            # so the evidence grows with the passages. Measured (seed 3, the diagnosis's matched
+            # re-scoring, named above 10): score -3.4 at 4, +1.2 at 8, +11.2 at 10, +9.8 at 12,
+            # +17.2 at 14, +26.2 at 16, +40.2 at 20: 14 is the smallest count from which it is
+            # named at every count measured (a day of traffic at a site gives far more). The
+            # 4-passage score is kept as the detection limit (validation "broken joint:
+            # evidence with the below-floor matched readings (4 passages)").
+            n_passages=14,
         ),
         HiddenCase(
             "plain_sleeper_void",

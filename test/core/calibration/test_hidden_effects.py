@@ -8,7 +8,9 @@ cannot pass honestly the assertion stays and the test is a strict xfail with the
 reason (see docs/decisions.md C9 and the S3-CALIB section). The plain-sleeper void falls x3.09
 (1.89 % -> 0.61 %) since the event speeds and the 1.5 m crop-end ramp; x3.08 (1.84 -> 0.60 %) with
 the per-sensor gains (S5-FLOOR). The reported errors count the fitted gains as part of the model
-(``CalibrationProblem.errors``)."""
+(``CalibrationProblem.errors``). ``run_case`` builds the matched readings and the diagnosis
+re-scores its leading candidates with the cross-line ones (S6-JOINT): only the two-line cases
+(broken joint, soft Up bed) have usable ones."""
 
 from __future__ import annotations
 
@@ -31,30 +33,29 @@ def result(name: str) -> CaseResult:
 
 
 _JOINT = (
-    "not identifiable with this sensor layout (S4-CALIBID, measured): the broken collar moves the "
-    "own-line deflections only (Down 47 6ft +6.6 % under Down trains, Up 47 6ft +2.4 % under Up "
-    "trains, neighbours 1-2 %, cess < 1 %), and a local stiffness softening of those sides gives the "
-    "same change at a smoothness cost far below the penalty; the cross-line signature (Up sensors "
-    "of the bearer under a Down train) is 0.055 -> 0.047 mm, below the detector's noise floor of "
-    "0.12-0.22 mm, so never measured. Baseline J = 12.17 over 44 sensors (data chi2 10.1): the true "
-    "broken joint with the stiffness recalibrated gives J = 12.23 (no better) and 1.56 % against "
-    "1.48 %; the BIC penalty is 3.8; connection candidates at Down 45-49 score -2.4 to -4.2. With the "
-    "sensor gains (S5-FLOOR, prior 1 %) still nothing is named (1.40 %). S5-JOINT: read below the "
-    "detector floor at the known axle times (matched readings), the cross-line signature (D047 cess "
-    "under Up trains -0.025 -> -0.011 mm, Up 46-48 under Down trains +-0.006-0.008 mm, sigma "
-    "0.011-0.019 mm per passage) gives the true joint a score of -3.3 at these 4 passages, +8.5 at "
-    "10 and +23.6 at 20 (named above 10), but the calibrator's objective does not use the matched "
-    "readings yet"
+    "named since S6-JOINT at 14 passages (7 Down + 7 Up; the diagnosis re-scores its candidates "
+    "with the cross-line matched readings, read below the detector floor at the known axle times), "
+    "but the error cannot fall x3: the broken collar's own-line change (Down 47 6ft +6.6 %, Up 47 "
+    "6ft +2.4 %, neighbours 1-2 %) is absorbed by the baseline's local softening, so the baseline "
+    "already fits the peaks to their noise (S4-CALIBID: J = 12.17 over 44 sensors at 4 passages, "
+    "data chi2 10.1; no residual beyond |z| 1.5). Measured at 14 passages (seed 3): baseline "
+    "1.05 % -> 1.00 % with the joint (x1.05); its score 17.2 is the chi2 drop of the 252 cross-line "
+    "readings near it (207.9 -> 184.8) less the penalty (ln 352), the peaks' J moving by +0.1; at 20 "
+    "passages 0.85 % -> 0.87 % (x0.98, score 40.2). What the joint explains is the cross-line "
+    "readings (0.01 mm per passage against sigma 0.011-0.019 mm), which the mean |error| of the "
+    "peaks does not count"
 )
 _SOFT_UP = (
     "the soft Up bed is named (adjacent_track_support at Up 44-50, r 2.9 against the truth's 3; "
     "S4-CALIBID: places from the calibrated Up stiffness map, smoothness relative to the prior "
     "map), but the error falls 3.27 -> 1.55 % (x2.11), not x3: 1.55 % is the floor of a site with "
-    "trains on both lines (the broken-joint case, same crop, seed and lines, whose effect the data "
-    "cannot see, calibrates to 1.48 %); x3 would need 1.09 %. Every final residual is within "
-    "|z| < 1.3. With the sensor gains (S5-FLOOR, prior 1 %): 3.14 -> 1.47 % (x2.14); prior 0.5x / 2x "
-    "x2.12 / x2.23; a tighter data weight (model-form floor 0) is worse, 2.09 -> 1.18 % (x1.76): the "
-    "baseline stiffness map absorbs more of the soft bed"
+    "trains on both lines (the broken-joint case at 4 passages, same crop, seed and lines, whose "
+    "effect the peaks cannot see, calibrates to 1.48 %); x3 would need 1.09 %. Every final residual "
+    "is within |z| < 1.3. With the sensor gains (S5-FLOOR, prior 1 %): 3.14 -> 1.47 % (x2.14); "
+    "prior 0.5x / 2x x2.12 / x2.23; a tighter data weight (model-form floor 0) is worse, 2.09 -> "
+    "1.18 % (x1.76): the baseline stiffness map absorbs more of the soft bed. S6-JOINT: with the "
+    "cross-line matched readings the same block scores 156.6 (peaks alone 114.6), 3.14 -> 1.47 % "
+    "(x2.14)"
 )
 _FLOOR = (
     "the effect is found, but the error floor of this cropped site is more than a third of the "
@@ -64,7 +65,7 @@ _FLOOR = (
     "the bearer's own stiffness. Event speeds and the 1.5 m crop-end ramp (S3-CALIB) brought it "
     "from x1.85 to"
 )
-NAMING_XFAIL: dict[str, str] = {"broken_joint": _JOINT}
+NAMING_XFAIL: dict[str, str] = {}
 FALL_XFAIL: dict[str, str] = {
     "broken_joint": _JOINT,
     "soft_adjacent_track": _SOFT_UP,

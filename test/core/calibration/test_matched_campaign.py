@@ -86,3 +86,45 @@ def test_the_other_line_readings_point_at_the_broken_joint(setup: tuple) -> None
     # sum 4.8, measured 6.0); a joint broken one collar off makes them worse
     assert drop[47] > 3.0
     assert drop[45] < 0.0 and drop[49] < 0.0
+
+
+def test_matched_rows_are_the_cross_line_readings(setup: tuple) -> None:
+    from crossover_twin.core.calibration.matched_rows import matched_rows
+
+    prob, _, _ = setup
+    m = prob.meas
+    rows = matched_rows(m)
+    assert rows is not None and rows.n == 88
+    assert np.array_equal(rows.mask, matched_mask(m))
+    own = rows.near((47,), 0)
+    ids = {m.sensors[i].sensor_id for i in np.flatnonzero(own.any(axis=1))}
+    assert ids == {"D047_cess", "D047_6ft", "U047_cess", "U047_6ft"}
+    # a one-line campaign has no usable rows: its other-line loggers' clocks are unmeasured
+    from dataclasses import replace
+
+    unaligned = tuple(tuple(sorted(set(f) | {"clock_unaligned"})) for f in (m.matched_flags or ()))
+    assert matched_rows(replace(m, matched_flags=unaligned)) is None
+
+
+def test_diagnosis_rescoring_points_at_the_joint_below_the_threshold_at_4_passages() -> None:
+    """The auto loop with the matched re-scoring (decision S6-JOINT) on the 4-passage campaign:
+    the readings make the true joint the leading candidate, above the void at the same bearer's
+    Down 6ft end (the own-line alternative), but below the threshold of 10, so nothing is added
+    (the hidden case runs 14 passages, where it is named); without them the failure map offers
+    no place at all."""
+    from crossover_twin.analysis.validation.calibration import broken_joint_matched_case, joint_limit_run
+
+    for c in broken_joint_matched_case():
+        assert c.passed, c
+    on, off = joint_limit_run()
+    phys = [c for c in on.diagnosis if not c.effect.data_effect]
+    lead = phys[0]
+    assert (lead.effect.name, lead.place.bearers, lead.values) == ("connection", (47,), (0.0,))
+    assert lead.matched is not None and lead.matched.n_readings == 88
+    assert lead.matched.chi2_fit < lead.matched.chi2_ref  # the readings are explained better
+    void = [c for c in phys if (c.effect.name, c.place.bearers, c.place.side) == ("void", (47,), "6ft")]
+    assert void and void[0].score < lead.score
+    assert void[0].matched is not None and void[0].matched.chi2_fit > void[0].matched.chi2_ref
+    assert "cross-line" in lead.evidence
+    assert not on.applied.records and not off.applied.records
+    assert not [c for c in off.diagnosis if c.effect.name == "connection"]
