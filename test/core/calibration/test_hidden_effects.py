@@ -40,7 +40,7 @@ _JOINT = (
     "already fits the peaks to their noise (S4-CALIBID: J = 12.17 over 44 sensors at 4 passages, "
     "data chi2 10.1; no residual beyond |z| 1.5). Measured at 14 passages (seed 3): baseline "
     "1.05 % -> 1.00 % with the joint (x1.05); its score 17.2 is the chi2 drop of the 252 cross-line "
-    "readings near it (207.9 -> 184.8) less the penalty (ln 352), the peaks' J moving by +0.1; at 20 "
+    "readings near it (207.9 -> 184.8) less the penalty (ln 352), the peaks' J falling by only 0.1; at 20 "
     "passages 0.85 % -> 0.87 % (x0.98, score 40.2). What the joint explains is the cross-line "
     "readings (0.01 mm per passage against sigma 0.011-0.019 mm), which the mean |error| of the "
     "peaks does not count"
