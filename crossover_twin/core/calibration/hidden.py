@@ -14,12 +14,19 @@ from typing import Any
 
 import numpy as np
 
-from crossover_twin.core.calibration.data import Measurements, from_passages, lines_by_time, speeds_by_time
+from crossover_twin.core.calibration.data import (
+    Measurements,
+    event_of,
+    from_passages,
+    lines_by_time,
+    speeds_by_time,
+)
 from crossover_twin.core.calibration.diagnosis import LoopResult, run_loop
 from crossover_twin.core.calibration.forward import AxleTrain, intercity_train
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.degradation import ConnectionState, DegradationState, TrackbedStiffness, Void
 from crossover_twin.core.layout import SiteLayout
+from crossover_twin.core.processing.matched import matched_readings
 from crossover_twin.core.processing.pipeline import PassageResult, process_streams
 from crossover_twin.core.scenario import (
     Campaign,
@@ -73,6 +80,17 @@ CASES: dict[str, HiddenCase] = {
             DegradationState(connections=(ConnectionState(47, "broken"),)),
             (("connection", "down", 47, None),),
             lines=("down", "up"),
+            # 14 passages (7 Down + 7 Up), not 4 (decision S6-JOINT): the broken collar's
+            # own-line change is absorbed by a local softening, and its cross-line signature is
+            # ~0.01 mm per passage (D047 cess under Up trains -0.025 -> -0.011 mm, Up 46-48 under
+            # Down trains +-0.006-0.008 mm) against the matched readings' sigma 0.011-0.019 mm,
+            # so the evidence grows with the passages. Measured (seed 3, the diagnosis's matched
+            # re-scoring, named above 10): score -3.4 at 4, +1.2 at 8, +11.2 at 10, +9.8 at 12,
+            # +17.2 at 14, +26.2 at 16, +40.2 at 20: 14 is the smallest count from which it is
+            # named at every count measured (a day of traffic at a site gives far more). The
+            # 4-passage score is kept as the detection limit (validation "broken joint:
+            # evidence with the below-floor matched readings (4 passages)").
+            n_passages=14,
         ),
         HiddenCase(
             "plain_sleeper_void",
@@ -232,19 +250,37 @@ def case_campaign(
     return CaseCampaign(small, sl, train, camp, found_passages, t_ev, lines, speeds)
 
 
-def case_problem(case: HiddenCase, site: SiteLayout) -> CalibrationProblem:
-    """The calibrator's problem of a case: :func:`case_campaign`, and the calibrator's model of
-    the crop (never the truth)."""
-    return case_campaign(case, site).problem(case)
+def case_problem(
+    case: HiddenCase, site: SiteLayout, matched: bool = False, cc: CaseCampaign | None = None
+) -> CalibrationProblem:
+    """The calibrator's problem of a case: :func:`case_campaign` (or ``cc``), and the
+    calibrator's model of the crop (never the truth); ``matched``: with every sensor's matched
+    reading at every passage (``Measurements.matched``, decision S5-JOINT), as a site bag with
+    passage events allows."""
+    cc = cc or case_campaign(case, site)
+    if not matched:
+        return cc.problem(case)
+    mr = matched_readings(
+        cc.sensors,
+        cc.campaign.streams,
+        cc.event_times,
+        [v for _, v, _ in cc.campaign.passages],
+        cc.train.offsets,
+    )
+    return cc.problem(case, matched=mr, events=event_of(cc.found, cc.event_times))
 
 
-def run_case(case: HiddenCase, site: SiteLayout) -> CaseResult:
-    """Campaign from the hidden truth, then the calibrator's auto loop (never sees the truth)."""
+def run_case(case: HiddenCase, site: SiteLayout, matched: bool = True) -> CaseResult:
+    """Campaign from the hidden truth, then the calibrator's auto loop (never sees the truth).
+    ``matched``: the measurements carry the matched readings and the diagnosis re-scores its
+    leading candidates with the cross-line ones (decision S6-JOINT; they are only usable when
+    both lines' trains were measured: a one-line campaign's other-line loggers have no clear
+    passage to measure their clocks on, so those cases are unchanged)."""
     t0 = time.perf_counter()
-    prob = case_problem(case, site)
+    prob = case_problem(case, site, matched=matched)
     meas = prob.meas
     t1 = time.perf_counter()
-    loop = run_loop(prob, auto=True, max_effects=case.max_effects)
+    loop = run_loop(prob, auto=True, max_effects=case.max_effects, matched=matched)
     t2 = time.perf_counter()
     found: list[Expect] = []
     for rec in loop.applied.records:
