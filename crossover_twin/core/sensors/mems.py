@@ -41,6 +41,7 @@ reproducible: :func:`logger_rng` derives one independent stream per sensor from 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -225,7 +226,17 @@ def antialias_sos(fs_in: float, f_c: float, order: int) -> NDArray[np.float64]:
             f"input rate {fs_in:.0f} Hz is too low to emulate a {f_c:.0f} Hz sensor bandwidth "
             f"(need at least {4 * f_c:.0f} Hz: use a smaller solver step)"
         )
-    return np.asarray(signal.butter(order, f_c, btype="lowpass", fs=fs_in, output="sos"), dtype=np.float64)
+    return _butter_sos(float(fs_in), float(f_c), int(order)).copy()  # sosfilt wants a writable buffer
+
+
+@lru_cache(maxsize=64)
+def _butter_sos(fs_in: float, f_c: float, order: int) -> NDArray[np.float64]:
+    """The filter design, once per (rate, cut-off, order): a logger record designs the same
+    filter every call (scipy's butter takes ~0.5 ms; a matched calibration reads thousands of records).
+    Read-only here; :func:`antialias_sos` hands out copies."""
+    sos = np.asarray(signal.butter(order, f_c, btype="lowpass", fs=fs_in, output="sos"), dtype=np.float64)
+    sos.flags.writeable = False
+    return sos
 
 
 class _Logger:
