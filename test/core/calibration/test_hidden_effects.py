@@ -55,7 +55,15 @@ _SOFT_UP = (
     "prior 0.5x / 2x x2.12 / x2.23; a tighter data weight (model-form floor 0) is worse, 2.09 -> "
     "1.18 % (x1.76): the baseline stiffness map absorbs more of the soft bed. S6-JOINT: with the "
     "cross-line matched readings the same block scores 156.6 (peaks alone 114.6), 3.14 -> 1.47 % "
-    "(x2.14)"
+    "(x2.14)."
+    " S6-FLOOR: what is left of the floor with ideal devices (0.49 %) is aliasing in the emulated "
+    "loggers, not the comparison (the calibrator chain on the truth's exact motion: 0.03 %): their "
+    "2nd-order anti-alias filter at ODR/2 (an assumption, MemsParams.antialias_order) folds the rail's "
+    "400/800 Hz content into the band, random per passage; with an 8th-order filter every case "
+    "clears x3 with the same names (void x3.21, soft Up x3.32, control 0.80 %), so whether the "
+    "site's ADXL345 filters that steeply decides it; modelling the aliasing would need each "
+    "logger's clock to a fraction of the 2.5 ms sample (offsets sigma 5 ms; from the matched "
+    "readings 1.2 ms: x2.28)"
 )
 _FLOOR = (
     "the effect is found, but the error floor of this cropped site is more than a third of the "
@@ -79,7 +87,15 @@ FALL_XFAIL: dict[str, str] = {
     "the sensor scatter (fitted gains rms 0.07 % against the drawn 1.1 %). Discrepancy principle "
     "(chi2/n against the pooled passage noise, 0.031 mm per passage): baseline 11.8, final 0.66, "
     "control 0.94 (session 4's weights: 1.07), so the final fit is already at the noise; with no "
-    "model-form floor x2.97 at chi2/n 0.39 (control 0.45), i.e. fitting noise",
+    "model-form floor x2.97 at chi2/n 0.39 (control 0.45), i.e. fitting noise."
+    " S6-FLOOR: what is left of the floor with ideal devices (0.49 %) is aliasing in the emulated "
+    "loggers, not the comparison (the calibrator chain on the truth's exact motion: 0.03 %): their "
+    "2nd-order anti-alias filter at ODR/2 (an assumption, MemsParams.antialias_order) folds the rail's "
+    "400/800 Hz content into the band, random per passage; with an 8th-order filter every case "
+    "clears x3 with the same names (void x3.21, soft Up x3.32, control 0.80 %), so whether the "
+    "site's ADXL345 filters that steeply decides it; modelling the aliasing would need each "
+    "logger's clock to a fraction of the 2.5 ms sample (offsets sigma 5 ms; from the matched "
+    "readings 1.2 ms: x2.28)",
 }
 
 
