@@ -537,6 +537,62 @@ def window_csr(ptr: IdxArray, idx: IdxArray, i0: int, i1: int) -> tuple[IntArray
     return wp, wi, wq, bw
 
 
+@njit(cache=True)
+def window_csr_sel(ptr: IdxArray, idx: IdxArray, sel: IntArray,
+                   g2l: IntArray) -> tuple[IntArray, IntArray, IntArray, int]:
+    """:func:`window_csr` for a window of one or more index ranges (session 6, sub-windows):
+    rows ``sel`` (sorted global indices, the local DOFs in order) and the columns with
+    ``g2l[c] >= 0`` (``g2l``: global → local index, −1 outside the window). Equal to
+    :func:`window_csr` when ``sel`` is one range (the bandwidth is in local indices)."""
+    n = sel.shape[0]
+    cnt = 0
+    for k in range(n):
+        i = sel[k]
+        for q in range(ptr[i], ptr[i + 1]):
+            if g2l[idx[q]] >= 0:
+                cnt += 1
+    wp = np.zeros(n + 1, np.int64)
+    wi = np.empty(cnt, np.int64)
+    wq = np.empty(cnt, np.int64)
+    z = 0
+    bw = 0
+    for k in range(n):
+        i = sel[k]
+        for q in range(ptr[i], ptr[i + 1]):
+            c = g2l[idx[q]]
+            if c >= 0:
+                wi[z] = c
+                wq[z] = q
+                dd = c - k if c > k else k - c
+                if dd > bw:
+                    bw = dd
+                z += 1
+        wp[k + 1] = z
+    return wp, wi, wq, bw
+
+
+@njit(cache=True)
+def local_rows_map(ptr: IdxArray, idx: IdxArray, val: FloatArray, rows: IntArray,
+                   g2l: IntArray) -> tuple[IntArray, IntArray, FloatArray]:
+    """:func:`local_rows` with the columns mapped by ``g2l`` (global → local index; every
+    column of those rows must be in the window) instead of shifted by ``-i0``."""
+    nr = rows.shape[0]
+    lp = np.zeros(nr + 1, np.int64)
+    for k in range(nr):
+        q = rows[k]
+        lp[k + 1] = lp[k] + ptr[q + 1] - ptr[q]
+    li = np.empty(lp[nr], np.int64)
+    lv = np.empty(lp[nr])
+    for k in range(nr):
+        q = rows[k]
+        z = lp[k]
+        for t in range(ptr[q], ptr[q + 1]):
+            li[z] = g2l[idx[t]]
+            lv[z] = val[t]
+            z += 1
+    return lp, li, lv
+
+
 def sparse_lu(A: sp.csr_matrix) -> tuple[IntArray, IntArray, FloatArray, IntArray, IntArray, FloatArray]:
     """Sparse ``A = L U`` of a symmetric positive definite matrix in its given ordering (SuperLU,
     natural column order, no pivoting) as the six CSC arrays of :func:`lu_solve`.
@@ -655,8 +711,8 @@ def run_window(
     # time and scheme ------------------------------------------------------------------
     step0: int, step_end: int, dt: float, speed: float, x_front0: float, x_switch: float,
     coef: FloatArray,
-    # track window (local ordering = sorted ordering shifted by i0) ---------------------
-    i0: int, fLp: U32Array, fLi: U32Array, fLx: FloatArray, fUp: U32Array, fUi: U32Array,
+    # track window (local DOF q = sorted DOF l2g[q]; one or more index ranges, session 6) -
+    l2g: IntArray, l_rlo: IntArray, l_rhi: IntArray, fLp: U32Array, fLi: U32Array, fLx: FloatArray, fUp: U32Array, fUi: U32Array,
     fUx: FloatArray,
     Up: U32Array, Ui: U32Array, UV: FloatArray, MCp: U32Array, MCi: U32Array, MCv: FloatArray,
     pLp: U32Array, pLi: U32Array, pLv: FloatArray, pL10: FloatArray, pUp: U32Array, pUi: U32Array,
@@ -971,7 +1027,7 @@ def run_window(
                         continue
                     for a in range(el_nt[i]):
                         li = el_li[i, a]
-                        if gcol_lo[li + i0] < 0 and dof_slot[li] < 0:
+                        if gcol_lo[l2g[li]] < 0 and dof_slot[li] < 0:
                             if n_used >= nslot:
                                 full = True
                                 break
@@ -1026,16 +1082,16 @@ def run_window(
                     # incref/decref per array argument, which was ~25 % of the passage
                     for b in range(el_nt[j]):
                         lj = el_li[j, b]
-                        gj = lj + i0
+                        gj = l2g[lj]
                         clo = gcol_lo[gj]
                         bvj = el_bv[j, b]
                         if clo >= 0:
-                            cq0 = gcol_ptr[gj] - clo + i0
+                            cq0 = gcol_ptr[gj] - clo
                             cq1 = gcol_end[gj]
                             for a in range(el_nt[i]):
-                                gi = el_li[i, a] + i0
+                                gi = l2g[el_li[i, a]]
                                 if gi >= clo:
-                                    cq = cq0 + el_li[i, a]
+                                    cq = cq0 + gi
                                     if cq < cq1:
                                         acc += el_bv[i, a] * bvj * gcol_val[cq]
                         else:
@@ -1126,20 +1182,24 @@ def run_window(
                     us = np.uint64(sl)
                     for z in range(np.uint64(hi - lo)):
                         r[ur + z] -= fa * slots[us, ur + z]
-                elif psi[i] != 0.0 and el_nt[i] == 4 and gcol_lo[el_li[i, 0] + i0] >= 0 \
-                        and gcol_lo[el_li[i, 1] + i0] >= 0 and gcol_lo[el_li[i, 2] + i0] >= 0 \
-                        and gcol_lo[el_li[i, 3] + i0] >= 0:
+                elif psi[i] != 0.0 and el_nt[i] == 4 and gcol_lo[l2g[el_li[i, 0]]] >= 0 \
+                        and gcol_lo[l2g[el_li[i, 1]]] >= 0 and gcol_lo[l2g[el_li[i, 2]]] >= 0 \
+                        and gcol_lo[l2g[el_li[i, 3]]] >= 0:
                     # a wheel on its element (4 DOFs with stored columns; session 4): one pass
                     # over the rows all four columns cover (one load/store of r for four
                     # columns), the rest column by column
+                    # (each column clipped to the index range of its DOF: local = global − shift)
                     ilo = 0
                     ihi = n
                     for a in range(4):
-                        gj = el_li[i, a] + i0
-                        ca = gcol_lo[gj] - i0
-                        ap_lo[a] = ca if ca > 0 else 0
+                        lj = el_li[i, a]
+                        gj = l2g[lj]
+                        ca = gcol_lo[gj] - (gj - lj)
+                        rlo = l_rlo[lj]
+                        rhi = l_rhi[lj]
+                        ap_lo[a] = ca if ca > rlo else rlo
                         e = ca + gcol_end[gj] - gcol_ptr[gj]
-                        ap_hi[a] = e if e < n else n
+                        ap_hi[a] = e if e < rhi else rhi
                         ap_base[a] = gcol_ptr[gj] - ca
                         ap_f[a] = opa * el_bv[i, a] * psi[i]
                         if ap_lo[a] > ilo:
@@ -1179,14 +1239,16 @@ def run_window(
                         # r -= f · K_eff⁻¹ e_j, inline (as _colaxpy)
                         lj = el_li[i, a]
                         fa = opa * el_bv[i, a] * psi[i]
-                        gj = lj + i0
+                        gj = l2g[lj]
                         clo = gcol_lo[gj]
                         if clo >= 0:
                             cq0 = gcol_ptr[gj]
                             ln = gcol_end[gj] - cq0
-                            ca = clo - i0
-                            z0 = -ca if ca < 0 else 0
-                            z1 = n - ca if n - ca < ln else ln
+                            ca = clo - (gj - lj)
+                            rlo = l_rlo[lj]
+                            rhi = l_rhi[lj]
+                            z0 = rlo - ca if ca < rlo else 0
+                            z1 = rhi - ca if rhi - ca < ln else ln
                             if z1 > z0:
                                 # unsigned offsets (no wraparound test, no view; session 5)
                                 ur = np.uint64(ca + z0)

@@ -123,6 +123,13 @@ class PassageOptions:
     """Largest segment of the long-bearer node chains in the passage mesh [m]
     (:func:`passage_track` builds the track with it; ``build_track(bearer_max_segment=)``);
     None = the layout's value (0.4 m on the default site); e.g. 0.6 in the ``"fast"`` mesh."""
+    sub_windows: bool = False
+    """One window per group of wheels (session 6): the track within ``margin_m`` (plus the
+    shift length) of each wheel, the wheels' ranges merged where they overlap — for the
+    Manchester vehicle one range per bogie (2 × 15.5 m instead of 34.5 m); the track between
+    the groups beyond the margin is held at its static state, as outside the window. A
+    truncation like the margin (validation case ``sub_windows``). False: one range from the
+    last wheel to the first."""
     contact: HertzContact = field(default_factory=HertzContact)
     """Rail side of the Hertz contact (crown radius etc.); the wheel radius comes from the
     vehicle."""
@@ -344,21 +351,54 @@ def _row_span(B: sp.csr_matrix) -> tuple[IntArray, IntArray]:
     return lo, hi
 
 
-def _window_pattern(ptr: IntArray, idx: IntArray, vals: FloatArray, i0: int,
-                    i1: int) -> tuple[NDArray[np.uint32], NDArray[np.uint32], FloatArray]:
-    """Rows and columns ``i0:i1`` of a CSR pattern with sorted columns (``ptr``, ``idx``,
-    int64) with its per-entry values ``vals`` (nnz, k): (row pointers, local column indices,
-    values (nnz_w, k)), unsigned (:func:`kn.window_csr`, numba; was numpy masks, session 5)."""
-    wp, wi, wq, _ = kn.window_csr(ptr, idx, i0, i1)
+def _window_pattern(ptr: IntArray, idx: IntArray, vals: FloatArray, sel: IntArray,
+                    g2l: IntArray) -> tuple[NDArray[np.uint32], NDArray[np.uint32], FloatArray]:
+    """Rows and columns ``sel`` (the window's sorted DOFs; ``g2l`` global → local, −1
+    outside) of a CSR pattern with sorted columns (``ptr``, ``idx``, int64) with its per-entry
+    values ``vals`` (nnz, k): (row pointers, local column indices, values (nnz_w, k)),
+    unsigned (:func:`kn.window_csr_sel`, numba; was numpy masks, session 5)."""
+    wp, wi, wq, _ = kn.window_csr_sel(ptr, idx, sel, g2l)
     return wp.astype(np.uint32), wi.astype(np.uint32), np.ascontiguousarray(vals[wq])
 
 
-def _local_csr(B: tuple[IntArray, IntArray, FloatArray], rows: IntArray, i0: int,
-               i1: int) -> tuple[IntArray, IntArray, FloatArray]:
+def _local_csr(B: tuple[IntArray, IntArray, FloatArray], rows: IntArray,
+               g2l: IntArray) -> tuple[IntArray, IntArray, FloatArray]:
     """Rows ``rows`` of the CSR arrays ``B`` = (indptr, indices, data) (int64, sorted
-    indices) in the window's local numbering; every column of those rows must lie in
-    ``i0:i1`` (the callers select them so). numba (:func:`kn.local_rows`) since session 5."""
-    return kn.local_rows(B[0], B[1], B[2], rows.astype(np.int64), i0)
+    indices) in the window's local numbering ``g2l`` (global → local); every column of those
+    rows must lie in the window (the callers select them so, :func:`_rows_in`). numba
+    (:func:`kn.local_rows_map`) since session 5."""
+    return kn.local_rows_map(B[0], B[1], B[2], rows.astype(np.int64), g2l)
+
+
+def _rows_in(lo: IntArray, hi: IntArray, g2l: IntArray) -> IntArray:
+    """Rows whose column span ``lo..hi`` (:func:`_row_span`) lies in ONE index range of the
+    window (``g2l`` global → local, −1 outside; a span across a gap between ranges is out)."""
+    ok = lo >= 0
+    lq = np.where(ok, g2l[np.maximum(lo, 0)], -1)
+    hq = np.where(ok, g2l[np.maximum(hi, 0)], -1)
+    return np.nonzero(ok & (lq >= 0) & (hq >= 0) & (hq - lq == hi - lo))[0]
+
+
+def _window_ranges(x_k: float, off: FloatArray, opt: PassageOptions,
+                   x_sorted: FloatArray) -> list[tuple[int, int, float, float]]:
+    """Index ranges (i0, i1, x_lo, x_hi) of the window for the front of the train at ``x_k``
+    (until it reaches ``x_k + shift_m``): one range from the last wheel to the first, or with
+    ``opt.sub_windows`` the merged per-wheel ranges (each wheel ± ``margin_m`` over the shift)."""
+    if opt.sub_windows:
+        xo = np.sort(np.asarray(off, dtype=np.float64))[::-1]
+        spans = [(x_k - float(o) - opt.margin_m, x_k + opt.shift_m - float(o) + opt.margin_m) for o in xo]
+    else:
+        spans = [(x_k - float(off.max()) - opt.margin_m, x_k + opt.shift_m - float(off.min()) + opt.margin_m)]
+    out: list[tuple[int, int, float, float]] = []
+    for lo_x, hi_x in spans:
+        i0 = int(np.searchsorted(x_sorted, lo_x, side="left"))
+        i1 = int(np.searchsorted(x_sorted, hi_x, side="right"))
+        if out and i0 <= out[-1][1]:  # overlapping or touching: merge
+            a0, _a1, xa, _xb = out[-1]
+            out[-1] = (a0, max(i1, _a1), xa, max(hi_x, _xb))
+        else:
+            out.append((i0, i1, lo_x, hi_x))
+    return out
 
 
 def _padded_rows(ptr: IntArray, idx: IntArray,
@@ -616,38 +656,43 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     gcol_used = 0
     slot_buf = np.zeros(0)
     t_run = 0.0
-    span_lo, span_hi = float(off.min()), float(off.max())
+    g2l = np.full(nf, -1, dtype=np.int64)
     while step < n_steps:
         if opt.window:
-            lo_x = x_k - span_hi - opt.margin_m
-            hi_x = x_k + opt.shift_m - span_lo + opt.margin_m
-            i0 = int(np.searchsorted(x_sorted, lo_x, side="left"))
-            i1 = int(np.searchsorted(x_sorted, hi_x, side="right"))
+            ranges = _window_ranges(x_k, off, opt, x_sorted)
             x_switch = x_k + opt.shift_m
         else:
-            i0, i1, x_switch = 0, nf, np.inf
-            lo_x, hi_x = -np.inf, np.inf
-        n = i1 - i0
+            ranges = [(0, nf, -np.inf, np.inf)]
+            x_switch = np.inf
+        # the window's DOFs: one or more index ranges of the along-x ordering (sub-windows,
+        # session 6), numbered consecutively; l_rlo / l_rhi: local bounds of each DOF's range
+        sel = np.concatenate([np.arange(a, b, dtype=np.int64) for a, b, _, _ in ranges])
+        n = sel.size
+        rb = np.cumsum([0] + [b - a for a, b, _, _ in ranges])
+        l_rlo = np.repeat(rb[:-1], np.diff(rb)).astype(np.int64)
+        l_rhi = np.repeat(rb[1:], np.diff(rb)).astype(np.int64)
+        g2l[:] = -1
+        g2l[sel] = np.arange(n)
         tw = time.perf_counter()
         # window set-up in numba (session 4): the window's K_eff and its sparse LDLᵀ in the
         # along-x ordering (was scipy slicing + SuperLU, ~20 % of the passage)
-        kw_ptr, kw_idx, kw_q, p = kn.window_csr(Keff_ptr, Keff_idx, i0, i1)
+        kw_ptr, kw_idx, kw_q, p = kn.window_csr_sel(Keff_ptr, Keff_idx, sel, g2l)
         try:
             fac = kn.window_ldl(kw_ptr, kw_idx, Keff.data[kw_q])
         except ArithmeticError as exc:
             raise SolverError(f"effective stiffness not positive definite ({exc})") from None
-        Uw_ptr, Uw_idx, UVw = _window_pattern(U_ptr, U_idx, UV3, i0, i1)
-        MCw_ptr, MCw_idx, MCVw = kn.pair_rows(*_window_pattern(MC_ptr, MC_idx, MCV, i0, i1))
-        gidx = order[i0:i1]
+        Uw_ptr, Uw_idx, UVw = _window_pattern(U_ptr, U_idx, UV3, sel, g2l)
+        MCw_ptr, MCw_idx, MCVw = kn.pair_rows(*_window_pattern(MC_ptr, MC_idx, MCV, sel, g2l))
+        gidx = order[sel]
         gmap = np.full(track.n_dof, -1, dtype=np.int64)
         gmap[gidx] = np.arange(n)
-        srows = np.nonzero((sp_lo >= i0) & (sp_hi < i1))[0]
-        spp, spi, spv = _local_csr(Bs_a, srows, i0, i1)
-        serows = np.nonzero((se_lo >= i0) & (se_hi < i1))[0]
-        sep, sei, sev = _local_csr(seat_a, serows, i0, i1)
-        crow = np.nonzero((c_lo >= i0) & (c_hi < i1))[0]
-        cvp, cvi, cvx = _local_csr(Bv_a, crow, i0, i1)
-        crp, cri, crx = _local_csr(Br_a, crow, i0, i1)
+        srows = _rows_in(sp_lo, sp_hi, g2l)
+        spp, spi, spv = _local_csr(Bs_a, srows, g2l)
+        serows = _rows_in(se_lo, se_hi, g2l)
+        sep, sei, sev = _local_csr(seat_a, serows, g2l)
+        crow = _rows_in(c_lo, c_hi, g2l)
+        cvp, cvi, cvx = _local_csr(Bv_a, crow, g2l)
+        crp, cri, crx = _local_csr(Br_a, crow, g2l)
         bal_rows = np.unique(sp_side_all[srows]).astype(np.int64)
         sp4_idx, sp4_val = _padded_rows(spp, spi, spv)
         side_local = np.searchsorted(bal_rows, sp_side_all[srows])
@@ -655,18 +700,21 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
         side_ptr = np.zeros(bal_rows.size + 1, dtype=np.int64)
         np.cumsum(np.bincount(side_local, minlength=bal_rows.size), out=side_ptr[1:])
         t_fac += time.perf_counter() - tw
-        du, dv, da, fnl = (du_g[i0:i1].copy(), dv_g[i0:i1].copy(), da_g[i0:i1].copy(),
-                           fnl_g[i0:i1].copy())
+        du, dv, da, fnl = du_g[sel], dv_g[sel], da_g[sel], fnl_g[sel]
         tr = time.perf_counter()
         tc = time.perf_counter()
         if opt.window:
-            need = rail_free[(rail_free >= i0) & (rail_free < i1) & ~col_done[rail_free]]
-            need = need[(x_sorted[need] >= lo_x + col_reach) & (x_sorted[need] <= hi_x - col_reach)]
+            need = rail_free[(g2l[rail_free] >= 0) & ~col_done[rail_free]]
+            xn = x_sorted[need]
+            ok = np.zeros(need.size, dtype=bool)
+            for _a, _b, lo_x, hi_x in ranges:
+                ok |= (xn >= lo_x + col_reach) & (xn <= hi_x - col_reach)
+            need = need[ok]
         else:
             need = rail_free[~col_done[rail_free]]
         if need.size:
-            jl = (need - i0).astype(np.int64)
-            clo, cptr, cval = kn.compliance_columns_lu(*fac, jl, 1e-13, x_sorted[i0:i1],
+            jl = g2l[need]
+            clo, cptr, cval = kn.compliance_columns_lu(*fac, jl, 1e-13, x_sorted[sel],
                                                      col_reach_solve)
             # cval holds the new columns back to back in increasing j (the others are empty)
             if gcol_used + cval.size > gcol_val.size:
@@ -676,7 +724,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
             gcol_val[gcol_used:gcol_used + cval.size] = cval
             gcol_ptr[need] = gcol_used + cptr[jl]
             gcol_end[need] = gcol_used + cptr[jl + 1]
-            gcol_lo[need] = clo[jl] + i0
+            gcol_lo[need] = sel[clo[jl]]
             gcol_used += cval.size
             col_done[need] = True
         t_col += time.perf_counter() - tc
@@ -693,7 +741,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
         try:
             new_step = kn.run_window(
                 step, n_steps, opt.dt_s, float(speed_m_s), xs0, float(x_switch), coef,
-                i0, fLp_u, fLi_u, fLx, fUp_u, fUi_u, fUx, Uw_ptr, Uw_idx, UVw, MCw_ptr, MCw_idx, MCVw, *pairs,
+                sel, l_rlo, l_rhi, fLp_u, fLi_u, fLx, fUp_u, fUi_u, fUx, Uw_ptr, Uw_idx, UVw, MCw_ptr, MCw_idx, MCVw, *pairs,
                 gcol_lo, gcol_ptr, gcol_end, gcol_val, dof_slot, slots,
                 du, dv, da, fnl, gmap, u_s,
                 rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr, rail_ept, lev_ends,
@@ -719,7 +767,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
         dv_g[:] = 0.0
         da_g[:] = 0.0
         fnl_g[:] = 0.0
-        du_g[i0:i1], dv_g[i0:i1], da_g[i0:i1], fnl_g[i0:i1] = du, dv, da, fnl
+        du_g[sel], dv_g[sel], da_g[sel], fnl_g[sel] = du, dv, da, fnl
         step = new_step
         x_k = x_switch
         n_windows += 1
