@@ -59,7 +59,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mesh", choices=("accurate", "fast"), default="accurate",
                         help="passage mesh preset (default accurate: 2 el/span on the Down and "
                              "diverging rails, long-bearer chains 0.4 m; fast: 1 el/span, chains 0.6 m, "
-                             "~1.5x faster, validation case fast_mesh)")
+                             "one window range per bogie, ~1.7x faster, validation cases fast_mesh "
+                             "and sub_windows)")
     parser.add_argument("--elements-per-span", type=int, default=None,
                         help="rail elements per bearer span (overrides the mesh preset's)")
     parser.add_argument("--alpha", type=float, default=None, help="HHT-α in [-1/3, 0]")
@@ -217,7 +218,7 @@ def run(args: argparse.Namespace) -> int:
              "bearer_max_segment_m": float(track.params.get("bearer_max_segment", float("nan"))),
              "idle_elements_per_span": int(track.params.get("idle_elements_per_span", eps)),
              "bearer_support": str(track.params.get("bearer_support", "nodes")),
-             "alpha": opt.alpha, "window": opt.window,
+             "alpha": opt.alpha, "window": opt.window, "sub_windows": opt.sub_windows,
              "excitation": {"sandc": not args.no_sandc,
                             "irregularity": str(args.irregularity) if args.irregularity else
                             (f"synthetic seed {args.irregularity_seed}" if irr is not None else None)},

@@ -1025,13 +1025,14 @@ fraction of the largest joint: 7 %, the size of the moving window's own error at
 more finely than the window allows anyway. Not an issue criterion."""
 
 
-@case(AREA, "Fast passage mesh (1 el/span, chains 0.6 m) vs the finest reference and the accurate mesh "
-            "(default site, manchester, 50 m/s)", slow=True)
+@case(AREA, "Fast passage preset (1 el/span, chains 0.6 m, sub-windows) vs the finest reference and the "
+            "accurate mesh (default site, manchester, 50 m/s)", slow=True)
 def fast_mesh(ref: tuple[int, float] = (4, 5e-5), x_end: float | None = None,
               joint_tol: float = FAST_JOINT_TOL, chain_ref: float | None = 0.1,
               chain_tol: float = 0.05) -> list[Check]:
     """``PassageOptions.fast()`` (every rail 1 el/span, long-bearer chains ≤ 0.6 m, Gauss
-    support; ``passage_track``) at dt 0.1 ms. Checks: the issue's convergence criteria —
+    support; ``passage_track``; since session 6 one window range per bogie, case
+    ``sub_windows``) at dt 0.1 ms. Checks: the issue's convergence criteria —
     peak Down bearer displacement within 1 % and peak contact force at the nose within 3 % of
     the finest reference (``ref`` = (el/span on every rail, dt): 4 el/span, dt 0.05 ms, as the
     case ``convergence``; computed here) — and the per-joint connection force and torque
@@ -1157,6 +1158,77 @@ def window_margin(margins: tuple[float, ...] = (5.0, 7.0), x_end: float | None =
                          "whole-site integration", round(p_ref / 1e3, 3), round(p / 1e3, 3), "kN", "±3 %",
                          rel_err(p, p_ref) <= 0.03))
     return out
+
+
+@case(AREA, "Sub-windows: one window range per bogie vs one range over the vehicle (default site, "
+            "manchester, 50 m/s, fast mesh)", slow=True)
+def sub_windows(x_end: float | None = None, joint_tol: float = FAST_JOINT_TOL) -> list[Check]:
+    """``PassageOptions(sub_windows=True)`` (the track within ``margin_m`` of each bogie's
+    wheels, the rest, including the track between the bogies beyond the margin, at its static
+    state) against the same passage with one window range from the last wheel to the first
+    (the reference, computed here), both on the fast mesh. Checks: the issue's convergence
+    criteria on the largest Down bearer displacement (1 %) and the nose contact force (3 %),
+    and the per-joint connection force / torque within ``joint_tol`` of the largest joint (7 %,
+    the size of the single window's own error at its 5 m margin, case ``window_margin``).
+    Details: both against the whole-site integration (``window=False``) of the same mesh, so
+    that the sub-windows' share of the window error is visible."""
+    lay = _layout("default")
+    nose = lay.feature("nose")
+    tr = _train("manchester")
+    track = passage_track(lay, PassageOptions.fast())
+    ex = site_excitation_for(track)
+
+    def run(**kw: Any) -> PassageResult:
+        return simulate_passage(track, tr, 50.0, excitation=ex,
+                                options=PassageOptions.fast(x_end_m=x_end, **kw))
+
+    ref = run(sub_windows=False)
+    res = run(sub_windows=True)
+    whole = run(window=False)
+    rows = [i for i, k in enumerate(ref.seat_keys) if k[0] == "down"]
+
+    def joints(a: PassageResult, b: PassageResult) -> tuple[np.ndarray, np.ndarray, float]:
+        dcf = np.abs(a.peak_connection_force - b.peak_connection_force) / np.max(b.peak_connection_force)
+        dct = np.abs(a.peak_connection_torque - b.peak_connection_torque) / np.max(b.peak_connection_torque)
+        seat = float(np.max(np.abs(a.peak_seat_max - b.peak_seat_max)) / np.max(b.peak_seat_max))
+        return dcf, dct, seat
+
+    d_ref = float(ref.peak_seat_max[rows].max())
+    d = float(res.peak_seat_max[rows].max())
+    p_ref = ref.contact_peak_between(nose - 1.0, nose + 2.0)
+    p = res.contact_peak_between(nose - 1.0, nose + 2.0)
+    dcf, dct, seat = joints(res, ref)
+    jf, jt = int(ref.joint_bearers[np.argmax(dcf)]), int(ref.joint_bearers[np.argmax(dct)])
+    wcf_s, wct_s, wseat_s = joints(ref, whole)
+    wcf, wct, wseat = joints(res, whole)
+    worst = max(float(dcf.max()), float(dct.max()))
+    details: dict[str, float | str] = {
+        "window DOF max, sub-windows / one range / whole site":
+            f"{res.n_dof_window_max} / {ref.n_dof_window_max} / {whole.n_dof_window_max}",
+        "largest joint force change, % of the largest (joint)": f"{100 * dcf.max():.2f} ({jf})",
+        "largest joint torque change, % of the largest (joint)": f"{100 * dct.max():.2f} ({jt})",
+        "largest change of any seat peak, % of the largest": round(100 * seat, 3),
+        "vs whole site, one range: joint force / torque / seat, % of the largest":
+            f"{100 * wcf_s.max():.2f} / {100 * wct_s.max():.2f} / {100 * wseat_s:.2f}",
+        "vs whole site, sub-windows: joint force / torque / seat, % of the largest":
+            f"{100 * wcf.max():.2f} / {100 * wct.max():.2f} / {100 * wseat:.2f}",
+    }
+    return [
+        Check(AREA, "Peak Down bearer displacement, sub-windows vs one window range (fast mesh)",
+              "one window range", round(d_ref * 1e3, 5), round(d * 1e3, 5), "mm", "±1 %",
+              rel_err(d, d_ref) <= 0.01, details=details),
+        Check(AREA, "Peak contact force at the nose, sub-windows vs one window range (fast mesh)",
+              "one window range", round(p_ref / 1e3, 3), round(p / 1e3, 3), "kN", "±3 %",
+              rel_err(p, p_ref) <= 0.03),
+        Check(AREA, "Connection force and torque per joint, sub-windows vs one window range (fast mesh)",
+              "one window range", 0.0, round(100 * worst, 2), "% of the largest joint",
+              f"≤ {100 * joint_tol:g} % (force and torque, every joint; the 5 m window alone: 6.7 %)",
+              worst <= joint_tol,
+              note=f"force {100 * dcf.max():.2f} % (joint {jf}), torque {100 * dct.max():.2f} % (joint {jt}) "
+                   f"of the largest joint; every seat peak within {100 * seat:.2f} %; against the whole "
+                   f"site: torque {100 * wct_s.max():.2f} % (one range) → {100 * wct.max():.2f} % "
+                   "(sub-windows)"),
+    ]
 
 
 # ---- connection peaks against the bearer-chain spacing ------------------------------------

@@ -712,8 +712,8 @@ def run_window(
     step0: int, step_end: int, dt: float, speed: float, x_front0: float, x_switch: float,
     coef: FloatArray,
     # track window (local DOF q = sorted DOF l2g[q]; one or more index ranges, session 6) -
-    l2g: IntArray, l_rlo: IntArray, l_rhi: IntArray, fLp: U32Array, fLi: U32Array, fLx: FloatArray, fUp: U32Array, fUi: U32Array,
-    fUx: FloatArray,
+    l2g: IntArray, l_rlo: IntArray, l_rhi: IntArray,
+    fLp: U32Array, fLi: U32Array, fLx: FloatArray, fUp: U32Array, fUi: U32Array, fUx: FloatArray,
     Up: U32Array, Ui: U32Array, UV: FloatArray, MCp: U32Array, MCi: U32Array, MCv: FloatArray,
     pLp: U32Array, pLi: U32Array, pLv: FloatArray, pL10: FloatArray, pUp: U32Array, pUi: U32Array,
     pUv: FloatArray, pU01: FloatArray, pD0: FloatArray, pD1: FloatArray,
@@ -729,7 +729,7 @@ def run_window(
     Pv1: FloatArray, Pv2: FloatArray, Pv3: FloatArray, Kvinv: FloatArray, qv: FloatArray,
     uv: FloatArray, vv: FloatArray, av: FloatArray, fnlv_prev: FloatArray,
     Wg: FloatArray, Gvv: FloatArray, wheel_off: FloatArray, wheel_side: IntArray, wheel_ch: FloatArray,
-    vb_lo: IntArray, vb_hi: IntArray, wheel_veh: IntArray,
+    vb_lo: IntArray, vb_hi: IntArray, wheel_veh: IntArray, wheel_mate: IntArray, col_rtol: float,
     # excitation --------------------------------------------------------------------------
     ex_x0: float, ex_dx: float, ex_eta: FloatArray,
     # supports in the window (local B rows) -----------------------------------------------
@@ -839,7 +839,7 @@ def run_window(
         if dof_slot[q] >= 0:
             n_used += 1
     # compliance columns of lifted springs: one per spring ROW, K_eff⁻¹ Bᵀ_q (session 4; was
-    # one per DOF: 4 slot columns per Gauss spring), applied over their range above 1e-13
+    # one per DOF: 4 slot columns per Gauss spring), applied over their range above col_rtol
     sp_slot = np.full(ns, -1, np.int64)
     slot_lo = np.zeros(nslot, np.int64)
     slot_hi = np.full(nslot, n, np.int64)
@@ -851,10 +851,11 @@ def run_window(
     sad = np.empty(ns)
     dnew = np.empty(ns)
     fq = np.empty(ns)
-    ap_lo = np.zeros(4, np.int64)
-    ap_hi = np.zeros(4, np.int64)
-    ap_base = np.zeros(4, np.int64)
-    ap_f = np.zeros(4)
+    ap_lo = np.zeros(8, np.int64)
+    ap_hi = np.zeros(8, np.int64)
+    ap_base = np.zeros(8, np.int64)
+    ap_f = np.zeros(8)
+    axle_done = np.zeros(nw, np.int64)
     for q in range(ns):
         d = sp_ds[q]
         vq = 0.0
@@ -1012,7 +1013,7 @@ def run_window(
                             for qq in range(n):
                                 if abs(slots[sl, qq]) > big:
                                     big = abs(slots[sl, qq])
-                            thr = 1e-13 * big
+                            thr = col_rtol * big
                             lo = 0
                             while lo < n - 1 and abs(slots[sl, lo]) <= thr:
                                 lo += 1
@@ -1172,7 +1173,81 @@ def run_window(
             # apply the forces: r = u* - (1+α) K⁻¹ Σ b ψ
             for i in range(n):
                 r[i] = ustar[i]
+            # the two wheels of an axle (``wheel_mate``; wheel w is element w) in one pass over
+            # the rows their 8 stored columns cover (session 6: one load/store of r for 8
+            # columns instead of 2 × 4), the rest column by column, as for one wheel below
+            for i in range(m_w):
+                axle_done[i] = 0
+            for i in range(m_w):
+                i2 = wheel_mate[i]
+                if i2 <= i or psi[i] == 0.0 or psi[i2] == 0.0 or el_nt[i] != 4 or el_nt[i2] != 4:
+                    continue
+                ok = True
+                for a in range(8):
+                    e_ = i if a < 4 else i2
+                    if gcol_lo[l2g[el_li[e_, a & 3]]] < 0:
+                        ok = False
+                if not ok:
+                    continue
+                ilo = 0
+                ihi = n
+                for a in range(8):
+                    e_ = i if a < 4 else i2
+                    lj = el_li[e_, a & 3]
+                    gj = l2g[lj]
+                    ca = gcol_lo[gj] - (gj - lj)
+                    rlo = l_rlo[lj]
+                    rhi = l_rhi[lj]
+                    ap_lo[a] = ca if ca > rlo else rlo
+                    e = ca + gcol_end[gj] - gcol_ptr[gj]
+                    ap_hi[a] = e if e < rhi else rhi
+                    ap_base[a] = gcol_ptr[gj] - ca
+                    ap_f[a] = opa * el_bv[e_, a & 3] * psi[e_]
+                    if ap_lo[a] > ilo:
+                        ilo = ap_lo[a]
+                    if ap_hi[a] < ihi:
+                        ihi = ap_hi[a]
+                if ihi < ilo:
+                    ihi = ilo
+                for a in range(8):
+                    fa = ap_f[a]
+                    b0 = ap_base[a]
+                    for seg in range(2):
+                        z0 = ap_lo[a] if seg == 0 else (ihi if ihi > ap_lo[a] else ap_lo[a])
+                        z1 = (ilo if ilo < ap_hi[a] else ap_hi[a]) if seg == 0 else ap_hi[a]
+                        if z1 > z0:
+                            ur = np.uint64(z0)
+                            ug = np.uint64(b0 + z0)
+                            for z in range(np.uint64(z1 - z0)):
+                                r[ur + z] -= fa * gcol_val[ug + z]
+                if ihi > ilo:
+                    f0 = ap_f[0]
+                    f1 = ap_f[1]
+                    f2 = ap_f[2]
+                    f3 = ap_f[3]
+                    f4 = ap_f[4]
+                    f5 = ap_f[5]
+                    f6 = ap_f[6]
+                    f7 = ap_f[7]
+                    ur = np.uint64(ilo)
+                    u0 = np.uint64(ap_base[0] + ilo)
+                    u1 = np.uint64(ap_base[1] + ilo)
+                    u2 = np.uint64(ap_base[2] + ilo)
+                    u3 = np.uint64(ap_base[3] + ilo)
+                    u4 = np.uint64(ap_base[4] + ilo)
+                    u5 = np.uint64(ap_base[5] + ilo)
+                    u6 = np.uint64(ap_base[6] + ilo)
+                    u7 = np.uint64(ap_base[7] + ilo)
+                    for z in range(np.uint64(ihi - ilo)):
+                        r[ur + z] -= ((f0 * gcol_val[u0 + z] + f1 * gcol_val[u1 + z]
+                                       + f2 * gcol_val[u2 + z] + f3 * gcol_val[u3 + z])
+                                      + (f4 * gcol_val[u4 + z] + f5 * gcol_val[u5 + z]
+                                         + f6 * gcol_val[u6 + z] + f7 * gcol_val[u7 + z]))
+                axle_done[i] = 1
+                axle_done[i2] = 1
             for i in range(m):
+                if i < m_w and axle_done[i] == 1:
+                    continue
                 if psi[i] != 0.0 and el_type[i] == 1:
                     sl = sp_slot[el_id[i]]
                     fa = opa * psi[i]

@@ -123,6 +123,9 @@ class PassageOptions:
     """Largest segment of the long-bearer node chains in the passage mesh [m]
     (:func:`passage_track` builds the track with it; ``build_track(bearer_max_segment=)``);
     None = the layout's value (0.4 m on the default site); e.g. 0.6 in the ``"fast"`` mesh."""
+    column_rtol: float = 1e-13
+    """Compliance columns (running-rail DOFs, lifted springs) are stored and applied over the
+    rows above this fraction of their largest entry [-]; e.g. 1e-13 (session 2..5)."""
     sub_windows: bool = False
     """One window per group of wheels (session 6): the track within ``margin_m`` (plus the
     shift length) of each wheel, the wheels' ranges merged where they overlap — for the
@@ -137,7 +140,8 @@ class PassageOptions:
     @classmethod
     def for_mesh(cls, mesh: str = "accurate", **kw: Any) -> PassageOptions:
         """Options with the passage mesh preset ``mesh`` (:data:`MESH_PRESETS`: ``"accurate"``
-        = the defaults, ``"fast"`` = 1 el/span on every rail and long-bearer chains ≤ 0.6 m);
+        = the defaults, ``"fast"`` = 1 el/span on every rail, long-bearer chains ≤ 0.6 m and
+        one window range per bogie);
         other fields from ``kw`` (which override the preset)."""
         if mesh not in MESH_PRESETS:
             raise ValueError(f"mesh {mesh!r} is not known (allowed: {', '.join(MESH_PRESETS)})")
@@ -146,7 +150,8 @@ class PassageOptions:
     @classmethod
     def fast(cls, **kw: Any) -> PassageOptions:
         """The ``"fast"`` passage mesh (S5-PERF): ``elements_per_span = 1`` (every rail),
-        ``bearer_max_segment = 0.6`` m, Gauss trackbed support on the chains. Validation case
+        ``bearer_max_segment = 0.6`` m, Gauss trackbed support on the chains, and since
+        session 6 ``sub_windows = True`` (one window range per bogie). Validation case
         ``fast_mesh`` (default site, manchester 50 m/s, dt 0.1 ms) holds the issue's convergence
         criteria against the finest reference and reports the per-joint connection peaks against
         the accurate mesh (docs/decisions.md, "Passage solver speed, session 5")."""
@@ -165,11 +170,14 @@ class PassageOptions:
 
 MESH_PRESETS: dict[str, dict[str, Any]] = {
     "accurate": {},
-    "fast": {"elements_per_span": 1, "idle_elements_per_span": 1, "bearer_max_segment": 0.6},
+    "fast": {"elements_per_span": 1, "idle_elements_per_span": 1, "bearer_max_segment": 0.6,
+             "sub_windows": True},
 }
 """Passage mesh presets (:meth:`PassageOptions.for_mesh`): the PassageOptions fields each one
 sets. ``"accurate"``: the defaults (2 el/span on the Down running and diverging rails, 1 on the
-Up rails, chains at the layout's 0.4 m). ``"fast"``: 1 el/span everywhere, chains ≤ 0.6 m."""
+Up rails, chains at the layout's 0.4 m, one window range). ``"fast"``: 1 el/span everywhere,
+chains ≤ 0.6 m, and (session 6) one window range per bogie (``sub_windows``, validation case
+``sub_windows``; the case ``fast_mesh`` runs the whole preset)."""
 
 
 @dataclass
@@ -601,6 +609,15 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     wheel_first = np.array([int(np.nonzero(np.abs(train.wheel_g[w]) > 0)[0][0])
                             for w in range(train.n_wheels)], dtype=np.int64)
     wheel_veh = vb_lo[wheel_first].astype(np.int64)
+    # the other wheel of each wheel's axle (same vehicle and offset, the other rail; -1 if
+    # none): the kernel applies both wheels' compliance columns in one pass (session 6)
+    wheel_mate = np.full(train.n_wheels, -1, dtype=np.int64)
+    for w in range(train.n_wheels):
+        for w2 in range(train.n_wheels):
+            if (w2 != w and wheel_veh[w2] == wheel_veh[w] and train.wheel_side[w2] != train.wheel_side[w]
+                    and abs(float(train.wheel_offset_m[w2]) - float(train.wheel_offset_m[w])) < 1e-9):
+                wheel_mate[w] = w2
+                break
     off = train.wheel_offset_m
     if excitation is None:
         excitation = Excitation(0.0, 1.0, np.zeros((2, 2)))
@@ -714,7 +731,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
             need = rail_free[~col_done[rail_free]]
         if need.size:
             jl = g2l[need]
-            clo, cptr, cval = kn.compliance_columns_lu(*fac, jl, 1e-13, x_sorted[sel],
+            clo, cptr, cval = kn.compliance_columns_lu(*fac, jl, float(opt.column_rtol), x_sorted[sel],
                                                      col_reach_solve)
             # cval holds the new columns back to back in increasing j (the others are empty)
             if gcol_used + cval.size > gcol_val.size:
@@ -741,12 +758,13 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
         try:
             new_step = kn.run_window(
                 step, n_steps, opt.dt_s, float(speed_m_s), xs0, float(x_switch), coef,
-                sel, l_rlo, l_rhi, fLp_u, fLi_u, fLx, fUp_u, fUi_u, fUx, Uw_ptr, Uw_idx, UVw, MCw_ptr, MCw_idx, MCVw, *pairs,
+                sel, l_rlo, l_rhi, fLp_u, fLi_u, fLx, fUp_u, fUi_u, fUx,
+                Uw_ptr, Uw_idx, UVw, MCw_ptr, MCw_idx, MCVw, *pairs,
                 gcol_lo, gcol_ptr, gcol_end, gcol_val, dof_slot, slots,
                 du, dv, da, fnl, gmap, u_s,
                 rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr, rail_ept, lev_ends,
                 Pv1, Pv2, Pv3, Kvinv, qv, uv, vv, av, fnlv_prev,
-                Wg, Gvv, off, wheel_side, ch, vb_lo, vb_hi, wheel_veh,
+                Wg, Gvv, off, wheel_side, ch, vb_lo, vb_hi, wheel_veh, wheel_mate, float(opt.column_rtol),
                 excitation.x0, excitation.dx, np.ascontiguousarray(excitation.eta, dtype=np.float64),
                 spp, spi, spv, sup.k[srows], sup.c[srows],
                 np.where(sup.nonlinear[srows], sup.gap[srows], 0.0),

@@ -100,3 +100,15 @@ def test_fast_mesh_case() -> None:
     _assert_all(checks)
     win = str(checks[0].details["window DOF max, fast / accurate"]).split("/")
     assert int(win[0]) < 0.8 * int(win[1])
+
+
+def test_sub_windows_case() -> None:
+    """One window range per bogie against one range (cheap variant: until the train is past
+    the nose): the issue's criteria and the joints within the window's own error; the
+    sub-windows really are smaller."""
+    nose = V._layout("default").feature("nose")
+    checks = V.sub_windows(x_end=nose + 5.0)
+    _assert_all(checks)
+    key = "window DOF max, sub-windows / one range / whole site"
+    win = [int(v) for v in str(checks[0].details[key]).split("/")]
+    assert win[0] < 0.95 * win[1] < win[2]
