@@ -572,6 +572,50 @@ def window_csr_sel(ptr: IdxArray, idx: IdxArray, sel: IntArray,
 
 
 @njit(cache=True)
+def window_maps(starts: IntArray, ends: IntArray,
+                g2l: IntArray) -> tuple[IntArray, IntArray, IntArray]:
+    """The window of the sorted, disjoint index ranges ``starts[k]:ends[k]``: (sel — the
+    global index of each local DOF, numbered range after range; l_rlo, l_rhi — the local
+    bounds of each DOF's range), and ``g2l`` (global → local, −1 outside) filled in place."""
+    n = 0
+    for k in range(starts.shape[0]):
+        n += ends[k] - starts[k]
+    sel = np.empty(n, np.int64)
+    l_rlo = np.empty(n, np.int64)
+    l_rhi = np.empty(n, np.int64)
+    g2l[:] = -1
+    z = 0
+    for k in range(starts.shape[0]):
+        z0 = z
+        z1 = z + ends[k] - starts[k]
+        for g in range(starts[k], ends[k]):
+            sel[z] = g
+            g2l[g] = z
+            l_rlo[z] = z0
+            l_rhi[z] = z1
+            z += 1
+    return sel, l_rlo, l_rhi
+
+
+@njit(cache=True)
+def rows_in(lo: IntArray, hi: IntArray, g2l: IntArray) -> IntArray:
+    """Rows whose column span ``lo[q]..hi[q]`` (−1: empty row) lies in ONE index range of the
+    window (``g2l``: global → local, −1 outside)."""
+    cnt = 0
+    out = np.empty(lo.shape[0], np.int64)
+    for q in range(lo.shape[0]):
+        a = lo[q]
+        if a < 0:
+            continue
+        la = g2l[a]
+        lb = g2l[hi[q]]
+        if la >= 0 and lb >= 0 and lb - la == hi[q] - a:
+            out[cnt] = q
+            cnt += 1
+    return out[:cnt].copy()
+
+
+@njit(cache=True)
 def local_rows_map(ptr: IdxArray, idx: IdxArray, val: FloatArray, rows: IntArray,
                    g2l: IntArray) -> tuple[IntArray, IntArray, FloatArray]:
     """:func:`local_rows` with the columns mapped by ``g2l`` (global → local index; every
@@ -774,6 +818,7 @@ def run_window(
     nslot = slots.shape[0]
     mmax = nw + ns
     opa = 1.0 + alpha
+    iopa = 1.0 / opa
     r = np.empty(n)
     ustar = np.empty(n)
     rhs = np.empty(n)
@@ -1419,10 +1464,11 @@ def run_window(
             tCv[i] += dt * ((1.0 - gam) * tCa[i] + gam * ca)
             tCa[i] = ca
             tCu[i] = pc
-            tKu[i] = (rhs[i] - a0 * pm) / opa - a1 * pc - fnl_prev[i]
-            # the next step's predictor right-hand side (as at the top of the loop)
+            # the next step's predictor right-hand side (as at the top of the loop), with
+            # K·u + f_nl = (rhs − a0 M·u)/(1+α) − a1 C·u (session 6: K·u itself is not stored,
+            # its f_nl cancels)
             acc = (a0 * pm + a2 * tMv[i] + a3 * ma + opa * (a1 * pc + a4 * tCv[i] + a5 * ca)
-                   + alpha * (tCv[i] + tKu[i] + fnl_prev[i]))
+                   + alpha * (tCv[i] + (rhs[i] - a0 * pm) * iopa - a1 * pc))
             rhs[i] = acc
             ustar[i] = acc
         # support forces (branch-free; the gap is 0 for linear springs), then the ballast

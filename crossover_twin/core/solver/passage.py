@@ -380,11 +380,9 @@ def _local_csr(B: tuple[IntArray, IntArray, FloatArray], rows: IntArray,
 
 def _rows_in(lo: IntArray, hi: IntArray, g2l: IntArray) -> IntArray:
     """Rows whose column span ``lo..hi`` (:func:`_row_span`) lies in ONE index range of the
-    window (``g2l`` global → local, −1 outside; a span across a gap between ranges is out)."""
-    ok = lo >= 0
-    lq = np.where(ok, g2l[np.maximum(lo, 0)], -1)
-    hq = np.where(ok, g2l[np.maximum(hi, 0)], -1)
-    return np.nonzero(ok & (lq >= 0) & (hq >= 0) & (hq - lq == hi - lo))[0]
+    window (``g2l`` global → local, −1 outside; a span across a gap between ranges is out);
+    numba (:func:`kn.rows_in`)."""
+    return kn.rows_in(lo, hi, g2l)
 
 
 def _window_ranges(x_k: float, off: FloatArray, opt: PassageOptions,
@@ -393,17 +391,19 @@ def _window_ranges(x_k: float, off: FloatArray, opt: PassageOptions,
     (until it reaches ``x_k + shift_m``): one range from the last wheel to the first, or with
     ``opt.sub_windows`` the merged per-wheel ranges (each wheel ± ``margin_m`` over the shift)."""
     if opt.sub_windows:
-        xo = np.sort(np.asarray(off, dtype=np.float64))[::-1]
-        spans = [(x_k - float(o) - opt.margin_m, x_k + opt.shift_m - float(o) + opt.margin_m) for o in xo]
+        xo = np.unique(np.asarray(off, dtype=np.float64))[::-1]  # axles, rear first
+        lo_xs = x_k - xo - opt.margin_m
+        hi_xs = x_k + opt.shift_m - xo + opt.margin_m
     else:
-        spans = [(x_k - float(off.max()) - opt.margin_m, x_k + opt.shift_m - float(off.min()) + opt.margin_m)]
+        lo_xs = np.array([x_k - float(off.max()) - opt.margin_m])
+        hi_xs = np.array([x_k + opt.shift_m - float(off.min()) + opt.margin_m])
+    i0s = np.searchsorted(x_sorted, lo_xs, side="left")
+    i1s = np.searchsorted(x_sorted, hi_xs, side="right")
     out: list[tuple[int, int, float, float]] = []
-    for lo_x, hi_x in spans:
-        i0 = int(np.searchsorted(x_sorted, lo_x, side="left"))
-        i1 = int(np.searchsorted(x_sorted, hi_x, side="right"))
+    for i0, i1, lo_x, hi_x in zip(i0s.tolist(), i1s.tolist(), lo_xs.tolist(), hi_xs.tolist(), strict=True):
         if out and i0 <= out[-1][1]:  # overlapping or touching: merge
-            a0, _a1, xa, _xb = out[-1]
-            out[-1] = (a0, max(i1, _a1), xa, max(hi_x, _xb))
+            a0, a1, xa, xb = out[-1]
+            out[-1] = (a0, max(i1, a1), xa, max(hi_x, xb))
         else:
             out.append((i0, i1, lo_x, hi_x))
     return out
@@ -683,13 +683,9 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
             x_switch = np.inf
         # the window's DOFs: one or more index ranges of the along-x ordering (sub-windows,
         # session 6), numbered consecutively; l_rlo / l_rhi: local bounds of each DOF's range
-        sel = np.concatenate([np.arange(a, b, dtype=np.int64) for a, b, _, _ in ranges])
+        sel, l_rlo, l_rhi = kn.window_maps(np.array([a for a, _, _, _ in ranges], dtype=np.int64),
+                                           np.array([b for _, b, _, _ in ranges], dtype=np.int64), g2l)
         n = sel.size
-        rb = np.cumsum([0] + [b - a for a, b, _, _ in ranges])
-        l_rlo = np.repeat(rb[:-1], np.diff(rb)).astype(np.int64)
-        l_rhi = np.repeat(rb[1:], np.diff(rb)).astype(np.int64)
-        g2l[:] = -1
-        g2l[sel] = np.arange(n)
         tw = time.perf_counter()
         # window set-up in numba (session 4): the window's K_eff and its sparse LDLᵀ in the
         # along-x ordering (was scipy slicing + SuperLU, ~20 % of the passage)
