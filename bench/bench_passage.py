@@ -4,7 +4,8 @@
    warm-up, one process (numba is single-threaded here). Baseline: real time (the simulated
    duration), so ``ratio`` is the real-time factor (issue 4 target ≥ 5×, aim 20×). Two rows,
    timed alternately: ``passage_default_manchester_50`` on the fast mesh
-   (``PassageOptions.fast()``, validation case ``fast_mesh``: the configuration reported against
+   (``PassageOptions.fast()``: 1 el/span, chains 0.6 m and, since session 6, one window range per
+   bogie; validation cases ``fast_mesh`` and ``sub_windows``: the configuration reported against
    the target) and ``passage_default_manchester_50_accurate`` on the default (accurate) mesh.
 2. **Same model, reduced case** — a single wheelset at 50 m/s over a 15 m plain track (the
    track model of ``build_track``, Hertz contact moving through the consistent Timoshenko
@@ -183,6 +184,16 @@ def _bdf_passage(
     return wall, Pk, int(sol.nfev), int(2 * (nt + nv)), bool(sol.success)
 
 
+def _loadavg() -> str:
+    """The machine load (``/proc/loadavg``: 1, 5, 15 min) when the rows were timed ("" if
+    unknown): CPU time is inflated on a shared machine too."""
+    try:
+        with open("/proc/loadavg", encoding="ascii") as f:
+            return " ".join(f.read().split()[:3])
+    except OSError:
+        return ""
+
+
 def run(quick: bool = False) -> list[dict]:
     from crossover_twin.core.excitation import dipped_joint, grid, make_excitation
     from crossover_twin.core.solver.passage import (
@@ -229,7 +240,8 @@ def run(quick: bool = False) -> list[dict]:
                 f"(PassageOptions.for_mesh({mesh!r})): {opt.elements_per_span} el/span on the Down and "
                 f"diverging rails, {min(opt.idle_elements_per_span, opt.elements_per_span)} on the Up rails, "
                 f"long-bearer chains ≤ {track.params['bearer_max_segment']:g} m with {opt.bearer_support} "
-                f"trackbed support, window {opt.margin_m:g} m",
+                f"trackbed support, window {opt.margin_m:g} m"
+                + (" per bogie (sub-windows)" if opt.sub_windows else ""),
                 "ours_s": wall,
                 "baseline": "real time (simulated duration)",
                 "baseline_s": res.simulated_s,
@@ -242,7 +254,10 @@ def run(quick: bool = False) -> list[dict]:
                 + ("accurate" if fast else "fast") + " mesh",
                 "extra": {
                     "mesh": mesh,
+                    "sub_windows": bool(opt.sub_windows),
                     "cpu_s": cpu,
+                    "cpu_s_all": [round(c, 4) for c in cpus],
+                    "loadavg": _loadavg(),
                     "realtime_factor_cpu": res.simulated_s / cpu,
                     "us_per_step": 1e6 * wall / res.n_steps,
                     "us_per_step_cpu": 1e6 * cpu / res.n_steps,

@@ -59,8 +59,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mesh", choices=("accurate", "fast"), default="accurate",
                         help="passage mesh preset (default accurate: 2 el/span on the Down and "
                              "diverging rails, long-bearer chains 0.4 m; fast: 1 el/span, chains 0.6 m, "
-                             "one window range per bogie, ~1.7x faster, validation cases fast_mesh "
-                             "and sub_windows)")
+                             "one window range per bogie, ~1.5-1.8x faster (docs/benchmarks.md), validation "
+                             "cases fast_mesh and sub_windows)")
     parser.add_argument("--elements-per-span", type=int, default=None,
                         help="rail elements per bearer span (overrides the mesh preset's)")
     parser.add_argument("--alpha", type=float, default=None, help="HHT-α in [-1/3, 0]")
