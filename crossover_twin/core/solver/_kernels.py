@@ -1398,12 +1398,7 @@ def run_window(
                 break
             stats[2] += 1
         # ---- accept ---------------------------------------------------------------------
-        for i in range(n):
-            un = r[i]
-            an = a0 * (un - du[i]) - a2 * dv[i] - a3 * da[i]
-            dv[i] = dv[i] + dt * ((1.0 - gam) * da[i] + gam * an)
-            da[i] = an
-            du[i] = un
+        # (the track state: in the image recursion's loop below, session 6; r is the new du)
         for j in range(nv):
             rv[j] = 0.0
         for i in range(m_w):
@@ -1444,7 +1439,7 @@ def run_window(
             pm1 = 0.0
             pc1 = 0.0
             for q in range(MCp[p], MCp[p + 1]):
-                x = du[MCi[q]]
+                x = r[MCi[q]]
                 pm0 += MCv[q, 0] * x
                 pc0 += MCv[q, 1] * x
                 pm1 += MCv[q, 2] * x
@@ -1454,6 +1449,12 @@ def run_window(
             pmv[2 * p + 1] = pm1
             pcv[2 * p + 1] = pc1
         for i in range(n):
+            # accept the track state (Newmark update from r = the new du)
+            un = r[i]
+            an = a0 * (un - du[i]) - a2 * dv[i] - a3 * da[i]
+            dv[i] = dv[i] + dt * ((1.0 - gam) * da[i] + gam * an)
+            da[i] = an
+            du[i] = un
             pm = pmv[i]
             pc = pcv[i]
             ma = a0 * (pm - tMu[i]) - a2 * tMv[i] - a3 * tMa[i]
