@@ -876,9 +876,9 @@ def run_window(
     fnl_idx = np.zeros(4 * mmax, np.int64)
     fnl_cnt = 0
     seat_val = np.empty(seat_row.shape[0])
-    sup_prev_state = np.zeros(ns, np.int64)
-    for q in range(ns):
-        sup_prev_state[q] = sp_ref[q]
+    # in_set: the nonlinear springs whose state differs from the reference (set at the end of
+    # each step in the support-force loop, session 6; none at the window start: the state
+    # carried over is re-tested in the step)
     n_used = 0
     for q in range(n):
         if dof_slot[q] >= 0:
@@ -1010,9 +1010,7 @@ def run_window(
             el_s0[m] = sv - lev
             m += 1
         m_w = m
-        # ---- supports whose state differed from the reference last step ----------------
-        for q in range(ns):
-            in_set[q] = 1 if (sp_nl[q] == 1 and sup_prev_state[q] != sp_ref[q]) else 0
+        # ---- supports whose state differed from the reference last step: in_set ---------
         it_outer = 0
         while True:
             m = m_w
@@ -1483,7 +1481,7 @@ def run_window(
             sd[q] = d
             g = d - sp_gap[q]
             c_on = g > 0.0
-            sup_prev_state[q] = 1 if c_on else 0
+            in_set[q] = 1 if (sp_nl[q] == 1 and (1 if c_on else 0) != sp_ref[q]) else 0
             f = sp_k[q] * g + sp_c[q] * vq
             fq[q] = sp_w[q] * f if (c_on or sp_nl[q] == 0) else 0.0
         for z in range(bal_rows.shape[0]):
