@@ -793,6 +793,12 @@ def run_window(
     """Advance the coupled system from ``step0`` until the front wheel passes ``x_switch`` or
     ``step_end`` is reached; returns the next step index.
 
+    The window: ``l2g`` (n,) the sorted (global) index of each local DOF — one or more index
+    ranges numbered consecutively (sub-windows, session 6), ``l_rlo`` / ``l_rhi`` the local
+    bounds of each DOF's range (a stored rail column, contiguous in the global ordering, is
+    mapped by its DOF's shift ``l2g[j] − j`` and clipped to that range); ``wheel_mate`` the
+    other wheel of each wheel's axle (−1: none; both apply their columns in one pass);
+    ``col_rtol`` the truncation of the slot columns of lifted springs.
     ``coef`` = [a0, a1, a2, a3, a4, a5, alpha, gamma, beta] of HHT-α (see passage.py); ``UV``
     (nnz, 3) holds [M, C, K] of the window on the pattern ``Up, Ui`` (used once, to set up the
     images M·u, M·v, M·a, C·u, C·v, C·a, K·u of the state); ``MCv`` (nnz, 2) holds [M, C] on

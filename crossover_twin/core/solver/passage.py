@@ -29,8 +29,11 @@ Procedure
    and the step is repeated).
 4. Moving window: only the track within ``margin_m`` of the outermost wheels (plus the shift
    length) is integrated; outside it the track is at its static state. The window moves by
-   ``shift_m`` at a time; its state is carried over DOF by DOF. With ``window=False`` the
-   whole site is integrated (same code, one window) — the tests compare the two.
+   ``shift_m`` at a time; its state is carried over DOF by DOF. With ``sub_windows`` (the
+   ``"fast"`` preset, session 6) the window is one index range per group of wheels (per bogie)
+   instead of one from the last wheel to the first; the track between the groups beyond the
+   margin is at its static state too. With ``window=False`` the whole site is integrated (same
+   code, one window) — the tests compare the two.
 
 Outputs (kept, not the full state): contact force and rail deflection under every wheel
 (every step), bearer displacement under every rail seat, ballast force per bearer side,
