@@ -537,6 +537,106 @@ def window_csr(ptr: IdxArray, idx: IdxArray, i0: int, i1: int) -> tuple[IntArray
     return wp, wi, wq, bw
 
 
+@njit(cache=True)
+def window_csr_sel(ptr: IdxArray, idx: IdxArray, sel: IntArray,
+                   g2l: IntArray) -> tuple[IntArray, IntArray, IntArray, int]:
+    """:func:`window_csr` for a window of one or more index ranges (session 6, sub-windows):
+    rows ``sel`` (sorted global indices, the local DOFs in order) and the columns with
+    ``g2l[c] >= 0`` (``g2l``: global → local index, −1 outside the window). Equal to
+    :func:`window_csr` when ``sel`` is one range (the bandwidth is in local indices)."""
+    n = sel.shape[0]
+    cnt = 0
+    for k in range(n):
+        i = sel[k]
+        for q in range(ptr[i], ptr[i + 1]):
+            if g2l[idx[q]] >= 0:
+                cnt += 1
+    wp = np.zeros(n + 1, np.int64)
+    wi = np.empty(cnt, np.int64)
+    wq = np.empty(cnt, np.int64)
+    z = 0
+    bw = 0
+    for k in range(n):
+        i = sel[k]
+        for q in range(ptr[i], ptr[i + 1]):
+            c = g2l[idx[q]]
+            if c >= 0:
+                wi[z] = c
+                wq[z] = q
+                dd = c - k if c > k else k - c
+                if dd > bw:
+                    bw = dd
+                z += 1
+        wp[k + 1] = z
+    return wp, wi, wq, bw
+
+
+@njit(cache=True)
+def window_maps(starts: IntArray, ends: IntArray,
+                g2l: IntArray) -> tuple[IntArray, IntArray, IntArray]:
+    """The window of the sorted, disjoint index ranges ``starts[k]:ends[k]``: (sel — the
+    global index of each local DOF, numbered range after range; l_rlo, l_rhi — the local
+    bounds of each DOF's range), and ``g2l`` (global → local, −1 outside) filled in place."""
+    n = 0
+    for k in range(starts.shape[0]):
+        n += ends[k] - starts[k]
+    sel = np.empty(n, np.int64)
+    l_rlo = np.empty(n, np.int64)
+    l_rhi = np.empty(n, np.int64)
+    g2l[:] = -1
+    z = 0
+    for k in range(starts.shape[0]):
+        z0 = z
+        z1 = z + ends[k] - starts[k]
+        for g in range(starts[k], ends[k]):
+            sel[z] = g
+            g2l[g] = z
+            l_rlo[z] = z0
+            l_rhi[z] = z1
+            z += 1
+    return sel, l_rlo, l_rhi
+
+
+@njit(cache=True)
+def rows_in(lo: IntArray, hi: IntArray, g2l: IntArray) -> IntArray:
+    """Rows whose column span ``lo[q]..hi[q]`` (−1: empty row) lies in ONE index range of the
+    window (``g2l``: global → local, −1 outside)."""
+    cnt = 0
+    out = np.empty(lo.shape[0], np.int64)
+    for q in range(lo.shape[0]):
+        a = lo[q]
+        if a < 0:
+            continue
+        la = g2l[a]
+        lb = g2l[hi[q]]
+        if la >= 0 and lb >= 0 and lb - la == hi[q] - a:
+            out[cnt] = q
+            cnt += 1
+    return out[:cnt].copy()
+
+
+@njit(cache=True)
+def local_rows_map(ptr: IdxArray, idx: IdxArray, val: FloatArray, rows: IntArray,
+                   g2l: IntArray) -> tuple[IntArray, IntArray, FloatArray]:
+    """:func:`local_rows` with the columns mapped by ``g2l`` (global → local index; every
+    column of those rows must be in the window) instead of shifted by ``-i0``."""
+    nr = rows.shape[0]
+    lp = np.zeros(nr + 1, np.int64)
+    for k in range(nr):
+        q = rows[k]
+        lp[k + 1] = lp[k] + ptr[q + 1] - ptr[q]
+    li = np.empty(lp[nr], np.int64)
+    lv = np.empty(lp[nr])
+    for k in range(nr):
+        q = rows[k]
+        z = lp[k]
+        for t in range(ptr[q], ptr[q + 1]):
+            li[z] = g2l[idx[t]]
+            lv[z] = val[t]
+            z += 1
+    return lp, li, lv
+
+
 def sparse_lu(A: sp.csr_matrix) -> tuple[IntArray, IntArray, FloatArray, IntArray, IntArray, FloatArray]:
     """Sparse ``A = L U`` of a symmetric positive definite matrix in its given ordering (SuperLU,
     natural column order, no pivoting) as the six CSC arrays of :func:`lu_solve`.
@@ -655,9 +755,9 @@ def run_window(
     # time and scheme ------------------------------------------------------------------
     step0: int, step_end: int, dt: float, speed: float, x_front0: float, x_switch: float,
     coef: FloatArray,
-    # track window (local ordering = sorted ordering shifted by i0) ---------------------
-    i0: int, fLp: U32Array, fLi: U32Array, fLx: FloatArray, fUp: U32Array, fUi: U32Array,
-    fUx: FloatArray,
+    # track window (local DOF q = sorted DOF l2g[q]; one or more index ranges, session 6) -
+    l2g: IntArray, l_rlo: IntArray, l_rhi: IntArray,
+    fLp: U32Array, fLi: U32Array, fLx: FloatArray, fUp: U32Array, fUi: U32Array, fUx: FloatArray,
     Up: U32Array, Ui: U32Array, UV: FloatArray, MCp: U32Array, MCi: U32Array, MCv: FloatArray,
     pLp: U32Array, pLi: U32Array, pLv: FloatArray, pL10: FloatArray, pUp: U32Array, pUi: U32Array,
     pUv: FloatArray, pU01: FloatArray, pD0: FloatArray, pD1: FloatArray,
@@ -673,7 +773,7 @@ def run_window(
     Pv1: FloatArray, Pv2: FloatArray, Pv3: FloatArray, Kvinv: FloatArray, qv: FloatArray,
     uv: FloatArray, vv: FloatArray, av: FloatArray, fnlv_prev: FloatArray,
     Wg: FloatArray, Gvv: FloatArray, wheel_off: FloatArray, wheel_side: IntArray, wheel_ch: FloatArray,
-    vb_lo: IntArray, vb_hi: IntArray, wheel_veh: IntArray,
+    vb_lo: IntArray, vb_hi: IntArray, wheel_veh: IntArray, wheel_mate: IntArray, col_rtol: float,
     # excitation --------------------------------------------------------------------------
     ex_x0: float, ex_dx: float, ex_eta: FloatArray,
     # supports in the window (local B rows) -----------------------------------------------
@@ -693,6 +793,12 @@ def run_window(
     """Advance the coupled system from ``step0`` until the front wheel passes ``x_switch`` or
     ``step_end`` is reached; returns the next step index.
 
+    The window: ``l2g`` (n,) the sorted (global) index of each local DOF — one or more index
+    ranges numbered consecutively (sub-windows, session 6), ``l_rlo`` / ``l_rhi`` the local
+    bounds of each DOF's range (a stored rail column, contiguous in the global ordering, is
+    mapped by its DOF's shift ``l2g[j] − j`` and clipped to that range); ``wheel_mate`` the
+    other wheel of each wheel's axle (−1: none; both apply their columns in one pass);
+    ``col_rtol`` the truncation of the slot columns of lifted springs.
     ``coef`` = [a0, a1, a2, a3, a4, a5, alpha, gamma, beta] of HHT-α (see passage.py); ``UV``
     (nnz, 3) holds [M, C, K] of the window on the pattern ``Up, Ui`` (used once, to set up the
     images M·u, M·v, M·a, C·u, C·v, C·a, K·u of the state); ``MCv`` (nnz, 2) holds [M, C] on
@@ -718,6 +824,7 @@ def run_window(
     nslot = slots.shape[0]
     mmax = nw + ns
     opa = 1.0 + alpha
+    iopa = 1.0 / opa
     r = np.empty(n)
     ustar = np.empty(n)
     rhs = np.empty(n)
@@ -775,15 +882,15 @@ def run_window(
     fnl_idx = np.zeros(4 * mmax, np.int64)
     fnl_cnt = 0
     seat_val = np.empty(seat_row.shape[0])
-    sup_prev_state = np.zeros(ns, np.int64)
-    for q in range(ns):
-        sup_prev_state[q] = sp_ref[q]
+    # in_set: the nonlinear springs whose state differs from the reference (set at the end of
+    # each step in the support-force loop, session 6; none at the window start: the state
+    # carried over is re-tested in the step)
     n_used = 0
     for q in range(n):
         if dof_slot[q] >= 0:
             n_used += 1
     # compliance columns of lifted springs: one per spring ROW, K_eff⁻¹ Bᵀ_q (session 4; was
-    # one per DOF: 4 slot columns per Gauss spring), applied over their range above 1e-13
+    # one per DOF: 4 slot columns per Gauss spring), applied over their range above col_rtol
     sp_slot = np.full(ns, -1, np.int64)
     slot_lo = np.zeros(nslot, np.int64)
     slot_hi = np.full(nslot, n, np.int64)
@@ -795,10 +902,11 @@ def run_window(
     sad = np.empty(ns)
     dnew = np.empty(ns)
     fq = np.empty(ns)
-    ap_lo = np.zeros(4, np.int64)
-    ap_hi = np.zeros(4, np.int64)
-    ap_base = np.zeros(4, np.int64)
-    ap_f = np.zeros(4)
+    ap_lo = np.zeros(8, np.int64)
+    ap_hi = np.zeros(8, np.int64)
+    ap_base = np.zeros(8, np.int64)
+    ap_f = np.zeros(8)
+    axle_done = np.zeros(nw, np.int64)
     for q in range(ns):
         d = sp_ds[q]
         vq = 0.0
@@ -908,9 +1016,7 @@ def run_window(
             el_s0[m] = sv - lev
             m += 1
         m_w = m
-        # ---- supports whose state differed from the reference last step ----------------
-        for q in range(ns):
-            in_set[q] = 1 if (sp_nl[q] == 1 and sup_prev_state[q] != sp_ref[q]) else 0
+        # ---- supports whose state differed from the reference last step: in_set ---------
         it_outer = 0
         while True:
             m = m_w
@@ -956,7 +1062,7 @@ def run_window(
                             for qq in range(n):
                                 if abs(slots[sl, qq]) > big:
                                     big = abs(slots[sl, qq])
-                            thr = 1e-13 * big
+                            thr = col_rtol * big
                             lo = 0
                             while lo < n - 1 and abs(slots[sl, lo]) <= thr:
                                 lo += 1
@@ -971,7 +1077,7 @@ def run_window(
                         continue
                     for a in range(el_nt[i]):
                         li = el_li[i, a]
-                        if gcol_lo[li + i0] < 0 and dof_slot[li] < 0:
+                        if gcol_lo[l2g[li]] < 0 and dof_slot[li] < 0:
                             if n_used >= nslot:
                                 full = True
                                 break
@@ -1026,16 +1132,16 @@ def run_window(
                     # incref/decref per array argument, which was ~25 % of the passage
                     for b in range(el_nt[j]):
                         lj = el_li[j, b]
-                        gj = lj + i0
+                        gj = l2g[lj]
                         clo = gcol_lo[gj]
                         bvj = el_bv[j, b]
                         if clo >= 0:
-                            cq0 = gcol_ptr[gj] - clo + i0
+                            cq0 = gcol_ptr[gj] - clo
                             cq1 = gcol_end[gj]
                             for a in range(el_nt[i]):
-                                gi = el_li[i, a] + i0
+                                gi = l2g[el_li[i, a]]
                                 if gi >= clo:
-                                    cq = cq0 + el_li[i, a]
+                                    cq = cq0 + gi
                                     if cq < cq1:
                                         acc += el_bv[i, a] * bvj * gcol_val[cq]
                         else:
@@ -1116,7 +1222,81 @@ def run_window(
             # apply the forces: r = u* - (1+α) K⁻¹ Σ b ψ
             for i in range(n):
                 r[i] = ustar[i]
+            # the two wheels of an axle (``wheel_mate``; wheel w is element w) in one pass over
+            # the rows their 8 stored columns cover (session 6: one load/store of r for 8
+            # columns instead of 2 × 4), the rest column by column, as for one wheel below
+            for i in range(m_w):
+                axle_done[i] = 0
+            for i in range(m_w):
+                i2 = wheel_mate[i]
+                if i2 <= i or psi[i] == 0.0 or psi[i2] == 0.0 or el_nt[i] != 4 or el_nt[i2] != 4:
+                    continue
+                ok = True
+                for a in range(8):
+                    e_ = i if a < 4 else i2
+                    if gcol_lo[l2g[el_li[e_, a & 3]]] < 0:
+                        ok = False
+                if not ok:
+                    continue
+                ilo = 0
+                ihi = n
+                for a in range(8):
+                    e_ = i if a < 4 else i2
+                    lj = el_li[e_, a & 3]
+                    gj = l2g[lj]
+                    ca = gcol_lo[gj] - (gj - lj)
+                    rlo = l_rlo[lj]
+                    rhi = l_rhi[lj]
+                    ap_lo[a] = ca if ca > rlo else rlo
+                    e = ca + gcol_end[gj] - gcol_ptr[gj]
+                    ap_hi[a] = e if e < rhi else rhi
+                    ap_base[a] = gcol_ptr[gj] - ca
+                    ap_f[a] = opa * el_bv[e_, a & 3] * psi[e_]
+                    if ap_lo[a] > ilo:
+                        ilo = ap_lo[a]
+                    if ap_hi[a] < ihi:
+                        ihi = ap_hi[a]
+                if ihi < ilo:
+                    ihi = ilo
+                for a in range(8):
+                    fa = ap_f[a]
+                    b0 = ap_base[a]
+                    for seg in range(2):
+                        z0 = ap_lo[a] if seg == 0 else (ihi if ihi > ap_lo[a] else ap_lo[a])
+                        z1 = (ilo if ilo < ap_hi[a] else ap_hi[a]) if seg == 0 else ap_hi[a]
+                        if z1 > z0:
+                            ur = np.uint64(z0)
+                            ug = np.uint64(b0 + z0)
+                            for z in range(np.uint64(z1 - z0)):
+                                r[ur + z] -= fa * gcol_val[ug + z]
+                if ihi > ilo:
+                    f0 = ap_f[0]
+                    f1 = ap_f[1]
+                    f2 = ap_f[2]
+                    f3 = ap_f[3]
+                    f4 = ap_f[4]
+                    f5 = ap_f[5]
+                    f6 = ap_f[6]
+                    f7 = ap_f[7]
+                    ur = np.uint64(ilo)
+                    u0 = np.uint64(ap_base[0] + ilo)
+                    u1 = np.uint64(ap_base[1] + ilo)
+                    u2 = np.uint64(ap_base[2] + ilo)
+                    u3 = np.uint64(ap_base[3] + ilo)
+                    u4 = np.uint64(ap_base[4] + ilo)
+                    u5 = np.uint64(ap_base[5] + ilo)
+                    u6 = np.uint64(ap_base[6] + ilo)
+                    u7 = np.uint64(ap_base[7] + ilo)
+                    for z in range(np.uint64(ihi - ilo)):
+                        r[ur + z] -= ((f0 * gcol_val[u0 + z] + f1 * gcol_val[u1 + z]
+                                       + f2 * gcol_val[u2 + z] + f3 * gcol_val[u3 + z])
+                                      + (f4 * gcol_val[u4 + z] + f5 * gcol_val[u5 + z]
+                                         + f6 * gcol_val[u6 + z] + f7 * gcol_val[u7 + z]))
+                axle_done[i] = 1
+                axle_done[i2] = 1
             for i in range(m):
+                if i < m_w and axle_done[i] == 1:
+                    continue
                 if psi[i] != 0.0 and el_type[i] == 1:
                     sl = sp_slot[el_id[i]]
                     fa = opa * psi[i]
@@ -1126,20 +1306,24 @@ def run_window(
                     us = np.uint64(sl)
                     for z in range(np.uint64(hi - lo)):
                         r[ur + z] -= fa * slots[us, ur + z]
-                elif psi[i] != 0.0 and el_nt[i] == 4 and gcol_lo[el_li[i, 0] + i0] >= 0 \
-                        and gcol_lo[el_li[i, 1] + i0] >= 0 and gcol_lo[el_li[i, 2] + i0] >= 0 \
-                        and gcol_lo[el_li[i, 3] + i0] >= 0:
+                elif psi[i] != 0.0 and el_nt[i] == 4 and gcol_lo[l2g[el_li[i, 0]]] >= 0 \
+                        and gcol_lo[l2g[el_li[i, 1]]] >= 0 and gcol_lo[l2g[el_li[i, 2]]] >= 0 \
+                        and gcol_lo[l2g[el_li[i, 3]]] >= 0:
                     # a wheel on its element (4 DOFs with stored columns; session 4): one pass
                     # over the rows all four columns cover (one load/store of r for four
                     # columns), the rest column by column
+                    # (each column clipped to the index range of its DOF: local = global − shift)
                     ilo = 0
                     ihi = n
                     for a in range(4):
-                        gj = el_li[i, a] + i0
-                        ca = gcol_lo[gj] - i0
-                        ap_lo[a] = ca if ca > 0 else 0
+                        lj = el_li[i, a]
+                        gj = l2g[lj]
+                        ca = gcol_lo[gj] - (gj - lj)
+                        rlo = l_rlo[lj]
+                        rhi = l_rhi[lj]
+                        ap_lo[a] = ca if ca > rlo else rlo
                         e = ca + gcol_end[gj] - gcol_ptr[gj]
-                        ap_hi[a] = e if e < n else n
+                        ap_hi[a] = e if e < rhi else rhi
                         ap_base[a] = gcol_ptr[gj] - ca
                         ap_f[a] = opa * el_bv[i, a] * psi[i]
                         if ap_lo[a] > ilo:
@@ -1179,14 +1363,16 @@ def run_window(
                         # r -= f · K_eff⁻¹ e_j, inline (as _colaxpy)
                         lj = el_li[i, a]
                         fa = opa * el_bv[i, a] * psi[i]
-                        gj = lj + i0
+                        gj = l2g[lj]
                         clo = gcol_lo[gj]
                         if clo >= 0:
                             cq0 = gcol_ptr[gj]
                             ln = gcol_end[gj] - cq0
-                            ca = clo - i0
-                            z0 = -ca if ca < 0 else 0
-                            z1 = n - ca if n - ca < ln else ln
+                            ca = clo - (gj - lj)
+                            rlo = l_rlo[lj]
+                            rhi = l_rhi[lj]
+                            z0 = rlo - ca if ca < rlo else 0
+                            z1 = rhi - ca if rhi - ca < ln else ln
                             if z1 > z0:
                                 # unsigned offsets (no wraparound test, no view; session 5)
                                 ur = np.uint64(ca + z0)
@@ -1216,12 +1402,7 @@ def run_window(
                 break
             stats[2] += 1
         # ---- accept ---------------------------------------------------------------------
-        for i in range(n):
-            un = r[i]
-            an = a0 * (un - du[i]) - a2 * dv[i] - a3 * da[i]
-            dv[i] = dv[i] + dt * ((1.0 - gam) * da[i] + gam * an)
-            da[i] = an
-            du[i] = un
+        # (the track state: in the image recursion's loop below, session 6; r is the new du)
         for j in range(nv):
             rv[j] = 0.0
         for i in range(m_w):
@@ -1262,7 +1443,7 @@ def run_window(
             pm1 = 0.0
             pc1 = 0.0
             for q in range(MCp[p], MCp[p + 1]):
-                x = du[MCi[q]]
+                x = r[MCi[q]]
                 pm0 += MCv[q, 0] * x
                 pc0 += MCv[q, 1] * x
                 pm1 += MCv[q, 2] * x
@@ -1272,6 +1453,12 @@ def run_window(
             pmv[2 * p + 1] = pm1
             pcv[2 * p + 1] = pc1
         for i in range(n):
+            # accept the track state (Newmark update from r = the new du)
+            un = r[i]
+            an = a0 * (un - du[i]) - a2 * dv[i] - a3 * da[i]
+            dv[i] = dv[i] + dt * ((1.0 - gam) * da[i] + gam * an)
+            da[i] = an
+            du[i] = un
             pm = pmv[i]
             pc = pcv[i]
             ma = a0 * (pm - tMu[i]) - a2 * tMv[i] - a3 * tMa[i]
@@ -1282,10 +1469,11 @@ def run_window(
             tCv[i] += dt * ((1.0 - gam) * tCa[i] + gam * ca)
             tCa[i] = ca
             tCu[i] = pc
-            tKu[i] = (rhs[i] - a0 * pm) / opa - a1 * pc - fnl_prev[i]
-            # the next step's predictor right-hand side (as at the top of the loop)
+            # the next step's predictor right-hand side (as at the top of the loop), with
+            # K·u + f_nl = (rhs − a0 M·u)/(1+α) − a1 C·u (session 6: K·u itself is not stored,
+            # its f_nl cancels)
             acc = (a0 * pm + a2 * tMv[i] + a3 * ma + opa * (a1 * pc + a4 * tCv[i] + a5 * ca)
-                   + alpha * (tCv[i] + tKu[i] + fnl_prev[i]))
+                   + alpha * (tCv[i] + (rhs[i] - a0 * pm) * iopa - a1 * pc))
             rhs[i] = acc
             ustar[i] = acc
         # support forces (branch-free; the gap is 0 for linear springs), then the ballast
@@ -1299,7 +1487,7 @@ def run_window(
             sd[q] = d
             g = d - sp_gap[q]
             c_on = g > 0.0
-            sup_prev_state[q] = 1 if c_on else 0
+            in_set[q] = 1 if (sp_nl[q] == 1 and (1 if c_on else 0) != sp_ref[q]) else 0
             f = sp_k[q] * g + sp_c[q] * vq
             fq[q] = sp_w[q] * f if (c_on or sp_nl[q] == 0) else 0.0
         for z in range(bal_rows.shape[0]):
