@@ -45,6 +45,16 @@ _JOINT = (
     "readings (0.01 mm per passage against sigma 0.011-0.019 mm), which the mean |error| of the "
     "peaks does not count"
 )
+_ALIAS = (
+    "S6-FLOOR: what is left of the floor with ideal devices (0.49 %) is aliasing in the emulated "
+    "loggers, not the comparison (the calibrator chain on the truth's exact motion: 0.03 %): their "
+    "2nd-order anti-alias filter at ODR/2 (an assumption, MemsParams.antialias_order) folds the rail's "
+    "400/800 Hz content into the band, random per passage; with an 8th-order filter every case "
+    "clears x3 with the same names (void x3.21, soft Up x3.32, control 0.80 %), so whether the "
+    "site's ADXL345 filters that steeply decides it; modelling the aliasing would need each "
+    "logger's clock to a fraction of the 2.5 ms sample (offsets sigma 5 ms; from the matched "
+    "readings 1.2 ms: x2.28)"
+)
 _SOFT_UP = (
     "the soft Up bed is named (adjacent_track_support at Up 44-50, r 2.9 against the truth's 3; "
     "S4-CALIBID: places from the calibrated Up stiffness map, smoothness relative to the prior "
@@ -56,14 +66,6 @@ _SOFT_UP = (
     "1.18 % (x1.76): the baseline stiffness map absorbs more of the soft bed. S6-JOINT: with the "
     "cross-line matched readings the same block scores 156.6 (peaks alone 114.6), 3.14 -> 1.47 % "
     "(x2.14)."
-    " S6-FLOOR: what is left of the floor with ideal devices (0.49 %) is aliasing in the emulated "
-    "loggers, not the comparison (the calibrator chain on the truth's exact motion: 0.03 %): their "
-    "2nd-order anti-alias filter at ODR/2 (an assumption, MemsParams.antialias_order) folds the rail's "
-    "400/800 Hz content into the band, random per passage; with an 8th-order filter every case "
-    "clears x3 with the same names (void x3.21, soft Up x3.32, control 0.80 %), so whether the "
-    "site's ADXL345 filters that steeply decides it; modelling the aliasing would need each "
-    "logger's clock to a fraction of the 2.5 ms sample (offsets sigma 5 ms; from the matched "
-    "readings 1.2 ms: x2.28)"
 )
 _FLOOR = (
     "the effect is found, but the error floor of this cropped site is more than a third of the "
@@ -76,7 +78,7 @@ _FLOOR = (
 NAMING_XFAIL: dict[str, str] = {}
 FALL_XFAIL: dict[str, str] = {
     "broken_joint": _JOINT,
-    "soft_adjacent_track": _SOFT_UP,
+    "soft_adjacent_track": _SOFT_UP + " " + _ALIAS,
     "void_long_bearer": _FLOOR
     + " x2.49 (2.26 % -> 0.91 %), and the void spread in metres (S4-CH6) to x2.70 (2.41 % -> 0.89 %, "
     "control 0.96 %). S4-CALIBID: a tighter data weight does not reach x3 either (model-form floor "
@@ -87,15 +89,7 @@ FALL_XFAIL: dict[str, str] = {
     "the sensor scatter (fitted gains rms 0.07 % against the drawn 1.1 %). Discrepancy principle "
     "(chi2/n against the pooled passage noise, 0.031 mm per passage): baseline 11.8, final 0.66, "
     "control 0.94 (session 4's weights: 1.07), so the final fit is already at the noise; with no "
-    "model-form floor x2.97 at chi2/n 0.39 (control 0.45), i.e. fitting noise."
-    " S6-FLOOR: what is left of the floor with ideal devices (0.49 %) is aliasing in the emulated "
-    "loggers, not the comparison (the calibrator chain on the truth's exact motion: 0.03 %): their "
-    "2nd-order anti-alias filter at ODR/2 (an assumption, MemsParams.antialias_order) folds the rail's "
-    "400/800 Hz content into the band, random per passage; with an 8th-order filter every case "
-    "clears x3 with the same names (void x3.21, soft Up x3.32, control 0.80 %), so whether the "
-    "site's ADXL345 filters that steeply decides it; modelling the aliasing would need each "
-    "logger's clock to a fraction of the 2.5 ms sample (offsets sigma 5 ms; from the matched "
-    "readings 1.2 ms: x2.28)",
+    "model-form floor x2.97 at chi2/n 0.39 (control 0.45), i.e. fitting noise. " + _ALIAS,
 }
 
 
