@@ -750,6 +750,50 @@ def _colaxpy(gcol_lo: IntArray, gcol_ptr: IntArray, gcol_val: FloatArray, i0: in
             out[ii] -= f * slots[sl, ii]
 
 
+@njit(inline="always")
+def _clip_column(
+    k: int, lj: int, fa: float, l2g: IdxArray, gcol_lo: IntArray, gcol_ptr: IntArray, gcol_end: IntArray,
+    l_rlo: IntArray, l_rhi: IntArray, ap_lo: IntArray, ap_hi: IntArray, ap_base: IntArray, ap_f: FloatArray,
+) -> None:
+    """Slot ``k`` of a fused column pass: the stored compliance column of window DOF ``lj``
+    (global ``l2g[lj]``) clipped to the index range of that DOF's sub-window (local = global −
+    shift), as rows ``[ap_lo, ap_hi)`` of ``gcol_val[ap_base + row]``, with its force factor
+    ``fa``. Inlined at Numba IR level: a call with array arguments would cost an NRT
+    incref/decref pair per array (session 3)."""
+    gj = l2g[lj]
+    ca = gcol_lo[gj] - (gj - lj)
+    rlo = l_rlo[lj]
+    rhi = l_rhi[lj]
+    ap_lo[k] = ca if ca > rlo else rlo
+    e = ca + gcol_end[gj] - gcol_ptr[gj]
+    ap_hi[k] = e if e < rhi else rhi
+    ap_base[k] = gcol_ptr[gj] - ca
+    ap_f[k] = fa
+
+
+@njit(inline="always")
+def _axpy_outside(
+    r: FloatArray, gcol_val: FloatArray, ap_lo: IntArray, ap_hi: IntArray, ap_base: IntArray,
+    ap_f: FloatArray,
+    na: int, ilo: int, ihi: int,
+) -> None:
+    """``r −= f_a · column_a`` for the ``na`` clipped columns of a fused pass, over the rows
+    OUTSIDE ``[ilo, ihi)`` (the rows all of them cover, which the caller does in one pass).
+    Unsigned offsets instead of views (session 5): no wraparound test and no NRT
+    incref/decref pair per view."""
+    for a in range(na):
+        fa = ap_f[a]
+        b0 = ap_base[a]
+        for seg in range(2):
+            z0 = ap_lo[a] if seg == 0 else (ihi if ihi > ap_lo[a] else ap_lo[a])
+            z1 = (ilo if ilo < ap_hi[a] else ap_hi[a]) if seg == 0 else ap_hi[a]
+            if z1 > z0:
+                ur = np.uint64(z0)
+                ug = np.uint64(b0 + z0)
+                for z in range(np.uint64(z1 - z0)):
+                    r[ur + z] -= fa * gcol_val[ug + z]
+
+
 @njit(cache=True, fastmath=True)
 def run_window(
     # time and scheme ------------------------------------------------------------------
@@ -1242,33 +1286,15 @@ def run_window(
                 ihi = n
                 for a in range(8):
                     e_ = i if a < 4 else i2
-                    lj = el_li[e_, a & 3]
-                    gj = l2g[lj]
-                    ca = gcol_lo[gj] - (gj - lj)
-                    rlo = l_rlo[lj]
-                    rhi = l_rhi[lj]
-                    ap_lo[a] = ca if ca > rlo else rlo
-                    e = ca + gcol_end[gj] - gcol_ptr[gj]
-                    ap_hi[a] = e if e < rhi else rhi
-                    ap_base[a] = gcol_ptr[gj] - ca
-                    ap_f[a] = opa * el_bv[e_, a & 3] * psi[e_]
+                    _clip_column(a, el_li[e_, a & 3], opa * el_bv[e_, a & 3] * psi[e_], l2g, gcol_lo,
+                                 gcol_ptr, gcol_end, l_rlo, l_rhi, ap_lo, ap_hi, ap_base, ap_f)
                     if ap_lo[a] > ilo:
                         ilo = ap_lo[a]
                     if ap_hi[a] < ihi:
                         ihi = ap_hi[a]
                 if ihi < ilo:
                     ihi = ilo
-                for a in range(8):
-                    fa = ap_f[a]
-                    b0 = ap_base[a]
-                    for seg in range(2):
-                        z0 = ap_lo[a] if seg == 0 else (ihi if ihi > ap_lo[a] else ap_lo[a])
-                        z1 = (ilo if ilo < ap_hi[a] else ap_hi[a]) if seg == 0 else ap_hi[a]
-                        if z1 > z0:
-                            ur = np.uint64(z0)
-                            ug = np.uint64(b0 + z0)
-                            for z in range(np.uint64(z1 - z0)):
-                                r[ur + z] -= fa * gcol_val[ug + z]
+                _axpy_outside(r, gcol_val, ap_lo, ap_hi, ap_base, ap_f, 8, ilo, ihi)
                 if ihi > ilo:
                     f0 = ap_f[0]
                     f1 = ap_f[1]
@@ -1316,35 +1342,15 @@ def run_window(
                     ilo = 0
                     ihi = n
                     for a in range(4):
-                        lj = el_li[i, a]
-                        gj = l2g[lj]
-                        ca = gcol_lo[gj] - (gj - lj)
-                        rlo = l_rlo[lj]
-                        rhi = l_rhi[lj]
-                        ap_lo[a] = ca if ca > rlo else rlo
-                        e = ca + gcol_end[gj] - gcol_ptr[gj]
-                        ap_hi[a] = e if e < rhi else rhi
-                        ap_base[a] = gcol_ptr[gj] - ca
-                        ap_f[a] = opa * el_bv[i, a] * psi[i]
+                        _clip_column(a, el_li[i, a], opa * el_bv[i, a] * psi[i], l2g, gcol_lo, gcol_ptr,
+                                     gcol_end, l_rlo, l_rhi, ap_lo, ap_hi, ap_base, ap_f)
                         if ap_lo[a] > ilo:
                             ilo = ap_lo[a]
                         if ap_hi[a] < ihi:
                             ihi = ap_hi[a]
                     if ihi < ilo:
                         ihi = ilo
-                    for a in range(4):
-                        fa = ap_f[a]
-                        b0 = ap_base[a]
-                        for seg in range(2):
-                            z0 = ap_lo[a] if seg == 0 else (ihi if ihi > ap_lo[a] else ap_lo[a])
-                            z1 = (ilo if ilo < ap_hi[a] else ap_hi[a]) if seg == 0 else ap_hi[a]
-                            if z1 > z0:
-                                # unsigned offsets instead of views (session 5): no wraparound
-                                # test and no NRT incref/decref pair per view (~13 per wheel)
-                                ur = np.uint64(z0)
-                                ug = np.uint64(b0 + z0)
-                                for z in range(np.uint64(z1 - z0)):
-                                    r[ur + z] -= fa * gcol_val[ug + z]
+                    _axpy_outside(r, gcol_val, ap_lo, ap_hi, ap_base, ap_f, 4, ilo, ihi)
                     if ihi > ilo:
                         f0 = ap_f[0]
                         f1 = ap_f[1]
