@@ -1351,16 +1351,21 @@ def run_loop(
     fmap = failure_map(prob, res.evaluation, res)
     history = [("baseline", fmap)]
     say("diagnosis")
-    diag = diagnose(
-        prob,
-        theta,
-        fmap,
-        applied,
-        pairs=lookahead,
-        pair_below=min_score,
-        matched=matched,
-        decide_at=min_score,
-    )
+
+    def rediagnose(theta: FloatArray, fmap: FailureMap) -> list[Candidate]:
+        # the loop's one diagnosis call, after the baseline and after each addition
+        return diagnose(
+            prob,
+            theta,
+            fmap,
+            applied,
+            pairs=lookahead,
+            pair_below=min_score,
+            matched=matched,
+            decide_at=min_score,
+        )
+
+    diag = rediagnose(theta, fmap)
     first_diag = diag
     diagnoses = [diag]
     queue = list(adds or [])
@@ -1422,16 +1427,7 @@ def run_loop(
         fmap = failure_map(prob, res.evaluation, res)
         history.append((steps[-1].name, fmap))
         if queue or (auto and len(applied.records) < max_effects):
-            diag = diagnose(
-                prob,
-                theta,
-                fmap,
-                applied,
-                pairs=lookahead,
-                pair_below=min_score,
-                matched=matched,
-                decide_at=min_score,
-            )
+            diag = rediagnose(theta, fmap)
             diagnoses.append(diag)
     final_state = prob.state_at(theta)
     return LoopResult(
