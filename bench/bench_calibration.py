@@ -2,7 +2,9 @@
 the measured Up bearers), 10 passages of a hidden-truth campaign with voids under the 6ft of
 Down 45, 47, 48 and a degraded joint at 47; calibration + diagnosis + the auto loop, timed,
 with the number of full solves. Baseline: the thesis iterative method (Fig. 5.7) on the same
-data, timed in the same run. Wall and CPU seconds are both reported (the machine is shared: CPU
+data, timed in the same run, and least squares on the thesis method's own problem (same free sides,
+relative residual, bound, no gains: ``lsq_thesis_target``, decision S6-LSQ), both errors measured
+the same two ways (gains counted; the track model alone). Wall and CPU seconds are both reported (the machine is shared: CPU
 time is the process's own). Passage speeds: the campaign's events (``speed_source``); the
 array estimate's worst error is reported beside. ``quick``: a cropped site (Down 40-54) and 4 passages."""
 
@@ -16,7 +18,12 @@ from crossover_twin.core.calibration.data import from_passages, speeds_by_time
 from crossover_twin.core.calibration.diagnosis import run_loop
 from crossover_twin.core.calibration.forward import intercity_train
 from crossover_twin.core.calibration.hidden import crop_for
-from crossover_twin.core.calibration.problem import CalibrationProblem, bounded_lsq, thesis_iterative
+from crossover_twin.core.calibration.problem import (
+    CalibrationProblem,
+    bounded_lsq,
+    lsq_thesis_target,
+    thesis_iterative,
+)
 from crossover_twin.core.degradation import ConnectionState, DegradationState, Void
 from crossover_twin.core.processing.pipeline import process_streams
 from crossover_twin.core.scenario import CampaignSpec, default_sensor_places, run_campaign, sensors_for
@@ -56,6 +63,14 @@ def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
     th = thesis_iterative(prob_t)
     base, base_cpu = time.perf_counter() - t2, time.process_time() - c2
     err_t = prob_t.errors(th.evaluation.pred)[0]
+    err_t_track = prob_t.errors(th.evaluation.pred, with_gains=False)[0]
+    # like for like (decision S6-LSQ): least squares on the thesis method's own problem (same free
+    # sides, relative residual, bound, no prior, no gains), both judged by the same two measures
+    prob_c = CalibrationProblem(build_track(lay), meas, {train.name: train})
+    lsq_c = lsq_thesis_target(prob_c)
+    err_c = prob_c.errors(lsq_c.evaluation.pred)[0]
+    err_c_track = prob_c.errors(lsq_c.evaluation.pred, with_gains=False)[0]
+    reach = [i + 1 for i, e in enumerate(lsq_c.history_track) if e <= min(th.history_track)]
     prob_l = CalibrationProblem(build_track(lay), meas, {train.name: train})
     t3 = time.perf_counter()
     lsq_free = bounded_lsq(prob_l, lam_smooth=0.0)
@@ -84,6 +99,14 @@ def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
                 "lsq_baseline_full_solves": lsq0.n_full_solves,
                 "lsq_baseline_s": round(lsq0.wall_s, 1),
                 "thesis_err_pct": round(err_t, 3),
+                "thesis_err_track_pct": round(err_t_track, 4),
+                "lsq_compare_err_pct": round(err_c, 3),
+                "lsq_compare_err_track_pct": round(err_c_track, 4),
+                "lsq_compare_full_solves": lsq_c.n_full_solves,
+                # first full solve at which the comparison LSQ's track-alone error is at or below
+                # the thesis method's final one (None: never)
+                "lsq_compare_solves_to_thesis_final": reach[0] if reach else None,
+                "lsq_compare_s": round(lsq_c.wall_s, 1),
                 "thesis_full_solves": th.n_full_solves,
                 "thesis_s": round(base, 1),
                 "lsq_no_prior_err_pct": round(err_l, 3),

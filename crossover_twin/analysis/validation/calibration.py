@@ -29,34 +29,94 @@ def _site():  # type: ignore[no-untyped-def]
     return load_site("default")
 
 
-def methods_compared() -> dict[str, float]:
-    """Both baseline methods on one control campaign: error (%) and full solves."""
+def _campaign_meas(lay, truth_state, down, n_passages, seed):  # type: ignore[no-untyped-def]
+    """(measurements, train) of one hidden-truth campaign on ``lay`` (sensors on the Down bearers
+    ``down`` = (first, last) plus the measured Up bearers; None: the default places)."""
     from crossover_twin.core.calibration.data import from_passages, speeds_by_time
     from crossover_twin.core.calibration.forward import intercity_train
-    from crossover_twin.core.calibration.problem import CalibrationProblem, bounded_lsq, thesis_iterative
     from crossover_twin.core.processing.pipeline import process_streams
     from crossover_twin.core.scenario import CampaignSpec, default_sensor_places, run_campaign, sensors_for
     from crossover_twin.core.track.assembly import build_track
 
-    c = CASES["void_long_bearer"]
-    small = crop_for(_site(), c.bearers)
-    truth = build_track(small, elements_per_span=4).with_degradation(c.truth)
-    sl = sensors_for(truth, default_sensor_places(truth, down=(c.bearers[0] + 2, c.bearers[1] - 2)))
+    truth = build_track(lay, elements_per_span=4).with_degradation(truth_state)
+    places = default_sensor_places(truth) if down is None else default_sensor_places(truth, down=down)
+    sl = sensors_for(truth, places)
     train = intercity_train(4)
-    camp = run_campaign(truth, sl, train, CampaignSpec(n_passages=4, seed=3))
+    camp = run_campaign(truth, sl, train, CampaignSpec(n_passages=n_passages, seed=seed))
     found = process_streams(sl, camp.streams)
     speeds = speeds_by_time(found, [t for t, _, _ in camp.passages], [v for _, v, _ in camp.passages])
-    meas = from_passages(found, sl, train.name, speeds=speeds)
+    return from_passages(found, sl, train.name, speeds=speeds), train
+
+
+def compare_methods(lay, meas, train, with_free_lsq: bool = True) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    """The baseline methods on one campaign: error (%, gains counted, and ``*_err_track``: the
+    track model alone), full solves and wall seconds of the thesis method (Fig. 5.7), of least
+    squares on the thesis method's own problem (``lsqt``: :func:`lsq_thesis_target`, decision
+    S6-LSQ) and (``with_free_lsq``) of the σ-weighted least squares without the smoothness prior
+    (``lsq``). ``lsqt_reach``: the first full solve at which lsqt's track-alone error is at or
+    below the thesis method's best (inf: never)."""
+    from crossover_twin.core.calibration.problem import (
+        CalibrationProblem,
+        bounded_lsq,
+        lsq_thesis_target,
+        thesis_iterative,
+    )
+    from crossover_twin.core.track.assembly import build_track
+
     out: dict[str, float] = {}
-    # the same problem for both: one free stiffness per measured side, no smoothness prior (the
-    # thesis method has none); the regularised baseline of the diagnosis is a different model
-    for name, meth in (("thesis", thesis_iterative), ("lsq", lambda pr: bounded_lsq(pr, lam_smooth=0.0))):
-        prob = CalibrationProblem(build_track(small), meas, {train.name: train})
+    meths = [("thesis", thesis_iterative), ("lsqt", lsq_thesis_target)]
+    if with_free_lsq:
+        # one free stiffness per side, no smoothness prior (the thesis method has none); the
+        # regularised baseline of the diagnosis is a different model
+        meths.append(("lsq", lambda pr: bounded_lsq(pr, lam_smooth=0.0)))
+    hist: dict[str, list[float]] = {}
+    for name, meth in meths:
+        prob = CalibrationProblem(build_track(lay), meas, {train.name: train})
         r = meth(prob)
         out[f"{name}_err"] = prob.errors(r.evaluation.pred)[0]
+        out[f"{name}_err_track"] = prob.errors(r.evaluation.pred, with_gains=False)[0]
         out[f"{name}_solves"] = float(r.n_full_solves)
         out[f"{name}_s"] = r.wall_s
+        hist[name] = r.history_track
+    best = min(hist["thesis"])
+    out["lsqt_reach"] = float(next((i + 1 for i, e in enumerate(hist["lsqt"]) if e <= best), float("inf")))
     return out
+
+
+def methods_compared() -> dict[str, float]:
+    """Both baseline methods on one control campaign (cropped site): error (%) and full solves."""
+    c = CASES["void_long_bearer"]
+    small = crop_for(_site(), c.bearers)
+    meas, train = _campaign_meas(small, c.truth, (c.bearers[0] + 2, c.bearers[1] - 2), 4, 3)
+    return compare_methods(small, meas, train)
+
+
+def _thesis_target_checks(m: dict[str, float], where: str) -> list[Check]:
+    return [
+        Check(
+            AREA,
+            f"least squares on the thesis method's own problem ({where}): mean abs error of the "
+            "track model alone (no gains, as the thesis method), same campaign",
+            "thesis iterative method, Fig. 5.7 (k ← k(1 + error), 5 kN/mm bound), run here",
+            round(m["thesis_err_track"], 4),
+            round(m["lsqt_err_track"], 4),
+            "%",
+            "least squares ≤ thesis method",
+            m["lsqt_err_track"] <= m["thesis_err_track"],
+            f"gains counted: lsq {m['lsqt_err']:.4f} %, thesis {m['thesis_err']:.4f} %; least squares at or "
+            f"below the thesis method's best after {m['lsqt_reach']:.0f} solves",
+        ),
+        Check(
+            AREA,
+            f"full solves, least squares on the thesis method's problem ({where})",
+            "thesis iterative method, Fig. 5.7, run here",
+            m["thesis_solves"],
+            m["lsqt_solves"],
+            "solves",
+            "least squares ≤ half",
+            2 * m["lsqt_solves"] <= m["thesis_solves"],
+        ),
+    ]
 
 
 @case(AREA, "bounded least squares vs thesis iterative method (Fig. 5.7)", slow=True)
@@ -87,7 +147,30 @@ def lsq_vs_thesis() -> list[Check]:
             "least squares fewer",
             m["lsq_solves"] < m["thesis_solves"],
         ),
+        *_thesis_target_checks(m, "cropped site"),
     ]
+
+
+def methods_compared_full_site() -> dict[str, float]:
+    """The bench campaign (bench/bench_calibration.py): the full default site, 10 passages, voids
+    under the 6ft of Down 45, 47, 48 and a degraded joint at 47; thesis method and lsqt."""
+    from crossover_twin.core.degradation import ConnectionState, DegradationState, Void
+
+    truth = DegradationState(
+        voids=tuple(Void("down", b, "6ft", 2.5e-3) for b in (45, 47, 48)),
+        connections=(ConnectionState(47, "degraded"),),
+    )
+    site = _site()
+    meas, train = _campaign_meas(site, truth, None, 10, 7)
+    return compare_methods(site, meas, train, with_free_lsq=False)
+
+
+@case(AREA, "least squares vs thesis iterative method on the full default site", slow=True)
+def lsq_vs_thesis_full_site() -> list[Check]:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        m = methods_compared_full_site()
+    return _thesis_target_checks(m, "full default site, 10 passages")
 
 
 def _hidden(name: str) -> list[Check]:

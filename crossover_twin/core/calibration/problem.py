@@ -122,6 +122,8 @@ class MethodResult:
     wall_s: float
     at_lower: NDArray[np.bool_]
     at_upper: NDArray[np.bool_]
+    history_track: list[float] = field(default_factory=list)
+    """mean abs error (%) of the track model alone (no sensor gains) after each full solve"""
 
 
 def passage_group(p: PassageInfo) -> str:
@@ -585,12 +587,14 @@ def thesis_iterative(
     valid = prob.meas.valid
     measured = np.zeros(len(prob.keys), dtype=bool)
     hist: list[float] = []
+    hist_g: list[float] = []
     best: tuple[float, FloatArray, Evaluation] | None = None
     prev = math.inf
     for _ in range(max_iter):
         ev = prob.evaluate(theta, max_lowrank=0)
         f, _ = prob.errors(ev.pred, with_gains=False)  # the thesis method has no sensor gains
         hist.append(f)
+        hist_g.append(prob.errors(ev.pred)[0])
         if best is None or f < best[0]:
             best = (f, theta.copy(), ev)
         if (math.isfinite(prev) and abs(prev - f) <= tol_rel * max(prev, 1e-12)) or f == 0.0:
@@ -619,8 +623,17 @@ def thesis_iterative(
         theta = np.log(k)
     assert best is not None
     lo, hi = _bounds_flags(best[1])
+    # ``history``: the gains-counted error of every other method; ``history_track``: its own
     return MethodResult(
-        "thesis_iterative", best[1], best[2], hist, prob.n_full_solves - n0, time.perf_counter() - t0, lo, hi
+        "thesis_iterative",
+        best[1],
+        best[2],
+        hist_g,
+        prob.n_full_solves - n0,
+        time.perf_counter() - t0,
+        lo,
+        hi,
+        hist,
     )
 
 
@@ -640,6 +653,7 @@ def bounded_lsq(
     lo, hi = math.log(K_MIN), math.log(K_MAX)
     th_init = np.clip(th_init, lo + 1e-9, hi - 1e-9)
     hist: list[float] = []
+    hist_t: list[float] = []
     v = prob.meas.valid
     sig = prob.sigma(rel=sigma_rel)
     npair = prob.pairs.shape[0]
@@ -648,6 +662,7 @@ def bounded_lsq(
     def fun(th: FloatArray) -> FloatArray:
         ev = prob.evaluate(th, max_lowrank=0)
         hist.append(prob.errors(ev.pred)[0])
+        hist_t.append(prob.errors(ev.pred, with_gains=False)[0])
         return prob.residuals(ev.pred, th, th_prior, lam_smooth, lam_prior, sigma_rel)
 
     def jac(th: FloatArray) -> FloatArray:
@@ -683,4 +698,157 @@ def bounded_lsq(
         time.perf_counter() - t0,
         atl,
         ath,
+        hist_t,
+    )
+
+
+def thesis_tie_map(prob: CalibrationProblem) -> tuple[FloatArray, NDArray[np.int64]]:
+    """The thesis method's parametrisation (Fig. 5.7 as :func:`thesis_iterative` runs it): one
+    free ln k per MEASURED side (a side with a valid sensor), every other side the mean ln k of its
+    nearest measured neighbours on the same line and side (a geometric mean; the thesis takes the
+    arithmetic mean of k, the same to first order), a side with no measured neighbour fixed at its
+    initial value. Returns ``(P, cols)``: θ = θ0 + P·(φ − θ0[cols]) where a row of P is non-zero,
+    ``cols`` the parameter index of each free φ."""
+    v = prob.meas.valid
+    cols = np.array(
+        sorted({int(p) for j, p in enumerate(prob.sensor_param) if p >= 0 and v[j]}), dtype=np.int64
+    )
+    where = {int(c): q for q, c in enumerate(cols)}
+    P = np.zeros((len(prob.keys), cols.size))
+    for i, key in enumerate(prob.keys):
+        if i in where:
+            P[i, where[i]] = 1.0
+            continue
+        nb = [int(j) for j in cols if prob.keys[j][0] == key[0] and prob.keys[j][2] == key[2]]
+        if nb:
+            d = np.array([abs(prob.keys[j][1] - key[1]) for j in nb])
+            close = [nb[q] for q in np.nonzero(d == d.min())[0]]
+            for j in close:
+                P[i, where[j]] = 1.0 / len(close)
+    return P, cols
+
+
+def lsq_thesis_target(
+    prob: CalibrationProblem,
+    theta0: FloatArray | None = None,
+    max_nfev: int = 30,
+    tol_fit: float = 1e-5,
+    max_rounds: int = 6,
+) -> MethodResult:
+    """Bounded least squares with the analytic sensitivities on the THESIS METHOD'S problem (the
+    like-for-like comparison of issue 7; decision S6-LSQ): the same free parameters
+    (:func:`thesis_tie_map`: one ln k per measured side, the others tied to their measured
+    neighbours), the same residual, each sensor's relative error (p − ȳ)/ȳ, the same 5 kN/mm
+    bound, no smoothness, no prior, no gains (the thesis method has none).
+
+    The thesis update drives every measured side's own error to zero and leaves an error only
+    where the side sits at 5 kN/mm (a void no trackbed stiffness can reach). A plain L2 fit of
+    the same residuals instead spreads those unreachable misfits over the neighbours (measured:
+    0.208 % mean abs error on the full site, against 0.140 %), so the bound is an active set:
+    ``least_squares`` (trust-region reflective, bounds, ``x_scale="jac"``) runs until a side
+    comes within 5 % of the lower bound while its own sensor still asks for softer (model below
+    measured); that side is fixed AT the bound and its own row dropped, as the thesis leaves it
+    (and released, its row back, if its sensor later asks for stiffer); least squares goes on
+    with the rest. It stops when every remaining relative residual is below ``tol_fit``
+    (1e-5 = 0.001 %, three orders below a sensor mean's passage noise of ~1.5 %), when a step
+    lowers the sum of squares by less than 0.1 % of it (``ftol``: stagnation), after
+    ``max_rounds`` active-set changes or ``max_nfev`` evaluations in all. Every evaluation is
+    one counted full solve; the Jacobian reuses it."""
+    t0 = time.perf_counter()
+    n0 = prob.n_full_solves
+    th_init = np.array(prob.theta_initial() if theta0 is None else theta0, dtype=np.float64)
+    lo, hi = math.log(K_MIN), math.log(K_MAX)
+    P, cols = thesis_tie_map(prob)
+    tied = P.sum(axis=1) > 0
+    v = prob.meas.valid
+    vi = np.nonzero(v)[0]
+    y = prob.meas.mean()[v]
+    own = np.searchsorted(cols, prob.sensor_param[vi])  # free column of each valid sensor's side
+    hist: list[float] = []
+    hist_t: list[float] = []
+
+    def theta_of(phi: FloatArray) -> FloatArray:
+        return np.asarray(np.where(tied, P @ phi, th_init))
+
+    def r_all(phi: FloatArray) -> FloatArray:
+        """relative residual of every valid sensor at φ (one full solve unless cached)"""
+        n = prob.n_full_solves
+        ev = prob.evaluate(theta_of(phi), max_lowrank=0)
+        if prob.n_full_solves > n:
+            hist.append(prob.errors(ev.pred)[0])
+            hist_t.append(prob.errors(ev.pred, with_gains=False)[0])
+        return np.asarray((ev.pred[vi] - y) / y)
+
+    def changes(
+        phi: FloatArray, r: FloatArray, fixed: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """(sides to fix at the bound, fixed sides to release) at φ with residuals r"""
+        softer = np.zeros(cols.size, dtype=bool)
+        stiffer = np.zeros(cols.size, dtype=bool)
+        softer[own[r < 0.0]] = True
+        stiffer[own[r > 0.0]] = True
+        return (phi <= lo + 0.05) & softer & ~fixed, fixed & stiffer & ~softer
+
+    phi = np.clip(th_init[cols], lo + 1e-9, hi - 1e-9)
+    fixed = np.zeros(cols.size, dtype=bool)
+    for _ in range(max_rounds + 1):
+        left = max_nfev - (prob.n_full_solves - n0)
+        if left <= 0:
+            break
+        free = ~fixed
+        rows = ~fixed[own]
+        base_phi = phi.copy()
+
+        def full(q: FloatArray, fp: NDArray[np.bool_] = free, bp: FloatArray = base_phi) -> FloatArray:
+            ph = bp.copy()
+            ph[fp] = q
+            return ph
+
+        def fun(q: FloatArray, rw: NDArray[np.bool_] = rows) -> FloatArray:
+            return r_all(full(q))[rw]
+
+        def jac(q: FloatArray, rw: NDArray[np.bool_] = rows, fp: NDArray[np.bool_] = free) -> FloatArray:
+            ev = prob.evaluate(theta_of(full(q)), jac=True, max_lowrank=0)
+            assert ev.jac is not None
+            return np.asarray(((ev.jac[vi] / y[:, None]) @ P)[rw][:, fp])
+
+        def stop_when(xr: FloatArray, rw: NDArray[np.bool_] = rows, fx: NDArray[np.bool_] = fixed) -> None:
+            ph = full(xr)
+            r = r_all(ph)
+            add, rel = changes(ph, r, fx)
+            if add.any() or rel.any() or float(np.max(np.abs(r[rw]), initial=0.0)) < tol_fit:
+                raise StopIteration
+
+        res = least_squares(
+            fun,
+            phi[free],
+            jac=jac,
+            bounds=(lo, hi),
+            method="trf",
+            x_scale="jac",
+            max_nfev=left,
+            xtol=1e-10,
+            ftol=1e-3,
+            callback=stop_when,
+        )
+        phi = full(np.asarray(res.x))
+        r = r_all(phi)
+        add, rel = changes(phi, r, fixed)
+        if not (add.any() or rel.any()):
+            break
+        phi[add] = lo
+        fixed = (fixed | add) & ~rel
+    theta = theta_of(phi)
+    ev = prob.evaluate(theta, max_lowrank=0)
+    atl, ath = _bounds_flags(theta)
+    return MethodResult(
+        "lsq_thesis_target",
+        theta,
+        ev,
+        hist,
+        prob.n_full_solves - n0,
+        time.perf_counter() - t0,
+        atl,
+        ath,
+        hist_t,
     )
