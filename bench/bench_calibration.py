@@ -2,11 +2,12 @@
 the measured Up bearers), 10 passages of a hidden-truth campaign with voids under the 6ft of
 Down 45, 47, 48 and a degraded joint at 47; calibration + diagnosis + the auto loop, timed,
 with the number of full solves. Baseline: the thesis iterative method (Fig. 5.7) on the same
-data, timed in the same run, and least squares on the thesis method's own problem (same free sides,
-relative residual, bound, no gains: ``lsq_thesis_target``, decision S6-LSQ), both errors measured
-the same two ways (gains counted; the track model alone). Wall and CPU seconds are both reported (the machine is shared: CPU
-time is the process's own). Passage speeds: the campaign's events (``speed_source``); the
-array estimate's worst error is reported beside. ``quick``: a cropped site (Down 40-54) and 4 passages."""
+data, timed in the same run, and least squares on the thesis method's own problem (same free
+sides, relative residual, bound, no gains: ``lsq_thesis_target``, decision S6-LSQ), both errors
+measured the same two ways (gains counted; the track model alone). Wall and CPU seconds are both
+reported (the machine is shared: CPU time is the process's own). Passage speeds: the campaign's
+events (``speed_source``); the array estimate's worst error is reported beside. ``quick``: a
+cropped site (Down 40-54) and 4 passages."""
 
 from __future__ import annotations
 
