@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -83,6 +84,8 @@ smooth in its shape, so the error is of this order (measured 1e-5 of a predictio
 the 3 % model-form σ."""
 ParamKey = tuple[str, int, str]
 ModelEdit = Callable[[TrackModel], TrackModel]
+STORE_MAX = 64  # evaluations kept for exact reuse (CalibrationProblem.evaluate), ~10 MB each on the full site
+STORE_MAX_SURROGATES = 4  # distinct factorisations they may hold (~90 MB each on the full site)
 
 
 @dataclass
@@ -124,6 +127,24 @@ class MethodResult:
     at_upper: NDArray[np.bool_]
     history_track: list[float] = field(default_factory=list)
     """mean abs error (%) of the track model alone (no sensor gains) after each full solve"""
+
+
+@dataclass
+class _Stored:
+    """One evaluation kept for exact reuse, with everything its result depended on."""
+
+    sur: QuasiStaticSurrogate
+    ev: Evaluation
+    context: tuple[object, ...]  # the problem's state, load fields, dynamic factor, model edits
+    epoch: int  # the reference it was computed on (low-rank) or became (a reference solve)
+    chain_ref: dict[str, tuple[FloatArray, FloatArray]] | None  # a reference solve's chain ratios
+
+
+def _same_context(a: tuple[object, ...], b: tuple[object, ...]) -> bool:
+    """The problem state (first item) equal by value (the diagnosis rebuilds equal states, e.g.
+    without the voids it refits), every other item (load fields, dynamic factor, model edits)
+    the same object."""
+    return (a[0] is b[0] or a[0] == b[0]) and all(x is y for x, y in zip(a[1:], b[1:], strict=True))
 
 
 def passage_group(p: PassageInfo) -> str:
@@ -183,6 +204,12 @@ class CalibrationProblem:
         self._chain_ref: dict[str, tuple[FloatArray, FloatArray]] = {}  # train: (w/peak, ratio)
         self.n_chain_rows = 0  # sensor-passage histories run through the chain (cost counter)
         self._ref: QuasiStaticSurrogate | None = None
+        # evaluations kept for exact reuse (decision S6-LSQ): see evaluate()
+        self._store: OrderedDict[bytes, _Stored] = OrderedDict()
+        self._ref_epoch = 0  # which reference factorisation (and chain ratios) is current
+        self._epochs = 0
+        self.n_reused = 0  # evaluations served from the store (neither solve nor low-rank done)
+        self._theta0_memo: tuple[DegradationState, FloatArray] | None = None
         for p in meas.passages:
             if p.train not in trains:
                 raise ValueError(f"passage {p.passage_id}: unknown train {p.train!r}")
@@ -212,7 +239,16 @@ class CalibrationProblem:
         return np.asarray(out, dtype=np.int64).reshape(-1, 2)
 
     def theta_initial(self) -> FloatArray:
-        """ln k of every parameter in the base state (layout value or the state's trackbed)."""
+        """ln k of every parameter in the base state (layout value or the state's trackbed).
+        Kept per state (the diagnosis asks for it once per candidate); a new array each call."""
+        memo = self._theta0_memo
+        if memo is not None and (memo[0] is self.state or memo[0] == self.state):
+            return memo[1].copy()
+        out = self._theta_initial()
+        self._theta0_memo = (self.state, out)
+        return out.copy()
+
+    def _theta_initial(self) -> FloatArray:
         lay = self.base.layout
         over = {(t.line, t.bearer, t.side): t.k for t in self.state.trackbed}
         th = []
@@ -388,23 +424,44 @@ class CalibrationProblem:
                 )
                 if n_d > max_lowrank:
                     pert = None
-            is_ref = False
-            if pert is None:
-                sur = QuasiStaticSurrogate(model, self.seat_rows, dx=self.dx)
-                # a candidate effect (``extra``) that needed its own factorisation does not
-                # become the reference: the next candidates stay low-rank on the base model
-                is_ref = extra is None or self._ref is None
+            # a candidate effect (``extra``) that needs its own factorisation does not become
+            # the reference: the next candidates stay low-rank on the base model
+            is_ref = pert is None and (extra is None or self._ref is None)
+            # exact reuse (decision S6-LSQ): the same point, decided the same way (a full solve,
+            # a reference solve, or low-rank on the SAME reference), under the same state, load
+            # fields, dynamic factor and model edits, gives the same numbers as recomputing it
+            # (the kernels are deterministic), so a kept evaluation is returned; a reference
+            # solve's reuse makes it the reference again, with its chain ratios
+            kind = b"R" if is_ref else (b"F" if pert is None else b"L" + str(self._ref_epoch).encode())
+            skey = key + kind
+            context = (self.state, self.load_field, load_field, self.dyn_factor, self.model_edits)
+            got = self._store.get(skey)
+            if got is not None and _same_context(got.context, context):
+                self._store.move_to_end(skey)
+                sur, ev = got.sur, got.ev
                 if is_ref:
                     self._ref = sur
-                self.n_full_solves += 1
+                    self._chain_ref = dict(got.chain_ref or {})
+                    self._ref_epoch = got.epoch
+                self.n_reused += 1
             else:
-                self.n_lowrank += 1
-            assert sur is not None
-            save, self.load_field = self.load_field, lf
-            ev = self._predict(sur, pert, want_lift, is_ref)
-            self.load_field = save
-            ev.theta = th.copy()
-            ev.model = model  # type: ignore[attr-defined]
+                if pert is None:
+                    sur = QuasiStaticSurrogate(model, self.seat_rows, dx=self.dx)
+                    if is_ref:
+                        self._ref = sur
+                        self._epochs += 1
+                        self._ref_epoch = self._epochs
+                    self.n_full_solves += 1
+                else:
+                    self.n_lowrank += 1
+                assert sur is not None
+                save, self.load_field = self.load_field, lf
+                ev = self._predict(sur, pert, want_lift, is_ref)
+                self.load_field = save
+                ev.theta = th.copy()
+                ev.model = model  # type: ignore[attr-defined]
+                kept = dict(self._chain_ref) if is_ref else None
+                self._keep(skey, _Stored(sur, ev, context, self._ref_epoch, kept))
             self._cache = {key: (sur, ev)}
         else:
             sur, ev = hit
@@ -422,6 +479,17 @@ class CalibrationProblem:
                 J += Jr * (np.sum(w, axis=1) / cnt)[:, None]
             ev.jac = J
         return ev
+
+    def _keep(self, skey: bytes, item: _Stored) -> None:
+        """Add an evaluation to the store; the oldest go while more than STORE_MAX are kept or
+        they hold more than STORE_MAX_SURROGATES factorisations."""
+        self._store[skey] = item
+        self._store.move_to_end(skey)
+        def n_sur() -> int:
+            return len({id(v.sur) for v in self._store.values()})
+
+        while len(self._store) > STORE_MAX or n_sur() > STORE_MAX_SURROGATES:
+            self._store.popitem(last=False)
 
     # -- error measures --------------------------------------------------------------------------
     def sigma0(self, meas: Measurements | None = None, rel: float | None = None) -> FloatArray:
