@@ -135,15 +135,15 @@ class _Stored:
 
     sur: QuasiStaticSurrogate
     ev: Evaluation
-    context: tuple[object, ...]  # the problem's state, load fields, dynamic factor, model edits
+    context: tuple[object, ...]  # the problem's state, measurements, load fields, dynamic factor, edits
     epoch: int  # the reference it was computed on (low-rank) or became (a reference solve)
     chain_ref: dict[str, tuple[FloatArray, FloatArray]] | None  # a reference solve's chain ratios
 
 
 def _same_context(a: tuple[object, ...], b: tuple[object, ...]) -> bool:
     """The problem state (first item) equal by value (the diagnosis rebuilds equal states, e.g.
-    without the voids it refits), every other item (load fields, dynamic factor, model edits)
-    the same object."""
+    without the voids it refits), every other item (measurements: a sensor-fault effect edits
+    them; load fields, dynamic factor, model edits) the same object."""
     return (a[0] is b[0] or a[0] == b[0]) and all(x is y for x, y in zip(a[1:], b[1:], strict=True))
 
 
@@ -428,13 +428,13 @@ class CalibrationProblem:
             # the reference: the next candidates stay low-rank on the base model
             is_ref = pert is None and (extra is None or self._ref is None)
             # exact reuse (decision S6-LSQ): the same point, decided the same way (a full solve,
-            # a reference solve, or low-rank on the SAME reference), under the same state, load
-            # fields, dynamic factor and model edits, gives the same numbers as recomputing it
-            # (the kernels are deterministic), so a kept evaluation is returned; a reference
-            # solve's reuse makes it the reference again, with its chain ratios
+            # a reference solve, or low-rank on the SAME reference), under the same state,
+            # measurements, load fields, dynamic factor and model edits, gives the same numbers as
+            # recomputing it (the kernels are deterministic), so a kept evaluation is returned;
+            # a reference solve's reuse makes it the reference again, with its chain ratios
             kind = b"R" if is_ref else (b"F" if pert is None else b"L" + str(self._ref_epoch).encode())
             skey = key + kind
-            context = (self.state, self.load_field, load_field, self.dyn_factor, self.model_edits)
+            context = (self.state, self.meas, self.load_field, load_field, self.dyn_factor, self.model_edits)
             got = self._store.get(skey)
             if got is not None and _same_context(got.context, context):
                 self._store.move_to_end(skey)
@@ -485,6 +485,7 @@ class CalibrationProblem:
         they hold more than STORE_MAX_SURROGATES factorisations."""
         self._store[skey] = item
         self._store.move_to_end(skey)
+
         def n_sur() -> int:
             return len({id(v.sur) for v in self._store.values()})
 
