@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -83,6 +84,8 @@ smooth in its shape, so the error is of this order (measured 1e-5 of a predictio
 the 3 % model-form σ."""
 ParamKey = tuple[str, int, str]
 ModelEdit = Callable[[TrackModel], TrackModel]
+STORE_MAX = 64  # evaluations kept for exact reuse (CalibrationProblem.evaluate), ~10 MB each on the full site
+STORE_MAX_SURROGATES = 4  # distinct factorisations they may hold (~90 MB each on the full site)
 
 
 @dataclass
@@ -122,6 +125,26 @@ class MethodResult:
     wall_s: float
     at_lower: NDArray[np.bool_]
     at_upper: NDArray[np.bool_]
+    history_track: list[float] = field(default_factory=list)
+    """mean abs error (%) of the track model alone (no sensor gains) after each full solve"""
+
+
+@dataclass
+class _Stored:
+    """One evaluation kept for exact reuse, with everything its result depended on."""
+
+    sur: QuasiStaticSurrogate
+    ev: Evaluation
+    context: tuple[object, ...]  # the problem's state, measurements, load fields, dynamic factor, edits
+    epoch: int  # the reference it was computed on (low-rank) or became (a reference solve)
+    chain_ref: dict[str, tuple[FloatArray, FloatArray]] | None  # a reference solve's chain ratios
+
+
+def _same_context(a: tuple[object, ...], b: tuple[object, ...]) -> bool:
+    """The problem state (first item) equal by value (the diagnosis rebuilds equal states, e.g.
+    without the voids it refits), every other item (measurements: a sensor-fault effect edits
+    them; load fields, dynamic factor, model edits) the same object."""
+    return (a[0] is b[0] or a[0] == b[0]) and all(x is y for x, y in zip(a[1:], b[1:], strict=True))
 
 
 def passage_group(p: PassageInfo) -> str:
@@ -181,6 +204,12 @@ class CalibrationProblem:
         self._chain_ref: dict[str, tuple[FloatArray, FloatArray]] = {}  # train: (w/peak, ratio)
         self.n_chain_rows = 0  # sensor-passage histories run through the chain (cost counter)
         self._ref: QuasiStaticSurrogate | None = None
+        # evaluations kept for exact reuse (decision S6-LSQ): see evaluate()
+        self._store: OrderedDict[bytes, _Stored] = OrderedDict()
+        self._ref_epoch = 0  # which reference factorisation (and chain ratios) is current
+        self._epochs = 0
+        self.n_reused = 0  # evaluations served from the store (neither solve nor low-rank done)
+        self._theta0_memo: tuple[DegradationState, FloatArray] | None = None
         for p in meas.passages:
             if p.train not in trains:
                 raise ValueError(f"passage {p.passage_id}: unknown train {p.train!r}")
@@ -210,7 +239,16 @@ class CalibrationProblem:
         return np.asarray(out, dtype=np.int64).reshape(-1, 2)
 
     def theta_initial(self) -> FloatArray:
-        """ln k of every parameter in the base state (layout value or the state's trackbed)."""
+        """ln k of every parameter in the base state (layout value or the state's trackbed).
+        Kept per state (the diagnosis asks for it once per candidate); a new array each call."""
+        memo = self._theta0_memo
+        if memo is not None and (memo[0] is self.state or memo[0] == self.state):
+            return memo[1].copy()
+        out = self._theta_initial()
+        self._theta0_memo = (self.state, out)
+        return out.copy()
+
+    def _theta_initial(self) -> FloatArray:
         lay = self.base.layout
         over = {(t.line, t.bearer, t.side): t.k for t in self.state.trackbed}
         th = []
@@ -386,23 +424,44 @@ class CalibrationProblem:
                 )
                 if n_d > max_lowrank:
                     pert = None
-            is_ref = False
-            if pert is None:
-                sur = QuasiStaticSurrogate(model, self.seat_rows, dx=self.dx)
-                # a candidate effect (``extra``) that needed its own factorisation does not
-                # become the reference: the next candidates stay low-rank on the base model
-                is_ref = extra is None or self._ref is None
+            # a candidate effect (``extra``) that needs its own factorisation does not become
+            # the reference: the next candidates stay low-rank on the base model
+            is_ref = pert is None and (extra is None or self._ref is None)
+            # exact reuse (decision S6-LSQ): the same point, decided the same way (a full solve,
+            # a reference solve, or low-rank on the SAME reference), under the same state,
+            # measurements, load fields, dynamic factor and model edits, gives the same numbers as
+            # recomputing it (the kernels are deterministic), so a kept evaluation is returned;
+            # a reference solve's reuse makes it the reference again, with its chain ratios
+            kind = b"R" if is_ref else (b"F" if pert is None else b"L" + str(self._ref_epoch).encode())
+            skey = key + kind
+            context = (self.state, self.meas, self.load_field, load_field, self.dyn_factor, self.model_edits)
+            got = self._store.get(skey)
+            if got is not None and _same_context(got.context, context):
+                self._store.move_to_end(skey)
+                sur, ev = got.sur, got.ev
                 if is_ref:
                     self._ref = sur
-                self.n_full_solves += 1
+                    self._chain_ref = dict(got.chain_ref or {})
+                    self._ref_epoch = got.epoch
+                self.n_reused += 1
             else:
-                self.n_lowrank += 1
-            assert sur is not None
-            save, self.load_field = self.load_field, lf
-            ev = self._predict(sur, pert, want_lift, is_ref)
-            self.load_field = save
-            ev.theta = th.copy()
-            ev.model = model  # type: ignore[attr-defined]
+                if pert is None:
+                    sur = QuasiStaticSurrogate(model, self.seat_rows, dx=self.dx)
+                    if is_ref:
+                        self._ref = sur
+                        self._epochs += 1
+                        self._ref_epoch = self._epochs
+                    self.n_full_solves += 1
+                else:
+                    self.n_lowrank += 1
+                assert sur is not None
+                save, self.load_field = self.load_field, lf
+                ev = self._predict(sur, pert, want_lift, is_ref)
+                self.load_field = save
+                ev.theta = th.copy()
+                ev.model = model  # type: ignore[attr-defined]
+                kept = dict(self._chain_ref) if is_ref else None
+                self._keep(skey, _Stored(sur, ev, context, self._ref_epoch, kept))
             self._cache = {key: (sur, ev)}
         else:
             sur, ev = hit
@@ -420,6 +479,18 @@ class CalibrationProblem:
                 J += Jr * (np.sum(w, axis=1) / cnt)[:, None]
             ev.jac = J
         return ev
+
+    def _keep(self, skey: bytes, item: _Stored) -> None:
+        """Add an evaluation to the store; the oldest go while more than STORE_MAX are kept or
+        they hold more than STORE_MAX_SURROGATES factorisations."""
+        self._store[skey] = item
+        self._store.move_to_end(skey)
+
+        def n_sur() -> int:
+            return len({id(v.sur) for v in self._store.values()})
+
+        while len(self._store) > STORE_MAX or n_sur() > STORE_MAX_SURROGATES:
+            self._store.popitem(last=False)
 
     # -- error measures --------------------------------------------------------------------------
     def sigma0(self, meas: Measurements | None = None, rel: float | None = None) -> FloatArray:
@@ -585,12 +656,14 @@ def thesis_iterative(
     valid = prob.meas.valid
     measured = np.zeros(len(prob.keys), dtype=bool)
     hist: list[float] = []
+    hist_g: list[float] = []
     best: tuple[float, FloatArray, Evaluation] | None = None
     prev = math.inf
     for _ in range(max_iter):
         ev = prob.evaluate(theta, max_lowrank=0)
         f, _ = prob.errors(ev.pred, with_gains=False)  # the thesis method has no sensor gains
         hist.append(f)
+        hist_g.append(prob.errors(ev.pred)[0])
         if best is None or f < best[0]:
             best = (f, theta.copy(), ev)
         if (math.isfinite(prev) and abs(prev - f) <= tol_rel * max(prev, 1e-12)) or f == 0.0:
@@ -619,8 +692,17 @@ def thesis_iterative(
         theta = np.log(k)
     assert best is not None
     lo, hi = _bounds_flags(best[1])
+    # ``history``: the gains-counted error of every other method; ``history_track``: its own
     return MethodResult(
-        "thesis_iterative", best[1], best[2], hist, prob.n_full_solves - n0, time.perf_counter() - t0, lo, hi
+        "thesis_iterative",
+        best[1],
+        best[2],
+        hist_g,
+        prob.n_full_solves - n0,
+        time.perf_counter() - t0,
+        lo,
+        hi,
+        hist,
     )
 
 
@@ -640,6 +722,7 @@ def bounded_lsq(
     lo, hi = math.log(K_MIN), math.log(K_MAX)
     th_init = np.clip(th_init, lo + 1e-9, hi - 1e-9)
     hist: list[float] = []
+    hist_t: list[float] = []
     v = prob.meas.valid
     sig = prob.sigma(rel=sigma_rel)
     npair = prob.pairs.shape[0]
@@ -648,6 +731,7 @@ def bounded_lsq(
     def fun(th: FloatArray) -> FloatArray:
         ev = prob.evaluate(th, max_lowrank=0)
         hist.append(prob.errors(ev.pred)[0])
+        hist_t.append(prob.errors(ev.pred, with_gains=False)[0])
         return prob.residuals(ev.pred, th, th_prior, lam_smooth, lam_prior, sigma_rel)
 
     def jac(th: FloatArray) -> FloatArray:
@@ -683,4 +767,157 @@ def bounded_lsq(
         time.perf_counter() - t0,
         atl,
         ath,
+        hist_t,
+    )
+
+
+def thesis_tie_map(prob: CalibrationProblem) -> tuple[FloatArray, NDArray[np.int64]]:
+    """The thesis method's parametrisation (Fig. 5.7 as :func:`thesis_iterative` runs it): one
+    free ln k per MEASURED side (a side with a valid sensor), every other side the mean ln k of its
+    nearest measured neighbours on the same line and side (a geometric mean; the thesis takes the
+    arithmetic mean of k, the same to first order), a side with no measured neighbour fixed at its
+    initial value. Returns ``(P, cols)``: θ = θ0 + P·(φ − θ0[cols]) where a row of P is non-zero,
+    ``cols`` the parameter index of each free φ."""
+    v = prob.meas.valid
+    cols = np.array(
+        sorted({int(p) for j, p in enumerate(prob.sensor_param) if p >= 0 and v[j]}), dtype=np.int64
+    )
+    where = {int(c): q for q, c in enumerate(cols)}
+    P = np.zeros((len(prob.keys), cols.size))
+    for i, key in enumerate(prob.keys):
+        if i in where:
+            P[i, where[i]] = 1.0
+            continue
+        nb = [int(j) for j in cols if prob.keys[j][0] == key[0] and prob.keys[j][2] == key[2]]
+        if nb:
+            d = np.array([abs(prob.keys[j][1] - key[1]) for j in nb])
+            close = [nb[q] for q in np.nonzero(d == d.min())[0]]
+            for j in close:
+                P[i, where[j]] = 1.0 / len(close)
+    return P, cols
+
+
+def lsq_thesis_target(
+    prob: CalibrationProblem,
+    theta0: FloatArray | None = None,
+    max_nfev: int = 30,
+    tol_fit: float = 1e-5,
+    max_rounds: int = 6,
+) -> MethodResult:
+    """Bounded least squares with the analytic sensitivities on the THESIS METHOD'S problem (the
+    like-for-like comparison of issue 7; decision S6-LSQ): the same free parameters
+    (:func:`thesis_tie_map`: one ln k per measured side, the others tied to their measured
+    neighbours), the same residual, each sensor's relative error (p − ȳ)/ȳ, the same 5 kN/mm
+    bound, no smoothness, no prior, no gains (the thesis method has none).
+
+    The thesis update drives every measured side's own error to zero and leaves an error only
+    where the side sits at 5 kN/mm (a void no trackbed stiffness can reach). A plain L2 fit of
+    the same residuals instead spreads those unreachable misfits over the neighbours (measured:
+    0.208 % mean abs error on the full site, against 0.140 %), so the bound is an active set:
+    ``least_squares`` (trust-region reflective, bounds, ``x_scale="jac"``) runs until a side
+    comes within 5 % of the lower bound while its own sensor still asks for softer (model below
+    measured); that side is fixed AT the bound and its own row dropped, as the thesis leaves it
+    (and released, its row back, if its sensor later asks for stiffer); least squares goes on
+    with the rest. It stops when every remaining relative residual is below ``tol_fit``
+    (1e-5 = 0.001 %, three orders below a sensor mean's passage noise of ~1.5 %), when a step
+    lowers the sum of squares by less than 0.1 % of it (``ftol``: stagnation), after
+    ``max_rounds`` active-set changes or ``max_nfev`` evaluations in all. Every evaluation is
+    one counted full solve; the Jacobian reuses it."""
+    t0 = time.perf_counter()
+    n0 = prob.n_full_solves
+    th_init = np.array(prob.theta_initial() if theta0 is None else theta0, dtype=np.float64)
+    lo, hi = math.log(K_MIN), math.log(K_MAX)
+    P, cols = thesis_tie_map(prob)
+    tied = P.sum(axis=1) > 0
+    v = prob.meas.valid
+    vi = np.nonzero(v)[0]
+    y = prob.meas.mean()[v]
+    own = np.searchsorted(cols, prob.sensor_param[vi])  # free column of each valid sensor's side
+    hist: list[float] = []
+    hist_t: list[float] = []
+
+    def theta_of(phi: FloatArray) -> FloatArray:
+        return np.asarray(np.where(tied, P @ phi, th_init))
+
+    def r_all(phi: FloatArray) -> FloatArray:
+        """relative residual of every valid sensor at φ (one full solve unless cached)"""
+        n = prob.n_full_solves
+        ev = prob.evaluate(theta_of(phi), max_lowrank=0)
+        if prob.n_full_solves > n:
+            hist.append(prob.errors(ev.pred)[0])
+            hist_t.append(prob.errors(ev.pred, with_gains=False)[0])
+        return np.asarray((ev.pred[vi] - y) / y)
+
+    def changes(
+        phi: FloatArray, r: FloatArray, fixed: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """(sides to fix at the bound, fixed sides to release) at φ with residuals r"""
+        softer = np.zeros(cols.size, dtype=bool)
+        stiffer = np.zeros(cols.size, dtype=bool)
+        softer[own[r < 0.0]] = True
+        stiffer[own[r > 0.0]] = True
+        return (phi <= lo + 0.05) & softer & ~fixed, fixed & stiffer & ~softer
+
+    phi = np.clip(th_init[cols], lo + 1e-9, hi - 1e-9)
+    fixed = np.zeros(cols.size, dtype=bool)
+    for _ in range(max_rounds + 1):
+        left = max_nfev - (prob.n_full_solves - n0)
+        if left <= 0:
+            break
+        free = ~fixed
+        rows = ~fixed[own]
+        base_phi = phi.copy()
+
+        def full(q: FloatArray, fp: NDArray[np.bool_] = free, bp: FloatArray = base_phi) -> FloatArray:
+            ph = bp.copy()
+            ph[fp] = q
+            return ph
+
+        def fun(q: FloatArray, rw: NDArray[np.bool_] = rows) -> FloatArray:
+            return r_all(full(q))[rw]
+
+        def jac(q: FloatArray, rw: NDArray[np.bool_] = rows, fp: NDArray[np.bool_] = free) -> FloatArray:
+            ev = prob.evaluate(theta_of(full(q)), jac=True, max_lowrank=0)
+            assert ev.jac is not None
+            return np.asarray(((ev.jac[vi] / y[:, None]) @ P)[rw][:, fp])
+
+        def stop_when(xr: FloatArray, rw: NDArray[np.bool_] = rows, fx: NDArray[np.bool_] = fixed) -> None:
+            ph = full(xr)
+            r = r_all(ph)
+            add, rel = changes(ph, r, fx)
+            if add.any() or rel.any() or float(np.max(np.abs(r[rw]), initial=0.0)) < tol_fit:
+                raise StopIteration
+
+        res = least_squares(
+            fun,
+            phi[free],
+            jac=jac,
+            bounds=(lo, hi),
+            method="trf",
+            x_scale="jac",
+            max_nfev=left,
+            xtol=1e-10,
+            ftol=1e-3,
+            callback=stop_when,
+        )
+        phi = full(np.asarray(res.x))
+        r = r_all(phi)
+        add, rel = changes(phi, r, fixed)
+        if not (add.any() or rel.any()):
+            break
+        phi[add] = lo
+        fixed = (fixed | add) & ~rel
+    theta = theta_of(phi)
+    ev = prob.evaluate(theta, max_lowrank=0)
+    atl, ath = _bounds_flags(theta)
+    return MethodResult(
+        "lsq_thesis_target",
+        theta,
+        ev,
+        hist,
+        prob.n_full_solves - n0,
+        time.perf_counter() - t0,
+        atl,
+        ath,
+        hist_t,
     )
