@@ -200,7 +200,7 @@ class CalibrationProblem:
         )
         self.n_full_solves = 0
         self.n_lowrank = 0
-        self._cache: dict[bytes, tuple[QuasiStaticSurrogate, Evaluation]] = {}
+        self._cache: dict[bytes, tuple[QuasiStaticSurrogate, Evaluation, tuple[object, ...]]] = {}
         self._chain_ref: dict[str, tuple[FloatArray, FloatArray]] = {}  # train: (w/peak, ratio)
         self.n_chain_rows = 0  # sensor-passage histories run through the chain (cost counter)
         self._ref: QuasiStaticSurrogate | None = None
@@ -401,7 +401,13 @@ class CalibrationProblem:
         point reuses the factorisation of that evaluation."""
         th = np.asarray(theta, dtype=np.float64)
         key = th.tobytes() + bytes([want_lift]) + repr(extra).encode() + bytes([load_field is not None])
+        # the last evaluation is reused only under the same state, measurements, load fields,
+        # dynamic factor and model edits (the diagnosis swaps the state and the measurements
+        # around a refit and evaluates the same θ again)
+        context = (self.state, self.meas, self.load_field, load_field, self.dyn_factor, self.model_edits)
         hit = self._cache.get(key)
+        if hit is not None and not _same_context(hit[2], context):
+            hit = None
         if hit is None:
             state = self.state_at(th) if extra is None else self.state_at(th).merged(extra)
             model = self.base.with_degradation(state)
@@ -434,7 +440,6 @@ class CalibrationProblem:
             # a reference solve's reuse makes it the reference again, with its chain ratios
             kind = b"R" if is_ref else (b"F" if pert is None else b"L" + str(self._ref_epoch).encode())
             skey = key + kind
-            context = (self.state, self.meas, self.load_field, load_field, self.dyn_factor, self.model_edits)
             got = self._store.get(skey)
             if got is not None and _same_context(got.context, context):
                 self._store.move_to_end(skey)
@@ -462,9 +467,9 @@ class CalibrationProblem:
                 ev.model = model  # type: ignore[attr-defined]
                 kept = dict(self._chain_ref) if is_ref else None
                 self._keep(skey, _Stored(sur, ev, context, self._ref_epoch, kept))
-            self._cache = {key: (sur, ev)}
+            self._cache = {key: (sur, ev, context)}
         else:
-            sur, ev = hit
+            sur, ev, _ = hit
         if jac and ev.jac is None:
             model = ev.model  # type: ignore[attr-defined]
             dkdt = self._dk_dtheta(th, model, extra)

@@ -74,3 +74,17 @@ def test_no_reuse_across_states_or_references() -> None:
     prob._cache = {}
     prob.evaluate(th, max_lowrank=0)
     assert prob.n_full_solves == n_full + 1
+
+
+def test_last_evaluation_is_not_reused_after_the_state_changes() -> None:
+    """The one-entry cache of the last evaluation: the same θ under another problem state (the
+    diagnosis swaps ``prob.state`` around its refits) is evaluated again, not served stale."""
+    prob = _problem()
+    th = prob.theta_initial()
+    before = prob.evaluate(th).pred.copy()
+    prob.state = DegradationState(voids=(Void("down", 20, "cess", 1.0e-3),))
+    after = prob.evaluate(th).pred
+    i = PLACES.index(("down", 20, "cess"))
+    assert after[i] > before[i] * 1.05  # the gap softens the voided side's seat
+    prob.state = DegradationState()
+    assert np.array_equal(prob.evaluate(th).pred, before)
