@@ -82,9 +82,18 @@ def test_campaign_then_calibrate_auto_writes_the_report(bag: Path, tmp_path: Pat
     for r in rows:
         assert r["model_with_gain_mm"] == pytest.approx(r["model_mm"] * (1 + r["gain_pct"] / 100), abs=2e-4)
         assert abs(r["gain_pct"]) < 5.0  # a 1 % prior: a few per cent at most
-    # the hidden void is the top diagnosis
+    # the hidden void's place is the top diagnosis, and the void is one of the two leading
+    # candidates there. Its rival is a weld dip at the same rail seat: both add deflection at one
+    # 6ft end, and 3 passages of quasi-static peaks cannot tell them apart (measured 7.9 and 8.0,
+    # both below min_score, so nothing is added; decision "Lead, session 6": before the one-entry
+    # evaluation cache checked its load field, every weld-dip depth at a theta got the first
+    # depth's evaluation and the weld dip scored 2.4)
     top = doc["diagnosis"][0]
-    assert (top["effect"], top["line"], top["bearers"], top["side"]) == ("void", "down", [47], "6ft")
+    assert (top["line"], top["bearers"], top["side"]) == ("down", [47], "6ft")
+    lead2 = [(d["effect"], d["line"], d["bearers"], d["side"]) for d in doc["diagnosis"][:2]]
+    assert ("void", "down", [47], "6ft") in lead2
+    void = next(d for d in doc["diagnosis"] if d["effect"] == "void")
+    assert void["score"] > top["score"] - 1.0  # a tie, not a clear second
 
 
 def test_calibrate_add_names_the_effect_in_the_steps(bag: Path, tmp_path: Path) -> None:
