@@ -341,6 +341,42 @@ def lu_solve_pairs(lptr: U32Array, lrow: U32Array, lval: FloatArray, l10: FloatA
             b[r] -= uval[q, 0] * x0 + uval[q, 1] * x1
 
 
+@njit(cache=True, fastmath=True)
+def ldl_solve_pairs(lptr: U32Array, lrow: U32Array, lval: FloatArray, l10: FloatArray,
+                    id0: FloatArray, id1: FloatArray, idl: float, b: FloatArray) -> None:
+    """``A x = b`` in place for a symmetric factor ``A = L D Lᵀ`` (:func:`window_ldl`) from the
+    L column pairs of :func:`build_pairs` alone (S6-PERF2): the forward sweep as
+    :func:`lu_solve_pairs`, the backward sweep ``x_c = b_c / D_c − Σ_{r>c} L_rc x_r`` as a
+    gather over the same pairs' rows (the rows below a pair merge better than the rows above
+    it: 24 % fewer entries than the U pairs on a crossover window). ``id0, id1``: 1/D of the
+    pairs' columns, ``idl``: 1/D of the last column when n is odd. Equal to
+    :func:`lu_solve_pairs` up to rounding."""
+    n = b.shape[0]
+    npair = n // 2
+    for p in range(npair):
+        c0 = 2 * p
+        x0 = b[c0]
+        x1 = b[c0 + 1] - l10[p] * x0
+        b[c0 + 1] = x1
+        for q in range(lptr[p], lptr[p + 1]):
+            r = lrow[q]
+            b[r] -= lval[q, 0] * x0 + lval[q, 1] * x1
+    if n % 2 == 1:  # the last column alone (L has nothing below it)
+        b[n - 1] *= idl
+    for p in range(npair - 1, -1, -1):
+        c0 = 2 * p
+        t0 = 0.0
+        t1 = 0.0
+        for q in range(lptr[p], lptr[p + 1]):
+            x = b[lrow[q]]
+            t0 += lval[q, 0] * x
+            t1 += lval[q, 1] * x
+        x1 = b[c0 + 1] * id1[p] - t1
+        x0 = b[c0] * id0[p] - l10[p] * x1 - t0
+        b[c0] = x0
+        b[c0 + 1] = x1
+
+
 @njit(cache=True)
 def pair_rows(ptr: U32Array, idx: U32Array, vals: FloatArray) -> tuple[U32Array, U32Array, FloatArray]:
     """Rows (2p, 2p+1) of a CSR pattern with per-entry values ``vals`` (nnz, k) merged: the
@@ -814,7 +850,7 @@ def run_window(
     rail_EI: FloatArray, rail_kGA: FloatArray,
     rail_ptr: IntArray, rail_ept: IntArray, rail_end_level: FloatArray,
     # vehicle ---------------------------------------------------------------------------
-    Pv1: FloatArray, Pv2: FloatArray, Pv3: FloatArray, Kvinv: FloatArray, qv: FloatArray,
+    Pcat: FloatArray, KWg: FloatArray, wv_lo: IntArray, wv_hi: IntArray, qv: FloatArray,
     uv: FloatArray, vv: FloatArray, av: FloatArray, fnlv_prev: FloatArray,
     Wg: FloatArray, Gvv: FloatArray, wheel_off: FloatArray, wheel_side: IntArray, wheel_ch: FloatArray,
     vb_lo: IntArray, vb_hi: IntArray, wheel_veh: IntArray, wheel_mate: IntArray, col_rtol: float,
@@ -851,7 +887,10 @@ def run_window(
     Vehicle: ``Kvinv`` = K_v,eff⁻¹ and the vehicle predictor u*_v = qv + Pv1 u_v + Pv2 v_v +
     Pv3 a_v + α Kvinv f_nl,v (qv = K_v,eff⁻¹ f_g; Pv1 = K_v,eff⁻¹ (a0 M + (1+α) a1 C + α K),
     Pv2 = K_v,eff⁻¹ (a2 M + ((1+α) a4 + α) C), Pv3 = K_v,eff⁻¹ (a3 M + (1+α) a5 C)), all
-    block diagonal (one block per vehicle).
+    block diagonal (one block per vehicle), given as ``Pcat`` (nv, 4 b_max): row i holds
+    [Pv1, Pv2, Pv3, α Kvinv] over the b columns of its block side by side (S6-PERF2).
+    The accept: u_v = u*_v − (1+α) KWg ψ, ``KWg`` (nv, nw) = K_v,eff⁻¹ W_gᵀ within each
+    vehicle's block, over the wheels ``[wv_lo[i], wv_hi[i])`` of DOF i's vehicle (S6-PERF2).
     ``du, dv, da`` (track perturbation from the static state, window DOFs) and ``uv, vv, av``
     (vehicle, total) are updated in place. Per step: one envelope solve (linear predictor),
     a Newton iteration on the compressions of the active elements (wheels and the supports
@@ -871,6 +910,8 @@ def run_window(
     iopa = 1.0 / opa
     r = np.empty(n)
     ustar = np.empty(n)
+    # 1/D of the last column when n is odd (the diagonal is last in each U column)
+    idl = 1.0 / fUx[fUp[n] - 1] if n % 2 == 1 else 0.0
     rhs = np.empty(n)
     pmv = np.empty(n + 1)
     pcv = np.empty(n + 1)
@@ -923,6 +964,16 @@ def run_window(
     for w in range(nw):
         psi_w[w] = out_P[step0, w]
     wheel_node = np.full(nw, -1, np.int64)
+    # the vehicle state stacked per block as [u_v, v_v, a_v, f_nl,v] (the right operand of
+    # Pcat's rows; S6-PERF2), kept in step with uv, vv, av, fnlv_prev
+    zv = np.empty(4 * nv)
+    for i in range(nv):
+        lo = vb_lo[i]
+        bl = vb_hi[i] - lo
+        zv[4 * lo + i - lo] = uv[i]
+        zv[4 * lo + bl + i - lo] = vv[i]
+        zv[4 * lo + 2 * bl + i - lo] = av[i]
+        zv[4 * lo + 3 * bl + i - lo] = fnlv_prev[i]
     fnl_idx = np.zeros(4 * mmax, np.int64)
     fnl_cnt = 0
     seat_val = np.empty(seat_row.shape[0])
@@ -980,16 +1031,17 @@ def run_window(
                        + alpha * (tCv[i] + tKu[i] + fnl_prev[i]))
                 rhs[i] = acc
                 ustar[i] = acc
-        lu_solve_pairs(pLp, pLi, pLv, pL10, pUp, pUi, pUv, pU01, pD0, pD1, fUp, fUi, fUx, ustar)
+        # (S6-PERF2: the symmetric solve from the L pairs alone; pUp.. pU01 are unused)
+        ldl_solve_pairs(pLp, pLi, pLv, pL10, pD0, pD1, idl, ustar)
         # vehicle: the matrices are block diagonal (one block per vehicle, no couplers)
         # (session 5: one pass with K_v,eff⁻¹ premultiplied, Pv1..3 and qv from passage.py;
         # was the right-hand side M_v(..) + C_v(..) + α K_v u_v, then a K_v,eff⁻¹ product)
-        for j in range(nv):
-            rv[j] = alpha * fnlv_prev[j]
+        # (S6-PERF2: one dot product of length 4b per row, Pcat with the stacked state zv)
         for i in range(nv):
             acc = qv[i]
-            for j in range(vb_lo[i], vb_hi[i]):
-                acc += Pv1[i, j] * uv[j] + Pv2[i, j] * vv[j] + Pv3[i, j] * av[j] + Kvinv[i, j] * rv[j]
+            z0 = np.uint64(4 * vb_lo[i])
+            for t in range(np.uint64(4 * (vb_hi[i] - vb_lo[i]))):
+                acc += Pcat[i, t] * zv[z0 + t]
             uvs[i] = acc
         # ---- wheels --------------------------------------------------------------------
         m = 0
@@ -1418,14 +1470,20 @@ def run_window(
                 rv[j] += Wg[w, j] * psi[i]
         for i in range(nv):
             acc = 0.0
-            for j in range(vb_lo[i], vb_hi[i]):
-                acc += Kvinv[i, j] * rv[j]
+            for w in range(wv_lo[i], wv_hi[i]):  # wheel w is element w
+                acc += KWg[i, w] * psi[w]
             un = uvs[i] - opa * acc
             an = a0 * (un - uv[i]) - a2 * vv[i] - a3 * av[i]
             vv[i] = vv[i] + dt * ((1.0 - gam) * av[i] + gam * an)
             av[i] = an
             uv[i] = un
             fnlv_prev[i] = rv[i]
+            lo = vb_lo[i]
+            bl = vb_hi[i] - lo
+            zv[4 * lo + i - lo] = un
+            zv[4 * lo + bl + i - lo] = vv[i]
+            zv[4 * lo + 2 * bl + i - lo] = an
+            zv[4 * lo + 3 * bl + i - lo] = rv[i]
         if step == step0:
             # forces carried over from the previous window: not listed in fnl_idx
             for z in range(n):

@@ -608,10 +608,33 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     if vb_lo.size != train.n_dof:  # a custom train model: treat it as one block
         vb_lo = np.zeros(train.n_dof, dtype=np.int64)
         vb_hi = np.full(train.n_dof, train.n_dof, dtype=np.int64)
+    # the predictor's four block rows side by side (S6-PERF2): row i holds [Pv1, Pv2, Pv3,
+    # α K_v,eff⁻¹] over its block's b = vb_hi − vb_lo columns, so that u*_v,i = qv_i + one dot
+    # product of length 4b with the kernel's stacked state [u_v, v_v, a_v, f_nl,v] of the block
+    nb_max = int(np.max(vb_hi - vb_lo)) if vb_lo.size else 0
+    Pcat = np.zeros((train.n_dof, 4 * nb_max))
+    for i in range(train.n_dof):
+        lo_i, hi_i = int(vb_lo[i]), int(vb_hi[i])
+        b_i = hi_i - lo_i
+        for t, Pt in enumerate((Pv1, Pv2, Pv3, opt.alpha * Kvinv)):
+            Pcat[i, t * b_i:(t + 1) * b_i] = Pt[i, lo_i:hi_i]
     # for each wheel: the index of the first DOF of its block (vb_lo[first] = first)
     wheel_first = np.array([int(np.nonzero(np.abs(train.wheel_g[w]) > 0)[0][0])
                             for w in range(train.n_wheels)], dtype=np.int64)
     wheel_veh = vb_lo[wheel_first].astype(np.int64)
+    # the accept's K_v,eff⁻¹ W_gᵀ within each vehicle's block (S6-PERF2: was W_gᵀ ψ, then a
+    # K_v,eff⁻¹ product per step) and each DOF's wheel range (its vehicle's wheels; all wheels
+    # when they are not contiguous — KWg is zero outside the vehicle)
+    nw_t = train.n_wheels
+    KWg = np.zeros((train.n_dof, nw_t))
+    wv_lo = np.zeros(train.n_dof, dtype=np.int64)
+    wv_hi = np.full(train.n_dof, nw_t, dtype=np.int64)
+    for i in range(train.n_dof):
+        lo_i, hi_i = int(vb_lo[i]), int(vb_hi[i])
+        ws = np.nonzero(wheel_veh == lo_i)[0]
+        KWg[i, ws] = Wg[ws, lo_i:hi_i] @ Kvinv[i, lo_i:hi_i]
+        if ws.size and ws[-1] - ws[0] + 1 == ws.size:
+            wv_lo[i], wv_hi[i] = int(ws[0]), int(ws[-1]) + 1
     # the other wheel of each wheel's axle (same vehicle and offset, the other rail; -1 if
     # none): the kernel applies both wheels' compliance columns in one pass (session 6)
     wheel_mate = np.full(train.n_wheels, -1, dtype=np.int64)
@@ -762,7 +785,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
                 gcol_lo, gcol_ptr, gcol_end, gcol_val, dof_slot, slots,
                 du, dv, da, fnl, gmap, u_s,
                 rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr, rail_ept, lev_ends,
-                Pv1, Pv2, Pv3, Kvinv, qv, uv, vv, av, fnlv_prev,
+                Pcat, KWg, wv_lo, wv_hi, qv, uv, vv, av, fnlv_prev,
                 Wg, Gvv, off, wheel_side, ch, vb_lo, vb_hi, wheel_veh, wheel_mate, float(opt.column_rtol),
                 excitation.x0, excitation.dx, np.ascontiguousarray(excitation.eta, dtype=np.float64),
                 spp, spi, spv, sup.k[srows], sup.c[srows],

@@ -192,6 +192,27 @@ def test_lu_solve_pairs_matches_lu_solve() -> None:
         np.testing.assert_allclose(A @ x, b, rtol=1e-10, atol=1e-12)
 
 
+def test_ldl_solve_pairs_matches_lu_solve() -> None:
+    # the predictor's symmetric solve from the L column pairs alone (backward sweep as a gather)
+    # equals the plain solve with the same L D Lᵀ factor, for an even and an odd size
+    rng = np.random.default_rng(4)
+    for n in (40, 41):
+        A = sp.random(n, n, density=0.08, random_state=rng)
+        A = (A + A.T + sp.diags(np.full(n, 6.0))).tocsr()
+        A.sort_indices()
+        fac = kn.window_ldl(A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.copy())
+        b = rng.standard_normal(n)
+        x_ref = b.copy()
+        kn.lu_solve(*fac, x_ref)
+        pairs = kn.build_pairs(*fac)
+        Up, Ux = fac[3], fac[5]
+        idl = 1.0 / Ux[Up[n] - 1] if n % 2 == 1 else 0.0
+        x = b.copy()
+        kn.ldl_solve_pairs(pairs[0], pairs[1], pairs[2], pairs[3], pairs[8], pairs[9], idl, x)
+        np.testing.assert_allclose(x, x_ref, rtol=1e-12, atol=1e-14 * np.abs(x_ref).max())
+        np.testing.assert_allclose(A @ x, b, rtol=1e-10, atol=1e-12)
+
+
 def test_pair_rows_products() -> None:
     # merged row pairs reproduce both rows of a two-valued CSR pattern (odd size: last pair
     # has an empty second row)
