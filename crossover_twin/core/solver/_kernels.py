@@ -911,7 +911,7 @@ def run_window(
     r = np.empty(n)
     ustar = np.empty(n)
     # 1/D of the last column when n is odd (the diagonal is last in each U column)
-    idl = 1.0 / fUx[fUp[n] - 1] if n % 2 == 1 else 0.0
+    idl = float(1.0 / fUx[fUp[n] - 1]) if n % 2 == 1 else 0.0
     rhs = np.empty(n)
     pmv = np.empty(n + 1)
     pcv = np.empty(n + 1)
@@ -1039,9 +1039,9 @@ def run_window(
         # (S6-PERF2: one dot product of length 4b per row, Pcat with the stacked state zv)
         for i in range(nv):
             acc = qv[i]
-            z0 = np.uint64(4 * vb_lo[i])
+            zb = np.uint64(4 * vb_lo[i])
             for t in range(np.uint64(4 * (vb_hi[i] - vb_lo[i]))):
-                acc += Pcat[i, t] * zv[z0 + t]
+                acc += Pcat[i, t] * zv[zb + t]
             uvs[i] = acc
         # ---- wheels --------------------------------------------------------------------
         m = 0
