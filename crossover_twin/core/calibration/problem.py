@@ -201,6 +201,7 @@ class CalibrationProblem:
         self.n_full_solves = 0
         self.n_lowrank = 0
         self._cache: dict[bytes, tuple[QuasiStaticSurrogate, Evaluation]] = {}
+        self._cache_context: tuple[object, ...] = ()  # what the one kept evaluation was made under
         self._chain_ref: dict[str, tuple[FloatArray, FloatArray]] = {}  # train: (w/peak, ratio)
         self.n_chain_rows = 0  # sensor-passage histories run through the chain (cost counter)
         self._ref: QuasiStaticSurrogate | None = None
@@ -401,7 +402,13 @@ class CalibrationProblem:
         point reuses the factorisation of that evaluation."""
         th = np.asarray(theta, dtype=np.float64)
         key = th.tobytes() + bytes([want_lift]) + repr(extra).encode() + bytes([load_field is not None])
+        context = (self.state, self.meas, self.load_field, load_field, self.dyn_factor, self.model_edits)
         hit = self._cache.get(key)
+        if hit is not None and not _same_context(self._cache_context, context):
+            # decision S6-LOOP-0: the key does not hold the load field (a weld-dip candidate's
+            # state is empty, its values live in the field alone): the last evaluation is the
+            # same one only under the same load fields, state and measurements
+            hit = None
         if hit is None:
             state = self.state_at(th) if extra is None else self.state_at(th).merged(extra)
             model = self.base.with_degradation(state)
@@ -434,7 +441,6 @@ class CalibrationProblem:
             # a reference solve's reuse makes it the reference again, with its chain ratios
             kind = b"R" if is_ref else (b"F" if pert is None else b"L" + str(self._ref_epoch).encode())
             skey = key + kind
-            context = (self.state, self.meas, self.load_field, load_field, self.dyn_factor, self.model_edits)
             got = self._store.get(skey)
             if got is not None and _same_context(got.context, context):
                 self._store.move_to_end(skey)
@@ -463,6 +469,7 @@ class CalibrationProblem:
                 kept = dict(self._chain_ref) if is_ref else None
                 self._keep(skey, _Stored(sur, ev, context, self._ref_epoch, kept))
             self._cache = {key: (sur, ev)}
+            self._cache_context = context
         else:
             sur, ev = hit
         if jac and ev.jac is None:
