@@ -147,12 +147,27 @@ class Step:
 GAP_SCALE = 1e-3  # m, natural step of a refitted neighbour gap (forward difference: a quarter)
 GAP_MAX = 0.01  # m, the void effect's upper bound
 NB_SPAN = 2  # bearers: an applied void this close to a candidate has its gap refitted with it
-LOWRANK_MAX = 64  # changed springs beyond which diagnosis refactorises instead of Woodbury
+LOWRANK_MAX = 128
+"""Changed springs beyond which diagnosis refactorises instead of Woodbury. 64 before decision
+S6-LOOP-3: the local refits of a multi-bearer candidate (adjacent_track_support's 7 bearers, the
+stiffnesses within 2 bearers of it) and the recalibration's both-line span took a full solve
+each (27 of the first full-site diagnosis's evaluations); measured on the bench campaign, a
+Woodbury evaluation of 113 changed springs differs from the full solve by 3.2e-5 relative (peak
+and Jacobian), as one of 39 springs does (1.8e-5)."""
 LOWRANK_MAX_JOINT = 128
 """The same for the fits that move applied voids' gaps or two candidates at once (S5-VOIDS):
 their ~8-9 springs per void come on top of the local stiffness step (~50 springs), which
 pushed most of them just past 64 into a full factorisation (measured: 39 against 6 full solves
 in one full-site diagnosis round)."""
+REFIT_STOP = 0.02
+"""χ² units: a local refit stops once an accepted Gauss-Newton step lowered the penalised misfit J
+by less than this (decision S6-LOOP-2): the next step's fall is smaller still, 500 times below
+the add threshold (10) and far below the score differences that rank candidates."""
+SCREEN_WALK = True
+"""Decision S6-LOOP-1: the exact re-solve of a linearly screened candidate over its 1-parameter
+grid walks from the grid value nearest the linear estimate (that one and its neighbours, then
+outwards while the best sits at an end of what was solved) instead of solving every grid value:
+the same best value whenever the grid profile is unimodal."""
 HL_SIGMA = 0.03  # absolute uncertainty floor of a heavy/light axle deflection ratio [-]
 DEAD_MIN_M = 0.2e-3  # m: a sensor with no usable passage where the model expects more is dead
 DEAD_SNR = 3.0  # -, ... and more than this many times the detector's noise floor (5 x noise rms)
@@ -363,6 +378,43 @@ def _screen_grid(
     return best
 
 
+def _screen_walk(
+    prob: CalibrationProblem,
+    eff: Effect,
+    place: Place,
+    th_n: FloatArray,
+    applied: Applied,
+    j0: float,
+    n: int,
+    e0: float,
+    start: float,
+    cache: dict[bytes, tuple[FloatArray, float]],
+) -> Candidate | None:
+    """:func:`_screen_grid` over a 1-parameter grid by a walk (decision S6-LOOP-1): the grid
+    value nearest ``start`` and its neighbours, then outwards one value at a time while the best
+    sits at an end of what was solved (and that end is not the grid's). The same best value as
+    the whole grid when the score is unimodal over it; a value that is not viable counts as
+    solved (as the grid skips it)."""
+    grid = sorted(v[0] for v in eff.grid())
+    k0 = int(np.argmin([abs(v - start) for v in grid]))
+    lo_k, hi_k = max(k0 - 1, 0), min(k0 + 1, len(grid) - 1)
+    done: dict[int, Candidate | None] = {}
+    while True:
+        for k in range(lo_k, hi_k + 1):
+            if k not in done:
+                done[k] = _screen_grid(prob, eff, place, th_n, applied, j0, n, e0, [(grid[k],)], cache)
+        have = [k for k in sorted(done) if done[k] is not None]
+        if not have:
+            return None
+        kb = max(have, key=lambda k: done[k].score)  # type: ignore[union-attr]
+        if kb == have[0] and lo_k > 0:
+            lo_k -= 1
+        elif kb == have[-1] and hi_k < len(grid) - 1:
+            hi_k += 1
+        else:
+            return done[kb]
+
+
 def _screen_linear(
     prob: CalibrationProblem,
     eff: Effect,
@@ -546,9 +598,12 @@ def _descend(
         j_new = objective(prob, ev_new, th_new)[0]
         if not j_new < j_cur:
             break
-        if k < steps - 1:  # sensitivities only where another step follows (same point: cached)
+        tiny = j_cur - j_new < REFIT_STOP  # converged: the next step would fall less still
+        if k < steps - 1 and not tiny:  # sensitivities only where another step follows (same point: cached)
             ev_new = ev_at(th_new, p_new, True)
         th, p, ev, j_cur = th_new, p_new, ev_new, j_new
+        if tiny:
+            break
     return j_cur, th, p, ev
 
 
@@ -997,7 +1052,12 @@ def diagnose(
         for c in [t for t in trials if not t.effect.data_effect][:refine]:
             if not c.linear or c.theta is None:
                 continue
-            exact = _screen_grid(prob, c.effect, c.place, c.theta, applied, j0, n, e0, c.effect.grid(), cache)
+            if SCREEN_WALK and c.effect.n_params == 1:
+                start = c.values[0]
+                exact = _screen_walk(prob, c.effect, c.place, c.theta, applied, j0, n, e0, start, cache)
+            else:
+                grid = c.effect.grid()
+                exact = _screen_grid(prob, c.effect, c.place, c.theta, applied, j0, n, e0, grid, cache)
             if exact is not None:
                 c.values, c.score, c.err_after, c.linear = exact.values, exact.score, exact.err_after, False
     trials.sort(key=lambda c: -c.score)
@@ -1016,12 +1076,20 @@ def diagnose(
         th = start.copy()
         if not free:
             ev = prob.evaluate(th, jac=gn_steps > 0, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
+            j_cur = objective(prob, ev, th)[0]
             for k in range(gn_steps):
                 th = _gn_local(prob, ev, th, idx)
-                # the sensitivities only where another step follows (the last one's were never used)
-                last = k == gn_steps - 1
-                ev = prob.evaluate(th, jac=not last, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
-            return objective(prob, ev, th)[0], th, ev
+                ev = prob.evaluate(th, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
+                j_new = objective(prob, ev, th)[0]
+                # stop once converged (S6-LOOP-2: a fall below REFIT_STOP; a rise still steps on,
+                # as before); the sensitivities only where another step follows (same point: the
+                # Jacobian on the cached evaluation, the same numbers as computing it with it)
+                done = k == gn_steps - 1 or 0.0 <= j_cur - j_new < REFIT_STOP
+                j_cur = j_new
+                if done:
+                    break
+                ev = prob.evaluate(th, jac=True, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
+            return j_cur, th, ev
         gaps = np.array([extra.voids[i].gap for i in free])
 
         def with_gaps(g: FloatArray) -> DegradationState:
