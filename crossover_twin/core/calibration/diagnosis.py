@@ -1053,8 +1053,8 @@ def diagnose(
             if not c.linear or c.theta is None:
                 continue
             if SCREEN_WALK and c.effect.n_params == 1:
-                start = c.values[0]
-                exact = _screen_walk(prob, c.effect, c.place, c.theta, applied, j0, n, e0, start, cache)
+                v0 = c.values[0]
+                exact = _screen_walk(prob, c.effect, c.place, c.theta, applied, j0, n, e0, v0, cache)
             else:
                 grid = c.effect.grid()
                 exact = _screen_grid(prob, c.effect, c.place, c.theta, applied, j0, n, e0, grid, cache)
@@ -1133,6 +1133,10 @@ def diagnose(
         )
 
     refit0: dict[bytes, float] = {}
+    # each refined candidate's own refit (decision S6-LOOP-4): the profile below solves the
+    # leader's value again from the same start with the same freedom; that refit is this one
+    Memo = tuple[tuple[float, ...], bytes, tuple[int, ...], tuple[float, FloatArray, Evaluation], list[float]]
+    refit1: dict[int, Memo] = {}
     for c in [t for t in trials if not t.effect.data_effect][:refine]:
         c.screen_score = c.score
         extra = applied.state.merged(c.effect.state(c.place, c.values))
@@ -1143,7 +1147,9 @@ def diagnose(
             continue
         free = nb_voids(c.place)
         try:
-            j1, th1, ev1 = refit(extra, comb, idx, c.theta if c.theta is not None else theta, free)
+            start = c.theta if c.theta is not None else theta
+            j1, th1, ev1 = refit(extra, comb, idx, start, free)
+            refit1[id(c)] = (c.values, start.tobytes(), free, (j1, th1, ev1), list(last_gaps))
             if free:
                 c.nb_gaps = {free[k]: g for k, g in enumerate(last_gaps)}
             key = idx.tobytes() + repr(free).encode()
@@ -1171,14 +1177,22 @@ def diagnose(
         j0r = min(j0, refit0.get(idx.tobytes() + repr(free).encode(), j0))
         gaps_at: dict[float, dict[int, float]] = {}
 
+        memo = refit1.get(id(top))
+
         def at(v: float) -> tuple[float, FloatArray, Evaluation] | None:
-            extra = applied.state.merged(top.effect.state(top.place, (v,)))
-            lf = top.effect.load_field(lay, top.place, (v,))
-            comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
-            try:
-                out = refit(extra, comb, idx, _neutral(prob, theta, top.place), free)
-            except _NOT_VIABLE:
-                return None
+            start = _neutral(prob, theta, top.place)
+            if memo is not None and memo[0] == (v,) and memo[1] == start.tobytes() and memo[2] == free:
+                # the same refit as the refit phase's (same value, start and freed gaps): its result
+                last_gaps[:] = memo[4]
+                out = memo[3]
+            else:
+                extra = applied.state.merged(top.effect.state(top.place, (v,)))
+                lf = top.effect.load_field(lay, top.place, (v,))
+                comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
+                try:
+                    out = refit(extra, comb, idx, start, free)
+                except _NOT_VIABLE:
+                    return None
             if free:
                 gaps_at[v] = {free[k]: g for k, g in enumerate(last_gaps)}
             return out
