@@ -147,13 +147,23 @@ class Step:
 GAP_SCALE = 1e-3  # m, natural step of a refitted neighbour gap (forward difference: a quarter)
 GAP_MAX = 0.01  # m, the void effect's upper bound
 NB_SPAN = 2  # bearers: an applied void this close to a candidate has its gap refitted with it
-LOWRANK_MAX = 128
-"""Changed springs beyond which diagnosis refactorises instead of Woodbury. 64 before decision
-S6-LOOP-3: the local refits of a multi-bearer candidate (adjacent_track_support's 7 bearers, the
-stiffnesses within 2 bearers of it) and the recalibration's both-line span took a full solve
-each (27 of the first full-site diagnosis's evaluations); measured on the bench campaign, a
-Woodbury evaluation of 113 changed springs differs from the full solve by 3.2e-5 relative (peak
-and Jacobian), as one of 39 springs does (1.8e-5)."""
+LOWRANK_MAX = 64  # changed springs beyond which diagnosis refactorises instead of Woodbury
+LOWRANK_MAX_SITE = 128
+"""The same on a whole site (more than LOCAL_RECAL_MIN_PARAMS stiffness parameters; decision
+S6-LOOP-3): there a factorisation and its surrogate cost more than a rank-128 Woodbury step, and
+the local refits of a multi-bearer candidate (adjacent_track_support's 7 bearers) and the
+recalibration's both-line span each took a full solve at 64 (27 of the first full-site
+diagnosis's evaluations). Measured on the bench campaign: a Woodbury evaluation of 113 changed
+springs differs from the full solve by 3.2e-5 relative (peak and Jacobian), as one of 39 springs
+does (1.8e-5). On a cropped site the factorisation is cheap and 128 was slower (soft adjacent
+track case: 22.3 s against 13.9 s), so 64 stays there."""
+
+
+def _lowrank_max(prob: CalibrationProblem) -> int:
+    """Diagnosis's low-rank limit for this problem: LOWRANK_MAX_SITE on a whole site."""
+    return LOWRANK_MAX_SITE if len(prob.keys) > LOCAL_RECAL_MIN_PARAMS else LOWRANK_MAX
+
+
 LOWRANK_MAX_JOINT = 128
 """The same for the fits that move applied voids' gaps or two candidates at once (S5-VOIDS):
 their ~8-9 springs per void come on top of the local stiffness step (~50 springs), which
@@ -343,7 +353,7 @@ def _candidate_eval(
     lf = eff.load_field(prob.base.layout, place, vals)
     comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
     try:
-        return prob.evaluate(th, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
+        return prob.evaluate(th, extra=extra, load_field=comb, max_lowrank=_lowrank_max(prob))
     except _NOT_VIABLE:  # a candidate that makes the model singular is simply not it
         return None
 
@@ -830,7 +840,7 @@ def _matched_rescore(
         − penalty."""
         th_n = _neutral(prob, theta, place)
         ev_n = prob.evaluate(
-            th_n, extra=applied.state, load_field=applied.load_field(), max_lowrank=LOWRANK_MAX
+            th_n, extra=applied.state, load_field=applied.load_field(), max_lowrank=_lowrank_max(prob)
         )
         r_n = _rvec(prob, ev_n, th_n)
         base = float(r_n @ r_n) + rows.chi2(prob, ev_n, mk)
@@ -998,7 +1008,7 @@ def diagnose(
         """Penalised residuals at θ with the effects applied so far (no candidate)."""
         key = th.tobytes()
         if key not in cache:
-            ev = prob.evaluate(th, extra=applied.state, load_field=lf0, max_lowrank=LOWRANK_MAX)
+            ev = prob.evaluate(th, extra=applied.state, load_field=lf0, max_lowrank=_lowrank_max(prob))
             cache[key] = (_rvec(prob, ev, th), prob.errors(ev.pred)[0])
         return cache[key][0]
 
@@ -1075,11 +1085,13 @@ def diagnose(
         falls (a gap is non-linear in contact)."""
         th = start.copy()
         if not free:
-            ev = prob.evaluate(th, jac=gn_steps > 0, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
+            ev = prob.evaluate(
+                th, jac=gn_steps > 0, extra=extra, load_field=comb, max_lowrank=_lowrank_max(prob)
+            )
             j_cur = objective(prob, ev, th)[0]
             for k in range(gn_steps):
                 th = _gn_local(prob, ev, th, idx)
-                ev = prob.evaluate(th, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
+                ev = prob.evaluate(th, extra=extra, load_field=comb, max_lowrank=_lowrank_max(prob))
                 j_new = objective(prob, ev, th)[0]
                 # stop once converged (S6-LOOP-2: a fall below REFIT_STOP; a rise still steps on,
                 # as before); the sensitivities only where another step follows (same point: the
@@ -1088,7 +1100,7 @@ def diagnose(
                 j_cur = j_new
                 if done:
                     break
-                ev = prob.evaluate(th, jac=True, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
+                ev = prob.evaluate(th, jac=True, extra=extra, load_field=comb, max_lowrank=_lowrank_max(prob))
             return j_cur, th, ev
         gaps = np.array([extra.voids[i].gap for i in free])
 
@@ -1370,17 +1382,17 @@ def recalibrate_local(
     # of 46-48 at +22-29 % (from 1-5 %), and the mean |error| did not fall although J did
     idx = _local_params(prob, place, span=LOCAL_RECAL_SPAN, both_lines=True)
     th = np.asarray(theta, dtype=np.float64).copy()
-    ev = prob.evaluate(th, jac=True, max_lowrank=LOWRANK_MAX)
+    ev = prob.evaluate(th, jac=True, max_lowrank=_lowrank_max(prob))
     j_cur = objective(prob, ev, th)[0]
     hist = [prob.errors(ev.pred)[0]]
     for _ in range(max_steps if idx.size else 0):
         th_new = _gn_local(prob, ev, th, idx)
-        ev_new = prob.evaluate(th_new, max_lowrank=LOWRANK_MAX)
+        ev_new = prob.evaluate(th_new, max_lowrank=_lowrank_max(prob))
         j_new = objective(prob, ev_new, th_new)[0]
         if not j_new < j_cur - 1e-3 * max(1.0, abs(j_cur)):
             break
         # accepted: its sensitivities for the next step (same point: no new solve)
-        ev_new = prob.evaluate(th_new, jac=True, max_lowrank=LOWRANK_MAX)
+        ev_new = prob.evaluate(th_new, jac=True, max_lowrank=_lowrank_max(prob))
         th, ev, j_cur = th_new, ev_new, j_new
         hist.append(prob.errors(ev.pred)[0])
     prob._cache = {}  # the final evaluation is a full solve (and the next reference)
