@@ -161,7 +161,8 @@ track case: 22.3 s against 13.9 s), so 64 stays there."""
 
 def _lowrank_max(prob: CalibrationProblem) -> int:
     """Diagnosis's low-rank limit for this problem: LOWRANK_MAX_SITE on a whole site."""
-    return LOWRANK_MAX_SITE if len(prob.keys) > LOCAL_RECAL_MIN_PARAMS else LOWRANK_MAX
+    n_params = len(getattr(prob, "keys", ()))  # a stand-in problem without stiffness keys: small
+    return LOWRANK_MAX_SITE if n_params > LOCAL_RECAL_MIN_PARAMS else LOWRANK_MAX
 
 
 LOWRANK_MAX_JOINT = 128
