@@ -172,8 +172,9 @@ pushed most of them just past 64 into a full factorisation (measured: 39 against
 in one full-site diagnosis round)."""
 REFIT_STOP = 0.02
 """χ² units: a local refit stops once an accepted Gauss-Newton step lowered the penalised misfit J
-by less than this (decision S6-LOOP-2): the next step's fall is smaller still, 500 times below
-the add threshold (10) and far below the score differences that rank candidates."""
+by less than this (decision S6-LOOP-2), 500 times below the add threshold (10). Assumed, not
+measured: the step after such a fall falls less still (every measured second step of a refit
+without freed gaps fell by less than 0.25 on the bench)."""
 SCREEN_WALK = True
 """Decision S6-LOOP-1: the exact re-solve of a linearly screened candidate over its 1-parameter
 grid walks from the grid value nearest the linear estimate (that one and its neighbours, then
