@@ -148,11 +148,38 @@ GAP_SCALE = 1e-3  # m, natural step of a refitted neighbour gap (forward differe
 GAP_MAX = 0.01  # m, the void effect's upper bound
 NB_SPAN = 2  # bearers: an applied void this close to a candidate has its gap refitted with it
 LOWRANK_MAX = 64  # changed springs beyond which diagnosis refactorises instead of Woodbury
+LOWRANK_MAX_SITE = 128
+"""The same on a whole site (more than LOCAL_RECAL_MIN_PARAMS stiffness parameters; decision
+S6-LOOP-3): there a factorisation and its surrogate cost more than a rank-128 Woodbury step, and
+the local refits of a multi-bearer candidate (adjacent_track_support's 7 bearers) and the
+recalibration's both-line span each took a full solve at 64 (27 of the first full-site
+diagnosis's evaluations). Measured on the bench campaign: a Woodbury evaluation of 113 changed
+springs differs from the full solve by 3.2e-5 relative (peak and Jacobian), as one of 39 springs
+does (1.8e-5). On a cropped site the factorisation is cheap and 128 was slower (soft adjacent
+track case: 22.3 s against 13.9 s), so 64 stays there."""
+
+
+def _lowrank_max(prob: CalibrationProblem) -> int:
+    """Diagnosis's low-rank limit for this problem: LOWRANK_MAX_SITE on a whole site."""
+    n_params = len(getattr(prob, "keys", ()))  # a stand-in problem without stiffness keys: small
+    return LOWRANK_MAX_SITE if n_params > LOCAL_RECAL_MIN_PARAMS else LOWRANK_MAX
+
+
 LOWRANK_MAX_JOINT = 128
 """The same for the fits that move applied voids' gaps or two candidates at once (S5-VOIDS):
 their ~8-9 springs per void come on top of the local stiffness step (~50 springs), which
 pushed most of them just past 64 into a full factorisation (measured: 39 against 6 full solves
 in one full-site diagnosis round)."""
+REFIT_STOP = 0.02
+"""χ² units: a local refit stops once an accepted Gauss-Newton step lowered the penalised misfit J
+by less than this (decision S6-LOOP-2), 500 times below the add threshold (10). Assumed, not
+measured: the step after such a fall falls less still (every measured second step of a refit
+without freed gaps fell by less than 0.25 on the bench)."""
+SCREEN_WALK = True
+"""Decision S6-LOOP-1: the exact re-solve of a linearly screened candidate over its 1-parameter
+grid walks from the grid value nearest the linear estimate (that one and its neighbours, then
+outwards while the best sits at an end of what was solved) instead of solving every grid value:
+the same best value whenever the grid profile is unimodal."""
 HL_SIGMA = 0.03  # absolute uncertainty floor of a heavy/light axle deflection ratio [-]
 DEAD_MIN_M = 0.2e-3  # m: a sensor with no usable passage where the model expects more is dead
 DEAD_SNR = 3.0  # -, ... and more than this many times the detector's noise floor (5 x noise rms)
@@ -328,7 +355,7 @@ def _candidate_eval(
     lf = eff.load_field(prob.base.layout, place, vals)
     comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
     try:
-        return prob.evaluate(th, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
+        return prob.evaluate(th, extra=extra, load_field=comb, max_lowrank=_lowrank_max(prob))
     except _NOT_VIABLE:  # a candidate that makes the model singular is simply not it
         return None
 
@@ -361,6 +388,43 @@ def _screen_grid(
         if best is None or c.score > best.score:
             best = c
     return best
+
+
+def _screen_walk(
+    prob: CalibrationProblem,
+    eff: Effect,
+    place: Place,
+    th_n: FloatArray,
+    applied: Applied,
+    j0: float,
+    n: int,
+    e0: float,
+    start: float,
+    cache: dict[bytes, tuple[FloatArray, float]],
+) -> Candidate | None:
+    """:func:`_screen_grid` over a 1-parameter grid by a walk (decision S6-LOOP-1): the grid
+    value nearest ``start`` and its neighbours, then outwards one value at a time while the best
+    sits at an end of what was solved (and that end is not the grid's). The same best value as
+    the whole grid when the score is unimodal over it; a value that is not viable counts as
+    solved (as the grid skips it)."""
+    grid = sorted(v[0] for v in eff.grid())
+    k0 = int(np.argmin([abs(v - start) for v in grid]))
+    lo_k, hi_k = max(k0 - 1, 0), min(k0 + 1, len(grid) - 1)
+    done: dict[int, Candidate | None] = {}
+    while True:
+        for k in range(lo_k, hi_k + 1):
+            if k not in done:
+                done[k] = _screen_grid(prob, eff, place, th_n, applied, j0, n, e0, [(grid[k],)], cache)
+        have = [k for k in sorted(done) if done[k] is not None]
+        if not have:
+            return None
+        kb = max(have, key=lambda k: done[k].score)  # type: ignore[union-attr]
+        if kb == have[0] and lo_k > 0:
+            lo_k -= 1
+        elif kb == have[-1] and hi_k < len(grid) - 1:
+            hi_k += 1
+        else:
+            return done[kb]
 
 
 def _screen_linear(
@@ -546,9 +610,12 @@ def _descend(
         j_new = objective(prob, ev_new, th_new)[0]
         if not j_new < j_cur:
             break
-        if k < steps - 1:  # sensitivities only where another step follows (same point: cached)
+        tiny = j_cur - j_new < REFIT_STOP  # converged: the next step would fall less still
+        if k < steps - 1 and not tiny:  # sensitivities only where another step follows (same point: cached)
             ev_new = ev_at(th_new, p_new, True)
         th, p, ev, j_cur = th_new, p_new, ev_new, j_new
+        if tiny:
+            break
     return j_cur, th, p, ev
 
 
@@ -775,7 +842,7 @@ def _matched_rescore(
         − penalty."""
         th_n = _neutral(prob, theta, place)
         ev_n = prob.evaluate(
-            th_n, extra=applied.state, load_field=applied.load_field(), max_lowrank=LOWRANK_MAX
+            th_n, extra=applied.state, load_field=applied.load_field(), max_lowrank=_lowrank_max(prob)
         )
         r_n = _rvec(prob, ev_n, th_n)
         base = float(r_n @ r_n) + rows.chi2(prob, ev_n, mk)
@@ -943,7 +1010,7 @@ def diagnose(
         """Penalised residuals at θ with the effects applied so far (no candidate)."""
         key = th.tobytes()
         if key not in cache:
-            ev = prob.evaluate(th, extra=applied.state, load_field=lf0, max_lowrank=LOWRANK_MAX)
+            ev = prob.evaluate(th, extra=applied.state, load_field=lf0, max_lowrank=_lowrank_max(prob))
             cache[key] = (_rvec(prob, ev, th), prob.errors(ev.pred)[0])
         return cache[key][0]
 
@@ -997,7 +1064,12 @@ def diagnose(
         for c in [t for t in trials if not t.effect.data_effect][:refine]:
             if not c.linear or c.theta is None:
                 continue
-            exact = _screen_grid(prob, c.effect, c.place, c.theta, applied, j0, n, e0, c.effect.grid(), cache)
+            if SCREEN_WALK and c.effect.n_params == 1:
+                v0 = c.values[0]
+                exact = _screen_walk(prob, c.effect, c.place, c.theta, applied, j0, n, e0, v0, cache)
+            else:
+                grid = c.effect.grid()
+                exact = _screen_grid(prob, c.effect, c.place, c.theta, applied, j0, n, e0, grid, cache)
             if exact is not None:
                 c.values, c.score, c.err_after, c.linear = exact.values, exact.score, exact.err_after, False
     trials.sort(key=lambda c: -c.score)
@@ -1015,13 +1087,23 @@ def diagnose(
         falls (a gap is non-linear in contact)."""
         th = start.copy()
         if not free:
-            ev = prob.evaluate(th, jac=gn_steps > 0, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
+            ev = prob.evaluate(
+                th, jac=gn_steps > 0, extra=extra, load_field=comb, max_lowrank=_lowrank_max(prob)
+            )
+            j_cur = objective(prob, ev, th)[0]
             for k in range(gn_steps):
                 th = _gn_local(prob, ev, th, idx)
-                # the sensitivities only where another step follows (the last one's were never used)
-                last = k == gn_steps - 1
-                ev = prob.evaluate(th, jac=not last, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX)
-            return objective(prob, ev, th)[0], th, ev
+                ev = prob.evaluate(th, extra=extra, load_field=comb, max_lowrank=_lowrank_max(prob))
+                j_new = objective(prob, ev, th)[0]
+                # stop once converged (S6-LOOP-2: a fall below REFIT_STOP; a rise still steps on,
+                # as before); the sensitivities only where another step follows (same point: the
+                # Jacobian on the cached evaluation, the same numbers as computing it with it)
+                done = k == gn_steps - 1 or 0.0 <= j_cur - j_new < REFIT_STOP
+                j_cur = j_new
+                if done:
+                    break
+                ev = prob.evaluate(th, jac=True, extra=extra, load_field=comb, max_lowrank=_lowrank_max(prob))
+            return j_cur, th, ev
         gaps = np.array([extra.voids[i].gap for i in free])
 
         def with_gaps(g: FloatArray) -> DegradationState:
@@ -1065,6 +1147,10 @@ def diagnose(
         )
 
     refit0: dict[bytes, float] = {}
+    # each refined candidate's own refit (decision S6-LOOP-4): the profile below solves the
+    # leader's value again from the same start with the same freedom; that refit is this one
+    Memo = tuple[tuple[float, ...], bytes, tuple[int, ...], tuple[float, FloatArray, Evaluation], list[float]]
+    refit1: dict[int, Memo] = {}
     for c in [t for t in trials if not t.effect.data_effect][:refine]:
         c.screen_score = c.score
         extra = applied.state.merged(c.effect.state(c.place, c.values))
@@ -1075,7 +1161,9 @@ def diagnose(
             continue
         free = nb_voids(c.place)
         try:
-            j1, th1, ev1 = refit(extra, comb, idx, c.theta if c.theta is not None else theta, free)
+            start = c.theta if c.theta is not None else theta
+            j1, th1, ev1 = refit(extra, comb, idx, start, free)
+            refit1[id(c)] = (c.values, start.tobytes(), free, (j1, th1, ev1), list(last_gaps))
             if free:
                 c.nb_gaps = {free[k]: g for k, g in enumerate(last_gaps)}
             key = idx.tobytes() + repr(free).encode()
@@ -1103,14 +1191,22 @@ def diagnose(
         j0r = min(j0, refit0.get(idx.tobytes() + repr(free).encode(), j0))
         gaps_at: dict[float, dict[int, float]] = {}
 
+        memo = refit1.get(id(top))
+
         def at(v: float) -> tuple[float, FloatArray, Evaluation] | None:
-            extra = applied.state.merged(top.effect.state(top.place, (v,)))
-            lf = top.effect.load_field(lay, top.place, (v,))
-            comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
-            try:
-                out = refit(extra, comb, idx, _neutral(prob, theta, top.place), free)
-            except _NOT_VIABLE:
-                return None
+            start = _neutral(prob, theta, top.place)
+            if memo is not None and memo[0] == (v,) and memo[1] == start.tobytes() and memo[2] == free:
+                # the same refit as the refit phase's (same value, start and freed gaps): its result
+                last_gaps[:] = memo[4]
+                out = memo[3]
+            else:
+                extra = applied.state.merged(top.effect.state(top.place, (v,)))
+                lf = top.effect.load_field(lay, top.place, (v,))
+                comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
+                try:
+                    out = refit(extra, comb, idx, start, free)
+                except _NOT_VIABLE:
+                    return None
             if free:
                 gaps_at[v] = {free[k]: g for k, g in enumerate(last_gaps)}
             return out
@@ -1288,17 +1384,17 @@ def recalibrate_local(
     # of 46-48 at +22-29 % (from 1-5 %), and the mean |error| did not fall although J did
     idx = _local_params(prob, place, span=LOCAL_RECAL_SPAN, both_lines=True)
     th = np.asarray(theta, dtype=np.float64).copy()
-    ev = prob.evaluate(th, jac=True, max_lowrank=LOWRANK_MAX)
+    ev = prob.evaluate(th, jac=True, max_lowrank=_lowrank_max(prob))
     j_cur = objective(prob, ev, th)[0]
     hist = [prob.errors(ev.pred)[0]]
     for _ in range(max_steps if idx.size else 0):
         th_new = _gn_local(prob, ev, th, idx)
-        ev_new = prob.evaluate(th_new, max_lowrank=LOWRANK_MAX)
+        ev_new = prob.evaluate(th_new, max_lowrank=_lowrank_max(prob))
         j_new = objective(prob, ev_new, th_new)[0]
         if not j_new < j_cur - 1e-3 * max(1.0, abs(j_cur)):
             break
         # accepted: its sensitivities for the next step (same point: no new solve)
-        ev_new = prob.evaluate(th_new, jac=True, max_lowrank=LOWRANK_MAX)
+        ev_new = prob.evaluate(th_new, jac=True, max_lowrank=_lowrank_max(prob))
         th, ev, j_cur = th_new, ev_new, j_new
         hist.append(prob.errors(ev.pred)[0])
     prob._cache = {}  # the final evaluation is a full solve (and the next reference)
