@@ -88,3 +88,26 @@ def test_last_evaluation_is_not_reused_after_the_state_changes() -> None:
     assert after[i] > before[i] * 1.05  # the gap softens the voided side's seat
     prob.state = DegradationState()
     assert np.array_equal(prob.evaluate(th).pred, before)
+
+
+def test_one_entry_cache_keeps_load_fields_apart() -> None:
+    """Two load fields at the same θ and the same (empty) extra state, as two weld-dip values:
+    the second is evaluated, not handed the first one's numbers (decision S6-LOOP-0)."""
+    prob = _problem()
+    th = prob.theta_initial()
+
+    def weak(x: np.ndarray) -> np.ndarray:
+        return np.ones_like(x)
+
+    def strong(x: np.ndarray) -> np.ndarray:
+        return 1.0 + 0.4 * np.clip(1.0 - np.abs(x - 12.0), 0.0, 1.0)
+
+    empty = DegradationState()
+    a = prob.evaluate(th, extra=empty, load_field=weak).pred.copy()
+    b = prob.evaluate(th, extra=empty, load_field=strong).pred.copy()
+    assert np.max(np.abs(b / a - 1.0)) > 0.01  # the stronger field loads the rail more
+    # the same field again at the same point is the same evaluation (the cache still serves it)
+    n = prob.n_full_solves + prob.n_lowrank
+    again = prob.evaluate(th, extra=empty, load_field=strong)
+    assert prob.n_full_solves + prob.n_lowrank == n
+    assert np.array_equal(again.pred, b)

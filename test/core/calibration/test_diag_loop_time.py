@@ -1,6 +1,7 @@
 """The auto loop's evaluation savings (decisions S6-LOOP-0..3): the grid walk of a screened
 candidate finds the whole grid's best value on a unimodal profile with fewer evaluations; the
-problem's one-entry cache never hands one load field's evaluation to another."""
+problem's one-entry cache never hands one load field's evaluation to another (that test is in
+test_calibration_store.py, beside the cache's other tests)."""
 
 from __future__ import annotations
 
@@ -8,14 +9,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from crossover_twin.core.calibration.data import Measurements, PassageInfo, SensorRecord
 from crossover_twin.core.calibration.diagnosis import Applied, _screen_grid, _screen_walk
-from crossover_twin.core.calibration.forward import AxleTrain, QuasiStaticSurrogate, processed_peaks
-from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.degradation import DegradationState, Void
 from crossover_twin.core.effects.base import Effect, ParamSpec, Place
-from crossover_twin.core.layout import plain_layout
-from crossover_twin.core.track.assembly import build_track
 
 GRID = (0.5e-3, 1.0e-3, 1.5e-3, 2.0e-3, 3.0e-3, 4.0e-3)
 
@@ -89,46 +85,3 @@ def test_walk_finds_the_grid_best_of_a_unimodal_profile_with_fewer_evaluations()
     assert _both(1.5, 1.4e-3)[2] == 3
     # the optimum at the far end: the walk goes all the way (never more than the grid)
     assert _both(4.5, 0.5e-3)[2] == len(GRID)
-
-
-TRAIN = AxleTrain("bogie2", (0.0, 2.6, 16.0, 18.6), (100e3, 100e3, 100e3, 100e3))
-PLACES = [("down", b, s) for b in range(15, 26) for s in ("cess", "6ft")]
-
-
-def _problem() -> CalibrationProblem:
-    m = build_track(plain_layout(n_sleepers=40))
-    rows = np.array([m.seat_info.index(*p) for p in PLACES])
-    y = processed_peaks(QuasiStaticSurrogate(m, rows, dx=0.1).sweep(TRAIN), 40.0)
-    n = len(PLACES)
-    meas = Measurements(
-        tuple(SensorRecord(f"s{i}", *p) for i, p in enumerate(PLACES)),
-        (PassageInfo(0, 40.0, TRAIN.name),),
-        y[:, None],
-        np.full((n, 1), np.nan),
-        np.zeros((n, 1)),
-        tuple(() for _ in PLACES),
-    )
-    return CalibrationProblem(m, meas, {TRAIN.name: TRAIN})
-
-
-def test_one_entry_cache_keeps_load_fields_apart() -> None:
-    """Two load fields at the same θ and the same (empty) extra state, as two weld-dip values:
-    the second is evaluated, not handed the first one's numbers (decision S6-LOOP-0)."""
-    prob = _problem()
-    th = prob.theta_initial()
-
-    def weak(x: np.ndarray) -> np.ndarray:
-        return np.ones_like(x)
-
-    def strong(x: np.ndarray) -> np.ndarray:
-        return 1.0 + 0.4 * np.clip(1.0 - np.abs(x - 12.0), 0.0, 1.0)
-
-    empty = DegradationState()
-    a = prob.evaluate(th, extra=empty, load_field=weak).pred.copy()
-    b = prob.evaluate(th, extra=empty, load_field=strong).pred.copy()
-    assert np.max(np.abs(b / a - 1.0)) > 0.01  # the stronger field loads the rail more
-    # the same field again at the same point is the same evaluation (the cache still serves it)
-    n = prob.n_full_solves + prob.n_lowrank
-    again = prob.evaluate(th, extra=empty, load_field=strong)
-    assert prob.n_full_solves + prob.n_lowrank == n
-    assert np.array_equal(again.pred, b)
