@@ -1,6 +1,8 @@
 """Linearised candidate screening and the soft-Up-bed places (S4-CALIBID), on small stand-ins
-(no track model): the Gauss-Newton value and predicted misfit of one sensitivity column, and
-the runs of soft joined Up bearers read from the calibrated stiffness map."""
+(no track model): the Gauss-Newton value and predicted misfit of one sensitivity column, the
+runs of soft joined Up bearers read from the calibrated stiffness map, and the grid walk of a
+screened candidate (S6-LOOP-1): the whole grid's best value on a unimodal profile with fewer
+evaluations."""
 
 from __future__ import annotations
 
@@ -8,7 +10,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from crossover_twin.core.calibration.diagnosis import Applied, _screen_grid, _screen_linear, penalty
+from crossover_twin.core.calibration.diagnosis import (
+    Applied,
+    _screen_grid,
+    _screen_linear,
+    _screen_walk,
+    penalty,
+)
 from crossover_twin.core.calibration.failure import FailureMap
 from crossover_twin.core.degradation import DegradationState, Void
 from crossover_twin.core.effects.adjacent_track_support import AdjacentTrackSupport, soft_runs
@@ -150,3 +158,41 @@ def test_soft_up_runs_from_the_stiffness_map() -> None:
     k1 = {b: 40e6 for b in range(40, 55)}
     k1[47] = 10e6
     assert soft_runs(lay, _fmap(k1)) == []
+
+
+FINE_GRID = (0.5e-3, 1.0e-3, 1.5e-3, 2.0e-3, 3.0e-3, 4.0e-3)
+
+
+class _GapFine(_Gap):
+    """The same stand-in effect on a six-value grid."""
+
+    name = "gap_walk_standin"
+    params = (ParamSpec("gap", "m", 0.0, 0.01, FINE_GRID),)
+
+
+def _unimodal(g_star: float) -> _Prob:
+    """pred = y + (gap/1 mm − g*)²·b, written as a + b'·g + c·g²: the misfit is smallest at g*."""
+    y = np.array([1.0, 2.0, 3.0])
+    b = np.array([0.01, 0.02, -0.01])
+    return _Prob(y, y + b * g_star**2, -2.0 * b * g_star, b)
+
+
+def _walk_and_grid(g_star: float, start: float) -> tuple[object, object, int, int]:
+    th, eff, place, app = np.zeros(1), _GapFine(), Place("down", (1,), "6ft"), Applied()
+    pw, pg = _unimodal(g_star), _unimodal(g_star)
+    walk = _screen_walk(pw, eff, place, th, app, 100.0, 10, 0.0, start, {})  # type: ignore[arg-type]
+    grid = _screen_grid(pg, eff, place, th, app, 100.0, 10, 0.0, eff.grid(), {})  # type: ignore[arg-type]
+    return walk, grid, pw.n_eval, pg.n_eval
+
+
+def test_walk_finds_the_grid_best_of_a_unimodal_profile_with_fewer_evaluations() -> None:
+    for g_star, start in ((1.5, 1.4e-3), (3.1, 1.0e-3), (0.4, 4.0e-3), (4.5, 0.5e-3)):
+        walk, grid, n_walk, n_grid = _walk_and_grid(g_star, start)
+        assert walk is not None and grid is not None
+        assert walk.values == grid.values  # type: ignore[attr-defined]
+        assert abs(walk.score - grid.score) < 1e-12  # type: ignore[attr-defined]
+        assert n_grid == len(FINE_GRID)
+    # started next to the optimum, three values are solved instead of six
+    assert _walk_and_grid(1.5, 1.4e-3)[2] == 3
+    # the optimum at the far end: the walk goes all the way (never more than the grid)
+    assert _walk_and_grid(4.5, 0.5e-3)[2] == len(FINE_GRID)
