@@ -108,6 +108,12 @@ CASES: dict[str, HiddenCase] = {
             ),
             (("adjacent_track_support", "up", 47, None),),
             lines=("down", "up"),
+            # 14 passages (7 Down + 7 Up) like the broken-joint case, not 4 (decision S7-SOFT):
+            # trains alternate between the lines, so 4 passages gave each sensor 2 and the Down
+            # sensors, which the soft Up bed does not move, kept a 1.67 % floor (0.94 % at 7, the
+            # one-line crop's 0.91 % at 4). Measured (seed 3): x2.14 at 4, x2.64 at 8, x3.33 at
+            # 14, x3.44 at 20 passages, the same block named at every count.
+            n_passages=14,
         ),
         HiddenCase(
             "sensor_swap",

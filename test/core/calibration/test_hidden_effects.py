@@ -10,7 +10,8 @@ reason (see docs/decisions.md C9 and the S3-CALIB section). The plain-sleeper vo
 the per-sensor gains (S5-FLOOR). The reported errors count the fitted gains as part of the model
 (``CalibrationProblem.errors``). ``run_case`` builds the matched readings and the diagnosis
 re-scores its leading candidates with the cross-line ones (S6-JOINT): only the two-line cases
-(broken joint, soft Up bed) have usable ones."""
+(broken joint, soft Up bed) have usable ones. The soft Up bed falls x3.33 since it runs 14
+passages (7 per line) like the broken joint (decision S7-SOFT: at 4, each line's sensors had 2)."""
 
 from __future__ import annotations
 
@@ -55,18 +56,6 @@ _ALIAS = (
     "logger's clock to a fraction of the 2.5 ms sample (offsets sigma 5 ms; from the matched "
     "readings 1.2 ms: x2.28)"
 )
-_SOFT_UP = (
-    "the soft Up bed is named (adjacent_track_support at Up 44-50, r 2.9 against the truth's 3; "
-    "S4-CALIBID: places from the calibrated Up stiffness map, smoothness relative to the prior "
-    "map), but the error falls 3.27 -> 1.55 % (x2.11), not x3: 1.55 % is the floor of a site with "
-    "trains on both lines (the broken-joint case at 4 passages, same crop, seed and lines, whose "
-    "effect the peaks cannot see, calibrates to 1.48 %); x3 would need 1.09 %. Every final residual "
-    "is within |z| < 1.3. With the sensor gains (S5-FLOOR, prior 1 %): 3.14 -> 1.47 % (x2.14); "
-    "prior 0.5x / 2x x2.12 / x2.23; a tighter data weight (model-form floor 0) is worse, 2.09 -> "
-    "1.18 % (x1.76): the baseline stiffness map absorbs more of the soft bed. S6-JOINT: with the "
-    "cross-line matched readings the same block scores 156.6 (peaks alone 114.6), 3.14 -> 1.47 % "
-    "(x2.14)."
-)
 _FLOOR = (
     "the effect is found, but the error floor of this cropped site is more than a third of the "
     "baseline error: control after calibration 0.92 % (4 passages; 0.90 % with 10, so not MEMS "
@@ -78,7 +67,6 @@ _FLOOR = (
 NAMING_XFAIL: dict[str, str] = {}
 FALL_XFAIL: dict[str, str] = {
     "broken_joint": _JOINT,
-    "soft_adjacent_track": _SOFT_UP + " " + _ALIAS,
     "void_long_bearer": _FLOOR
     + " x2.49 (2.26 % -> 0.91 %), and the void spread in metres (S4-CH6) to x2.70 (2.41 % -> 0.89 %, "
     "control 0.96 %). S4-CALIBID: a tighter data weight does not reach x3 either (model-form floor "
