@@ -38,6 +38,7 @@ from functools import partial
 import numpy as np
 from numpy.typing import NDArray
 
+from crossover_twin.core.calibration.consistency import Consistency, consistency
 from crossover_twin.core.calibration.data import Measurements
 from crossover_twin.core.calibration.failure import FailureMap, failure_map
 from crossover_twin.core.calibration.matched_rows import MatchedRows, matched_rows
@@ -86,6 +87,8 @@ class Candidate:
     taken over when this candidate is added (decision S5-VOIDS-3)."""
     matched: MatchedScore | None = None
     """Set when the candidate was re-scored with the cross-line matched readings (S6-JOINT)."""
+    passages: PassageScore | None = None
+    """Set when the candidate was re-scored with the passage-consistency term (S7-PASS)."""
 
     def as_dict(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -105,6 +108,14 @@ class Candidate:
                 round(self.matched.peak_score, 2) if np.isfinite(self.matched.peak_score) else None
             )
             out["cross_line_readings"] = self.matched.n_readings
+        if self.passages is not None:
+            out["passage_consistency"] = {
+                "chi2_ref": round(self.passages.chi2_ref, 2),
+                "chi2_fit": round(self.passages.chi2_fit, 2),
+                "n_terms": self.passages.n_terms,
+                "n_passages": self.passages.n_passages,
+                "sigma_mm": round(self.passages.sigma * 1e3, 4),
+            }
         return out
 
 
@@ -120,6 +131,26 @@ class MatchedScore:
     chi2_fit: float
     n_near: int
     n_readings: int
+
+
+@dataclass(frozen=True)
+class PassageScore:
+    """A candidate's re-scoring with the passage-consistency term (decision S7-PASS,
+    :mod:`~crossover_twin.core.calibration.consistency`): the χ² of the per-passage deviations
+    at the reference (no candidate) and with the candidate at its local refit, both with the
+    reference's σ; ``n_terms`` the deviation terms added to the BIC data count, ``n_passages``
+    the passages (load factors fitted), ``sigma`` m the per-record σ, ``before`` the score
+    without the term, ``sensor`` / ``sensor_drop`` the sensor whose χ² fell most and by how
+    much (negative: rose), e.g. ``D047_6ft`` 2.1."""
+
+    chi2_ref: float
+    chi2_fit: float
+    n_terms: int
+    n_passages: int
+    sigma: float
+    before: float
+    sensor: str
+    sensor_drop: float
 
 
 @dataclass
@@ -962,6 +993,128 @@ def _decided_words(lead: Candidate, peak_lead: tuple[Candidate, float] | None, d
     return f"the cross-line readings agree with the peaks ({before})"
 
 
+PASS_RESCORE = 3
+"""Leading physical candidates (after the peak and matched-reading scores) re-scored with the
+passage-consistency term (decision S7-PASS), plus every refitted candidate at one of their places
+(a void and a weld dip at the same bearer are ranked by the same evidence)."""
+PASS_LOAD_STEP = 0.05
+"""Relative load step [-] of the second evaluation that gives the model's load elasticity
+d ln p / d ln(load) per sensor (every axle load × 1.05, the campaigns' passenger load varies
+±4 %): 1 on a linear support, 0.81 at a voided end whose gap closes under the train (measured,
+void 2.5 mm at Down 47 6ft on the crop)."""
+PASSAGES = True
+"""Default of ``diagnose(passages=)`` / ``run_loop(passages=)`` (decision S7-PASS)."""
+
+
+class _FreshField:
+    """A load field that is a NEW object (so the problem's evaluation store, which compares load
+    fields by identity, never mixes the scaled-load evaluation with a nominal one) and applies
+    ``f`` as it would (factor 1 where ``f`` is None; ``rail_side`` kept)."""
+
+    def __init__(self, f: Callable[[FloatArray], FloatArray] | None) -> None:
+        self.f = f
+        self.rail_side = getattr(f, "rail_side", None)
+
+    def __call__(self, x: FloatArray) -> FloatArray:
+        return np.ones_like(x) if self.f is None else np.asarray(self.f(x), dtype=np.float64)
+
+
+def _elasticity(
+    prob: CalibrationProblem,
+    ev: Evaluation,
+    theta: FloatArray,
+    extra: DegradationState,
+    comb: Callable[[FloatArray], FloatArray] | None,
+    step: float = PASS_LOAD_STEP,
+) -> FloatArray:
+    """(n_sensor,) -, the model's load elasticity of each sensor's processed peak at ``theta``
+    with ``extra``/``comb``: ln(p(1 + step)/p(1))/ln(1 + step), every axle load of every train
+    scaled (one more evaluation, low-rank where the nominal one was); NaN where not defined."""
+    saved = prob.trains
+    prob.trains = {k: t.scaled(1.0 + step) for k, t in saved.items()}
+    try:
+        ev2 = prob.evaluate(theta, extra=extra, load_field=_FreshField(comb), max_lowrank=_lowrank_max(prob))
+    finally:
+        prob.trains = saved
+    with np.errstate(all="ignore"):
+        el = np.log(ev2.pred / ev.pred) / math.log(1.0 + step)
+    return np.asarray(np.where(np.isfinite(el), el, np.nan), dtype=np.float64)
+
+
+def _passage_rescore(
+    prob: CalibrationProblem,
+    theta: FloatArray,
+    applied: Applied,
+    trials: list[Candidate],
+    ev0: Evaluation,
+    n: int,
+    n_rescore: int,
+    elasticity: bool,
+) -> Consistency | None:
+    """Re-score the leading physical candidates with the passage-consistency term (S7-PASS):
+
+        score += (X_ref − X_fit) − [p ln(n' + n_terms) − p ln n']
+
+    X the χ² of :func:`~crossover_twin.core.calibration.consistency.consistency` (per-passage
+    deviations from each sensor's mean, a load factor per passage, the model's load elasticity
+    with ``elasticity``) at the reference (the effects applied so far at ``theta``, which also
+    sets σ) and at the candidate's local refit; n' the data count of its score so far (n, plus
+    the matched readings when it was re-scored with them). The mean part of J is unchanged.
+    Returns the reference's term (None when the campaign has no deviation terms)."""
+    lay = prob.base.layout
+    lf0 = applied.load_field()
+    el0 = _elasticity(prob, ev0, theta, applied.state, lf0) if elasticity else None
+    ref = consistency(prob.meas, ev0.per_passage, el0)
+    if ref.n_terms == 0:
+        return None
+    phys = [t for t in trials if not t.effect.data_effect and t.partner is None]
+    done = [t for t in phys if np.isfinite(t.j_fit) and t.theta is not None]
+    todo = done[:n_rescore]
+    for t in done[n_rescore:]:
+        # a competitor at a place of the leading ones (the same line and bearer)
+        if any(
+            t.place.line == c.place.line and set(t.place.bearers) & set(c.place.bearers)
+            for c in todo[:n_rescore]
+        ):
+            todo.append(t)
+    sid = [s.sensor_id for s in prob.meas.sensors]
+    for c in todo:
+        assert c.theta is not None
+        extra = applied.state.merged(c.effect.state(c.place, c.values))
+        lf = c.effect.load_field(lay, c.place, c.values)
+        comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
+        try:
+            ev = prob.evaluate(c.theta, extra=extra, load_field=comb, max_lowrank=_lowrank_max(prob))
+            el = _elasticity(prob, ev, c.theta, extra, comb) if elasticity else None
+        except _NOT_VIABLE:
+            continue
+        fit = consistency(prob.meas, ev.per_passage, el, sigma=ref.sigma, mask=ref.mask)
+        n_prev = n + (c.matched.n_readings if c.matched is not None else 0)
+        p = c.effect.n_params
+        before = c.score
+        drop = ref.per_sensor - fit.per_sensor
+        k = int(np.argmax(np.abs(drop)))
+        c.passages = PassageScore(
+            ref.chi2, fit.chi2, ref.n_terms, ref.n_load, ref.sigma, before, sid[k], float(drop[k])
+        )
+        c.score = before + (ref.chi2 - fit.chi2) - (penalty(n_prev + ref.n_terms, p) - penalty(n_prev, p))
+        c.j_ref, c.j_fit = c.j_ref + ref.chi2, c.j_fit + fit.chi2
+    return ref
+
+
+def _passage_words(c: Candidate) -> str:
+    """What the passage-consistency term said about one re-scored candidate."""
+    ps = c.passages
+    assert ps is not None
+    d = ps.chi2_ref - ps.chi2_fit
+    return (
+        f"consistent over {ps.n_passages} passages: chi2 of the {ps.n_terms} per-passage deviations "
+        f"(one load factor per passage, sigma {ps.sigma * 1e3:.3f} mm) {ps.chi2_ref:.1f} -> "
+        f"{ps.chi2_fit:.1f} ({d:+.1f}; most at {ps.sensor}, {ps.sensor_drop:+.1f}); score "
+        f"{ps.before:.1f} without, {c.score:.1f} with it"
+    )
+
+
 def diagnose(
     prob: CalibrationProblem,
     theta: FloatArray,
@@ -981,6 +1134,9 @@ def diagnose(
     matched_rescore: int = MATCHED_RESCORE,
     matched_joints: int = MATCHED_JOINTS,
     decide_at: float = 10.0,
+    passages: bool = PASSAGES,
+    passage_rescore: int = PASS_RESCORE,
+    passage_elasticity: bool = True,
 ) -> list[Candidate]:
     """Ranked candidates (best first) at the calibrated θ with the effects already applied.
 
@@ -996,7 +1152,12 @@ def diagnose(
     readings (:func:`~crossover_twin.core.calibration.matched_rows.matched_rows`), the leading
     ``matched_rescore`` physical candidates, connections at the ``matched_joints`` joints the
     readings point at and a void at each such joint's Down 6ft end are re-scored with those
-    readings as extra data rows (:func:`_matched_rescore`)."""
+    readings as extra data rows (:func:`_matched_rescore`).
+
+    ``passages`` (decision S7-PASS): the leading ``passage_rescore`` physical candidates (and
+    their competitors at the same places) are re-scored with the passage-consistency term
+    (:func:`_passage_rescore`; ``passage_elasticity``: with the model's load elasticity from a
+    second evaluation at 1.05 × the axle loads)."""
     effects = effects or all_effects()
     lay = prob.base.layout
     lf0 = applied.load_field()
@@ -1283,6 +1444,9 @@ def diagnose(
             matched_joints,
         )
         trials.sort(key=lambda c: -c.score)
+    if passages and passage_rescore > 0:
+        _passage_rescore(prob, theta, applied, trials, ev0, n, passage_rescore, passage_elasticity)
+        trials.sort(key=lambda c: -c.score)
     best_single = max((t.score for t in trials if not t.effect.data_effect), default=-math.inf)
     if pairs and (pair_below is None or best_single <= pair_below):
         # the look-ahead when no single effect clears the threshold (a greedy search that stalls):
@@ -1304,6 +1468,8 @@ def diagnose(
             c.evidence = _evidence(c, fmap, n)
             if c.matched is not None:
                 c.evidence += ". " + _matched_words(c, n)
+            if c.passages is not None:
+                c.evidence += ". " + _passage_words(c)
     lead = next((t for t in trials if not t.effect.data_effect), None)
     if rows is not None and lead is not None and lead.matched is not None:
         lead.evidence += ". " + _decided_words(lead, peak_lead, decide_at)
@@ -1415,13 +1581,16 @@ def run_loop(
     progress: Callable[[str], None] | None = None,
     lookahead: bool = False,
     matched: bool = True,
+    passages: bool = PASSAGES,
 ) -> LoopResult:
     """Baseline calibration, failure map, diagnosis, effects added one at a time. ``lookahead``:
     when no single effect clears ``min_score``, try two interacting ones together (S5-VOIDS-4;
     off by default: after S5-VOIDS-6 it changed nothing on the measured cases and it costs one
     pair search in the last round, ~20 s on the full site). ``matched``: the diagnosis
     re-scores its leading candidates with the cross-line matched readings when the
-    measurements carry usable ones (decision S6-JOINT; nothing changes without them)."""
+    measurements carry usable ones (decision S6-JOINT; nothing changes without them).
+    ``passages``: the diagnosis re-scores its leading candidates with the passage-consistency
+    term (decision S7-PASS)."""
     say = progress or (lambda s: None)
     steps: list[Step] = []
     applied = Applied()
@@ -1459,6 +1628,7 @@ def run_loop(
             pair_below=min_score,
             matched=matched,
             decide_at=min_score,
+            passages=passages,
         )
 
     diag = rediagnose(theta, fmap)
