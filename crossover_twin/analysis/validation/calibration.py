@@ -726,3 +726,101 @@ def floor_decomposition_case() -> list[Check]:
             "noise floor whenever the logger has noise; their relative errors (25-67 %) dominate the mean",
         ),
     ]
+
+
+def passage_term_run(n_passages: int = 10) -> dict[str, float]:
+    """The passage-consistency term (decision S7-PASS) on the void case's campaign (void 2.5 mm
+    under Down 47 6ft, crop 40-54, ``n_passages`` passages, load σ 4 %): its per-passage load
+    factors against the campaign's own (known to the campaign, never to the calibrator,
+    relative to their median), and the calibrator model's load elasticity of the RAW
+    (quasi-static) peak at the voided end (the true void in the calibrator's coarser model,
+    nominal stiffness, every axle load × 1.05) against the truth's: the slope of ln(raw truth
+    peak) over ln(load factor) across the campaign's passages (finer mesh, the same contact
+    physics). Also the elasticity of the PROCESSED peak the term uses (the chain's datum and peak
+    rules on the changed shape) and the reference term itself (σ, χ²/dof) at the baseline."""
+    import dataclasses
+
+    import numpy as np
+
+    from crossover_twin.core.calibration.consistency import consistency
+    from crossover_twin.core.calibration.diagnosis import _elasticity, _FreshField
+    from crossover_twin.core.calibration.hidden import case_campaign
+    from crossover_twin.core.calibration.problem import bounded_lsq
+    from crossover_twin.core.degradation import DegradationState
+
+    case = dataclasses.replace(CASES["void_long_bearer"], n_passages=n_passages)
+    cc = case_campaign(case, _site())
+    prob = cc.problem(case)
+    meas = prob.meas
+    lf_true = np.array([p[2] for p in cc.campaign.passages])
+    res = bounded_lsq(prob)
+    ev0 = res.evaluation
+    ref = consistency(meas, ev0.per_passage, _elasticity(prob, ev0, res.theta, DegradationState(), None))
+    v = case.truth.voids[0]
+    i = meas.index(v.line, v.bearer, v.side)
+    th0 = prob.theta_initial()
+    ev_v = prob.evaluate(th0, extra=case.truth)
+    el_model = float(_elasticity(prob, ev_v, th0, case.truth, None)[i])
+    saved = prob.trains
+    prob.trains = {k: t.scaled(1.05) for k, t in saved.items()}
+    try:
+        ev_v2 = prob.evaluate(th0, extra=case.truth, load_field=_FreshField(None))
+    finally:
+        prob.trains = saved
+    grp = next(iter(ev_v.sweeps))  # one consist on the Down line
+    el_raw = float(np.log(ev_v2.sweeps[grp].raw_peak[i] / ev_v.sweeps[grp].raw_peak[i]) / np.log(1.05))
+    el_truth = float(np.polyfit(np.log(lf_true), np.log(cc.campaign.truth_peaks[i]), 1)[0])
+    ev_s = prob.evaluate(th0)
+    el_sound = float(_elasticity(prob, ev_s, th0, DegradationState(), None)[i])
+    est = ref.load
+    return {
+        "load_rms": float(np.sqrt(np.mean((est - lf_true / np.median(lf_true)) ** 2))),
+        "load_sd_true": float(np.std(lf_true / np.median(lf_true))),
+        "el_model": el_model,
+        "el_raw": el_raw,
+        "el_truth": el_truth,
+        "el_sound": el_sound,
+        "sigma_mm": ref.sigma * 1e3,
+        "chi2_dof": ref.chi2 / ref.dof,
+        "n_terms": float(ref.n_terms),
+        "n_passages": float(n_passages),
+    }
+
+
+def passage_term_checks(r: dict[str, float]) -> list[Check]:
+    """The checks of :func:`passage_term_run`'s numbers."""
+    n = int(r["n_passages"])
+    return [
+        Check(
+            AREA,
+            f"passage load factors from the sensors vs the campaign's own ({n} passages)",
+            "the campaign's drawn load factor of each passage (relative to their median)",
+            0.0,
+            round(r["load_rms"], 4),
+            "- (rms)",
+            "rms difference < 0.01 (a quarter of the 4 % load spread)",
+            bool(r["load_rms"] < 0.01),
+            f"true spread {r['load_sd_true']:.3f}; the estimate is the median over the sensors of "
+            "(peak / sensor mean) / (model / model mean)",
+        ),
+        Check(
+            AREA,
+            "raw-peak load elasticity of the voided end (void 2.5 mm, Down 47 6ft): model vs truth",
+            "slope of ln(raw truth peak) on ln(passage load factor) over the campaign's passages",
+            round(r["el_truth"], 3),
+            round(r["el_raw"], 3),
+            "-",
+            "±0.03; and a sound end's (processed) model elasticity within 0.02 of 1",
+            bool(abs(r["el_raw"] - r["el_truth"]) < 0.03 and abs(r["el_sound"] - 1.0) < 0.02),
+            f"sound end (no void, same sensor) {r['el_sound']:.3f}: the gap closes under the train and "
+            "the end stiffens, so the void's deflection grows LESS than the load. The processed "
+            f"peak's elasticity, which the term uses: {r['el_model']:.3f}. Against the per-record σ "
+            f"{r['sigma_mm']:.4f} mm at the reference (χ²/dof {r['chi2_dof']:.2f} over "
+            f"{int(r['n_terms'])} deviation terms) it is worth little (decision S7-PASS)",
+        ),
+    ]
+
+
+@case(AREA, "passage-consistency term: load factors and the voided end's load elasticity", slow=True)
+def passage_term_case() -> list[Check]:
+    return passage_term_checks(passage_term_run(10))

@@ -9,7 +9,7 @@ passage's (unknown) passenger load. This module scores that variation.
 For each usable record (sensor i valid, passage j on the sensor's own line, finite peak):
 
 * measured deviation  d_ij = m_ij − m̄_i  (m̄_i the mean over the sensor's usable passages);
-* model deviation     e_ij = m̄_i·(q_ij/q̄_i − 1),  q_ij = p_ij·s_j^(ε_i − 1)·s_j
+* model deviation     e_ij = m̄_i·(q_ij/q̄_i − 1),  q_ij = p_ij·s_j^ε_i
   with p_ij the model's per-passage peak at the nominal load (``Evaluation.per_passage``),
   s_j the passage's load factor RELATIVE to the campaign (a nuisance parameter, common to all
   sensors of the passage) and ε_i the model's load elasticity d ln p_i / d ln(load) (1 for a
@@ -43,10 +43,11 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 MAD_TO_SIGMA = 1.4826  # -, σ of a normal distribution over its median absolute deviation
-ABS_FLOOR_PASS = 1e-5
-"""Floor of the per-record σ [m] when the campaign's noise is not known: 0.01 mm, about the
-quiet lead-in noise rms of the emulated MEMS chain (the measured median of
-``Measurements.noise`` on the hidden-effect campaigns is 0.010-0.011 mm)."""
+ABS_FLOOR_PASS = 2e-5
+"""Floor of the per-record σ [m] when the campaign's noise is not known: 0.02 mm, the
+objective's absolute floor (problem.ABS_FLOOR, decision C7). Where it is known the floor is the
+median quiet lead-in noise rms (measured 0.026-0.027 mm on the hidden-effect crops; the pooled
+MAD σ above it: 0.027-0.032 mm on the crops, 0.041 mm on the full-site bench campaign)."""
 MIN_RECORDS = 2  # usable passages a sensor needs to contribute (one has no deviation)
 
 

@@ -89,6 +89,10 @@ class Candidate:
     """Set when the candidate was re-scored with the cross-line matched readings (S6-JOINT)."""
     passages: PassageScore | None = None
     """Set when the candidate was re-scored with the passage-consistency term (S7-PASS)."""
+    fit_eval: Evaluation | None = field(default=None, repr=False)
+    """The model evaluation at ``theta`` of the local refit that set ``j_fit`` (with any refitted
+    neighbour gaps), kept within one :func:`diagnose` call for the passage re-scoring and
+    cleared before it returns (an evaluation holds the sweeps: ~10 MB on the full site)."""
 
     def as_dict(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -950,7 +954,7 @@ def _matched_rescore(
         c.matched = MatchedScore(peak, xr, xf, int(np.count_nonzero(mk)), rows.n)
         c.score = (jr + xr) - (jf + xf) - penalty(n_all, c.effect.n_params)
         c.j_ref, c.j_fit = jr + xr, jf + xf
-        c.err_after, c.theta, c.linear = prob.errors(evf.pred)[0], thf, False
+        c.err_after, c.theta, c.linear, c.fit_eval = prob.errors(evf.pred)[0], thf, False, evf
         if free:
             c.nb_gaps = {free[k]: g for k, g in enumerate(gaps)}
     return peak_lead
@@ -1003,7 +1007,18 @@ d ln p / d ln(load) per sensor (every axle load × 1.05, the campaigns' passenge
 ±4 %): 1 on a linear support, 0.81 at a voided end whose gap closes under the train (measured,
 void 2.5 mm at Down 47 6ft on the crop)."""
 PASSAGES = True
-"""Default of ``diagnose(passages=)`` / ``run_loop(passages=)`` (decision S7-PASS)."""
+"""Default of ``diagnose(passages=)`` / ``run_loop(passages=)`` (decision S7-PASS). Measured
+with the current (speed-independent) weld dip: the 7 hidden cases name the same effects with
+it as without; of 8 void/weld-dip comparisons at one place (crops at 4 and 10 passages, the
+full-site bench) it moved 7 towards the truth by 1.3-5.7 and one away (void case at 10 passages:
+2.0); no extra model solve (the refits' own evaluations are re-used)."""
+PASS_ELASTICITY = False
+"""Default of ``diagnose(passage_elasticity=)``: the model's load elasticity in the term. Off:
+the model gets it right (0.807 against the truth's 0.810 at the voided end, validation case),
+but against the per-record σ (0.027-0.041 mm) a 0.19 elasticity under ±4 % loads is worth
+≤ 1.6 in χ² at the voided end over 10 passages (0.06-0.09 at its neighbours), and it costs one
+more evaluation per re-scored candidate (full-site bench: +30 s wall, +6 full solves, measured
+before the refits' evaluations were re-used)."""
 
 
 class _FreshField:
@@ -1026,6 +1041,7 @@ def _elasticity(
     extra: DegradationState,
     comb: Callable[[FloatArray], FloatArray] | None,
     step: float = PASS_LOAD_STEP,
+    max_lowrank: int | None = None,
 ) -> FloatArray:
     """(n_sensor,) -, the model's load elasticity of each sensor's processed peak at ``theta``
     with ``extra``/``comb``: ln(p(1 + step)/p(1))/ln(1 + step), every axle load of every train
@@ -1033,7 +1049,12 @@ def _elasticity(
     saved = prob.trains
     prob.trains = {k: t.scaled(1.0 + step) for k, t in saved.items()}
     try:
-        ev2 = prob.evaluate(theta, extra=extra, load_field=_FreshField(comb), max_lowrank=_lowrank_max(prob))
+        ev2 = prob.evaluate(
+            theta,
+            extra=extra,
+            load_field=_FreshField(comb),
+            max_lowrank=_lowrank_max(prob) if max_lowrank is None else max_lowrank,
+        )
     finally:
         prob.trains = saved
     with np.errstate(all="ignore"):
@@ -1083,11 +1104,31 @@ def _passage_rescore(
         extra = applied.state.merged(c.effect.state(c.place, c.values))
         lf = c.effect.load_field(lay, c.place, c.values)
         comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
+        saved = prob.state
+        if c.nb_gaps:
+            # the refit's model: the neighbour voids at their refitted gaps (out of the problem's
+            # own state meanwhile: coinciding voids take the larger gap)
+            vs = list(extra.voids)
+            keys = set()
+            for i, g in c.nb_gaps.items():
+                v = applied.state.voids[i]
+                keys.add((v.line, v.bearer, v.side))
+                vs = [replace(w, gap=float(g)) if w == v else w for w in vs]
+            extra = replace(extra, voids=tuple(vs))
+            prob.state = _without_voids(saved, keys)
         try:
-            ev = prob.evaluate(c.theta, extra=extra, load_field=comb, max_lowrank=_lowrank_max(prob))
-            el = _elasticity(prob, ev, c.theta, extra, comb) if elasticity else None
+            ev = c.fit_eval
+            if ev is None:
+                ev = prob.evaluate(c.theta, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX_JOINT)
+            el = (
+                _elasticity(prob, ev, c.theta, extra, comb, max_lowrank=LOWRANK_MAX_JOINT)
+                if elasticity
+                else None
+            )
         except _NOT_VIABLE:
             continue
+        finally:
+            prob.state = saved
         fit = consistency(prob.meas, ev.per_passage, el, sigma=ref.sigma, mask=ref.mask)
         n_prev = n + (c.matched.n_readings if c.matched is not None else 0)
         p = c.effect.n_params
@@ -1136,7 +1177,7 @@ def diagnose(
     decide_at: float = 10.0,
     passages: bool = PASSAGES,
     passage_rescore: int = PASS_RESCORE,
-    passage_elasticity: bool = True,
+    passage_elasticity: bool = PASS_ELASTICITY,
 ) -> list[Candidate]:
     """Ranked candidates (best first) at the calibrated θ with the effects already applied.
 
@@ -1335,7 +1376,7 @@ def diagnose(
             continue
         c.score = min(j0, j0r) - j1 - penalty(n, c.effect.n_params)
         c.j_ref, c.j_fit = min(j0, j0r), j1
-        c.err_after, c.theta = prob.errors(ev1.pred)[0], th1
+        c.err_after, c.theta, c.fit_eval = prob.errors(ev1.pred)[0], th1, ev1
     trials.sort(key=lambda c: -c.score)
     # the leading physical candidates (``n_profile`` of them, decision S5-VOIDS-2): profile each
     # one's parameter over its grid WITH the local refit, then a parabolic step between the best
@@ -1417,7 +1458,7 @@ def diagnose(
             top.nb_gaps = gaps_at.get(best_v, {})
         top.score = j0r - best_r[0] - penalty(n, 1)
         top.j_ref, top.j_fit = j0r, best_r[0]
-        top.err_after, top.theta = prob.errors(best_r[2].pred)[0], best_r[1]
+        top.err_after, top.theta, top.fit_eval = prob.errors(best_r[2].pred)[0], best_r[1], best_r[2]
 
     for top in [t for t in trials if not t.effect.data_effect][:n_profile]:
         if top.effect.n_params == 1 and top.effect.params[0].continuous:
@@ -1473,6 +1514,8 @@ def diagnose(
     lead = next((t for t in trials if not t.effect.data_effect), None)
     if rows is not None and lead is not None and lead.matched is not None:
         lead.evidence += ". " + _decided_words(lead, peak_lead, decide_at)
+    for c in trials:
+        c.fit_eval = None
     return trials
 
 

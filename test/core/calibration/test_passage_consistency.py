@@ -23,7 +23,11 @@ N_SENSOR, N_PASS = 30, 12
 SIGMA = 1.0e-5  # m, per-record noise of the synthetic campaigns (0.01 mm, the MEMS noise rms)
 
 
-def _campaign(peak: np.ndarray, speeds: np.ndarray, lines: tuple[str, ...] | None = None) -> Measurements:
+def _campaign(
+    peak: np.ndarray, speeds: np.ndarray, lines: tuple[str, ...] | None = None, noise: float = 0.5 * SIGMA
+) -> Measurements:
+    """Measurements of ``peak`` with every sensor's quiet lead-in noise rms ``noise`` [m] (the σ
+    floor; half the records' noise by default, so the pooled σ is the data's)."""
     n, m = peak.shape
     sensors = tuple(
         SensorRecord(
@@ -38,7 +42,7 @@ def _campaign(peak: np.ndarray, speeds: np.ndarray, lines: tuple[str, ...] | Non
         PassageInfo(j, float(speeds[j]), "t", line=(lines[j] if lines else "down")) for j in range(m)
     )
     nan = np.full((n, m), np.nan)
-    return Measurements(sensors, passages, peak, nan.copy(), nan.copy(), ((),) * n)
+    return Measurements(sensors, passages, peak, nan.copy(), nan.copy(), ((),) * n, noise=np.full(n, noise))
 
 
 def _model(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -55,7 +59,8 @@ def test_pure_model_campaign_chi2_per_dof_is_one() -> None:
     """Data = model × load factor + noise σ: with σ given, χ²/dof within 0.2 of 1 in every one of
     10 campaigns (its sampling spread is √(2/dof) ≈ 0.08 for dof ≈ 320, so 0.2 is 2.5 of it;
     the load factors' estimation takes one dof per passage); with σ pooled from the residuals
-    (median absolute residual), σ within 15 % of the truth."""
+    (median absolute residual), σ within 15 % of the truth (the MAD's sampling spread over 360
+    records is ~4 %), and the floor (the lead-in noise) applies when it is larger."""
     for seed in range(10):
         rng = np.random.default_rng(seed)
         p, speeds, load = _model(rng)
@@ -66,6 +71,9 @@ def test_pure_model_campaign_chi2_per_dof_is_one() -> None:
         assert c.chi2 / c.dof == pytest.approx(1.0, abs=0.2), seed
         pooled = consistency(meas, p)
         assert pooled.sigma == pytest.approx(SIGMA, rel=0.15), seed
+        # the floor: the campaign's median lead-in noise when that is above the pooled value
+        floored = consistency(_campaign(m, speeds, noise=2.0 * SIGMA), p)
+        assert floored.sigma == pytest.approx(2.0 * SIGMA, rel=1e-12)
 
 
 def test_term_grows_when_the_per_passage_model_is_wrong() -> None:
