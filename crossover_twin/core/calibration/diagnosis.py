@@ -21,6 +21,13 @@ no single effect clears the threshold, the two best neighbouring places are fitt
 scored by the weaker member's evidence given the other (the single-effect evidence of adjacent
 voids is not additive); the recalibration after an addition on a whole site refits both lines.
 
+Session 7 (S7-PASS, issue #7 "consistency across passages"): the leading candidates (and their
+competitors at the same places) are re-scored with the passage-consistency term
+(:mod:`~crossover_twin.core.calibration.consistency`): the χ² of each sensor's per-passage
+deviations from its own mean against the model's (``Evaluation.per_passage``, one load factor per
+passage), orthogonal to the mean part of J, which is unchanged; the BIC n grows by the deviation
+terms. The evidence sentence says what it contributed ("consistent over N passages: ...").
+
 :func:`run_loop` is the product: baseline calibration (bounded least squares), failure map,
 diagnosis; then each ``--add`` effect, or with ``auto`` the best candidate while its score
 exceeds ``min_score`` (10); after each addition the stiffness is recalibrated, the step
@@ -1011,14 +1018,15 @@ PASSAGES = True
 with the current (speed-independent) weld dip: the 7 hidden cases name the same effects with
 it as without; of 8 void/weld-dip comparisons at one place (crops at 4 and 10 passages, the
 full-site bench) it moved 7 towards the truth by 1.3-5.7 and one away (void case at 10 passages:
-2.0); no extra model solve (the refits' own evaluations are re-used)."""
+2.0); no extra model solve (the refits' own evaluations are re-used; full-site bench 34 full
+solves with and without it)."""
 PASS_ELASTICITY = False
 """Default of ``diagnose(passage_elasticity=)``: the model's load elasticity in the term. Off:
 the model gets it right (0.807 against the truth's 0.810 at the voided end, validation case),
 but against the per-record σ (0.027-0.041 mm) a 0.19 elasticity under ±4 % loads is worth
 ≤ 1.6 in χ² at the voided end over 10 passages (0.06-0.09 at its neighbours), and it costs one
-more evaluation per re-scored candidate (full-site bench: +30 s wall, +6 full solves, measured
-before the refits' evaluations were re-used)."""
+more evaluation per re-scored candidate (full-site bench: 37 full solves against 34, CPU
+59.2 s against 48.5 s; it changed no name and no ranking there)."""
 
 
 class _FreshField:
