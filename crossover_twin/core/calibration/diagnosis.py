@@ -1017,9 +1017,9 @@ PASSAGES = True
 """Default of ``diagnose(passages=)`` / ``run_loop(passages=)`` (decision S7-PASS). Measured
 with the current (speed-independent) weld dip: the 7 hidden cases name the same effects with
 it as without; of 8 void/weld-dip comparisons at one place (crops at 4 and 10 passages, the
-full-site bench) it moved 7 towards the truth by 1.3-5.7 and one away (void case at 10 passages:
-2.0); no extra model solve (the refits' own evaluations are re-used; full-site bench 34 full
-solves with and without it)."""
+full-site bench) it moved 7 towards the truth by 1.2-5.5 and one away (void case at 10 passages:
+by 3.6, the weld dip still named); no extra model solve (the refits' own evaluations are
+re-used; full-site bench 34 full solves with and without it)."""
 PASS_ELASTICITY = False
 """Default of ``diagnose(passage_elasticity=)``: the model's load elasticity in the term. Off:
 the model gets it right (0.807 against the truth's 0.810 at the voided end, validation case),
