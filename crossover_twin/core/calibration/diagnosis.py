@@ -96,6 +96,10 @@ class Candidate:
     """Set when the candidate was re-scored with the cross-line matched readings (S6-JOINT)."""
     passages: PassageScore | None = None
     """Set when the candidate was re-scored with the passage-consistency term (S7-PASS)."""
+    ref_eval: Evaluation | None = field(default=None, repr=False)
+    """The model evaluation of the reference that set ``j_ref`` (the same local refit without the
+    candidate, or the diagnosis's starting point when that was lower), kept and cleared as
+    ``fit_eval``."""
     fit_eval: Evaluation | None = field(default=None, repr=False)
     """The model evaluation at ``theta`` of the local refit that set ``j_fit`` (with any refitted
     neighbour gaps), kept within one :func:`diagnose` call for the passage re-scoring and
@@ -148,11 +152,13 @@ class MatchedScore:
 class PassageScore:
     """A candidate's re-scoring with the passage-consistency term (decision S7-PASS,
     :mod:`~crossover_twin.core.calibration.consistency`): the χ² of the per-passage deviations
-    at the reference (no candidate) and with the candidate at its local refit, both with the
-    reference's σ; ``n_terms`` the deviation terms added to the BIC data count, ``n_passages``
-    the passages (load factors fitted), ``sigma`` m the per-record σ, ``before`` the score
-    without the term, ``sensor`` / ``sensor_drop`` the sensor whose χ² fell most and by how
-    much (negative: rose), e.g. ``D047_6ft`` 2.1."""
+    at the candidate's reference (the model its ``j_ref`` came from: the same local refit
+    without the candidate, or the diagnosis's starting point) and with the candidate at its
+    local refit, both with the σ of the diagnosis's starting point; ``n_terms`` the deviation
+    terms added to the BIC data count, ``n_passages`` the passages (load factors fitted),
+    ``sigma`` m the per-record σ, ``before`` the score without the term, ``sensor`` /
+    ``sensor_drop`` the sensor whose χ² fell most and by how much (negative: rose), e.g.
+    ``D047_6ft`` 2.1."""
 
     chi2_ref: float
     chi2_fit: float
@@ -934,7 +940,7 @@ def _matched_rescore(
             if vc is not None:
                 vc.screen_score = vc.score
                 take(vc)
-    ref_cache: dict[bytes, tuple[float, float]] = {}
+    ref_cache: dict[bytes, tuple[float, float, Evaluation]] = {}
     for c in todo:
         place = c.place
         idx = _local_params(prob, place, span=MATCHED_SPAN, both_lines=True)
@@ -949,9 +955,9 @@ def _matched_rescore(
             key = idx.tobytes() + repr(free).encode() + mk.tobytes()
             if key not in ref_cache:
                 jr, _, evr = refit(applied.state, applied.load_field(), idx, theta, free)
-                cands = [(jr, rows.chi2(prob, evr, mk)), (j0, rows.chi2(prob, ev0, mk))]
+                cands = [(jr, rows.chi2(prob, evr, mk), evr), (j0, rows.chi2(prob, ev0, mk), ev0)]
                 ref_cache[key] = min(cands, key=lambda t: t[0] + t[1])
-            jr, xr = ref_cache[key]
+            jr, xr, ev_r = ref_cache[key]
             jf, thf, evf = refit(extra, comb, idx, c.theta if c.theta is not None else theta, free)
             gaps = gaps_of_last()
             xf = rows.chi2(prob, evf, mk)
@@ -962,6 +968,7 @@ def _matched_rescore(
         c.score = (jr + xr) - (jf + xf) - penalty(n_all, c.effect.n_params)
         c.j_ref, c.j_fit = jr + xr, jf + xf
         c.err_after, c.theta, c.linear, c.fit_eval = prob.errors(evf.pred)[0], thf, False, evf
+        c.ref_eval = ev_r
         if free:
             c.nb_gaps = {free[k]: g for k, g in enumerate(gaps)}
     return peak_lead
@@ -1086,10 +1093,11 @@ def _passage_rescore(
 
     X the χ² of :func:`~crossover_twin.core.calibration.consistency.consistency` (per-passage
     deviations from each sensor's mean, a load factor per passage, the model's load elasticity
-    with ``elasticity``) at the reference (the effects applied so far at ``theta``, which also
-    sets σ) and at the candidate's local refit; n' the data count of its score so far (n, plus
-    the matched readings when it was re-scored with them). The mean part of J is unchanged.
-    Returns the reference's term (None when the campaign has no deviation terms)."""
+    with ``elasticity``) at the candidate's reference (``Candidate.ref_eval``: the model its
+    ``j_ref`` came from; the effects applied so far at ``theta`` where none is kept, which also
+    sets σ for every candidate) and at the candidate's local refit; n' the data count of its
+    score so far (n, plus the matched readings when it was re-scored with them). The mean part
+    of J is unchanged. Returns the reference's term (None when the campaign has no deviation terms)."""
     lay = prob.base.layout
     lf0 = applied.load_field()
     el0 = _elasticity(prob, ev0, theta, applied.state, lf0) if elasticity else None
@@ -1138,16 +1146,27 @@ def _passage_rescore(
         finally:
             prob.state = saved
         fit = consistency(prob.meas, ev.per_passage, el, sigma=ref.sigma, mask=ref.mask)
+        own = ref
+        if c.ref_eval is not None and c.ref_eval is not ev0:
+            # the reference of THIS score: the same local refit without the candidate (its
+            # stiffness change moves the chain's per-passage pattern too); σ stays the diagnosis's
+            el_r = el0
+            if elasticity:
+                try:
+                    el_r = _elasticity(prob, c.ref_eval, c.ref_eval.theta, applied.state, lf0)
+                except _NOT_VIABLE:
+                    pass
+            own = consistency(prob.meas, c.ref_eval.per_passage, el_r, sigma=ref.sigma, mask=ref.mask)
         n_prev = n + (c.matched.n_readings if c.matched is not None else 0)
         p = c.effect.n_params
         before = c.score
-        drop = ref.per_sensor - fit.per_sensor
+        drop = own.per_sensor - fit.per_sensor
         k = int(np.argmax(np.abs(drop)))
         c.passages = PassageScore(
-            ref.chi2, fit.chi2, ref.n_terms, ref.n_load, ref.sigma, before, sid[k], float(drop[k])
+            own.chi2, fit.chi2, ref.n_terms, ref.n_load, ref.sigma, before, sid[k], float(drop[k])
         )
-        c.score = before + (ref.chi2 - fit.chi2) - (penalty(n_prev + ref.n_terms, p) - penalty(n_prev, p))
-        c.j_ref, c.j_fit = c.j_ref + ref.chi2, c.j_fit + fit.chi2
+        c.score = before + (own.chi2 - fit.chi2) - (penalty(n_prev + ref.n_terms, p) - penalty(n_prev, p))
+        c.j_ref, c.j_fit = c.j_ref + own.chi2, c.j_fit + fit.chi2
     return ref
 
 
@@ -1357,6 +1376,7 @@ def diagnose(
         )
 
     refit0: dict[bytes, float] = {}
+    refit0_ev: dict[bytes, Evaluation] = {}
     # each refined candidate's own refit (decision S6-LOOP-4): the profile below solves the
     # leader's value again from the same start with the same freedom; that refit is this one
     Memo = tuple[tuple[float, ...], bytes, tuple[int, ...], tuple[float, FloatArray, Evaluation], list[float]]
@@ -1378,12 +1398,14 @@ def diagnose(
                 c.nb_gaps = {free[k]: g for k, g in enumerate(last_gaps)}
             key = idx.tobytes() + repr(free).encode()
             if key not in refit0:
-                refit0[key] = refit(applied.state, lf0, idx, theta, free)[0]
+                r0 = refit(applied.state, lf0, idx, theta, free)
+                refit0[key], refit0_ev[key] = r0[0], r0[2]
             j0r = refit0[key]
         except _NOT_VIABLE:
             continue
         c.score = min(j0, j0r) - j1 - penalty(n, c.effect.n_params)
         c.j_ref, c.j_fit = min(j0, j0r), j1
+        c.ref_eval = refit0_ev[key] if j0r < j0 else ev0
         c.err_after, c.theta, c.fit_eval = prob.errors(ev1.pred)[0], th1, ev1
     trials.sort(key=lambda c: -c.score)
     # the leading physical candidates (``n_profile`` of them, decision S5-VOIDS-2): profile each
@@ -1398,7 +1420,9 @@ def diagnose(
         if idx.size == 0 or top.theta is None:
             return
         free = nb_voids(top.place)
-        j0r = min(j0, refit0.get(idx.tobytes() + repr(free).encode(), j0))
+        key0 = idx.tobytes() + repr(free).encode()
+        j0r = min(j0, refit0.get(key0, j0))
+        ev_ref = refit0_ev[key0] if refit0.get(key0, j0) < j0 else ev0
         gaps_at: dict[float, dict[int, float]] = {}
 
         memo = refit1.get(id(top))
@@ -1466,6 +1490,7 @@ def diagnose(
             top.nb_gaps = gaps_at.get(best_v, {})
         top.score = j0r - best_r[0] - penalty(n, 1)
         top.j_ref, top.j_fit = j0r, best_r[0]
+        top.ref_eval = ev_ref
         top.err_after, top.theta, top.fit_eval = prob.errors(best_r[2].pred)[0], best_r[1], best_r[2]
 
     for top in [t for t in trials if not t.effect.data_effect][:n_profile]:
@@ -1523,7 +1548,7 @@ def diagnose(
     if rows is not None and lead is not None and lead.matched is not None:
         lead.evidence += ". " + _decided_words(lead, peak_lead, decide_at)
     for c in trials:
-        c.fit_eval = None
+        c.fit_eval = c.ref_eval = None
     return trials
 
 
