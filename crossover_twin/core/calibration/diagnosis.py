@@ -21,6 +21,13 @@ no single effect clears the threshold, the two best neighbouring places are fitt
 scored by the weaker member's evidence given the other (the single-effect evidence of adjacent
 voids is not additive); the recalibration after an addition on a whole site refits both lines.
 
+Session 7 (S7-PASS, issue #7 "consistency across passages"): the leading candidates (and their
+competitors at the same places) are re-scored with the passage-consistency term
+(:mod:`~crossover_twin.core.calibration.consistency`): the χ² of each sensor's per-passage
+deviations from its own mean against the model's (``Evaluation.per_passage``, one load factor per
+passage), orthogonal to the mean part of J, which is unchanged; the BIC n grows by the deviation
+terms. The evidence sentence says what it contributed ("consistent over N passages: ...").
+
 :func:`run_loop` is the product: baseline calibration (bounded least squares), failure map,
 diagnosis; then each ``--add`` effect, or with ``auto`` the best candidate while its score
 exceeds ``min_score`` (10); after each addition the stiffness is recalibrated, the step
@@ -38,6 +45,7 @@ from functools import partial
 import numpy as np
 from numpy.typing import NDArray
 
+from crossover_twin.core.calibration.consistency import Consistency, consistency
 from crossover_twin.core.calibration.data import Measurements
 from crossover_twin.core.calibration.failure import FailureMap, failure_map
 from crossover_twin.core.calibration.matched_rows import MatchedRows, matched_rows
@@ -86,6 +94,16 @@ class Candidate:
     taken over when this candidate is added (decision S5-VOIDS-3)."""
     matched: MatchedScore | None = None
     """Set when the candidate was re-scored with the cross-line matched readings (S6-JOINT)."""
+    passages: PassageScore | None = None
+    """Set when the candidate was re-scored with the passage-consistency term (S7-PASS)."""
+    ref_eval: Evaluation | None = field(default=None, repr=False)
+    """The model evaluation of the reference that set ``j_ref`` (the same local refit without the
+    candidate, or the diagnosis's starting point when that was lower), kept and cleared as
+    ``fit_eval``."""
+    fit_eval: Evaluation | None = field(default=None, repr=False)
+    """The model evaluation at ``theta`` of the local refit that set ``j_fit`` (with any refitted
+    neighbour gaps), kept within one :func:`diagnose` call for the passage re-scoring and
+    cleared before it returns (an evaluation holds the sweeps: ~10 MB on the full site)."""
 
     def as_dict(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -105,6 +123,14 @@ class Candidate:
                 round(self.matched.peak_score, 2) if np.isfinite(self.matched.peak_score) else None
             )
             out["cross_line_readings"] = self.matched.n_readings
+        if self.passages is not None:
+            out["passage_consistency"] = {
+                "chi2_ref": round(self.passages.chi2_ref, 2),
+                "chi2_fit": round(self.passages.chi2_fit, 2),
+                "n_terms": self.passages.n_terms,
+                "n_passages": self.passages.n_passages,
+                "sigma_mm": round(self.passages.sigma * 1e3, 4),
+            }
         return out
 
 
@@ -120,6 +146,28 @@ class MatchedScore:
     chi2_fit: float
     n_near: int
     n_readings: int
+
+
+@dataclass(frozen=True)
+class PassageScore:
+    """A candidate's re-scoring with the passage-consistency term (decision S7-PASS,
+    :mod:`~crossover_twin.core.calibration.consistency`): the χ² of the per-passage deviations
+    at the candidate's reference (the model its ``j_ref`` came from: the same local refit
+    without the candidate, or the diagnosis's starting point) and with the candidate at its
+    local refit, both with the σ of the diagnosis's starting point; ``n_terms`` the deviation
+    terms added to the BIC data count, ``n_passages`` the passages (load factors fitted),
+    ``sigma`` m the per-record σ, ``before`` the score without the term, ``sensor`` /
+    ``sensor_drop`` the sensor whose χ² fell most and by how much (negative: rose), e.g.
+    ``D047_6ft`` 2.1."""
+
+    chi2_ref: float
+    chi2_fit: float
+    n_terms: int
+    n_passages: int
+    sigma: float
+    before: float
+    sensor: str
+    sensor_drop: float
 
 
 @dataclass
@@ -892,7 +940,7 @@ def _matched_rescore(
             if vc is not None:
                 vc.screen_score = vc.score
                 take(vc)
-    ref_cache: dict[bytes, tuple[float, float]] = {}
+    ref_cache: dict[bytes, tuple[float, float, Evaluation]] = {}
     for c in todo:
         place = c.place
         idx = _local_params(prob, place, span=MATCHED_SPAN, both_lines=True)
@@ -907,9 +955,9 @@ def _matched_rescore(
             key = idx.tobytes() + repr(free).encode() + mk.tobytes()
             if key not in ref_cache:
                 jr, _, evr = refit(applied.state, applied.load_field(), idx, theta, free)
-                cands = [(jr, rows.chi2(prob, evr, mk)), (j0, rows.chi2(prob, ev0, mk))]
+                cands = [(jr, rows.chi2(prob, evr, mk), evr), (j0, rows.chi2(prob, ev0, mk), ev0)]
                 ref_cache[key] = min(cands, key=lambda t: t[0] + t[1])
-            jr, xr = ref_cache[key]
+            jr, xr, ev_r = ref_cache[key]
             jf, thf, evf = refit(extra, comb, idx, c.theta if c.theta is not None else theta, free)
             gaps = gaps_of_last()
             xf = rows.chi2(prob, evf, mk)
@@ -919,7 +967,8 @@ def _matched_rescore(
         c.matched = MatchedScore(peak, xr, xf, int(np.count_nonzero(mk)), rows.n)
         c.score = (jr + xr) - (jf + xf) - penalty(n_all, c.effect.n_params)
         c.j_ref, c.j_fit = jr + xr, jf + xf
-        c.err_after, c.theta, c.linear = prob.errors(evf.pred)[0], thf, False
+        c.err_after, c.theta, c.linear, c.fit_eval = prob.errors(evf.pred)[0], thf, False, evf
+        c.ref_eval = ev_r
         if free:
             c.nb_gaps = {free[k]: g for k, g in enumerate(gaps)}
     return peak_lead
@@ -962,6 +1011,178 @@ def _decided_words(lead: Candidate, peak_lead: tuple[Candidate, float] | None, d
     return f"the cross-line readings agree with the peaks ({before})"
 
 
+PASS_RESCORE = 3
+"""Leading physical candidates (after the peak and matched-reading scores) re-scored with the
+passage-consistency term (decision S7-PASS), plus every refitted candidate at one of their places
+(a void and a weld dip at the same bearer are ranked by the same evidence)."""
+PASS_LOAD_STEP = 0.05
+"""Relative load step [-] of the second evaluation that gives the model's load elasticity
+d ln p / d ln(load) per sensor (every axle load × 1.05, the campaigns' passenger load varies
+±4 %): 1 on a linear support, 0.81 at a voided end whose gap closes under the train (measured,
+void 2.5 mm at Down 47 6ft on the crop)."""
+PASSAGES = True
+"""Default of ``diagnose(passages=)`` / ``run_loop(passages=)`` (decision S7-PASS). Measured
+with the current (speed-independent) weld dip: the 7 hidden cases name the same effects with
+it as without; of 8 void/weld-dip comparisons at one place (crops at 4 and 10 passages, the
+full-site bench) it moved 7 towards the truth by 1.2-5.5 and one away (void case at 10 passages:
+by 3.6, the weld dip still named); no extra model solve (the refits' own evaluations are
+re-used; full-site bench 34 full solves with and without it)."""
+PASS_ELASTICITY = False
+"""Default of ``diagnose(passage_elasticity=)``: the model's load elasticity in the term. Off:
+the model gets it right (0.807 against the truth's 0.810 at the voided end, validation case),
+but against the per-record σ (0.027-0.041 mm) a 0.19 elasticity under ±4 % loads is worth
+≤ 1.6 in χ² at the voided end over 10 passages (0.06-0.09 at its neighbours), and it costs one
+more evaluation per re-scored candidate (full-site bench: 37 full solves against 34, CPU
+59.2 s against 48.5 s; it changed no name and no ranking there)."""
+
+
+class _FreshField:
+    """A load field that is a NEW object (so the problem's evaluation store, which compares load
+    fields by identity, never mixes the scaled-load evaluation with a nominal one) and applies
+    ``f`` as it would (factor 1 where ``f`` is None; ``rail_side`` kept)."""
+
+    def __init__(self, f: Callable[[FloatArray], FloatArray] | None) -> None:
+        self.f = f
+        self.rail_side = getattr(f, "rail_side", None)
+
+    def __call__(self, x: FloatArray) -> FloatArray:
+        return np.ones_like(x) if self.f is None else np.asarray(self.f(x), dtype=np.float64)
+
+
+def _elasticity(
+    prob: CalibrationProblem,
+    ev: Evaluation,
+    theta: FloatArray,
+    extra: DegradationState,
+    comb: Callable[[FloatArray], FloatArray] | None,
+    step: float = PASS_LOAD_STEP,
+    max_lowrank: int | None = None,
+) -> FloatArray:
+    """(n_sensor,) -, the model's load elasticity of each sensor's processed peak at ``theta``
+    with ``extra``/``comb``: ln(p(1 + step)/p(1))/ln(1 + step), every axle load of every train
+    scaled (one more evaluation, low-rank where the nominal one was); NaN where not defined."""
+    saved = prob.trains
+    prob.trains = {k: t.scaled(1.0 + step) for k, t in saved.items()}
+    try:
+        ev2 = prob.evaluate(
+            theta,
+            extra=extra,
+            load_field=_FreshField(comb),
+            max_lowrank=_lowrank_max(prob) if max_lowrank is None else max_lowrank,
+        )
+    finally:
+        prob.trains = saved
+    with np.errstate(all="ignore"):
+        el = np.log(ev2.pred / ev.pred) / math.log(1.0 + step)
+    return np.asarray(np.where(np.isfinite(el), el, np.nan), dtype=np.float64)
+
+
+def _passage_rescore(
+    prob: CalibrationProblem,
+    theta: FloatArray,
+    applied: Applied,
+    trials: list[Candidate],
+    ev0: Evaluation,
+    n: int,
+    n_rescore: int,
+    elasticity: bool,
+) -> Consistency | None:
+    """Re-score the leading physical candidates with the passage-consistency term (S7-PASS):
+
+        score += (X_ref − X_fit) − [p ln(n' + n_terms) − p ln n']
+
+    X the χ² of :func:`~crossover_twin.core.calibration.consistency.consistency` (per-passage
+    deviations from each sensor's mean, a load factor per passage, the model's load elasticity
+    with ``elasticity``) at the candidate's reference (``Candidate.ref_eval``: the model its
+    ``j_ref`` came from; the effects applied so far at ``theta`` where none is kept, which also
+    sets σ for every candidate) and at the candidate's local refit; n' the data count of its
+    score so far (n, plus the matched readings when it was re-scored with them). The mean part
+    of J is unchanged. Returns the reference's term (None when the campaign has no deviation terms)."""
+    lay = prob.base.layout
+    lf0 = applied.load_field()
+    el0 = _elasticity(prob, ev0, theta, applied.state, lf0) if elasticity else None
+    ref = consistency(prob.meas, ev0.per_passage, el0)
+    if ref.n_terms == 0:
+        return None
+    phys = [t for t in trials if not t.effect.data_effect and t.partner is None]
+    done = [t for t in phys if np.isfinite(t.j_fit) and t.theta is not None]
+    todo = done[:n_rescore]
+    for t in done[n_rescore:]:
+        # a competitor at a place of the leading ones (the same line and bearer)
+        if any(
+            t.place.line == c.place.line and set(t.place.bearers) & set(c.place.bearers)
+            for c in todo[:n_rescore]
+        ):
+            todo.append(t)
+    sid = [s.sensor_id for s in prob.meas.sensors]
+    for c in todo:
+        assert c.theta is not None
+        extra = applied.state.merged(c.effect.state(c.place, c.values))
+        lf = c.effect.load_field(lay, c.place, c.values)
+        comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
+        saved = prob.state
+        if c.nb_gaps:
+            # the refit's model: the neighbour voids at their refitted gaps (out of the problem's
+            # own state meanwhile: coinciding voids take the larger gap)
+            vs = list(extra.voids)
+            keys = set()
+            for i, g in c.nb_gaps.items():
+                v = applied.state.voids[i]
+                keys.add((v.line, v.bearer, v.side))
+                vs = [replace(w, gap=float(g)) if w == v else w for w in vs]
+            extra = replace(extra, voids=tuple(vs))
+            prob.state = _without_voids(saved, keys)
+        try:
+            ev = c.fit_eval
+            if ev is None:
+                ev = prob.evaluate(c.theta, extra=extra, load_field=comb, max_lowrank=LOWRANK_MAX_JOINT)
+            el = (
+                _elasticity(prob, ev, c.theta, extra, comb, max_lowrank=LOWRANK_MAX_JOINT)
+                if elasticity
+                else None
+            )
+        except _NOT_VIABLE:
+            continue
+        finally:
+            prob.state = saved
+        fit = consistency(prob.meas, ev.per_passage, el, sigma=ref.sigma, mask=ref.mask)
+        own = ref
+        if c.ref_eval is not None and c.ref_eval is not ev0:
+            # the reference of THIS score: the same local refit without the candidate (its
+            # stiffness change moves the chain's per-passage pattern too); σ stays the diagnosis's
+            el_r = el0
+            if elasticity:
+                try:
+                    el_r = _elasticity(prob, c.ref_eval, c.ref_eval.theta, applied.state, lf0)
+                except _NOT_VIABLE:
+                    pass
+            own = consistency(prob.meas, c.ref_eval.per_passage, el_r, sigma=ref.sigma, mask=ref.mask)
+        n_prev = n + (c.matched.n_readings if c.matched is not None else 0)
+        p = c.effect.n_params
+        before = c.score
+        drop = own.per_sensor - fit.per_sensor
+        k = int(np.argmax(np.abs(drop)))
+        c.passages = PassageScore(
+            own.chi2, fit.chi2, ref.n_terms, ref.n_load, ref.sigma, before, sid[k], float(drop[k])
+        )
+        c.score = before + (own.chi2 - fit.chi2) - (penalty(n_prev + ref.n_terms, p) - penalty(n_prev, p))
+        c.j_ref, c.j_fit = c.j_ref + own.chi2, c.j_fit + fit.chi2
+    return ref
+
+
+def _passage_words(c: Candidate) -> str:
+    """What the passage-consistency term said about one re-scored candidate."""
+    ps = c.passages
+    assert ps is not None
+    d = ps.chi2_ref - ps.chi2_fit
+    return (
+        f"consistent over {ps.n_passages} passages: chi2 of the {ps.n_terms} per-passage deviations "
+        f"(one load factor per passage, sigma {ps.sigma * 1e3:.3f} mm) {ps.chi2_ref:.1f} -> "
+        f"{ps.chi2_fit:.1f} ({d:+.1f}; most at {ps.sensor}, {ps.sensor_drop:+.1f}); score "
+        f"{ps.before:.1f} without, {c.score:.1f} with it"
+    )
+
+
 def diagnose(
     prob: CalibrationProblem,
     theta: FloatArray,
@@ -981,6 +1202,9 @@ def diagnose(
     matched_rescore: int = MATCHED_RESCORE,
     matched_joints: int = MATCHED_JOINTS,
     decide_at: float = 10.0,
+    passages: bool = PASSAGES,
+    passage_rescore: int = PASS_RESCORE,
+    passage_elasticity: bool = PASS_ELASTICITY,
 ) -> list[Candidate]:
     """Ranked candidates (best first) at the calibrated θ with the effects already applied.
 
@@ -996,7 +1220,12 @@ def diagnose(
     readings (:func:`~crossover_twin.core.calibration.matched_rows.matched_rows`), the leading
     ``matched_rescore`` physical candidates, connections at the ``matched_joints`` joints the
     readings point at and a void at each such joint's Down 6ft end are re-scored with those
-    readings as extra data rows (:func:`_matched_rescore`)."""
+    readings as extra data rows (:func:`_matched_rescore`).
+
+    ``passages`` (decision S7-PASS): the leading ``passage_rescore`` physical candidates (and
+    their competitors at the same places) are re-scored with the passage-consistency term
+    (:func:`_passage_rescore`; ``passage_elasticity``: with the model's load elasticity from a
+    second evaluation at 1.05 × the axle loads)."""
     effects = effects or all_effects()
     lay = prob.base.layout
     lf0 = applied.load_field()
@@ -1147,6 +1376,7 @@ def diagnose(
         )
 
     refit0: dict[bytes, float] = {}
+    refit0_ev: dict[bytes, Evaluation] = {}
     # each refined candidate's own refit (decision S6-LOOP-4): the profile below solves the
     # leader's value again from the same start with the same freedom; that refit is this one
     Memo = tuple[tuple[float, ...], bytes, tuple[int, ...], tuple[float, FloatArray, Evaluation], list[float]]
@@ -1168,13 +1398,15 @@ def diagnose(
                 c.nb_gaps = {free[k]: g for k, g in enumerate(last_gaps)}
             key = idx.tobytes() + repr(free).encode()
             if key not in refit0:
-                refit0[key] = refit(applied.state, lf0, idx, theta, free)[0]
+                r0 = refit(applied.state, lf0, idx, theta, free)
+                refit0[key], refit0_ev[key] = r0[0], r0[2]
             j0r = refit0[key]
         except _NOT_VIABLE:
             continue
         c.score = min(j0, j0r) - j1 - penalty(n, c.effect.n_params)
         c.j_ref, c.j_fit = min(j0, j0r), j1
-        c.err_after, c.theta = prob.errors(ev1.pred)[0], th1
+        c.ref_eval = refit0_ev[key] if j0r < j0 else ev0
+        c.err_after, c.theta, c.fit_eval = prob.errors(ev1.pred)[0], th1, ev1
     trials.sort(key=lambda c: -c.score)
     # the leading physical candidates (``n_profile`` of them, decision S5-VOIDS-2): profile each
     # one's parameter over its grid WITH the local refit, then a parabolic step between the best
@@ -1188,7 +1420,9 @@ def diagnose(
         if idx.size == 0 or top.theta is None:
             return
         free = nb_voids(top.place)
-        j0r = min(j0, refit0.get(idx.tobytes() + repr(free).encode(), j0))
+        key0 = idx.tobytes() + repr(free).encode()
+        j0r = min(j0, refit0.get(key0, j0))
+        ev_ref = refit0_ev[key0] if refit0.get(key0, j0) < j0 else ev0
         gaps_at: dict[float, dict[int, float]] = {}
 
         memo = refit1.get(id(top))
@@ -1256,7 +1490,8 @@ def diagnose(
             top.nb_gaps = gaps_at.get(best_v, {})
         top.score = j0r - best_r[0] - penalty(n, 1)
         top.j_ref, top.j_fit = j0r, best_r[0]
-        top.err_after, top.theta = prob.errors(best_r[2].pred)[0], best_r[1]
+        top.ref_eval = ev_ref
+        top.err_after, top.theta, top.fit_eval = prob.errors(best_r[2].pred)[0], best_r[1], best_r[2]
 
     for top in [t for t in trials if not t.effect.data_effect][:n_profile]:
         if top.effect.n_params == 1 and top.effect.params[0].continuous:
@@ -1283,6 +1518,9 @@ def diagnose(
             matched_joints,
         )
         trials.sort(key=lambda c: -c.score)
+    if passages and passage_rescore > 0:
+        _passage_rescore(prob, theta, applied, trials, ev0, n, passage_rescore, passage_elasticity)
+        trials.sort(key=lambda c: -c.score)
     best_single = max((t.score for t in trials if not t.effect.data_effect), default=-math.inf)
     if pairs and (pair_below is None or best_single <= pair_below):
         # the look-ahead when no single effect clears the threshold (a greedy search that stalls):
@@ -1304,9 +1542,13 @@ def diagnose(
             c.evidence = _evidence(c, fmap, n)
             if c.matched is not None:
                 c.evidence += ". " + _matched_words(c, n)
+            if c.passages is not None:
+                c.evidence += ". " + _passage_words(c)
     lead = next((t for t in trials if not t.effect.data_effect), None)
     if rows is not None and lead is not None and lead.matched is not None:
         lead.evidence += ". " + _decided_words(lead, peak_lead, decide_at)
+    for c in trials:
+        c.fit_eval = c.ref_eval = None
     return trials
 
 
@@ -1415,13 +1657,16 @@ def run_loop(
     progress: Callable[[str], None] | None = None,
     lookahead: bool = False,
     matched: bool = True,
+    passages: bool = PASSAGES,
 ) -> LoopResult:
     """Baseline calibration, failure map, diagnosis, effects added one at a time. ``lookahead``:
     when no single effect clears ``min_score``, try two interacting ones together (S5-VOIDS-4;
     off by default: after S5-VOIDS-6 it changed nothing on the measured cases and it costs one
     pair search in the last round, ~20 s on the full site). ``matched``: the diagnosis
     re-scores its leading candidates with the cross-line matched readings when the
-    measurements carry usable ones (decision S6-JOINT; nothing changes without them)."""
+    measurements carry usable ones (decision S6-JOINT; nothing changes without them).
+    ``passages``: the diagnosis re-scores its leading candidates with the passage-consistency
+    term (decision S7-PASS)."""
     say = progress or (lambda s: None)
     steps: list[Step] = []
     applied = Applied()
@@ -1459,6 +1704,7 @@ def run_loop(
             pair_below=min_score,
             matched=matched,
             decide_at=min_score,
+            passages=passages,
         )
 
     diag = rediagnose(theta, fmap)
