@@ -240,6 +240,10 @@ class Applied:
         fs = list(self.fields)
         if len(fs) == 1:
             return fs[0]
+        if any(getattr(f, "speed_dependent", False) for f in fs):  # a weld dip among them
+            from crossover_twin.core.effects.weld_dip import combine
+
+            return combine(fs)
 
         def comb(x: FloatArray) -> FloatArray:
             out = np.ones_like(x)

@@ -81,6 +81,13 @@ became (influence line) × (a load hump centred on the crop), the response peaks
 up to 0.56 m towards the crop centre, and the sensor-array speed estimate read 19 % high
 (decision S3-CALIB-1); with 1.5 m it reads 2-5 % high there and 0.2 % on the full site."""
 BoolArray = NDArray[np.bool_]
+WHEELSET_DEFAULT = (1813.0, 1.22e6, 4.0e3)
+"""(unsprung mass kg, primary vertical k N/m, c N·s/m per axlebox) of an axle whose train gives
+none: the Manchester benchmark vehicle (core/vehicle/params.py defaults)."""
+LOCO_WHEELSET = (2600.0, 2.6e6, 15.0e3)
+"""The site traffic's Class 91-like locomotive (config/vehicles.yaml ``class91``)."""
+COACH_WHEELSET = (1450.0, 1.0e6, 5.0e3)
+"""The site traffic's Mark IV-like coach (config/vehicles.yaml ``mark4``)."""
 CONTACT_CHUNKS = 2
 """Contiguous chunks of positions the contact fix-up kernel runs in parallel (numba threads;
 2 = the cores of the target machine). The values do not depend on it."""
@@ -97,18 +104,31 @@ class AxleTrain:
 
     ``offsets`` (m, ≥ 0) distance of each axle behind the front axle, e.g. (0, 2.6, 16, 18.6);
     ``axle_loads`` (N, + down) static load of each axle, split equally over the two rails,
-    e.g. 103 kN for a 10.5 t Mark IV axle.
+    e.g. 103 kN for a 10.5 t Mark IV axle;
+    ``wheelsets`` per axle (unsprung wheelset mass kg, primary vertical stiffness N/m and
+    damping N·s/m per axlebox), e.g. (1450, 1.0e6, 5e3) for a Mark IV; empty =
+    :data:`WHEELSET_DEFAULT` each (only a speed-dependent load field, a weld dip's, reads them).
     """
 
     name: str
     offsets: tuple[float, ...]
     axle_loads: tuple[float, ...]
+    wheelsets: tuple[tuple[float, float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.offsets) != len(self.axle_loads) or not self.offsets:
             raise ValueError("AxleTrain needs one load per axle and at least one axle")
         if min(self.offsets) < 0 or min(self.axle_loads) <= 0:
             raise ValueError("axle offsets must be ≥ 0 and loads > 0")
+        if self.wheelsets and (
+            len(self.wheelsets) != len(self.offsets) or min(min(w) for w in self.wheelsets) < 0
+            or min(w[0] for w in self.wheelsets) <= 0
+        ):
+            raise ValueError("AxleTrain.wheelsets needs one (mass > 0, k ≥ 0, c ≥ 0) per axle (or none)")
+
+    def wheelset(self, i: int) -> tuple[float, float, float]:
+        """(unsprung mass kg, primary k N/m, primary c N·s/m per axlebox) of axle ``i``."""
+        return self.wheelsets[i] if self.wheelsets else WHEELSET_DEFAULT
 
     @property
     def length(self) -> float:
@@ -117,7 +137,9 @@ class AxleTrain:
 
     def scaled(self, factor: float) -> AxleTrain:
         """Same axles with every load multiplied by ``factor`` (passenger loading, e.g. 1.05)."""
-        return AxleTrain(self.name, self.offsets, tuple(float(a) * factor for a in self.axle_loads))
+        return AxleTrain(
+            self.name, self.offsets, tuple(float(a) * factor for a in self.axle_loads), self.wheelsets
+        )
 
 
 def bogie_vehicle(
@@ -139,26 +161,32 @@ def intercity_train(n_coaches: int = 4, loco: bool = True, g: float = 9.81) -> A
 
     Assumed figures: locomotive 19.4 m, 84 t on 4 axles (21 t/axle), bogie centres 10.5 m,
     wheelbase 3.35 m; coach 23 m, 41 t on 4 axles (10.25 t/axle), bogie centres 16 m,
-    wheelbase 2.6 m.
+    wheelbase 2.6 m. Wheelsets (unsprung mass, primary k, c per axlebox): locomotive 2600 kg,
+    2.6 MN/m, 15 kN·s/m; coach 1450 kg, 1.0 MN/m, 5 kN·s/m, the ``class91`` / ``mark4`` of
+    config/vehicles.yaml (a test keeps them equal).
     """
     offs: list[float] = []
     loads: list[float] = []
+    unsprung: list[tuple[float, float, float]] = []
     front = 0.0
     if loco:
         o, lo = bogie_vehicle(front, 19.4, 10.5, 3.35, 21.0e3 * g)
         offs += o
         loads += lo
+        unsprung += [LOCO_WHEELSET] * 4
         front += 19.4
     for _ in range(n_coaches):
         o, lo = bogie_vehicle(front, 23.0, 16.0, 2.6, 10.25e3 * g)
         offs += o
         loads += lo
+        unsprung += [COACH_WHEELSET] * 4
         front += 23.0
     o0 = min(offs)
     return AxleTrain(
         f"{'class91+' if loco else ''}{n_coaches}xmk4",
         tuple(float(x - o0) for x in offs),
         tuple(float(x) for x in loads),
+        tuple(unsprung),
     )
 
 
@@ -463,7 +491,9 @@ class QuasiStaticSurrogate:
             rr: list[IntArray] = []
             cc: list[IntArray] = []
             vv: list[FloatArray] = []
-            for off, P in zip(offs, train.axle_loads, strict=True):
+            axle = getattr(load_field, "axle_factor", None)  # a field bound to a speed (weld dip)
+            side = name[len(line) + 1 :]
+            for ia, (off, P) in enumerate(zip(offs, train.axle_loads, strict=True)):
                 # wheel at X - off: linear interpolation between the two grid points
                 q = (X - off - gx0) / self.dx
                 i0 = np.floor(q).astype(np.int64)
@@ -477,7 +507,9 @@ class QuasiStaticSurrogate:
                 e = np.clip(np.minimum(xw - rm_lo[name], rm_hi[name] - xw) / END_TAPER, 0.0, 1.0)
                 fac = 0.5 - 0.5 * np.cos(np.pi * e)
                 side_only = getattr(load_field, "rail_side", None)
-                if load_field is not None and (side_only is None or name == f"{line}_{side_only}"):
+                if axle is not None:
+                    fac = fac * np.asarray(axle(xw, side, 0.5 * P, train.wheelset(ia)), dtype=np.float64)
+                elif load_field is not None and (side_only is None or name == f"{line}_{side_only}"):
                     fac = fac * np.asarray(load_field(xw), dtype=np.float64)
                 vv += [0.5 * P * fac * (1.0 - fr[ok]), 0.5 * P * fac * fr[ok]]
             r_all = np.concatenate(rr)

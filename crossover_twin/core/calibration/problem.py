@@ -100,6 +100,10 @@ class Evaluation:
     sweeps: dict[str, Sweep] = field(default_factory=dict, repr=False)
     lift_off: FloatArray | None = None
     hl_fn: Callable[[], FloatArray] | None = field(default=None, repr=False)
+    sweep_passages: dict[str, list[int]] = field(default_factory=dict, repr=False)
+    """Under a speed-dependent load field: the passages (indices) of each speed-node sweep in
+    ``sweeps`` (``<group>@<node>m/s``; the group's own name then aliases its first node, for
+    readers that take one sweep per group). Empty otherwise."""
 
     @property
     def heavy_light(self) -> FloatArray:
@@ -145,6 +149,18 @@ def _same_context(a: tuple[object, ...], b: tuple[object, ...]) -> bool:
     without the voids it refits), every other item (measurements: a sensor-fault effect edits
     them; load fields, dynamic factor, model edits) the same object."""
     return (a[0] is b[0] or a[0] == b[0]) and all(x is y for x, y in zip(a[1:], b[1:], strict=True))
+
+
+SPEED_NODE_M_S = 1.0
+"""Step of the passage-speed nodes of a speed-dependent load field [m/s]: passages whose speeds
+round to the same multiple share one sweep, the field evaluated at the node speed (each passage
+still goes through the chain at its own speed). 1 m/s moves a weld dip's P2 rebound by ~1 % of
+its ~1 m distance after the weld (decision S7-WELD)."""
+
+
+def speed_node(v: float) -> float:
+    """The node speed [m/s] of a passage at ``v`` m/s (:data:`SPEED_NODE_M_S`)."""
+    return float(SPEED_NODE_M_S * round(float(v) / SPEED_NODE_M_S))
 
 
 def passage_group(p: PassageInfo) -> str:
@@ -316,11 +332,12 @@ class CalibrationProblem:
             sel = np.arange(len(m.sensors))
         rest = np.setdiff1d(np.arange(len(m.sensors)), sel)
         full = pert is None
-        for name in sorted({passage_group(p) for p in m.passages}):
-            gp = next(p for p in m.passages if passage_group(p) == name)
-            sw = sur.sweep(
-                self.trains[gp.train], pert, keep_lift=want_lift, load_field=self.load_field, line=gp.line
-            )
+        cols: dict[str, list[int]] = {}
+        for name, js, gp, lf in self._sweep_units(sur):
+            sw = sur.sweep(self.trains[gp.train], pert, keep_lift=want_lift, load_field=lf, line=gp.line)
+            if lf is not self.load_field:  # a speed node: the group's first node also answers to its name
+                cols[name] = js
+                sweeps.setdefault(passage_group(gp), sw)
             sweeps[name] = sw
             if want_lift and lift is None:
                 lift = sw.lift_off
@@ -330,6 +347,8 @@ class CalibrationProblem:
             # moved by more than CHAIN_TOL from the reference, the others keep its
             # processed/raw ratio (their raw peak is still this model's, exactly).
             ref = self._chain_ref.get(name)
+            if ref is None and name in cols:  # a speed node: the group's reference (same passages)
+                ref = self._chain_ref.get(passage_group(gp))
             redo = sel
             # the chain is linear and its datum/peak rules scale with the record, so the ratio
             # depends on the SHAPE of the history only: compare histories normalised by their peak
@@ -340,7 +359,6 @@ class CalibrationProblem:
             else:
                 ref = None
             sub = replace(sw, w=sw.w[redo])
-            js = [j for j, p in enumerate(m.passages) if passage_group(p) == name]
             # every passage of the group through the chain in one parallel kernel call
             pk_all = (
                 processed_peaks_multi(sub, [m.passages[j].speed for j in js], self.chain)
@@ -354,13 +372,13 @@ class CalibrationProblem:
                     ratio[redo, j] = pk_all[:, q] / np.maximum(sw.raw_peak[redo], 1e-12)
                 ratio[rest, j] = float(np.mean(ratio[sel, j]))
                 per[:, j] = ratio[:, j] * sw.raw_peak
-            self.n_chain_rows += int(redo.size) * sum(passage_group(p) == name for p in m.passages)
+            self.n_chain_rows += int(redo.size) * len(js)
             if full and is_ref:
                 self._chain_ref[name] = (shape, ratio.copy())
                 # heavy/light ratio of each sensor from the passages on its own line
                 own = sel[np.array([m.sensors[i].line == gp.line for i in sel], dtype=bool)]
-                if own.size:
-                    hl_jobs.append((sw, gp.speed, own))
+                if own.size and not any(h[0] is sweeps[passage_group(gp)] for h in hl_jobs):
+                    hl_jobs.append((sweeps[passage_group(gp)], gp.speed, own))
         if self.dyn_factor is not None:  # the Jacobian takes it with the ratio (ev.ratio)
             per = per * self.dyn_factor
             ratio = ratio * self.dyn_factor
@@ -380,9 +398,35 @@ class CalibrationProblem:
                 hl[own_h] = processed_heavy_light(subs, v_h, x_seat[own_h], p=chain)
             return hl
 
-        ev = Evaluation(np.zeros(0), np.asarray(pred), per, None, None, sweeps, lift, heavy_light)
+        ev = Evaluation(np.zeros(0), np.asarray(pred), per, None, None, sweeps, lift, heavy_light, cols)
         ev.ratio = ratio  # type: ignore[attr-defined]
         return ev
+
+    def _sweep_units(
+        self, sur: QuasiStaticSurrogate
+    ) -> list[tuple[str, list[int], PassageInfo, Callable[[FloatArray], FloatArray] | None]]:
+        """The sweeps one evaluation runs: (name, passage indices, first passage, load field).
+
+        One per passage group (:func:`passage_group`) under a speed-independent load field (or
+        none); under a speed-dependent one (a weld dip's, ``at_speed``), one per group and
+        speed node (the passage speeds rounded to :data:`SPEED_NODE_M_S`), the field bound to
+        the node speed and to the factorised model, named ``<group>@<node>m/s``."""
+        m = self.meas
+        lf = self.load_field
+        out: list[tuple[str, list[int], PassageInfo, Callable[[FloatArray], FloatArray] | None]] = []
+        at_speed = getattr(lf, "at_speed", None) if getattr(lf, "speed_dependent", False) else None
+        for name in sorted({passage_group(p) for p in m.passages}):
+            js = [j for j, p in enumerate(m.passages) if passage_group(p) == name]
+            if at_speed is None:
+                out.append((name, js, m.passages[js[0]], lf))
+                continue
+            nodes: dict[float, list[int]] = {}
+            for j in js:
+                nodes.setdefault(speed_node(m.passages[j].speed), []).append(j)
+            for v in sorted(nodes):
+                jv = nodes[v]
+                out.append((f"{name}@{v:g}m/s", jv, m.passages[jv[0]], at_speed(v, sur.model)))
+        return out
 
     def evaluate(
         self,
@@ -477,8 +521,14 @@ class CalibrationProblem:
             ratio = ev.ratio  # type: ignore[attr-defined]
             J = np.zeros((len(self.meas.sensors), len(self.keys)))
             for name, sw in ev.sweeps.items():
+                if ev.sweep_passages and name not in ev.sweep_passages:
+                    continue  # a group's alias of its first speed node (see _predict)
                 Jr = sur.dpeak_dk(sw) @ dkdt  # (n_sensor, n_param) of the raw peak
-                cols = np.array([passage_group(p) == name for p in self.meas.passages])
+                own = ev.sweep_passages.get(name)
+                cols = np.array(
+                    [(j in own) if own is not None else passage_group(p) == name
+                     for j, p in enumerate(self.meas.passages)]
+                )
                 w = np.where(use & cols[None, :], ratio, 0.0)
                 cnt = np.maximum(np.sum(np.where(use, 1.0, 0.0), axis=1), 1.0)
                 J += Jr * (np.sum(w, axis=1) / cnt)[:, None]
