@@ -54,7 +54,9 @@ def model_matched_all(prob: CalibrationProblem, ev: Evaluation, mask: NDArray[np
     out = np.full(mask.shape, np.nan)
     xs = prob.base.seat_info.x[prob.seat_rows]
     for j, p in enumerate(m.passages):
-        sw = ev.sweeps[passage_group(p)]
+        # a speed-dependent field (weld dip): the sweep of this passage's speed node
+        node = next((k for k, js in ev.sweep_passages.items() if j in js), None)
+        sw = ev.sweeps[node if node is not None else passage_group(p)]
         offs = prob.trains[p.train].offsets
         for i in np.flatnonzero(mask[:, j]):
             out[i, j] = model_matched(sw.X, sw.w[i], float(xs[i]), p.speed, offs)

@@ -117,7 +117,7 @@ class Wheel:
 @dataclass(frozen=True)
 class TabulatedTrack:
     """A track's vertical point receptance at one rail point, tabulated: ``freqs_hz`` (n,) Hz
-    from 0, e.g. 0, 2.5, ... 200; ``h`` (n,) m/N complex. Linear interpolation between the
+    from 0, e.g. 0, 5, ... 200; ``h`` (n,) m/N complex. Linear interpolation between the
     points, the last value above them (the dip's content above ~200 Hz is < 1e-3 of its peak
     at 55 m/s; the contact spring dominates there)."""
 
@@ -133,14 +133,14 @@ class TabulatedTrack:
 
 RECEPTANCE_F_MAX_HZ = 200.0
 """Highest frequency of :func:`tabulated_track` [Hz]; a 1 m dip at 55 m/s excites up to ~110 Hz."""
-RECEPTANCE_DF_HZ = 2.5
+RECEPTANCE_DF_HZ = 5.0
 """Frequency step of :func:`tabulated_track` [Hz]; the track's receptance is smooth at this scale
-below its pinned-pinned resonance (~1 kHz)."""
+below its pinned-pinned resonance (~1 kHz): 2.5 Hz moved the validation's peak ΔF by < 0.1 %."""
 
 
 def tabulated_track(model: TrackModel, rail: str, x: float) -> TabulatedTrack:
     """:class:`TabulatedTrack` of ``model`` at (``rail``, ``x``): 0 to RECEPTANCE_F_MAX_HZ in
-    RECEPTANCE_DF_HZ steps (81 sparse complex factorisations, ~0.6 s on the full default site)."""
+    RECEPTANCE_DF_HZ steps (41 sparse complex factorisations, ~0.3 s on the full default site)."""
     fr = np.arange(0.0, RECEPTANCE_F_MAX_HZ + 0.5 * RECEPTANCE_DF_HZ, RECEPTANCE_DF_HZ)
     return TabulatedTrack(np.asarray(fr, dtype=np.float64), point_receptance(model, rail, x, fr))
 
