@@ -48,6 +48,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Protocol
 
 import numpy as np
 import scipy.linalg as sla
@@ -91,6 +92,21 @@ COACH_WHEELSET = (1450.0, 1.0e6, 5.0e3)
 CONTACT_CHUNKS = 2
 """Contiguous chunks of positions the contact fix-up kernel runs in parallel (numba threads;
 2 = the cores of the target machine). The values do not depend on it."""
+
+
+class LocalField(Protocol):
+    """A wheel-load field bound to a passage speed that acts on one rail within ``x_support``
+    (lo, hi) m only (a weld dip's, :class:`~crossover_twin.core.effects.weld_dip.BoundWeldField`):
+    ``axle_factor(x, side, wheel load N, wheelset)`` → factor (-), exactly 1 outside."""
+
+    side: str
+
+    @property
+    def x_support(self) -> tuple[float, float]: ...
+
+    def axle_factor(
+        self, x: FloatArray, side: str, wheel_load: float, wheelset: tuple[float, float, float]
+    ) -> FloatArray: ...
 
 
 # --------------------------------------------------------------------------------------------
@@ -334,6 +350,11 @@ class QuasiStaticSurrogate:
         self.G_S = np.ascontiguousarray(G[self.n_u :])
         self.G_ST = np.ascontiguousarray(self.G_S.T)  # (n_u, n_sen) for the contact kernel
         self._tot: dict[tuple[object, ...], tuple[FloatArray, FloatArray]] = {}
+        # the last field-free solution: (perturbation argument, train key, RT, fixed-up
+        # positions, their contact sets), the base a local field's sweep re-solves around
+        self._free: (
+            tuple[Perturbation | None, tuple[object, ...] | None, FloatArray, IntArray, BoolArray] | None
+        ) = None
         kg = np.where(self.active_g & self.nl, self.k0 * self.gap0, 0.0)
         r_base = model.f_gravity + B.T @ kg
         self.base_g = np.asarray(Wp.T @ np.asarray(r_base)[perm])  # [update rows; sensors] at gravity, K_g
@@ -525,6 +546,87 @@ class QuasiStaticSurrogate:
             )
         return totT
 
+    def _fix_up(
+        self, tb: FloatArray, bad: IntArray, act: BoolArray, pert: Perturbation
+    ) -> tuple[FloatArray, FloatArray, BoolArray]:
+        """Exact contact at the positions ``bad`` (their K_g responses ``tb``, first guess
+        ``act``): :func:`~crossover_twin.core.calibration._kernels.contact_columns_nb`."""
+        Ub, Sb, A_bad, status, _ = contact_columns_nb(
+            np.ascontiguousarray(tb[:, : self.n_u]),
+            np.ascontiguousarray(tb[:, self.n_u :]),
+            bad,
+            np.ascontiguousarray(act),
+            np.asarray(pert.k, dtype=np.float64),
+            np.asarray(pert.gap, dtype=np.float64),
+            np.asarray(pert.kv, dtype=np.float64),
+            np.asarray(pert.kr, dtype=np.float64),
+            self.nl,
+            self.s_eff0,
+            self.c_eff0,
+            self.G_U,
+            self.G_ST,
+            60,
+            CONTACT_CHUNKS,
+        )
+        if status == 2:
+            raise SolverError("contact set made the static system singular (a bearer lost all support)")
+        if status != 0:
+            raise SolverError("quasi-static contact iteration did not settle in 60 iterations")
+        return Ub, Sb, A_bad
+
+    def _add_local_field(
+        self, totT: FloatArray, train: AxleTrain, X: FloatArray, field: LocalField, line: str
+    ) -> tuple[FloatArray, IntArray]:
+        """(``totT`` plus the load increment of a bound local field, the positions it changes).
+        ``totT`` is not modified. The field has ``x_support`` (lo, hi) m where its factor may
+        differ from 1, ``side`` its rail and ``axle_factor``; applied as :meth:`_loaded` does
+        (same taper, interpolation, wheel loads), summed over the axles while their wheel is
+        inside the support."""
+        out = np.array(totT)
+        none = np.zeros(0, dtype=np.int64)
+        name = f"{line}_{field.side}"
+        if name not in self.model.rails:
+            return out, none
+        lo, hi = field.x_support
+        axle = field.axle_factor
+        side = str(field.side)
+        gx0, gn, _ = self._grid_of(name)
+        rm = self.model.rails[name]
+        cols = np.arange(X.size)
+        rr: list[IntArray] = []
+        cc: list[IntArray] = []
+        vv: list[FloatArray] = []
+        for ia, (off, P) in enumerate(zip(np.asarray(train.offsets), train.axle_loads, strict=True)):
+            xw_all = X - off
+            q = (xw_all - gx0) / self.dx
+            i0 = np.floor(q).astype(np.int64)
+            ok = (i0 >= 0) & (i0 < gn - 1) & (xw_all >= lo) & (xw_all <= hi)
+            if not np.any(ok):
+                continue
+            xw = xw_all[ok]
+            fr = (q - i0)[ok]
+            e = np.clip(np.minimum(xw - rm.x_min, rm.x_max - xw) / END_TAPER, 0.0, 1.0)
+            fac = (0.5 - 0.5 * np.cos(np.pi * e)) * (
+                np.asarray(axle(xw, side, 0.5 * P, train.wheelset(ia)), dtype=np.float64) - 1.0
+            )
+            rr += [i0[ok], i0[ok] + 1]
+            cc += [cols[ok], cols[ok]]
+            vv += [0.5 * P * fac * (1.0 - fr), 0.5 * P * fac * fr]
+        if not rr:
+            return out, none
+        r_all = np.concatenate(rr)
+        c_all = np.concatenate(cc)
+        v_all = np.concatenate(vv)
+        order = np.argsort(c_all, kind="stable")
+        gather_axpy_nb(
+            out,
+            np.ascontiguousarray(c_all[order]),
+            np.ascontiguousarray(r_all[order]),
+            np.ascontiguousarray(v_all[order]),
+            self._inflT[name],
+        )
+        return out, np.unique(c_all).astype(np.int64)
+
     def _solve_D_T(
         self, baseT: FloatArray, D: IntArray, s: FloatArray, c: FloatArray
     ) -> FloatArray:
@@ -563,6 +665,7 @@ class QuasiStaticSurrogate:
 
         ``load_field(x) -> factor`` multiplies the wheel load at rail position x (m): a local
         dynamic increment such as a weld dip's, in quasi-static form (None: 1 everywhere)."""
+        pert_arg = pert
         pert = pert or self.unperturbed()
         line = line or self.line
         rails = self.rail_names if line == self.line else self.running_rails(line)
@@ -575,50 +678,63 @@ class QuasiStaticSurrogate:
         n_pos = int(round((x_end - x0) / self.dx)) + int(np.ceil(offs.max() / self.dx)) + 1
         X = np.asarray(x0 + self.dx * np.arange(n_pos), dtype=np.float64)
         key: tuple[object, ...] | None = None
-        if load_field is None:
+        # a local field that says where it acts (a weld dip's, bound to a speed): the cached
+        # field-free responses plus its increment there (the K_g responses are linear in the loads)
+        local = getattr(load_field, "x_support", None) is not None
+        if load_field is None or local:
             key = (train.offsets, train.axle_loads) + (() if line == self.line else (line,))
         cached = self._tot.get(key) if key is not None else None
         if cached is not None:
             totT = cached[1]
         else:
-            totT = self._loaded(train, X, load_field, line)
+            totT = self._loaded(train, X, None if local else load_field, line)
             if key is not None:
                 if len(self._tot) >= 4:
                     self._tot.pop(next(iter(self._tot)))
                 self._tot[key] = (X, totT)
+        rows_local: IntArray | None = None
+        if local:
+            totT, rows_local = self._add_local_field(totT, train, X, load_field, line)  # type: ignore[arg-type]
         # all positions with the gravity contact set Ag (one block Woodbury), then fix-ups
         Dg, s_g, c_g = self._update(Ag, pert)
-        RT = self._solve_D_T(totT, Dg, s_g, c_g)  # (n_X, n_u + n_sen), a new array
-        d = RT[:, : self.n_s]
         nl = self.nl[None, :]
-        act = ~nl | (d > pert.gap[None, :])
-        bad = np.nonzero(np.any(act != Ag[None, :], axis=1))[0].astype(np.int64)
-        A_bad = np.zeros((0, self.n_s), dtype=bool)
-        if bad.size:
-            tb = totT[bad]
-            Ub, Sb, A_bad, status, _ = contact_columns_nb(
-                np.ascontiguousarray(tb[:, : self.n_u]),
-                np.ascontiguousarray(tb[:, self.n_u :]),
-                bad,
-                np.ascontiguousarray(act[bad]),
-                np.asarray(pert.k, dtype=np.float64),
-                np.asarray(pert.gap, dtype=np.float64),
-                np.asarray(pert.kv, dtype=np.float64),
-                np.asarray(pert.kr, dtype=np.float64),
-                self.nl,
-                self.s_eff0,
-                self.c_eff0,
-                self.G_U,
-                self.G_ST,
-                60,
-                CONTACT_CHUNKS,
-            )
-            if status == 2:
-                raise SolverError("contact set made the static system singular (a bearer lost all support)")
-            if status != 0:
-                raise SolverError("quasi-static contact iteration did not settle in 60 iterations")
-            RT[bad, : self.n_u] = Ub
-            RT[bad, self.n_u :] = Sb
+        free = self._free
+        stale = free is None or free[0] is not pert_arg or free[1] != key or free[2].shape[0] != X.size
+        if local and stale:
+            # the field-free solution of this perturbation first (kept in self._free)
+            self.sweep(train, pert_arg, False, None, line)
+            free = self._free
+        if local and free is not None and rows_local is not None:
+            # a local field: only the positions with a wheel inside its support differ from the
+            # field-free solution; they are solved exactly (same Woodbury and contact fix-up)
+            RT = np.array(free[2])
+            RTr = self._solve_D_T(totT[rows_local], Dg, s_g, c_g)
+            act_r = ~nl | (RTr[:, : self.n_s] > pert.gap[None, :])
+            mr = np.any(act_r != Ag[None, :], axis=1)
+            br = rows_local[mr]
+            RT[rows_local] = RTr
+            A_r = np.zeros((0, self.n_s), dtype=bool)
+            if br.size:
+                Ub, Sb, A_r = self._fix_up(totT[br], br, act_r[mr], pert)
+                RT[br, : self.n_u] = Ub
+                RT[br, self.n_u :] = Sb
+            keep = ~np.isin(free[3], rows_local)
+            bad = np.concatenate([free[3][keep], br]).astype(np.int64)
+            A_bad = np.concatenate([free[4][keep], A_r], axis=0)
+            order_b = np.argsort(bad, kind="stable")
+            bad, A_bad = bad[order_b], A_bad[order_b]
+        else:
+            RT = self._solve_D_T(totT, Dg, s_g, c_g)  # (n_X, n_u + n_sen), a new array
+            d = RT[:, : self.n_s]
+            act = ~nl | (d > pert.gap[None, :])
+            bad = np.nonzero(np.any(act != Ag[None, :], axis=1))[0].astype(np.int64)
+            A_bad = np.zeros((0, self.n_s), dtype=bool)
+            if bad.size:
+                Ub, Sb, A_bad = self._fix_up(totT[bad], bad, act[bad], pert)
+                RT[bad, : self.n_u] = Ub
+                RT[bad, self.n_u :] = Sb
+            if load_field is None:
+                self._free = (pert_arg, key, RT, bad, A_bad)
         slot = {int(c): q for q, c in enumerate(bad)}
         d = RT[:, : self.n_s]
         w = np.ascontiguousarray((RT[:, self.n_u :] - sg[None, :]).T)  # (n_sensor, n_X)

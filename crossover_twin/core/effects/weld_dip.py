@@ -94,6 +94,12 @@ class BoundWeldField:
         xr = np.asarray(x, dtype=np.float64) - self.x0
         return np.asarray(np.interp(xr, grid, tab, left=0.0, right=0.0))
 
+    @property
+    def x_support(self) -> tuple[float, float]:
+        """Rail positions [m] outside which the factor is exactly 1 (the sweep adds the field as
+        an increment there, :meth:`~crossover_twin.core.calibration.forward.QuasiStaticSurrogate.sweep`)."""
+        return (self.x0 - X_BEFORE, self.x0 + X_AFTER)
+
     def axle_factor(
         self, x: FloatArray, side: str, wheel_load: float, wheelset: tuple[float, float, float]
     ) -> FloatArray:

@@ -104,3 +104,45 @@ def test_speed_nodes_and_jacobian_columns() -> None:
     fd = (e2.pred - ev.pred) / 1e-3
     j = int(np.argmax(np.abs(fd)))
     assert abs(ev.jac[j, i] / fd[j] - 1.0) < 0.05
+
+
+def test_local_increment_equals_the_direct_load_sum() -> None:
+    """The sweep adds a bound weld field as an increment on the cached field-free responses;
+    the same field without its ``x_support`` goes through the full load sum: same histories."""
+    from crossover_twin.core.effects.weld_dip import BoundProduct
+
+    m = build_track(plain_layout(n_sleepers=40))
+    rows = np.array([m.seat_info.index(*p) for p in PLACES])
+    sur = QuasiStaticSurrogate(m, rows, dx=0.1)
+    f = WeldLoadField("down", "6ft", m.layout.bearer("down", WELD_BEARER).x, 0.3e-3).at_speed(45.0, m)
+    sur.sweep(TRAIN)  # the field-free responses are cached first
+    a = sur.sweep(TRAIN, load_field=f)
+    b = sur.sweep(TRAIN, load_field=BoundProduct([f]))
+    plain = sur.sweep(TRAIN)
+    assert np.max(np.abs(a.w - plain.w)) > 1e-3 * np.max(np.abs(plain.w))
+    assert np.allclose(a.w, b.w, rtol=0.0, atol=1e-12 * np.max(np.abs(b.w)))
+    assert np.array_equal(a.raw_peak, b.raw_peak) or np.allclose(a.raw_peak, b.raw_peak, rtol=1e-12)
+
+
+def test_local_increment_with_contact_changes_equals_the_direct_sweep() -> None:
+    """With a void near the weld (contact fix-ups at many positions): the local re-solve around
+    the field-free solution of the same perturbation equals the full sweep."""
+    from crossover_twin.core.degradation import Void
+    from crossover_twin.core.effects.weld_dip import BoundProduct
+
+    m = build_track(plain_layout(n_sleepers=40))
+    rows = np.array([m.seat_info.index(*p) for p in PLACES])
+    sur = QuasiStaticSurrogate(m, rows, dx=0.1)
+    voided = m.with_degradation(DegradationState(voids=(Void("down", WELD_BEARER + 1, "6ft", 1.0e-3),)))
+    pert = sur.perturbation_of(voided)
+    f = WeldLoadField("down", "6ft", m.layout.bearer("down", WELD_BEARER).x, 0.4e-3).at_speed(50.0, m)
+    free = sur.sweep(TRAIN, pert)
+    a = sur.sweep(TRAIN, pert, load_field=f)
+    b = sur.sweep(TRAIN, pert, load_field=BoundProduct([f]))
+    assert free.n_changed > 0 and a.n_changed == b.n_changed
+    assert np.allclose(a.w, b.w, rtol=0.0, atol=1e-11 * np.max(np.abs(b.w)))
+    assert np.allclose(a.raw_peak, b.raw_peak, rtol=1e-10, atol=0.0)
+    # the peak position may flip between two equal bogie peaks (a tie at rounding level)
+    same = a.peak_index == b.peak_index
+    assert np.mean(same) > 0.8
+    assert np.allclose(a.phi_peak[same], b.phi_peak[same], rtol=0.0, atol=1e-12)
