@@ -402,10 +402,16 @@ def _candidate_eval(
     th: FloatArray,
     applied: Applied,
     vals: tuple[float, ...],
+    screen: bool = False,
 ) -> Evaluation | None:
+    """The candidate's evaluation at ``th``; ``screen``: a speed-dependent field (a weld dip's)
+    may run each passage group at one speed node, its median speed (decision S7-WELD-SCREEN:
+    the screening ranks; the refits and the re-scoring use every node)."""
     extra = applied.state.merged(eff.state(place, vals))
     lf = eff.load_field(prob.base.layout, place, vals)
     comb = Applied(extra, applied.fields + ([lf] if lf is not None else [])).load_field()
+    if screen and getattr(comb, "speed_dependent", False):
+        comb = replace(comb, screening=True)  # type: ignore[type-var]
     try:
         return prob.evaluate(th, extra=extra, load_field=comb, max_lowrank=_lowrank_max(prob))
     except _NOT_VIABLE:  # a candidate that makes the model singular is simply not it
@@ -430,7 +436,7 @@ def _screen_grid(
     for vals in grid:
         key = th_n.tobytes() + repr((eff.name, place, vals)).encode()
         if key not in cache:
-            ev = _candidate_eval(prob, eff, place, th_n, applied, vals)
+            ev = _candidate_eval(prob, eff, place, th_n, applied, vals, screen=True)
             if ev is None:
                 continue
             cache[key] = (_rvec(prob, ev, th_n), prob.errors(ev.pred)[0])

@@ -421,7 +421,9 @@ class CalibrationProblem:
                 out.append((name, js, m.passages[js[0]], lf))
                 continue
             nodes: dict[float, list[int]] = {}
-            for j in js:
+            if getattr(lf, "screening", False):  # one node for the group: its median speed
+                nodes[speed_node(float(np.median([m.passages[j].speed for j in js])))] = list(js)
+            for j in js if not nodes else ():
                 nodes.setdefault(speed_node(m.passages[j].speed), []).append(j)
             for v in sorted(nodes):
                 jv = nodes[v]

@@ -143,6 +143,9 @@ class WeldLoadField:
     depth: float  # m, e.g. 0.2e-3
     length: float = LENGTH  # m
     speed_dependent: bool = True
+    screening: bool = False
+    """True: the forward model may run every passage of a group at ONE speed node, the group's
+    median speed (the diagnosis's screening only; decision S7-WELD-SCREEN)."""
 
     @property
     def rail_side(self) -> str:
@@ -162,6 +165,7 @@ class SpeedFieldProduct:
 
     fields: tuple[object, ...]
     speed_dependent: bool = True
+    screening: bool = False  # as WeldLoadField.screening
 
     def __call__(self, x: FloatArray) -> FloatArray:
         raise TypeError("a weld dip's load field depends on the passage speed: use at_speed(v, model)")

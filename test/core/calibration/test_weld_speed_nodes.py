@@ -146,3 +146,27 @@ def test_local_increment_with_contact_changes_equals_the_direct_sweep() -> None:
     same = a.peak_index == b.peak_index
     assert np.mean(same) > 0.8
     assert np.allclose(a.phi_peak[same], b.phi_peak[same], rtol=0.0, atol=1e-12)
+
+
+def test_screening_runs_one_speed_node_at_the_median_speed() -> None:
+    """Decision S7-WELD-SCREEN: a field marked ``screening`` is swept once per passage group, at
+    the node of the group's median speed, and every passage still goes through the chain at its
+    own speed; the unmarked field keeps one sweep per node."""
+    from dataclasses import replace
+
+    speeds = (35.0, 45.0, 55.0)
+    prob = _problem(speeds)
+    th = prob.theta_initial()
+    empty = DegradationState()
+    full = prob.evaluate(th, extra=empty, load_field=_weld(prob, 0.3e-3))
+    scr = prob.evaluate(th, extra=empty, load_field=replace(_weld(prob, 0.3e-3), screening=True))
+    assert sorted(scr.sweep_passages) == ["bogie2@45m/s"]
+    assert len(full.sweep_passages) == 3
+    # the median-speed passage is predicted exactly as with every node; the others differ (the
+    # weld's force at 45 m/s instead of theirs) but keep their own chain speed
+    assert np.allclose(scr.per_passage[:, 1], full.per_passage[:, 1], rtol=1e-9, atol=0.0)
+    assert not np.allclose(scr.per_passage[:, 0], full.per_passage[:, 0], rtol=1e-6, atol=0.0)
+    one = _problem((45.0,))
+    w45 = one.evaluate(one.theta_initial(), extra=empty, load_field=_weld(one, 0.3e-3))
+    # passage 0 = the 45 m/s sweep through the 35 m/s chain: its peaks are not the 45 m/s ones
+    assert not np.allclose(scr.per_passage[:, 0], w45.per_passage[:, 0], rtol=1e-6, atol=0.0)
