@@ -305,6 +305,27 @@ class Sweep:
         return float(self.X[1] - self.X[0]) if self.X.size > 1 else 0.0
 
 
+def _gather_rows(
+    out: FloatArray, rr: list[IntArray], cc: list[IntArray], vv: list[FloatArray], inflT: FloatArray
+) -> IntArray:
+    """``out[c] += v · inflT[r]`` for every (row r, position c, weight v) of the wheel-load
+    pieces ``rr``/``cc``/``vv`` (one array each per axle and grid neighbour), sorted by position
+    for :func:`~crossover_twin.core.calibration._kernels.gather_axpy_nb`; returns the positions
+    (unsorted, with repeats)."""
+    r_all = np.concatenate(rr)
+    c_all = np.concatenate(cc)
+    v_all = np.concatenate(vv)
+    order = np.argsort(c_all, kind="stable")
+    gather_axpy_nb(
+        out,
+        np.ascontiguousarray(c_all[order]),
+        np.ascontiguousarray(r_all[order]),
+        np.ascontiguousarray(v_all[order]),
+        inflT,
+    )
+    return c_all
+
+
 class QuasiStaticSurrogate:
     """Quasi-static passages on one TrackModel (see the module docstring).
 
@@ -533,17 +554,7 @@ class QuasiStaticSurrogate:
                 elif load_field is not None and (side_only is None or name == f"{line}_{side_only}"):
                     fac = fac * np.asarray(load_field(xw), dtype=np.float64)
                 vv += [0.5 * P * fac * (1.0 - fr[ok]), 0.5 * P * fac * fr[ok]]
-            r_all = np.concatenate(rr)
-            c_all = np.concatenate(cc)
-            v_all = np.concatenate(vv)
-            order = np.argsort(c_all, kind="stable")
-            gather_axpy_nb(
-                totT,
-                np.ascontiguousarray(c_all[order]),
-                np.ascontiguousarray(r_all[order]),
-                np.ascontiguousarray(v_all[order]),
-                inflT,
-            )
+            _gather_rows(totT, rr, cc, vv, inflT)
         return totT
 
     def _fix_up(
@@ -614,17 +625,7 @@ class QuasiStaticSurrogate:
             vv += [0.5 * P * fac * (1.0 - fr), 0.5 * P * fac * fr]
         if not rr:
             return out, none
-        r_all = np.concatenate(rr)
-        c_all = np.concatenate(cc)
-        v_all = np.concatenate(vv)
-        order = np.argsort(c_all, kind="stable")
-        gather_axpy_nb(
-            out,
-            np.ascontiguousarray(c_all[order]),
-            np.ascontiguousarray(r_all[order]),
-            np.ascontiguousarray(v_all[order]),
-            self._inflT[name],
-        )
+        c_all = _gather_rows(out, rr, cc, vv, self._inflT[name])
         return out, np.unique(c_all).astype(np.int64)
 
     def _solve_D_T(
