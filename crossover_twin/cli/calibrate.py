@@ -49,6 +49,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "re-scores its leading candidates with the other line's readings",
     )
     parser.add_argument(
+        "--no-passages",
+        action="store_true",
+        help="do not re-score the leading diagnosis candidates by how each sensor varies from "
+        "passage to passage (measured against the model's per-passage prediction, one load factor "
+        "per passage); by default they are (decision S7-PASS)",
+    )
+    parser.add_argument(
         "--dynamic",
         action="store_true",
         help="correct the quasi-static model by the dynamic passage (one coupled vehicle-track run "
@@ -180,7 +187,13 @@ def run(args: argparse.Namespace) -> int:
             )
     adds = [parse_add(a, lay) for a in args.add]
     tty = sys.stdout.isatty()
-    loop = run_loop(prob, adds=adds, auto=args.auto, progress=(print if tty else None))  # type: ignore[arg-type]
+    loop = run_loop(
+        prob,
+        adds=adds,
+        auto=args.auto,
+        progress=(print if tty else None),  # type: ignore[arg-type]
+        passages=not args.no_passages,
+    )
     deg = degradation_to_dict(loop.final_state)
     write_report(
         args.report,
@@ -190,6 +203,7 @@ def run(args: argparse.Namespace) -> int:
         {
             "n_passages": len(passages),
             "matched_readings": bool(matched_kw),
+            "passage_consistency": not args.no_passages,
             "wall_s": round(time.perf_counter() - t0, 1),
             "passage_speeds": [
                 {

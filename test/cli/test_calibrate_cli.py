@@ -82,18 +82,18 @@ def test_campaign_then_calibrate_auto_writes_the_report(bag: Path, tmp_path: Pat
     for r in rows:
         assert r["model_with_gain_mm"] == pytest.approx(r["model_mm"] * (1 + r["gain_pct"] / 100), abs=2e-4)
         assert abs(r["gain_pct"]) < 5.0  # a 1 % prior: a few per cent at most
-    # the hidden void's place is the top diagnosis, and the void is one of the two leading
-    # candidates there. Its rival is a weld dip at the same rail seat: both add deflection at one
-    # 6ft end, and 3 passages of quasi-static peaks cannot tell them apart (measured 7.9 and 8.0,
-    # both below min_score, so nothing is added; decision "Lead, session 6": before the one-entry
-    # evaluation cache checked its load field, every weld-dip depth at a theta got the first
-    # depth's evaluation and the weld dip scored 2.4)
+    # the hidden void is the top diagnosis (3 passages: below min_score, so nothing is added).
+    # Until session 7 its rival was a weld dip at the same rail seat, a tie (7.9 / 8.0): a
+    # speed-independent load factor added deflection at one 6ft end as the void does. The weld
+    # dip's field now depends on each passage's speed (decision S7-WELD), which the void's
+    # signature does not: measured void 6.2, the weld dip not among the 5 leading candidates.
     top = doc["diagnosis"][0]
-    assert (top["line"], top["bearers"], top["side"]) == ("down", [47], "6ft")
-    lead2 = [(d["effect"], d["line"], d["bearers"], d["side"]) for d in doc["diagnosis"][:2]]
-    assert ("void", "down", [47], "6ft") in lead2
-    void = next(d for d in doc["diagnosis"] if d["effect"] == "void")
-    assert void["score"] > top["score"] - 1.0  # a tie, not a clear second
+    assert (top["effect"], top["line"], top["bearers"], top["side"]) == ("void", "down", [47], "6ft")
+    for d in doc["diagnosis"]:
+        if d["effect"] == "weld_dip" and d["bearers"] == [47] and d["side"] == "6ft":
+            assert d["score"] < top["score"]
+    # the leading candidate was re-scored by its passage-to-passage consistency (S7-PASS)
+    assert "passage_consistency" in top and top["passage_consistency"]["n_passages"] == 3
 
 
 def test_calibrate_add_names_the_effect_in_the_steps(bag: Path, tmp_path: Path) -> None:
@@ -147,3 +147,28 @@ def test_cli_entry_point_defaults_blas_to_one_thread_and_keeps_a_user_setting() 
     env["OPENBLAS_NUM_THREADS"] = "2"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.split()[0] == "2"
+
+
+def test_calibrate_no_passages_skips_the_passage_rescoring(bag: Path, tmp_path: Path) -> None:
+    rep = tmp_path / "rep3"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        rc = main(
+            [
+                "calibrate",
+                str(bag),
+                "--site",
+                "default",
+                "--bearers",
+                CROP,
+                "--auto",
+                "--no-passages",
+                "--report",
+                str(rep),
+            ]
+        )
+    assert rc == 0
+    doc = json.loads((rep / "report.json").read_text())
+    assert not any("passage_consistency" in d for d in doc["diagnosis"])
+    top = doc["diagnosis"][0]
+    assert (top["effect"], top["bearers"], top["side"]) == ("void", [47], "6ft")
