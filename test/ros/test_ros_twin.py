@@ -184,7 +184,10 @@ def test_up_passage_records_readable_bag(tmp_path: Path) -> None:
         counts = {c.topic: c.msgcount for c in reader.connections}
         bm = [reader.deserialize(raw, c.msgtype) for c, _, raw in
               reader.messages([c for c in reader.connections if c.topic == "/twin/bearer_motion"])]
-    assert counts["/site/train_passage"] == 1 and counts["/twin/bearer_motion"] == 1
+    # on failure, say what the launcher printed (segments written, restarts) and the node logs:
+    # once, on a machine saturated by a parallel job, the bag held 0 of each (session 7)
+    assert counts["/site/train_passage"] == 1 and counts["/twin/bearer_motion"] == 1, (
+        f"{counts}\n{r.stdout[-3000:]}\n{sorted(p.name for p in tmp_path.iterdir())}\n{logs}")
     assert counts["/twin/wheel_rail_forces"] == counts["/twin/rail_deflection"] >= 2
     imu = {t: n for t, n in counts.items() if t.endswith("/imu")}
     assert len(imu) == 12  # default placement: both ends of every 5th of 30 sleepers
