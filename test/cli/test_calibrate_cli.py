@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import warnings
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -44,15 +45,21 @@ def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def test_campaign_then_calibrate_auto_writes_the_report(bag: Path, tmp_path: Path) -> None:
-    rep = tmp_path / "rep"
+def _calibrate(bag: Path, rep: Path, *options: str) -> dict[str, Any]:
+    """``calibrate BAG`` on the crop with ``options``; the report.json it wrote."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         rc = main(
-            ["calibrate", str(bag), "--site", "default", "--bearers", CROP, "--auto", "--report", str(rep)]
+            ["calibrate", str(bag), "--site", "default", "--bearers", CROP, *options, "--report", str(rep)]
         )
     assert rc == 0
-    doc = json.loads((rep / "report.json").read_text())
+    out: dict[str, Any] = json.loads((rep / "report.json").read_text())
+    return out
+
+
+def test_campaign_then_calibrate_auto_writes_the_report(bag: Path, tmp_path: Path) -> None:
+    rep = tmp_path / "rep"
+    doc = _calibrate(bag, rep, "--auto")
     assert {"steps", "diagnosis", "final"} <= set(doc)
     for s in doc["steps"]:
         assert {
@@ -97,25 +104,7 @@ def test_campaign_then_calibrate_auto_writes_the_report(bag: Path, tmp_path: Pat
 
 
 def test_calibrate_add_names_the_effect_in_the_steps(bag: Path, tmp_path: Path) -> None:
-    rep = tmp_path / "rep2"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        rc = main(
-            [
-                "calibrate",
-                str(bag),
-                "--site",
-                "default",
-                "--bearers",
-                CROP,
-                "--add",
-                "void:down:47:6ft:2.5",
-                "--report",
-                str(rep),
-            ]
-        )
-    assert rc == 0
-    doc = json.loads((rep / "report.json").read_text())
+    doc = _calibrate(bag, tmp_path / "rep2", "--add", "void:down:47:6ft:2.5")
     assert len(doc["steps"]) == 2
     added = doc["steps"][1]["effects_added"][0]
     assert added["effect"] == "void" and added["bearers"] == [47] and added["side"] == "6ft"
@@ -150,25 +139,7 @@ def test_cli_entry_point_defaults_blas_to_one_thread_and_keeps_a_user_setting() 
 
 
 def test_calibrate_no_passages_skips_the_passage_rescoring(bag: Path, tmp_path: Path) -> None:
-    rep = tmp_path / "rep3"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        rc = main(
-            [
-                "calibrate",
-                str(bag),
-                "--site",
-                "default",
-                "--bearers",
-                CROP,
-                "--auto",
-                "--no-passages",
-                "--report",
-                str(rep),
-            ]
-        )
-    assert rc == 0
-    doc = json.loads((rep / "report.json").read_text())
+    doc = _calibrate(bag, tmp_path / "rep3", "--auto", "--no-passages")
     assert not any("passage_consistency" in d for d in doc["diagnosis"])
     top = doc["diagnosis"][0]
     assert (top["effect"], top["bearers"], top["side"]) == ("void", [47], "6ft")
