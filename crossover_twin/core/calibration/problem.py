@@ -423,8 +423,9 @@ class CalibrationProblem:
             nodes: dict[float, list[int]] = {}
             if getattr(lf, "screening", False):  # one node for the group: its median speed
                 nodes[speed_node(float(np.median([m.passages[j].speed for j in js])))] = list(js)
-            for j in js if not nodes else ():
-                nodes.setdefault(speed_node(m.passages[j].speed), []).append(j)
+            else:
+                for j in js:
+                    nodes.setdefault(speed_node(m.passages[j].speed), []).append(j)
             for v in sorted(nodes):
                 jv = nodes[v]
                 out.append((f"{name}@{v:g}m/s", jv, m.passages[jv[0]], at_speed(v, sur.model)))
