@@ -82,6 +82,8 @@ became (influence line) × (a load hump centred on the crop), the response peaks
 up to 0.56 m towards the crop centre, and the sensor-array speed estimate read 19 % high
 (decision S3-CALIB-1); with 1.5 m it reads 2-5 % high there and 0.2 % on the full site."""
 BoolArray = NDArray[np.bool_]
+Frame = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
+"""A contact fix-up frame: (s_eff, c_eff (n_u,), G_U (n_u, n_u), G_ST (n_u, n_sen)) of one state."""
 WHEELSET_DEFAULT = (1813.0, 1.22e6, 4.0e3)
 """(unsprung mass kg, primary vertical k N/m, c N·s/m per axlebox) of an axle whose train gives
 none: the Manchester benchmark vehicle (core/vehicle/params.py defaults)."""
@@ -376,6 +378,8 @@ class QuasiStaticSurrogate:
         self._free: (
             tuple[Perturbation | None, tuple[object, ...] | None, FloatArray, IntArray, BoolArray] | None
         ) = None
+        # the last contact fix-up frame: (perturbation argument, gravity set, frame)
+        self._gframe: tuple[Perturbation | None, bytes, Frame] | None = None
         kg = np.where(self.active_g & self.nl, self.k0 * self.gap0, 0.0)
         r_base = model.f_gravity + B.T @ kg
         self.base_g = np.asarray(Wp.T @ np.asarray(r_base)[perm])  # [update rows; sensors] at gravity, K_g
@@ -557,14 +561,60 @@ class QuasiStaticSurrogate:
             _gather_rows(totT, rr, cc, vv, inflT)
         return totT
 
+    def _gravity_frame(
+        self, pert_arg: Perturbation | None, pert: Perturbation, Ag: BoolArray, Dg: IntArray, s_g: FloatArray
+    ) -> Frame:
+        """The contact fix-up's frame at the gravity contact set ``Ag`` of ``pert``:
+        (s_eff, c_eff (n_u,) of that state, its flexibilities G_U (n_u, n_u) and G_ST (n_u,
+        n_sen)), from the factorised ones by one Woodbury update with the set (Dg, s_g):
+        ``G_A = G − G[:, Dk] M⁻¹ G_U[Dk, :]``, M = diag(1/s_k) + G_U[Dk, Dk].
+
+        A loaded position's contact set differs from ``Ag`` in a few springs (7.8 on average
+        on the full default site, against 38 from the factorised set: the calibrated
+        stiffnesses and the gravity lift-off of a void), so its fix-up iterations solve that
+        small update only. Cached for the last (perturbation argument, Ag)."""
+        key = Ag.tobytes()
+        hit = self._gframe
+        if hit is not None and hit[0] is pert_arg and hit[1] == key:
+            return hit[2]
+        s0 = np.r_[np.where(Ag, pert.k, 0.0), pert.kv, pert.kr]
+        c0 = np.r_[np.where(Ag & self.nl, pert.k * pert.gap, 0.0), np.zeros(2 * self.n_j)]
+        nz = s_g != 0.0
+        Dk, sk = Dg[nz], s_g[nz]
+        if Dk.size == 0:
+            frame = (s0, c0, self.G_U, self.G_ST)
+        else:
+            M = np.diag(1.0 / sk) + self.G_U[np.ix_(Dk, Dk)]
+            try:
+                X = np.linalg.solve(M, np.concatenate([self.G_U[Dk], self.G_ST[Dk]], axis=1))
+            except np.linalg.LinAlgError:
+                raise SolverError(
+                    "contact set made the static system singular (a bearer lost all support)"
+                ) from None
+            GA = np.concatenate([self.G_U, self.G_ST], axis=1) - self.G_U[:, Dk] @ X
+            frame = (s0, c0, np.ascontiguousarray(GA[:, : self.n_u]), np.ascontiguousarray(GA[:, self.n_u :]))
+        self._gframe = (pert_arg, key, frame)
+        return frame
+
     def _fix_up(
-        self, tb: FloatArray, bad: IntArray, act: BoolArray, pert: Perturbation
+        self,
+        rows: FloatArray,
+        bad: IntArray,
+        act: BoolArray,
+        pert: Perturbation,
+        frame: Frame | None = None,
     ) -> tuple[FloatArray, FloatArray, BoolArray]:
-        """Exact contact at the positions ``bad`` (their K_g responses ``tb``, first guess
-        ``act``): :func:`~crossover_twin.core.calibration._kernels.contact_columns_nb`."""
+        """Exact contact at the positions ``bad`` (first guess ``act``):
+        :func:`~crossover_twin.core.calibration._kernels.contact_columns_nb`. ``rows`` are the
+        positions' responses in ``frame`` = (s_eff, c_eff, G_U, G_ST) of the state they were
+        solved in: the gravity contact set's (:meth:`_gravity_frame`, what :meth:`sweep`
+        passes), or None = the factorised model's (``rows`` = the K_g responses). The
+        converged state does not depend on the frame (the same linear systems, updated from
+        another base): only the round-off does."""
+        s0, c0, G_U, G_ST = frame if frame is not None else (self.s_eff0, self.c_eff0, self.G_U, self.G_ST)
         Ub, Sb, A_bad, status, _ = contact_columns_nb(
-            np.ascontiguousarray(tb[:, : self.n_u]),
-            np.ascontiguousarray(tb[:, self.n_u :]),
+            np.ascontiguousarray(rows[:, : self.n_u]),
+            np.ascontiguousarray(rows[:, self.n_u :]),
             bad,
             np.ascontiguousarray(act),
             np.asarray(pert.k, dtype=np.float64),
@@ -572,10 +622,10 @@ class QuasiStaticSurrogate:
             np.asarray(pert.kv, dtype=np.float64),
             np.asarray(pert.kr, dtype=np.float64),
             self.nl,
-            self.s_eff0,
-            self.c_eff0,
-            self.G_U,
-            self.G_ST,
+            s0,
+            c0,
+            G_U,
+            G_ST,
             60,
             CONTACT_CHUNKS,
         )
@@ -716,7 +766,8 @@ class QuasiStaticSurrogate:
             RT[rows_local] = RTr
             A_r = np.zeros((0, self.n_s), dtype=bool)
             if br.size:
-                Ub, Sb, A_r = self._fix_up(totT[br], br, act_r[mr], pert)
+                frame = self._gravity_frame(pert_arg, pert, Ag, Dg, s_g)
+                Ub, Sb, A_r = self._fix_up(RTr[mr], br, act_r[mr], pert, frame)
                 RT[br, : self.n_u] = Ub
                 RT[br, self.n_u :] = Sb
             keep = ~np.isin(free[3], rows_local)
@@ -731,7 +782,8 @@ class QuasiStaticSurrogate:
             bad = np.nonzero(np.any(act != Ag[None, :], axis=1))[0].astype(np.int64)
             A_bad = np.zeros((0, self.n_s), dtype=bool)
             if bad.size:
-                Ub, Sb, A_bad = self._fix_up(totT[bad], bad, act[bad], pert)
+                frame = self._gravity_frame(pert_arg, pert, Ag, Dg, s_g)
+                Ub, Sb, A_bad = self._fix_up(RT[bad], bad, act[bad], pert, frame)
                 RT[bad, : self.n_u] = Ub
                 RT[bad, self.n_u :] = Sb
             if load_field is None:

@@ -73,3 +73,39 @@ def test_chain_datum_kernel_equals_reference() -> None:
         act = filt[j, on[0] : on[-1] + 1]
         assert abs(pk[j] - float(np.max(act - datum_from_cdf(act, 0.6)))) < 1e-15
     assert pk[2] == 0.0  # never active
+
+
+def test_fix_up_in_the_gravity_frame_equals_the_factorised_frame(crossing: TrackModel) -> None:
+    """The sweep's fix-ups run from the gravity contact set's solution (its flexibilities by one
+    Woodbury update); the same positions fixed up from the factorised model's K_g responses give
+    the same contact sets and responses to round-off, with voids, changed stiffnesses and a
+    broken joint in the perturbation (every part of the frame differs from the factorised one)."""
+    m0 = crossing
+    m1 = m0.with_degradation(
+        DegradationState(
+            voids=(Void("down", 46, "cess", 0.8e-3), Void("down", 47, "6ft", 2.0e-3)),
+            connections=(ConnectionState(47, "broken"),),
+        )
+    )
+    sur = QuasiStaticSurrogate(m0, np.arange(m0.seat.shape[0]), dx=0.1)
+    pert = sur.perturbation_of(m1)
+    pert.k[::5] *= 0.6
+    sur.sweep(TRAIN, pert)
+    totT = sur._tot[(TRAIN.offsets, TRAIN.axle_loads)][1]
+    _, _, Ag = sur._active_set(sur.base_g, pert, sur._contact(sur.base_g[: sur.n_s], pert))
+    assert not np.array_equal(Ag, sur.active_g)  # the voids changed the gravity contact set
+    Dg, s_g, c_g = sur._update(Ag, pert)
+    RT = sur._solve_D_T(totT, Dg, s_g, c_g)
+    act = ~sur.nl[None, :] | (RT[:, : sur.n_s] > pert.gap[None, :])
+    bad = np.nonzero(np.any(act != Ag[None, :], axis=1))[0].astype(np.int64)
+    assert bad.size > 20
+    frame = sur._gravity_frame(pert, pert, Ag, Dg, s_g)
+    U1, S1, A1 = sur._fix_up(RT[bad], bad, act[bad], pert, frame)
+    U0, S0, A0 = sur._fix_up(totT[bad], bad, act[bad], pert, None)
+    assert np.array_equal(A1, A0)
+    assert np.any(A1 != Ag[None, :])  # the loaded sets really differ from gravity's
+    # round-off of two Woodbury paths through 2 mm gap forces: ~1e-12 of the largest value
+    # (a frame missing the joint or the voids' lift-off is wrong by percent)
+    assert np.max(np.abs(S1 - S0)) < 1e-10 * float(np.abs(S0).max())
+    d0 = U0[:, : sur.n_s]
+    assert np.max(np.abs(U1[:, : sur.n_s] - d0)) < 1e-10 * float(np.abs(d0).max())
