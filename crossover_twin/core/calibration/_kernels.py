@@ -33,10 +33,8 @@ SINGULAR = 2
 
 @njit(cache=True)
 def _contact_chunk_nb(
-    base_u: FloatArray,
-    base_s: FloatArray,
-    cols: IntArray,
-    A_init: BoolArray,
+    R: FloatArray,
+    bad: IntArray,
     k: FloatArray,
     gap: FloatArray,
     kv: FloatArray,
@@ -49,14 +47,13 @@ def _contact_chunk_nb(
     max_iter: int,
     c_lo: int,
     c_hi: int,
-    U: FloatArray,
-    S: FloatArray,
     A_out: BoolArray,
 ) -> tuple[int, int]:
-    """Positions ``c_lo..c_hi-1`` of :func:`contact_columns_nb` (position-major arrays: row c
-    of ``base_u`` / ``U`` is position c); returns (status, iterations)."""
-    n_u = base_u.shape[1]
-    n_sen = base_s.shape[1]
+    """Positions ``bad[c_lo..c_hi-1]`` of :func:`contact_columns_nb` (row ``bad[c]`` of ``R``
+    is read as position c's base response and overwritten by its converged response);
+    returns (status, iterations)."""
+    n_u = G_U.shape[0]
+    n_sen = G_ST.shape[1]
     n_s = k.shape[0]
     n_j = kv.shape[0]
     A = np.empty(n_s, dtype=np.bool_)
@@ -75,12 +72,13 @@ def _contact_chunk_nb(
         dc[i] = 0.0 - c_eff0[i]
     total = 0
     for c in range(c_lo, c_hi):
-        if c > c_lo and cols[c] == cols[c - 1] + 1:
+        row = bad[c]
+        if c > c_lo and bad[c] == bad[c - 1] + 1:
             for i in range(n_s):
                 A[i] = A_out[c - 1, i]
-        else:
+        else:  # the contact state of the base response itself
             for i in range(n_s):
-                A[i] = A_init[c, i]
+                A[i] = (not nl[i]) or (R[row, i] > gap[i])
         n_hist = 0
         done = False
         for _it in range(max_iter):
@@ -100,7 +98,7 @@ def _contact_chunk_nb(
                         Dk[nk] = i
                         nk += 1
             for i in range(n_u):
-                y[i] = base_u[c, i]
+                y[i] = R[row, i]
             for q in range(nd):
                 jq = D[q]
                 if dc[jq] != 0.0:
@@ -136,22 +134,20 @@ def _contact_chunk_nb(
                 if A_new[i] != A[i]:
                     same = False
             if same:
-                # sensor rows at the converged set
-                for r in range(n_sen):
-                    S[c, r] = base_s[c, r]
+                # the converged response in place: update rows, then the sensor rows
+                for i in range(n_u):
+                    R[row, i] = u[i]
                 for q in range(nd):
                     jq = D[q]
                     if dc[jq] != 0.0:
                         g = dc[jq]
                         for r in range(n_sen):
-                            S[c, r] += G_ST[jq, r] * g
+                            R[row, n_u + r] += G_ST[jq, r] * g
                 for a in range(nk):
                     ja = Dk[a]
                     za = z[a]
                     for r in range(n_sen):
-                        S[c, r] -= G_ST[ja, r] * za
-                for i in range(n_u):
-                    U[c, i] = u[i]
+                        R[row, n_u + r] -= G_ST[ja, r] * za
                 for i in range(n_s):
                     A_out[c, i] = A[i]
                 done = True
@@ -181,10 +177,8 @@ def _contact_chunk_nb(
 
 @njit(cache=True, parallel=True)
 def contact_columns_nb(
-    base_u: FloatArray,
-    base_s: FloatArray,
-    cols: IntArray,
-    A_init: BoolArray,
+    R: FloatArray,
+    bad: IntArray,
     k: FloatArray,
     gap: FloatArray,
     kv: FloatArray,
@@ -196,21 +190,19 @@ def contact_columns_nb(
     G_ST: FloatArray,
     max_iter: int,
     n_chunks: int,
-) -> tuple[FloatArray, FloatArray, BoolArray, int, int]:
-    """Exact contact state at the positions ``cols``.
+) -> tuple[BoolArray, int, int]:
+    """Exact contact state at the positions ``bad`` (ascending), IN PLACE.
 
-    Position-major arrays: ``base_u`` (m, n_u) / ``base_s`` (m, n_sen) K_g responses of the m
-    positions (row c = position c, contiguous: the iteration reads a whole position at a
-    time); ``A_init`` (m, n_s) start sets. The positions are split into ``n_chunks``
-    contiguous chunks run in parallel, each warm-starting along its own positions (the fixed
-    point does not depend on the start, and every output is computed from the converged set
-    alone, so the values do not depend on the split). Returns (u (m, n_u), sensor rows
-    (m, n_sen), converged sets (m, n_s), status OK|NOT_CONVERGED|SINGULAR, total iterations)."""
-    m, n_u = base_u.shape
-    n_sen = base_s.shape[1]
+    ``R`` (n_X, n_u + n_sen) position-major responses: row ``bad[c]`` holds position c's
+    response [update rows; sensors] in the frame (s_eff0, c_eff0, G_U, G_ST) and is overwritten
+    by the converged one. Each position starts from the contact state of its own row, or from
+    the previous position's converged set when that is its neighbour (the train moved one
+    step). The positions are split into ``n_chunks`` contiguous chunks run in parallel (the
+    fixed point does not depend on the start, and every output is computed from the converged
+    set alone, so the values do not depend on the split). Returns (converged sets (m, n_s),
+    status OK|NOT_CONVERGED|SINGULAR, total iterations)."""
+    m = bad.size
     n_s = k.shape[0]
-    U = np.empty((m, n_u))
-    S = np.empty((m, n_sen))
     A_out = np.empty((m, n_s), dtype=np.bool_)
     nc = max(1, min(n_chunks, m))
     status = np.zeros(nc, dtype=np.int64)
@@ -219,8 +211,7 @@ def contact_columns_nb(
         c_lo = (q * m) // nc
         c_hi = ((q + 1) * m) // nc
         st, it = _contact_chunk_nb(
-            base_u, base_s, cols, A_init, k, gap, kv, kr, nl, s_eff0, c_eff0, G_U, G_ST, max_iter,
-            c_lo, c_hi, U, S, A_out,
+            R, bad, k, gap, kv, kr, nl, s_eff0, c_eff0, G_U, G_ST, max_iter, c_lo, c_hi, A_out
         )
         status[q] = st
         iters[q] = it
@@ -230,7 +221,24 @@ def contact_columns_nb(
             worst = SINGULAR
         elif status[q] == NOT_CONVERGED and worst == OK:
             worst = NOT_CONVERGED
-    return U, S, A_out, worst, int(iters.sum())
+    return A_out, worst, int(iters.sum())
+
+
+@njit(cache=True)
+def changed_rows_nb(R: FloatArray, nl: BoolArray, gap: FloatArray, A_ref: BoolArray) -> IntArray:
+    """The rows of the position-major responses ``R`` (n_X, ≥ n_s) whose contact state
+    ``¬nl ∨ (R[c, :n_s] > gap)`` differs from ``A_ref`` (n_s,) anywhere, ascending."""
+    n_x = R.shape[0]
+    n_s = gap.shape[0]
+    out = np.empty(n_x, dtype=np.int64)
+    n = 0
+    for c in range(n_x):
+        for i in range(n_s):
+            if ((not nl[i]) or (R[c, i] > gap[i])) != A_ref[i]:
+                out[n] = c
+                n += 1
+                break
+    return out[:n].copy()
 
 
 @njit(cache=True)

@@ -37,7 +37,8 @@ Where the time goes (full default site, 3506 dofs, 936 springs, 290 sensors, 10 
 BLAS thread; decision S4-CALIBFAST): the block back-substitution for the 1282 right-hand sides
 (numba block-AXPY kernel, ~0.09 s), the train sums over the influence lines (gather-AXPY
 kernel), the contact fix-ups (:func:`~crossover_twin.core.calibration._kernels.contact_columns_nb`,
-~1300 of 2195 positions, ~1.5 iterations each) and the like-with-like chain of every
+~1300 of 2195 positions, ~1.5 iterations each, in place and from the gravity contact set's
+solution, so each iteration updates the ~8 springs the position changes; decision S8-FRAME) and the like-with-like chain of every
 sensor-passage record (:func:`~crossover_twin.core.calibration._kernels.chain_rows_multi_nb`,
 ~90 µs per record, all passages of a sweep in one parallel call). Every kernel is exact (the
 same values as the plain numpy/scipy path to rounding; tested in test_calib_fast_kernels.py).
@@ -54,6 +55,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 from numpy.typing import NDArray
+from scipy.linalg.blas import dgemm
 from scipy.signal import sosfilt_zi
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
@@ -62,6 +64,7 @@ from crossover_twin.core.calibration._kernels import (
     chain_peaks_nb,
     chain_rows_multi_nb,
     chain_rows_nb,
+    changed_rows_nb,
     contact_columns_nb,
     gather_axpy_nb,
 )
@@ -94,6 +97,20 @@ COACH_WHEELSET = (1450.0, 1.0e6, 5.0e3)
 CONTACT_CHUNKS = 2
 """Contiguous chunks of positions the contact fix-up kernel runs in parallel (numba threads;
 2 = the cores of the target machine). The values do not depend on it."""
+
+
+def _minus_product(C: FloatArray, A: FloatArray, X: FloatArray) -> FloatArray:
+    """``C ← C − A X`` in place for a C-contiguous float64 ``C`` (m, n), A (m, k), X (k, n);
+    returns C. One BLAS call on the Fortran view ``Cᵀ ← Cᵀ − Xᵀ Aᵀ``: no temporary of the
+    product (these are the sweep's largest arrays, and memory traffic is their cost)."""
+    if not (C.flags.c_contiguous and C.dtype == np.float64):
+        raise ValueError("_minus_product needs a C-contiguous float64 array")
+    if A.shape[1] == 0:
+        return C
+    out = dgemm(-1.0, X, A, beta=1.0, c=C.T, trans_a=True, trans_b=True, overwrite_c=True)
+    if not np.shares_memory(out, C):  # the BLAS wrapper copied: keep the contract anyway
+        C[...] = out.T
+    return C
 
 
 class LocalField(Protocol):
@@ -591,32 +608,27 @@ class QuasiStaticSurrogate:
                 raise SolverError(
                     "contact set made the static system singular (a bearer lost all support)"
                 ) from None
-            GA = np.concatenate([self.G_U, self.G_ST], axis=1) - self.G_U[:, Dk] @ X
-            frame = (s0, c0, np.ascontiguousarray(GA[:, : self.n_u]), np.ascontiguousarray(GA[:, self.n_u :]))
+            GUk = self.G_U[:, Dk]
+            G_UA = _minus_product(np.array(self.G_U), GUk, X[:, : self.n_u])
+            G_STA = _minus_product(np.array(self.G_ST), GUk, X[:, self.n_u :])
+            frame = (s0, c0, G_UA, G_STA)
         self._gframe = (pert_arg, key, frame)
         return frame
 
     def _fix_up(
-        self,
-        rows: FloatArray,
-        bad: IntArray,
-        act: BoolArray,
-        pert: Perturbation,
-        frame: Frame | None = None,
-    ) -> tuple[FloatArray, FloatArray, BoolArray]:
-        """Exact contact at the positions ``bad`` (first guess ``act``):
-        :func:`~crossover_twin.core.calibration._kernels.contact_columns_nb`. ``rows`` are the
-        positions' responses in ``frame`` = (s_eff, c_eff, G_U, G_ST) of the state they were
-        solved in: the gravity contact set's (:meth:`_gravity_frame`, what :meth:`sweep`
-        passes), or None = the factorised model's (``rows`` = the K_g responses). The
+        self, R: FloatArray, bad: IntArray, pert: Perturbation, frame: Frame | None = None
+    ) -> BoolArray:
+        """Exact contact at the positions ``bad`` (ascending), IN PLACE in the position-major
+        responses ``R``: :func:`~crossover_twin.core.calibration._kernels.contact_columns_nb`.
+        Rows ``R[bad]`` are the positions' responses in ``frame`` = (s_eff, c_eff, G_U, G_ST)
+        of the state they were solved in: the gravity contact set's (:meth:`_gravity_frame`,
+        what :meth:`sweep` passes), or None = the factorised model's (the K_g responses). The
         converged state does not depend on the frame (the same linear systems, updated from
-        another base): only the round-off does."""
+        another base): only the round-off does. Returns the converged sets (m, n_s)."""
         s0, c0, G_U, G_ST = frame if frame is not None else (self.s_eff0, self.c_eff0, self.G_U, self.G_ST)
-        Ub, Sb, A_bad, status, _ = contact_columns_nb(
-            np.ascontiguousarray(rows[:, : self.n_u]),
-            np.ascontiguousarray(rows[:, self.n_u :]),
-            bad,
-            np.ascontiguousarray(act),
+        A_bad, status, _ = contact_columns_nb(
+            R,
+            np.ascontiguousarray(bad, dtype=np.int64),
             np.asarray(pert.k, dtype=np.float64),
             np.asarray(pert.gap, dtype=np.float64),
             np.asarray(pert.kv, dtype=np.float64),
@@ -633,7 +645,7 @@ class QuasiStaticSurrogate:
             raise SolverError("contact set made the static system singular (a bearer lost all support)")
         if status != 0:
             raise SolverError("quasi-static contact iteration did not settle in 60 iterations")
-        return Ub, Sb, A_bad
+        return A_bad
 
     def _add_local_field(
         self, totT: FloatArray, train: AxleTrain, X: FloatArray, field: LocalField, line: str
@@ -697,8 +709,7 @@ class QuasiStaticSurrogate:
             raise SolverError(
                 "contact set made the static system singular (a bearer lost all support)"
             ) from None
-        yT -= Z.T @ self.G_all[:, Dk].T
-        return np.asarray(yT)
+        return _minus_product(yT, np.asarray(Z.T, dtype=np.float64), self.G_all[:, Dk].T)
 
     # -- one train -----------------------------------------------------------------------------
     def sweep(
@@ -748,7 +759,6 @@ class QuasiStaticSurrogate:
             totT, rows_local = self._add_local_field(totT, train, X, load_field, line)  # type: ignore[arg-type]
         # all positions with the gravity contact set Ag (one block Woodbury), then fix-ups
         Dg, s_g, c_g = self._update(Ag, pert)
-        nl = self.nl[None, :]
         free = self._free
         stale = free is None or free[0] is not pert_arg or free[1] != key or free[2].shape[0] != X.size
         if local and stale:
@@ -759,17 +769,11 @@ class QuasiStaticSurrogate:
             # a local field: only the positions with a wheel inside its support differ from the
             # field-free solution; they are solved exactly (same Woodbury and contact fix-up)
             RT = np.array(free[2])
-            RTr = self._solve_D_T(totT[rows_local], Dg, s_g, c_g)
-            act_r = ~nl | (RTr[:, : self.n_s] > pert.gap[None, :])
-            mr = np.any(act_r != Ag[None, :], axis=1)
-            br = rows_local[mr]
-            RT[rows_local] = RTr
+            RT[rows_local] = self._solve_D_T(totT[rows_local], Dg, s_g, c_g)
+            br = rows_local[changed_rows_nb(RT[rows_local], self.nl, pert.gap, Ag)]
             A_r = np.zeros((0, self.n_s), dtype=bool)
             if br.size:
-                frame = self._gravity_frame(pert_arg, pert, Ag, Dg, s_g)
-                Ub, Sb, A_r = self._fix_up(RTr[mr], br, act_r[mr], pert, frame)
-                RT[br, : self.n_u] = Ub
-                RT[br, self.n_u :] = Sb
+                A_r = self._fix_up(RT, br, pert, self._gravity_frame(pert_arg, pert, Ag, Dg, s_g))
             keep = ~np.isin(free[3], rows_local)
             bad = np.concatenate([free[3][keep], br]).astype(np.int64)
             A_bad = np.concatenate([free[4][keep], A_r], axis=0)
@@ -777,15 +781,10 @@ class QuasiStaticSurrogate:
             bad, A_bad = bad[order_b], A_bad[order_b]
         else:
             RT = self._solve_D_T(totT, Dg, s_g, c_g)  # (n_X, n_u + n_sen), a new array
-            d = RT[:, : self.n_s]
-            act = ~nl | (d > pert.gap[None, :])
-            bad = np.nonzero(np.any(act != Ag[None, :], axis=1))[0].astype(np.int64)
+            bad = changed_rows_nb(RT, self.nl, pert.gap, Ag)
             A_bad = np.zeros((0, self.n_s), dtype=bool)
             if bad.size:
-                frame = self._gravity_frame(pert_arg, pert, Ag, Dg, s_g)
-                Ub, Sb, A_bad = self._fix_up(RT[bad], bad, act[bad], pert, frame)
-                RT[bad, : self.n_u] = Ub
-                RT[bad, self.n_u :] = Sb
+                A_bad = self._fix_up(RT, bad, pert, self._gravity_frame(pert_arg, pert, Ag, Dg, s_g))
             if load_field is None:
                 self._free = (pert_arg, key, RT, bad, A_bad)
         slot = {int(c): q for q, c in enumerate(bad)}

@@ -90,12 +90,8 @@ def test_contact_kernel_values_do_not_depend_on_the_chunks(void_sweep) -> None: 
     sur, pert, _ = void_sweep
     totT = sur._tot[(TRAIN.offsets, TRAIN.axle_loads)][1]
     cols = np.arange(0, totT.shape[0], dtype=np.int64)
-    A0 = np.ascontiguousarray(np.broadcast_to(sur.active_g, (cols.size, sur.n_s)))
     args = (
-        np.ascontiguousarray(totT[:, : sur.n_u]),
-        np.ascontiguousarray(totT[:, sur.n_u :]),
         cols,
-        A0,
         pert.k,
         pert.gap,
         pert.kv,
@@ -107,11 +103,13 @@ def test_contact_kernel_values_do_not_depend_on_the_chunks(void_sweep) -> None: 
         sur.G_ST,
         60,
     )
-    U1, S1, A1, st1, _ = contact_columns_nb(*args, 1)
-    U3, S3, A3, st3, _ = contact_columns_nb(*args, 3)
+    R1, R3 = np.array(totT), np.array(totT)
+    A1, st1, _ = contact_columns_nb(R1, *args, 1)
+    A3, st3, _ = contact_columns_nb(R3, *args, 3)
     assert st1 == 0 and st3 == 0
-    assert np.array_equal(A1, A3) and np.array_equal(U1, U3) and np.array_equal(S1, S3)
+    assert np.array_equal(A1, A3) and np.array_equal(R1, R3)
     assert np.any(~A1)  # some springs really lifted off or opened
+    assert not np.array_equal(R1, totT)  # the responses were fixed up in place
 
 
 def test_gather_axpy_equals_dense_product() -> None:

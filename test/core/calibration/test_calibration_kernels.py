@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crossover_twin.core.calibration._kernels import _datum_cdf_nb, chain_peaks_nb
+from crossover_twin.core.calibration._kernels import _datum_cdf_nb, chain_peaks_nb, changed_rows_nb
 from crossover_twin.core.calibration.forward import AxleTrain, QuasiStaticSurrogate
 from crossover_twin.core.calibration.hidden import crop_for
 from crossover_twin.core.degradation import ConnectionState, DegradationState, Void
@@ -96,16 +96,21 @@ def test_fix_up_in_the_gravity_frame_equals_the_factorised_frame(crossing: Track
     assert not np.array_equal(Ag, sur.active_g)  # the voids changed the gravity contact set
     Dg, s_g, c_g = sur._update(Ag, pert)
     RT = sur._solve_D_T(totT, Dg, s_g, c_g)
+    bad = changed_rows_nb(RT, sur.nl, pert.gap, Ag)
     act = ~sur.nl[None, :] | (RT[:, : sur.n_s] > pert.gap[None, :])
-    bad = np.nonzero(np.any(act != Ag[None, :], axis=1))[0].astype(np.int64)
+    assert np.array_equal(bad, np.nonzero(np.any(act != Ag[None, :], axis=1))[0])
     assert bad.size > 20
-    frame = sur._gravity_frame(pert, pert, Ag, Dg, s_g)
-    U1, S1, A1 = sur._fix_up(RT[bad], bad, act[bad], pert, frame)
-    U0, S0, A0 = sur._fix_up(totT[bad], bad, act[bad], pert, None)
+    R1, R0 = np.array(RT), np.array(totT)
+    A1 = sur._fix_up(R1, bad, pert, sur._gravity_frame(pert, pert, Ag, Dg, s_g))
+    A0 = sur._fix_up(R0, bad, pert, None)
     assert np.array_equal(A1, A0)
     assert np.any(A1 != Ag[None, :])  # the loaded sets really differ from gravity's
     # round-off of two Woodbury paths through 2 mm gap forces: ~1e-12 of the largest value
     # (a frame missing the joint or the voids' lift-off is wrong by percent)
+    S1, S0 = R1[bad, sur.n_u :], R0[bad, sur.n_u :]
     assert np.max(np.abs(S1 - S0)) < 1e-10 * float(np.abs(S0).max())
-    d0 = U0[:, : sur.n_s]
-    assert np.max(np.abs(U1[:, : sur.n_s] - d0)) < 1e-10 * float(np.abs(d0).max())
+    d1, d0 = R1[bad, : sur.n_s], R0[bad, : sur.n_s]
+    assert np.max(np.abs(d1 - d0)) < 1e-10 * float(np.abs(d0).max())
+    # only the fixed-up rows were written
+    keep = np.setdiff1d(np.arange(RT.shape[0]), bad)
+    assert np.array_equal(R1[keep], RT[keep])
