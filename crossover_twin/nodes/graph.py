@@ -197,10 +197,18 @@ def unmatched(pub: dict[str, int], sub: dict[str, int], own: tuple[str, ...], gr
     their DDS lease runs out). For each topic the node publishes, its matched subscriptions must
     be at least the subscriptions in the graph that are not its own, not excluded and QoS
     compatible with its publisher; likewise for what it subscribes to. An endpoint of the node
-    that the graph does not show yet is also lacking (the launcher's view is behind).
+    that the graph does not show yet is also lacking (the launcher's view is behind), and so is
+    an endpoint of the node that the graph shows but the report does not list: the report was
+    made before the node created it (the recorder subscribes to each topic as it discovers it),
+    so whether DDS has matched it is not known yet.
     Returns one short text per gap, empty when the node is matched with everything.
     """
     gaps: list[str] = []
+    for kind, counts in (("pub", pub), ("sub", sub)):
+        late = sorted({e.topic for e in graph if e.kind == kind and e.node in own and e.gid not in excluded
+                       and e.topic not in _NOT_REPORTED and e.topic not in counts})
+        gaps += [f"{t}: its {'publisher' if kind == 'pub' else 'subscription'} is not in its match report yet"
+                 for t in late]
     for kind, other, counts in (("pub", "sub", pub), ("sub", "pub", sub)):
         for topic, n in sorted(counts.items()):
             mine = [e for e in graph if e.topic == topic and e.kind == kind and e.node in own

@@ -35,13 +35,32 @@ def test_older_reader_must_have_matched_the_new_writer_besides_the_dead_one() ->
 
 
 def test_endpoint_not_yet_in_the_graph_and_incompatible_peers() -> None:
-    assert unmatched({"/twin/x": 5}, {}, ("track_simulator",), GRAPH, set(), _ok) == [
-        "/twin/x: its publisher is not in the graph yet"]
+    assert unmatched({"/twin/x": 5, "/twin/bearer_motion": 2}, {}, ("track_simulator",), GRAPH, set(),
+                     _ok) == ["/twin/x: its publisher is not in the graph yet"]
     g = [Endpoint("/t", "pub", "a", b"1", "best_effort"), Endpoint("/t", "sub", "b", b"2", "reliable"),
          Endpoint("/t", "sub", "c", b"3", "best_effort")]
     # the reliable reader never matches a best-effort writer: it is not waited for
     assert unmatched({"/t": 1}, {}, ("a",), g, set(), _ok) == []
     assert unmatched({"/t": 0}, {}, ("a",), g, set(), _ok) == ["/t: matched 0 of 1 subscriptions"]
+
+
+def test_endpoint_created_after_the_report_is_lacking() -> None:
+    # the recorder's report was made before it subscribed to /twin/bearer_motion (it subscribes
+    # to each topic as it discovers it): the graph already shows the reader, the report does not
+    # list it, so its DDS match is unknown and the gate must wait (a sample written now is lost)
+    own = ("recorder", "recorder_reader")
+    assert unmatched({}, {}, own, GRAPH, set(), _ok) == [
+        "/twin/bearer_motion: its subscription is not in its match report yet"]
+    assert unmatched({}, {"/site/other": 1}, own, GRAPH, set(), _ok) == [
+        "/twin/bearer_motion: its subscription is not in its match report yet",
+        "/site/other: its subscription is not in the graph yet"]
+    # a dead process's endpoints (excluded) and ROS's own topics are not asked for
+    g = [*GRAPH, Endpoint("/rosout", "pub", "track_simulator", b"r", "reliable")]
+    assert unmatched({"/twin/bearer_motion": 2}, {}, ("track_simulator",), g, {G_OLD}, _ok) == []
+    dead_only = [Endpoint("/twin/gone", "pub", "track_simulator", G_OLD, "reliable")]
+    assert unmatched({}, {}, ("track_simulator",), dead_only, {G_OLD}, _ok) == []
+    assert unmatched({}, {}, ("track_simulator",), dead_only, set(), _ok) == [
+        "/twin/gone: its publisher is not in its match report yet"]
 
 
 def test_report_text_round_trip_and_garbage() -> None:
