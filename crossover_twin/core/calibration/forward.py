@@ -38,10 +38,11 @@ BLAS thread; decision S4-CALIBFAST): the block back-substitution for the 1282 ri
 (numba block-AXPY kernel, ~0.09 s), the train sums over the influence lines (gather-AXPY
 kernel), the contact fix-ups (:func:`~crossover_twin.core.calibration._kernels.contact_columns_nb`,
 ~1300 of 2195 positions, ~1.5 iterations each, in place and from the gravity contact set's
-solution, so each iteration updates the ~8 springs the position changes; decision S8-FRAME) and the like-with-like chain of every
-sensor-passage record (:func:`~crossover_twin.core.calibration._kernels.chain_rows_multi_nb`,
-~90 µs per record, all passages of a sweep in one parallel call). Every kernel is exact (the
-same values as the plain numpy/scipy path to rounding; tested in test_calib_fast_kernels.py).
+solution, so each iteration updates the ~8 springs the position changes; decision S8-FRAME)
+and the like-with-like chain of every sensor-passage record
+(:func:`~crossover_twin.core.calibration._kernels.chain_rows_multi_nb`, ~90 µs per record,
+all passages of a sweep in one parallel call). Every kernel is exact (the same values as the
+plain numpy/scipy path to rounding; tested in test_calib_fast_kernels.py).
 """
 
 from __future__ import annotations
