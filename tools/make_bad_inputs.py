@@ -544,6 +544,14 @@ def config_cases() -> None:
         mentions={"file": "site.yaml", "field": "params.pad_k_kN_per_mm", "value": "stiff"},
     )
     case(
+        "site_section_not_a_name",
+        "site YAML: a rail's section is a list, not a section name",
+        st,
+        files={"site.yaml": site.replace("down_cess: {line: down, side: cess, section: 56E1",
+                                         "down_cess: {line: down, side: cess, section: []", 1)},
+        mentions={"file": "site.yaml", "field": "rails.down_cess.section", "allowed": "56E1"},
+    )
+    case(
         "site_negative_value",
         "site YAML: negative trackbed stiffness",
         st,

@@ -183,9 +183,7 @@ def parse_site(doc: Any, source: str = "site") -> SiteLayout:
         rd = c.mapping(f, rd, _RAIL)
         line = c.choice(f"{f}.line", rd.get("line"), tuple(sorted(lines_present)))
         side = c.choice(f"{f}.side", rd.get("side"), SIDE_NAMES)
-        sec = rd.get("section", "56E1")
-        if sec not in sections:
-            raise c.err(f"{f}.section", sec, "one of " + ", ".join(sections))
+        sec = c.choice(f"{f}.section", rd.get("section", "56E1"), tuple(sections))
         factors = []
         fl = rd.get("factors", []) or []
         if not isinstance(fl, list):
