@@ -533,8 +533,10 @@ def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc:
         parse_match,
         ready_text,
         unmatched,
+        unrecorded,
         use_twin_dds_profile,
     )
+    from crossover_twin.nodes.recorder import DEFAULT_PREFIXES, recordable
 
     use_twin_dds_profile()  # config/fastdds.xml: 100 ms heartbeat
     rclpy.init(args=ros_args or None, signal_handler_options=SignalHandlerOptions.NO)
@@ -570,8 +572,14 @@ def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc:
             """Latched: the node processes now matched with everything (LaunchGate opens)."""
             pub_ready.publish(String(data=ready_text([c.p.pid for c in sup.children])))
         rec = 1 if args.record is not None else 0
-        need = {topics.TRAIN_PASSAGE: 2 + rec, topics.WHEEL_RAIL_FORCES: 1 + rec,
-                topics.RAIL_DEFLECTION: 1 + rec, topics.BEARER_MOTION: 2 + rec, topics.TRACK_STATE: 2 + rec}
+        rec_p = ((doc.get("/recorder") or {}).get("ros__parameters") or {}).get("prefixes", DEFAULT_PREFIXES)
+        rec_prefixes = (rec_p,) if isinstance(rec_p, str) else tuple(str(p) for p in rec_p)
+        # readers of each topic besides the recorder: TrainPassage track_simulator, vehicle_contact,
+        # calibrator; forces track_simulator; deflection vehicle_contact; motion bearer_sensors and
+        # this launcher; track state vehicle_contact, calibrator and this launcher. (Up to v0.8 the
+        # passage and state counts were one short: the recorder's reader was not waited for there.)
+        need = {topics.TRAIN_PASSAGE: 3 + rec, topics.WHEEL_RAIL_FORCES: 1 + rec,
+                topics.RAIL_DEFLECTION: 1 + rec, topics.BEARER_MOTION: 2 + rec, topics.TRACK_STATE: 3 + rec}
 
         # Endpoints (topic, kind, gid) of each node's ROS names when it died: after a restart the
         # graph is whole again only when the NEW process has an endpoint on each of those topics
@@ -634,6 +642,10 @@ def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc:
             pub_n, sub_n = match_counts([node])
             gaps += [f"launcher: {g}" for g in unmatched(pub_n, sub_n, (node.get_name(),), graph, set(),
                                                          compatible)]
+            if any(c.name == "recorder" for c in sup.children):  # each topic it records has its reader
+                gone = {g for _, gids in deaths for g in gids}  # a dead process's writer needs none
+                wanted = recordable(node.get_topic_names_and_types(), rec_prefixes)
+                gaps += [f"recorder: {g}" for g in unrecorded(graph, ros_names["recorder"], wanted, gone)]
             return gaps
 
         last_gaps: list[str] = []

@@ -227,6 +227,27 @@ def unmatched(pub: dict[str, int], sub: dict[str, int], own: tuple[str, ...], gr
     return gaps
 
 
+def unrecorded(graph: list[Endpoint], recorder: tuple[str, ...], recordable: set[str],
+               excluded: set[bytes]) -> list[str]:
+    """Topics the recorder must record but has no subscription on yet.
+
+    The recorder subscribes to a topic only once it has seen a publisher on it (every
+    ``discovery_period_s``), so a publisher that appears late (the launcher's own TrainPassage
+    writer) has, for up to one period, no recorder reader at all. :func:`unmatched` cannot see
+    that gap: the recorder has no endpoint there to be unmatched, and the topic's other readers
+    may already be as many as the launcher counts (session 8's CI: the TrainPassage was published
+    0.2 s before the recorder subscribed, and the bag held none). ``recordable``: the topics the
+    recorder records (its prefixes, one installed type); ``recorder``: its ROS names;
+    ``excluded``: GIDs of dead processes' endpoints, which the recorder need not follow.
+    Returns one short text per topic with a live publisher and no live recorder subscription.
+    """
+    live = [e for e in graph if e.gid not in excluded and e.topic in recordable]
+    published = {e.topic for e in live if e.kind == "pub" and e.node not in recorder}
+    read = {e.topic for e in live if e.kind == "sub" and e.node in recorder}
+    return [f"{t}: published, but the recorder has no subscription on it yet"
+            for t in sorted(published - read)]
+
+
 # --- the launcher's go-ahead ---------------------------------------------------------------
 
 #: topic of the launcher's go-ahead (latched): JSON ``{"pids": [...]}``, the node processes whose

@@ -51,6 +51,25 @@ from crossover_twin.io.atomic import atomic_write_text
 from crossover_twin.nodes import qos, topics
 from crossover_twin.nodes.graph import message_class, report_matches, use_twin_dds_profile
 
+#: the recorder's default ``prefixes``
+DEFAULT_PREFIXES = (topics.SITE_PREFIX, topics.TWIN_PREFIX)
+
+
+def skip_reason(types: list[str]) -> str | None:
+    """Why a topic with these types cannot be recorded here; None when it can."""
+    if len(types) != 1:
+        return f"has {len(types)} types {types}"
+    if message_class(types[0]) is None or not bags.ensure_type(types[0]):
+        return f"type {types[0]} is not installed here"
+    return None
+
+
+def recordable(topic_types: list[tuple[str, list[str]]], prefixes: tuple[str, ...]) -> set[str]:
+    """The topics of a graph (``get_topic_names_and_types``) the recorder records, once a
+    publisher appears on each (the launcher waits for those subscriptions: graph.unrecorded)."""
+    return {name for name, types in topic_types
+            if any(name.startswith(p) for p in prefixes) and skip_reason(list(types)) is None}
+
 
 def default_output() -> Path:
     return Path("bags") / "runs" / datetime.now(UTC).strftime("rec-%Y%m%dT%H%M%SZ")
@@ -62,7 +81,7 @@ class Recorder(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
         self.declare_parameter("output", "")
-        self.declare_parameter("prefixes", [topics.SITE_PREFIX, topics.TWIN_PREFIX])
+        self.declare_parameter("prefixes", list(DEFAULT_PREFIXES))
         self.declare_parameter("discovery_period_s", 0.5)
         self.declare_parameter("flush_period_s", 1.0)
         self.declare_parameter("max_duration_s", 0.0)
@@ -123,14 +142,12 @@ class Recorder(Node):
         for name, types in self.get_topic_names_and_types():
             if name in self._subs or name in self._skipped or not self._wanted(name):
                 continue
-            if len(types) != 1:
-                self._skip(name, f"has {len(types)} types {types}")
+            why = skip_reason(list(types))
+            if why is not None:
+                self._skip(name, why)
                 continue
             msgtype = types[0]
             cls = message_class(msgtype)
-            if cls is None or not bags.ensure_type(msgtype):
-                self._skip(name, f"type {msgtype} is not installed here")
-                continue
             infos = self.get_publishers_info_by_topic(name)
             if not infos:
                 continue  # only subscribers so far: look again when a publisher appears

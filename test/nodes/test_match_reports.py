@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from crossover_twin.nodes.graph import Endpoint, match_text, parse_match, unmatched
+from crossover_twin.nodes.graph import Endpoint, match_text, parse_match, unmatched, unrecorded
 
 
 def _ok(pub_qos: str, sub_qos: str) -> bool:
@@ -122,3 +122,29 @@ def test_launch_gate_holds_work_until_the_go_ahead_names_this_process(monkeypatc
     gate(3)
     assert done == [1, 2, 3]
     assert parse_ready("garbage") == set() and parse_ready('{"pids": "x"}') == set()
+
+
+def test_publisher_the_recorder_has_not_subscribed_to_holds_the_gate() -> None:
+    # session 8's CI: the launcher's TrainPassage writer appeared after the recorder's last
+    # discovery; its three other readers were matched, the recorder had no endpoint there, so
+    # unmatched() saw nothing missing and the passage was published before the recorder read it
+    rec = ("recorder", "recorder_reader")
+    tp = "/site/train_passage"
+    g = [Endpoint(tp, "pub", "twin_launcher", b"L", "reliable"),
+         *(Endpoint(tp, "sub", n, n.encode(), "reliable")
+           for n in ("track_simulator", "vehicle_contact", "calibrator"))]
+    assert unmatched({tp: 3}, {}, ("twin_launcher",), g, set(), _ok) == []  # the old gate: open
+    assert unrecorded(g, rec, {tp}, set()) == [
+        f"{tp}: published, but the recorder has no subscription on it yet"]
+    # the recorder subscribes: this check is met (unmatched then asks for its DDS match)
+    g2 = [*g, Endpoint(tp, "sub", "recorder_reader", G_REC, "reliable")]
+    assert unrecorded(g2, rec, {tp}, set()) == []
+    assert unmatched({}, {}, rec, g2, set(), _ok) == [
+        f"{tp}: its subscription is not in its match report yet"]
+    # not recorded (other prefix or type), only readers so far, the recorder's own writers, or a
+    # dead process's writer: nothing to wait for
+    assert unrecorded(g, rec, set(), set()) == []
+    subs_only = [e for e in g if e.kind == "sub"]
+    assert unrecorded(subs_only, rec, {tp}, set()) == []
+    assert unrecorded([Endpoint(tp, "pub", "recorder", b"R", "reliable")], rec, {tp}, set()) == []
+    assert unrecorded(g, rec, {tp}, {b"L"}) == []

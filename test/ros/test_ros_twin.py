@@ -205,6 +205,37 @@ def test_up_passage_records_readable_bag(tmp_path: Path) -> None:
 
 
 
+def test_up_waits_for_a_slow_recorder_before_the_passage(tmp_path: Path) -> None:
+    """The recorder subscribes to a topic only at its next discovery after a publisher appears;
+    with a 4 s discovery period the launcher's own TrainPassage writer is, for seconds, read by
+    the three nodes and not by the recorder. The gate must wait for the recorder's reader
+    (graph.unrecorded). Before v0.9 it did not: beside two CPU-bound processes the bag lost the
+    passage in 3 of 11 runs like this one (session 8's CI failure of the test above was that
+    race at the default 0.5 s), so this test catches the old gate only now and then; the unit
+    test in test/nodes/test_match_reports.py is the deterministic one."""
+    import yaml
+
+    doc = yaml.safe_load((Path(__file__).parents[2] / "config" / "twin.yaml").read_text(encoding="utf-8"))
+    doc["/recorder"]["ros__parameters"]["discovery_period_s"] = 4.0
+    params = tmp_path / "twin.yaml"
+    params.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    env = ros_env(pick_domain())
+    env["CROSSOVER_TWIN_LOG_DIR"] = str(tmp_path / "logs")
+    bag = tmp_path / "bag"
+    r = subprocess.run([PY, "-m", "crossover_twin.cli.main", "up", "--passages", "1", "--record", str(bag),
+                        "--params", str(params), "--timeout", "300"], env=env, capture_output=True,
+                       text=True, timeout=420, start_new_session=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts.get("/site/train_passage") == 1 and counts.get("/twin/bearer_motion") == 1, (
+        f"{counts}\n{r.stdout[-2000:]}")
+    assert counts.get("/twin/track_state", 0) >= 1
+
+
 def _fused_passage(track: Any, reference: Any = None) -> Any:
     """The fused solver's Manchester passage over ``track`` with its S&C trajectories and weld
     dips, from the start to the end of the split run on ``reference`` (default: ``track``)."""

@@ -163,8 +163,7 @@ class Measurements:
         )
 
     def mean(self) -> FloatArray:
-        with np.errstate(all="ignore"):
-            return np.asarray(np.nanmean(np.where(np.isfinite(self.peak), self.peak, np.nan), axis=1))
+        return row_nanmean(np.where(np.isfinite(self.peak), self.peak, np.nan))
 
     def spread(self) -> FloatArray:
         """Standard deviation over passages (m); 0 with a single passage."""
@@ -213,6 +212,19 @@ class Measurements:
 
     def without(self, sensor_id: str) -> Measurements:
         return replace(self, excluded=tuple(sorted(set(self.excluded) | {sensor_id})))
+
+
+def row_nanmean(a: FloatArray) -> FloatArray:
+    """The mean of each row over its non-NaN entries (``np.nanmean(a, axis=1)``, the same sum
+    and count), NaN for a row with none, without the "Mean of empty slice" warning: a sensor
+    that no passage reached (outside a crop's passage window, all excluded) is a normal case
+    here, and the warning in a node's log read like a fault (session 8's CI log)."""
+    x = np.asarray(a, dtype=float)
+    miss = np.isnan(x)
+    n = (~miss).sum(axis=1)
+    tot = np.where(miss, 0.0, x).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.asarray(np.where(n > 0, tot / n, np.nan))
 
 
 def from_passages(

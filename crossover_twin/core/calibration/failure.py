@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crossover_twin.core.calibration.data import Measurements
+from crossover_twin.core.calibration.data import Measurements, row_nanmean
 from crossover_twin.core.calibration.problem import CalibrationProblem, Evaluation, MethodResult
 
 Z_FAIL = 3.0  # |z| beyond which a residual is outside the uncertainty
@@ -117,7 +117,7 @@ def failure_map(
     valid = m.valid
     with np.errstate(all="ignore"):
         spread = m.spread() / y
-        hl_meas = np.nanmean(m.heavy_light, axis=1) if m.heavy_light.size else np.full(len(m.sensors), np.nan)
+        hl_meas = row_nanmean(m.heavy_light) if m.heavy_light.size else np.full(len(m.sensors), np.nan)
     at_lo = res.at_lower if res is not None else np.zeros(len(prob.keys), dtype=bool)
     at_hi = res.at_upper if res is not None else np.zeros(len(prob.keys), dtype=bool)
     idx = {(s.line, s.bearer, s.side): i for i, s in enumerate(m.sensors)}

@@ -39,7 +39,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
-from crossover_twin.core.calibration.data import Measurements, PassageInfo
+from crossover_twin.core.calibration.data import Measurements, PassageInfo, row_nanmean
 from crossover_twin.core.calibration.forward import (
     AxleTrain,
     ChainParams,
@@ -384,9 +384,7 @@ class CalibrationProblem:
             ratio = ratio * self.dyn_factor
         use = np.isfinite(m.peak)
         with np.errstate(all="ignore"):
-            pred = np.where(
-                use.any(axis=1), np.nanmean(np.where(use, per, np.nan), axis=1), np.nanmean(per, axis=1)
-            )
+            pred = np.where(use.any(axis=1), row_nanmean(np.where(use, per, np.nan)), row_nanmean(per))
         n_sen = len(m.sensors)
         chain = self.chain
         x_seat = sur.model.seat_info.x[sur.rows]

@@ -39,3 +39,20 @@ def test_without_noise_estimates_the_absolute_threshold_applies() -> None:
     pred = np.array([1e-3, 0.9 * DEAD_MIN_M, 1.1 * DEAD_MIN_M, 0.0])
     got = [i for i, _ in _dead_sensors(SimpleNamespace(meas=m), SimpleNamespace(pred=pred))]  # type: ignore[arg-type]
     assert got == [2]
+
+
+def test_sensor_without_passages_has_a_nan_mean_and_no_warning() -> None:
+    # rows 1-3 have no usable passage: NaN, and no "Mean of empty slice" in a node's log;
+    # the other rows are nanmean's own sum and count, to the bit
+    import warnings
+
+    rng = np.random.default_rng(3)
+    m = _meas(None)
+    peak = m.peak.copy()
+    peak[0] = rng.normal(1e-3, 1e-5, 3)
+    peak[0, 1] = np.nan
+    m = Measurements(m.sensors, m.passages, peak, m.heavy_light, m.trough, m.flags)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = m.mean()
+    assert got[0] == np.mean(peak[0, [0, 2]]) and np.isnan(got[1:]).all()
