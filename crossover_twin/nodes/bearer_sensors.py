@@ -14,10 +14,13 @@
   gravity included). Samples are published paced at ``rate`` × real time (``rate`` <= 0: all
   at once), so 400 Hz streams reach subscribers as they would from site.
 
-When the last sample of a passage has been published, one ``std_msgs/String``
+When the last sample of a passage has been published and every reader has acknowledged the
+sensor streams (reliable QoS; at most :data:`ACK_WAIT_S`), one ``std_msgs/String``
 ``passage_id=<id> samples=<n>`` goes out on :data:`EMITTED_TOPIC` (events QoS): the launcher
-waits for it before the next passage or shutdown, so nothing is cut off while still queued.
-It is a control topic, outside ``/site`` and ``/twin``, so it is not recorded.
+waits for it before the next passage or shutdown, so nothing is cut off while still queued or
+in flight (on a CPU-starved machine the recorder's last samples can arrive seconds after they
+were published; stopped before, its bag lost them). It is a control topic, outside ``/site``
+and ``/twin``, so it is not recorded.
 
 Logger time: device time 0 is the node's start, so the clock drift of the emulation stays
 small; stamps are ``start + device time``.
@@ -56,6 +59,11 @@ from crossover_twin.nodes.track_simulator import site_layout
 
 #: bearer_sensors reports here that every sample of a passage has been published
 EMITTED_TOPIC = "/crossover_twin/bearer_sensors/emitted"
+
+
+#: how long a passage's emitted note waits for every reader to acknowledge the sensor samples
+#: (a reader that died stays matched until its lease ends and never acknowledges)
+ACK_WAIT_S = 5.0
 
 
 def emitted_text(passage_id: int, samples: int) -> str:
@@ -136,6 +144,7 @@ class BearerSensors(Node):
         self._queue: list[tuple[int, int, str, bytes, int]] = []  # (due wall ns, seq, sensor id, CDR, pid)
         self._left: dict[int, int] = {}  # samples of each passage still queued
         self._total: dict[int, int] = {}  # samples of each passage queued in all
+        self._acking: dict[int, tuple[int, float]] = {}  # published passages: (samples, deadline)
         self._seq = 0
         self.n_published = 0
 
@@ -214,12 +223,37 @@ class BearerSensors(Node):
             self._left[pid] -= 1
             if not self._left[pid]:
                 self._done(pid)
+        if self._acking:
+            self._announce()
 
     def _done(self, pid: int) -> None:
         n = self._total.pop(pid, 0)
         self._left.pop(pid, None)
-        self.pub_emitted.publish(String(data=emitted_text(pid, n)))
-        self.get_logger().info(f"passage {pid}: all {n} samples published")
+        self._acking[pid] = (n, time.monotonic() + ACK_WAIT_S)
+        self._announce()
+
+    def _announce(self) -> None:
+        """The emitted note of each published passage, once every reader has acknowledged the
+        sensor streams (checked without waiting), or when more samples are due (the streams
+        cannot settle then) or :data:`ACK_WAIT_S` has passed (said in the log)."""
+        from rclpy.duration import Duration
+
+        acked = all(p.wait_for_all_acked(Duration(seconds=0)) for p in self.pub_imu.values())
+        for pid, (n, deadline) in list(self._acking.items()):
+            late = time.monotonic() > deadline
+            if not (acked or self._queue or late):
+                continue
+            del self._acking[pid]
+            self.pub_emitted.publish(String(data=emitted_text(pid, n)))
+            if acked:
+                self.get_logger().info(f"passage {pid}: all {n} samples published and acknowledged")
+            elif self._queue:
+                self.get_logger().info(f"passage {pid}: all {n} samples published (the next passage's "
+                                       "are streaming: acknowledgement not awaited)")
+            else:
+                self.get_logger().warning(f"passage {pid}: all {n} samples published, not acknowledged "
+                                          f"by every reader within {ACK_WAIT_S:.0f} s (a reader is "
+                                          "behind, or gone and still matched)")
 
 
 def main(args: list[str] | None = None) -> None:
