@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>crossover_twin_msgs</name>
-  <version>0.8.0</version>
+  <version>0.9.0</version>
   <description>Messages of the crossover_twin digital twin: train passages, wheel-rail forces,
     rail deflection, track state, bearer motion, degradation state and calibration reports.</description>
   <maintainer email="crossover-twin@example.org">crossover_twin developers</maintainer>
