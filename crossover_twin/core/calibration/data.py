@@ -167,12 +167,7 @@ class Measurements:
 
     def spread(self) -> FloatArray:
         """Standard deviation over passages (m); 0 with a single passage."""
-        with np.errstate(all="ignore"):
-            s = (
-                np.nanstd(self.peak, axis=1, ddof=1)
-                if self.peak.shape[1] > 1
-                else np.zeros(len(self.sensors))
-            )
+        s = row_nanstd(self.peak) if self.peak.shape[1] > 1 else np.zeros(len(self.sensors))
         return np.asarray(np.nan_to_num(s, nan=0.0))
 
     def sigma(self, rel_floor: float = 0.03, abs_floor: float = 2e-5) -> FloatArray:
@@ -225,6 +220,21 @@ def row_nanmean(a: FloatArray) -> FloatArray:
     tot = np.where(miss, 0.0, x).sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.asarray(np.where(n > 0, tot / n, np.nan))
+
+
+def row_nanstd(a: FloatArray) -> FloatArray:
+    """The sample standard deviation (ddof 1) of each row over its non-NaN entries, as
+    ``np.nanstd(a, axis=1, ddof=1)`` computes it; NaN for a row with fewer than two, without
+    the "Degrees of freedom <= 0" warning (a sensor usable in one passage only)."""
+    x = np.asarray(a, dtype=float)
+    miss = np.isnan(x)
+    n = (~miss).sum(axis=1)
+    z = np.where(miss, 0.0, x)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        avg = z.sum(axis=1, keepdims=True) / n[:, None]
+        d = np.where(miss, 0.0, z - avg)
+        var = (d * d).sum(axis=1) / (n - 1)
+    return np.asarray(np.where(n > 1, np.sqrt(var), np.nan))
 
 
 def from_passages(

@@ -41,9 +41,9 @@ def test_without_noise_estimates_the_absolute_threshold_applies() -> None:
     assert got == [2]
 
 
-def test_sensor_without_passages_has_a_nan_mean_and_no_warning() -> None:
-    # rows 1-3 have no usable passage: NaN, and no "Mean of empty slice" in a node's log;
-    # the other rows are nanmean's own sum and count, to the bit
+def test_sensor_with_fewer_than_two_passages_gives_no_warning() -> None:
+    # rows 2-3 have no usable passage: NaN, and no "Mean of empty slice" in a node's log; row 1
+    # has one (spread 0, no "Degrees of freedom" warning); row 0 is numpy's mean and std
     import warnings
 
     rng = np.random.default_rng(3)
@@ -52,7 +52,10 @@ def test_sensor_without_passages_has_a_nan_mean_and_no_warning() -> None:
     peak[0] = rng.normal(1e-3, 1e-5, 3)
     peak[0, 1] = np.nan
     m = Measurements(m.sensors, m.passages, peak, m.heavy_light, m.trough, m.flags)
+    peak[1, 2] = 1e-3  # one usable passage: no spread
+    m = Measurements(m.sensors, m.passages, peak, m.heavy_light, m.trough, m.flags)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        got = m.mean()
-    assert got[0] == np.mean(peak[0, [0, 2]]) and np.isnan(got[1:]).all()
+        got, spread = m.mean(), m.spread()
+    assert got[0] == np.mean(peak[0, [0, 2]]) and got[1] == 1e-3 and np.isnan(got[2:]).all()
+    assert spread[0] == np.std(peak[0, [0, 2]], ddof=1) and (spread[1:] == 0.0).all()
