@@ -125,7 +125,8 @@ class SensorChannel:
             self._zi = signal.sosfilt_zi(self.sos) * a[0]
             self._seg_start = float(t[0])
         y, self._zi = signal.sosfilt(self.sos, a, zi=self._zi)
-        ms, self._env_zi = signal.lfilter([self.alpha], [1.0, self.alpha - 1.0], y * y, zi=self._env_zi)
+        with np.errstate(over="ignore"):  # |y| > 1e154 (a corrupt stream: counted saturated) -> inf
+            ms, self._env_zi = signal.lfilter([self.alpha], [1.0, self.alpha - 1.0], y * y, zi=self._env_zi)
         rms = np.sqrt(np.maximum(ms, 0.0))
         self._buf_t = np.concatenate((self._buf_t, t))
         self._buf_a = np.concatenate((self._buf_a, a))
