@@ -41,7 +41,8 @@ ignore a passage they have already computed).
 BearerMotion of that passage id (the end of its coupling loop) and for bearer_sensors'
 report that every sample of that passage has been published (:data:`EMITTED_TOPIC` of
 nodes/bearer_sensors.py); with ``--record DIR`` everything is recorded to DIR and the command
-exits 0 once the bag is finalised.
+exits 0 once the bag is finalised. Its last line says how many of the sensor samples
+bearer_sensors published the recording holds (all its segments; :func:`recorded_samples_note`).
 """
 
 from __future__ import annotations
@@ -393,6 +394,7 @@ def run(args: argparse.Namespace) -> int:
     stop = {"sig": 0}
     segments: list[Path] = []
     sup: Supervisor | None = None
+    emitted: dict[int, int] = {}  # passage id -> sensor samples bearer_sensors published
 
     def _on_signal(signum: int, frame: object) -> None:
         stop["sig"] = signum
@@ -427,7 +429,7 @@ def run(args: argparse.Namespace) -> int:
         pids = ", ".join(f"{c.name} (pid {c.p.pid})" for c in children)
         print(f"up: started {pids} (params {params})", flush=True)
         sup = Supervisor(children, policies, argv_of, segments)
-        return _drive(args, sup, stop, doc, ros_args)
+        return _drive(args, sup, stop, doc, ros_args, emitted)
     finally:
         stop_all(children, args.stop_timeout)
         if sup is not None:
@@ -438,9 +440,40 @@ def run(args: argparse.Namespace) -> int:
         for c in children:
             if c.p.returncode not in (0, None, -signal.SIGINT, -signal.SIGTERM):
                 print(f"up: {c.name} exited with {describe_exit(c.p.returncode)}", flush=True)
-        for seg in segments:
-            if (seg / "metadata.yaml").exists():
-                print(f"up: recorded {seg}", flush=True)
+        written = [seg for seg in segments if (seg / "metadata.yaml").exists()]
+        for seg in written:
+            print(f"up: recorded {seg}", flush=True)
+        # a killed recorder's segment counts in its recovered copy
+        written += [r for seg in segments if (r := seg.with_name(seg.name + ".recovered")).is_dir()
+                    and (r / "metadata.yaml").exists() and not (seg / "metadata.yaml").exists()]
+        if written and emitted:
+            print(f"up: {recorded_samples_note(written, sum(emitted.values()), len(segments))}", flush=True)
+
+
+def recorded_samples_note(written: list[Path], published: int, n_segments: int) -> str:
+    """How many of the sensor samples bearer_sensors published the finalised bag segments hold.
+
+    The recorder counts gaps in each stream's sequence numbers (its log's "lost before the
+    recorder"), not samples that had not reached it when it stopped: this compares the totals.
+    Rest samples are part of each passage's count, so a complete recording holds all."""
+    from crossover_twin.errors import TwinError
+    from crossover_twin.io.bags import bag_topics
+    from crossover_twin.nodes import topics
+
+    got = 0
+    for seg in written:
+        try:
+            got += sum(t.count for t in bag_topics(seg) if topics.sensor_id_of(t.name))
+        except TwinError as exc:
+            return f"could not count the recorded sensor samples: {exc}"
+    if got > published:
+        return (f"the recording holds {got} sensor samples, {got - published} more than the passages "
+                f"announced as published ({published}): the rest are from a passage a restart cut off")
+    what = f"the recording holds {got} of the {published} sensor samples published"
+    if got == published:
+        return f"{what} (all)"
+    why = " (the recorder restarted: what it missed while down is in no segment)" if n_segments > 1 else ""
+    return f"{what}: {published - got} missing{why}"
 
 
 class Supervisor:
@@ -514,7 +547,7 @@ class Supervisor:
 
 
 def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc: dict[str, Any],
-           ros_args: list[str]) -> int:
+           ros_args: list[str], emitted: dict[int, int]) -> int:
     import rclpy
     from crossover_twin_msgs.msg import BearerMotion, TrackState, TrainPassage
     from rclpy.node import Node
@@ -543,7 +576,6 @@ def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc:
     node = Node("twin_launcher")
     try:
         done: dict[int, Any] = {}
-        emitted: dict[int, int] = {}
         states: list[int] = []
         node.create_subscription(BearerMotion, topics.BEARER_MOTION,
                                  lambda m: done.__setitem__(int(m.passage_id), m), qos.BULK)

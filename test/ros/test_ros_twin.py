@@ -191,8 +191,12 @@ def test_up_passage_records_readable_bag(tmp_path: Path) -> None:
     assert counts["/twin/wheel_rail_forces"] == counts["/twin/rail_deflection"] >= 2
     imu = {t: n for t, n in counts.items() if t.endswith("/imu")}
     assert len(imu) == 12  # default placement: both ends of every 5th of 30 sleepers
-    # every sample emitted reached the recorder: equal counts per sensor (+-1 from the clock)
+    # every sample emitted reached the recorder: equal counts per sensor (+-1 from the clock),
+    # and the launcher's closing line says the bag holds all it published
     assert min(imu.values()) > 1000 and max(imu.values()) - min(imu.values()) <= 2
+    n_imu = sum(imu.values())
+    note = f"up: the recording holds {n_imu} of the {n_imu} sensor samples published (all)"
+    assert note in r.stdout, r.stdout
     assert bm[0].n_seats == 60 and max(bm[0].displacement_m) > 1e-4
     assert (bag / "sensors.yaml").exists()
 
