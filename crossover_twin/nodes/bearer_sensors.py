@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 from crossover_twin_msgs.msg import BearerMotion
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
 from std_msgs.msg import String
@@ -236,8 +237,6 @@ class BearerSensors(Node):
         """The emitted note of each published passage, once every reader has acknowledged the
         sensor streams (checked without waiting), or when more samples are due (the streams
         cannot settle then) or :data:`ACK_WAIT_S` has passed (said in the log)."""
-        from rclpy.duration import Duration
-
         acked = all(p.wait_for_all_acked(Duration(seconds=0)) for p in self.pub_imu.values())
         for pid, (n, deadline) in list(self._acking.items()):
             late = time.monotonic() > deadline

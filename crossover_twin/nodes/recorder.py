@@ -55,6 +55,11 @@ from crossover_twin.nodes.graph import message_class, report_matches, use_twin_d
 DEFAULT_PREFIXES = (topics.SITE_PREFIX, topics.TWIN_PREFIX)
 
 
+def wanted(topic: str, prefixes: tuple[str, ...]) -> bool:
+    """Whether the recorder's ``prefixes`` take ``topic``."""
+    return any(topic.startswith(p) for p in prefixes)
+
+
 def skip_reason(types: list[str]) -> str | None:
     """Why a topic with these types cannot be recorded here; None when it can."""
     if len(types) != 1:
@@ -68,7 +73,7 @@ def recordable(topic_types: list[tuple[str, list[str]]], prefixes: tuple[str, ..
     """The topics of a graph (``get_topic_names_and_types``) the recorder records, once a
     publisher appears on each (the launcher waits for those subscriptions: graph.unrecorded)."""
     return {name for name, types in topic_types
-            if any(name.startswith(p) for p in prefixes) and skip_reason(list(types)) is None}
+            if wanted(name, prefixes) and skip_reason(list(types)) is None}
 
 
 def default_output() -> Path:
@@ -132,15 +137,12 @@ class Recorder(Node):
         self._discover()
 
     # --- graph discovery ---------------------------------------------------------------------
-    def _wanted(self, topic: str) -> bool:
-        return any(topic.startswith(p) for p in self.prefixes)
-
     def _discover(self) -> None:
         if self.max_duration_s and time.monotonic() - self._started >= self.max_duration_s:
             self.done = True
             return
         for name, types in self.get_topic_names_and_types():
-            if name in self._subs or name in self._skipped or not self._wanted(name):
+            if name in self._subs or name in self._skipped or not wanted(name, self.prefixes):
                 continue
             why = skip_reason(list(types))
             if why is not None:
