@@ -478,6 +478,17 @@ class QuasiStaticSurrogate:
         D = np.nonzero((ds != 0.0) | (dc != 0.0))[0]
         return D, ds[D], dc[D]
 
+    def _woodbury_solve(self, Dk: IntArray, sk: FloatArray, rhs: FloatArray) -> FloatArray:
+        """``M⁻¹ rhs`` with the Woodbury capacitance M = diag(1/s_k) + G_U[Dk, Dk] of the
+        springs Dk whose stiffness changes by s_k (every update of the factorised model)."""
+        M = np.diag(1.0 / sk) + self.G_U[np.ix_(Dk, Dk)]
+        try:
+            return np.asarray(np.linalg.solve(M, rhs))
+        except np.linalg.LinAlgError:
+            raise SolverError(
+                "contact set made the static system singular (a bearer lost all support)"
+            ) from None
+
     def _solve_D(
         self, base: FloatArray, D: IntArray, s: FloatArray, c: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
@@ -494,13 +505,7 @@ class QuasiStaticSurrogate:
         Dk, sk = D[nz], s[nz]
         if Dk.size == 0:
             return y[: self.n_u], y[self.n_u :]
-        M = np.diag(1.0 / sk) + self.G_U[np.ix_(Dk, Dk)]
-        try:
-            z = np.linalg.solve(M, y[Dk])
-        except np.linalg.LinAlgError:
-            raise SolverError(
-                "contact set made the static system singular (a bearer lost all support)"
-            ) from None
+        z = self._woodbury_solve(Dk, sk, y[Dk])
         corr_u = self.G_U[:, Dk] @ z
         corr_s = self.G_S[:, Dk] @ z
         return y[: self.n_u] - corr_u, y[self.n_u :] - corr_s
@@ -602,13 +607,7 @@ class QuasiStaticSurrogate:
         if Dk.size == 0:
             frame = (s0, c0, self.G_U, self.G_ST)
         else:
-            M = np.diag(1.0 / sk) + self.G_U[np.ix_(Dk, Dk)]
-            try:
-                X = np.linalg.solve(M, np.concatenate([self.G_U[Dk], self.G_ST[Dk]], axis=1))
-            except np.linalg.LinAlgError:
-                raise SolverError(
-                    "contact set made the static system singular (a bearer lost all support)"
-                ) from None
+            X = self._woodbury_solve(Dk, sk, np.concatenate([self.G_U[Dk], self.G_ST[Dk]], axis=1))
             GUk = self.G_U[:, Dk]
             G_UA = _minus_product(np.array(self.G_U), GUk, X[:, : self.n_u])
             G_STA = _minus_product(np.array(self.G_ST), GUk, X[:, self.n_u :])
@@ -703,13 +702,7 @@ class QuasiStaticSurrogate:
         Dk, sk = D[nz], s[nz]
         if Dk.size == 0:
             return np.asarray(yT)
-        M = np.diag(1.0 / sk) + self.G_U[np.ix_(Dk, Dk)]
-        try:
-            Z = np.linalg.solve(M, yT[:, Dk].T)  # (nk, m)
-        except np.linalg.LinAlgError:
-            raise SolverError(
-                "contact set made the static system singular (a bearer lost all support)"
-            ) from None
+        Z = self._woodbury_solve(Dk, sk, yT[:, Dk].T)  # (nk, m)
         return _minus_product(yT, np.asarray(Z.T, dtype=np.float64), self.G_all[:, Dk].T)
 
     # -- one train -----------------------------------------------------------------------------
@@ -840,8 +833,7 @@ class QuasiStaticSurrogate:
         Dk, sk = D[nz], s[nz]
         if Dk.size == 0:
             return g
-        M = np.diag(1.0 / sk) + self.G_U[np.ix_(Dk, Dk)]
-        return np.asarray(g - self.G_S[j, Dk] @ np.linalg.solve(M, self.G_U[Dk, : self.n_s]))
+        return np.asarray(g - self.G_S[j, Dk] @ self._woodbury_solve(Dk, sk, self.G_U[Dk, : self.n_s]))
 
     def _rows_SKinvB(self, js: IntArray, D: IntArray, s: FloatArray) -> FloatArray:
         """Rows ``js`` of S K_A⁻¹ Bᵀ (over springs) for the Woodbury set (D, s), together:
@@ -852,8 +844,7 @@ class QuasiStaticSurrogate:
         Dk, sk = D[nz], s[nz]
         if Dk.size == 0:
             return np.array(g)
-        M = np.diag(1.0 / sk) + self.G_U[np.ix_(Dk, Dk)]
-        Z = np.linalg.solve(M, self.G_S[np.ix_(js, Dk)].T)  # (nk, n_js)
+        Z = self._woodbury_solve(Dk, sk, self.G_S[np.ix_(js, Dk)].T)  # (nk, n_js)
         return np.asarray(g - Z.T @ self.G_U[Dk, : self.n_s])
 
     def dpeak_dk(self, sw: Sweep) -> FloatArray:
