@@ -7,6 +7,35 @@ command-line entry points turn errors into an exit status.
 
 from __future__ import annotations
 
+import reprlib
+
+VALUE_CHARS = 80
+"""At most this many characters of an offending value appear in an error line."""
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel = 2
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxset = _REPR.maxfrozenset = _REPR.maxdeque = 6
+_REPR.maxdict = 4
+_REPR.maxstring = _REPR.maxlong = _REPR.maxother = VALUE_CHARS
+
+
+def shown(value: object, limit: int = VALUE_CHARS) -> str:
+    """``repr(value)`` cut to at most ``limit`` characters, on one line, without building the
+    repr of a whole nested document (a list of a million items costs what its first few do).
+
+    >>> shown("x" * 200)[:12], len(shown("x" * 200)) <= 80
+    ("'xxxxxxxxxxx", True)
+    >>> shown([[1, 2, 3, 4, 5, 6, 7, 8]] * 100)
+    '[[1, 2, 3, 4, 5, 6, ...], [1, 2, 3, 4, 5, 6, ...], [1, 2, 3, 4, 5, 6, ...], [...'
+    """
+    try:
+        text = _REPR.repr(value)
+    except Exception:  # a broken __repr__ must not hide the error being reported
+        text = f"<{type(value).__name__}>"
+    if not text.isprintable():
+        text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
 
 class TwinError(Exception):
     """Base class of every error the project raises on purpose."""
@@ -43,4 +72,4 @@ def config_error(field: str, value: object, allowed: str, source: str | None = N
     if source and not source.isprintable():
         source = repr(source)
     where = f"{source}: " if source else ""
-    return ConfigError(f"{where}{field} = {value!r} is not allowed (allowed: {allowed})")
+    return ConfigError(f"{where}{field} = {shown(value)} is not allowed (allowed: {allowed})")

@@ -112,6 +112,15 @@ def write_bag(
         (path / "sensors.yaml").write_text(layout_text, encoding="utf-8")
 
 
+def alias_bomb(indent: str = "", levels: int = 9, width: int = 9) -> str:
+    """YAML list items (at ``indent``) of anchors, each holding ``width`` aliases of the one
+    before: a "billion laughs" document, ``width ** levels`` strings once expanded."""
+    lines = [f"{indent}- &l0 [" + ", ".join(['"lol"'] * width) + "]"]
+    for i in range(1, levels):
+        lines.append(f"{indent}- &l{i} [" + ", ".join([f"*l{i - 1}"] * width) + "]")
+    return "\n".join(lines) + "\n"
+
+
 def mcap_of(bag: Path) -> Path:
     return next(bag.glob("*.mcap"))
 
@@ -480,6 +489,35 @@ def bag_cases(lay: SensorLayout, streams: Streams) -> None:
         text.replace("id: D030_cess", "id: /tmp/evil", 1), encoding="utf-8"
     )
 
+    d = bag_case(
+        "bag_sensors_yaml_alias_bomb",
+        "sensors.yaml: a 'billion laughs' alias bomb in its notes",
+        PROCESS,
+        mentions={"file": "sensors.yaml", "what": "alias", "allowed": "200000 nodes"},
+    )
+    write_bag(d / "bag", text, streams)
+    (d / "bag" / "sensors.yaml").write_text(
+        text.replace("sensors:\n", "notes:\n" + alias_bomb("  ") + "sensors:\n", 1), encoding="utf-8"
+    )
+    d = bag_case(
+        "bag_sensors_yaml_duplicate_key",
+        "sensors.yaml: side given twice in one sensor (the last one would win)",
+        PROCESS,
+        mentions={"file": "sensors.yaml", "field": "side", "what": "duplicate key", "allowed": "once"},
+    )
+    write_bag(d / "bag", text, streams)
+    (d / "bag" / "sensors.yaml").write_text(
+        text.replace("side: cess,", "side: cess, side: 6ft,", 1), encoding="utf-8"
+    )
+    case(
+        "bag_no_passage_events_analyze",
+        "analyze a site bag without /site/train_passage events: the passages the data show",
+        ["analyze", "{corpus}/control_bag_ok/bag", "--json", "{out}/a.json"],
+        expect="ok",
+        outputs=["a.json"],
+        output_contains={"a.json": ['"source": "detected"', '"direction": 0']},
+    )
+
     # paths
     case(
         "bag_missing",
@@ -580,6 +618,17 @@ def config_cases() -> None:
         mentions={"file": "site.yaml", "field": "x_m", "value": "nan"},
     )
     case(
+        "site_duplicate_key",
+        "site YAML: trackbed stiffness given twice in params (the last would win)",
+        st,
+        files={
+            "site.yaml": site.replace(
+                "trackbed_k_kN_per_mm: 40", "trackbed_k_kN_per_mm: 40\n  trackbed_k_kN_per_mm: 4", 1
+            )
+        },
+        mentions={"file": "site.yaml", "field": "trackbed_k_kN_per_mm", "what": "duplicate key"},
+    )
+    case(
         "site_missing_file",
         "--site names a YAML file that does not exist",
         st,
@@ -652,6 +701,36 @@ def config_cases() -> None:
         mentions={"file": "deg.yaml", "what": "not valid YAML"},
     )
     case(
+        "degradation_duplicate_key",
+        "degradation YAML: gap_mm given twice in one void (1.0 then 40.0; the last would win)",
+        deg,
+        files={
+            "deg.yaml": "voids:\n  - line: down\n    bearer: 4\n    side: cess\n    gap_mm: 1.0\n"
+            "    gap_mm: 40.0\n"
+        },
+        mentions={"file": "deg.yaml", "field": "gap_mm", "what": "line 6: duplicate key", "allowed": "once"},
+    )
+    case(
+        "degradation_alias_bomb",
+        "degradation YAML: a 'billion laughs' alias bomb as a void's gap_mm",
+        deg,
+        files={
+            "deg.yaml": "voids:\n  - line: down\n    bearer: 4\n    side: cess\n    gap_mm:\n"
+            + alias_bomb("      ")
+        },
+        mentions={"file": "deg.yaml", "what": "alias", "allowed": "200000 nodes"},
+    )
+    case(
+        "degradation_long_value",
+        "degradation YAML: gap_mm a 3000-item list (below the alias limit): the line shows its start",
+        deg,
+        files={
+            "deg.yaml": "voids:\n  - line: down\n    bearer: 4\n    side: cess\n    gap_mm:\n"
+            + alias_bomb("      ", levels=4, width=8)
+        },
+        mentions={"file": "deg.yaml", "field": "voids[0].gap_mm", "value": "[['lol', 'lol',"},
+    )
+    case(
         "degradation_not_a_mapping",
         "degradation YAML: a list at the top",
         deg,
@@ -713,6 +792,13 @@ def config_cases() -> None:
         mentions={"file": "vehicles.yaml", "field": "consist", "value": "eurostar", "allowed": "manchester"},
     )
     case(
+        "vehicles_duplicate_key",
+        "vehicles YAML: a consist defined twice (the last would win)",
+        sim,
+        files={"vehicles.yaml": veh_text + "consists:\n  manchester: [class91]\n"},
+        mentions={"file": "vehicles.yaml", "field": "consists", "what": "duplicate key"},
+    )
+    case(
         "vehicles_broken_yaml",
         "vehicles YAML: not YAML",
         sim,
@@ -770,6 +856,20 @@ def config_cases() -> None:
         up,
         files={"twin.yaml": twin.replace("site: plain", "site: atlantis", 1)},
         mentions={"file": "twin.yaml", "field": "/track_simulator.site", "value": "atlantis"},
+    )
+    case(
+        "twin_duplicate_key",
+        "twin.yaml: track_simulator's site given twice (plain, then default)",
+        up,
+        files={"twin.yaml": twin.replace("site: plain", "site: plain\n    site: default", 1)},
+        mentions={"file": "twin.yaml", "field": "site", "what": "duplicate key", "allowed": "once"},
+    )
+    case(
+        "twin_alias_bomb",
+        "twin.yaml: a 'billion laughs' alias bomb as track_simulator's site",
+        up,
+        files={"twin.yaml": twin.replace("site: plain", "site:\n" + alias_bomb("      ").rstrip("\n"), 1)},
+        mentions={"file": "twin.yaml", "what": "alias", "allowed": "200000 nodes"},
     )
     case(
         "twin_broken_yaml",
@@ -896,6 +996,88 @@ def cli_cases() -> None:
         "process --json into a path whose parent is a file",
         ["process", "{corpus}/control_bag_ok/bag", "--json", "{out}/keep.txt/p.json"],
         mentions={"file": "keep.txt", "what": "cannot write"},
+    )
+    # output paths that cannot be written: refused before the work, keep.txt untouched
+    bag = "{corpus}/control_bag_ok/bag"
+    case(
+        "cli_calibrate_report_is_a_file",
+        "calibrate --report names an existing file",
+        ["calibrate", bag, "--site", "default", "--report", "{out}/keep.txt"],
+        mentions={"file": "keep.txt", "field": "--report", "what": "existing file", "allowed": "a directory"},
+    )
+    case(
+        "cli_analyze_plot_is_a_file",
+        "analyze --plot names an existing file",
+        ["analyze", bag, "--plot", "{out}/keep.txt"],
+        mentions={"file": "keep.txt", "field": "--plot", "what": "existing file", "allowed": "a directory"},
+    )
+    case(
+        "cli_analyze_json_is_a_directory",
+        "analyze --json names an existing directory",
+        ["analyze", bag, "--json", "{out}"],
+        mentions={"file": "{out}", "field": "--json", "what": "existing directory", "allowed": "a file"},
+    )
+    case(
+        "cli_stiffness_json_in_a_file",
+        "stiffness --json under a path whose parent is a file",
+        ["stiffness", "--site", site, "--json", "{out}/keep.txt/s.json"],
+        mentions={"file": "keep.txt", "field": "--json", "what": "cannot write"},
+    )
+    case(
+        "cli_simulate_out_is_a_file",
+        "simulate --out names an existing file",
+        [*sim[:5], "--speed", "40", "--out", "{out}/keep.txt"],
+        mentions={"file": "keep.txt", "field": "--out", "what": "existing file", "allowed": "a directory"},
+    )
+    case(
+        "cli_campaign_out_exists",
+        "campaign --out names an existing file (a bag is written to a new directory)",
+        ["campaign", "--site", "default", "--out", "{out}/keep.txt"],
+        mentions={"file": "keep.txt", "field": "--out", "allowed": "a new directory"},
+    )
+    case(
+        "cli_up_record_is_a_file",
+        "up --record names an existing file",
+        ["up", "--record", "{out}/keep.txt", "--passages", "1"],
+        mentions={"file": "keep.txt", "field": "--record", "allowed": "a new directory"},
+    )
+    case(
+        "cli_record_out_in_a_file",
+        "record --recover --out under a path whose parent is a file",
+        ["record", "--recover", bag, "--out", "{out}/keep.txt/rec"],
+        mentions={"file": "keep.txt", "field": "--out", "what": "cannot write"},
+    )
+    # --add EFFECT:LINE:BEARER[:SIDE][:VALUE]: refused before the bag is read
+    add = ["calibrate", bag, "--site", "default", "--report", "{out}/cal", "--add"]
+    case(
+        "cli_calibrate_add_not_a_number",
+        "calibrate --add void:down:45:6ft:abc (the gap is not a number)",
+        [*add, "void:down:45:6ft:abc"],
+        mentions={"field": "gap", "value": "abc", "allowed": "0 to 10 mm"},
+    )
+    case(
+        "cli_calibrate_add_void_without_side",
+        "calibrate --add void:down:45:2 (a void needs cess or 6ft)",
+        [*add, "void:down:45:2"],
+        mentions={"field": "side", "value": "void:down:45:2", "allowed": "cess or 6ft"},
+    )
+    case(
+        "cli_calibrate_add_usp_not_a_type",
+        "calibrate --add usp:down:45:1.5 (the pad type is a code 0, 1, 2)",
+        [*add, "usp:down:45:1.5"],
+        mentions={"field": "type_index", "value": "1.5", "allowed": "one of 0, 1, 2"},
+    )
+    case(
+        "cli_calibrate_add_bearer_not_in_site",
+        "calibrate --add rail_pad:down:999:cess:0.5 (no such bearer)",
+        [*add, "rail_pad:down:999:cess:0.5"],
+        mentions={"field": "bearer", "value": "999", "allowed": "-22 to 140"},
+    )
+    case(
+        "cli_calibrate_add_bad_fault",
+        "calibrate --add sensor_fault:down:45:cess:dead (not a fault kind)",
+        [*add, "sensor_fault:down:45:cess:dead"],
+        mentions={"field": "fault", "value": "dead", "allowed": "swap, exclude"},
     )
     case(
         "cli_unknown_site_name",

@@ -49,6 +49,9 @@ from crossover_twin.nodes import topics as T
 __all__ = ["Table", "TwinBag", "open_bag"]
 
 _IMU_TYPE = "sensor_msgs/msg/Imu"
+# TrainPassage.direction of a detected passage's travel direction (SpeedEstimate.direction):
+# +1 towards +x (the Down line's direction), -1 towards -x, 0 unknown.
+_DIRECTION_SIGN = {"down": 1, "up": -1}
 
 
 # --- the table ------------------------------------------------------------------------------
@@ -341,6 +344,9 @@ class TwinBag:
         consist, direction, n_axles, n_axles_detected, source ("event": /site/train_passage;
         "detected": found in the sensor streams of a bag without events).
 
+        direction: +1 towards +x, -1 towards -x (TrainPassage.direction); 0 for a detected
+        passage whose direction the speed fit could not tell.
+
         n_axles: the number of axle loads in the event, else the consist's axle count
         (config/vehicles.yaml), else the detected count (-1: unknown). n_axles_detected: what the
         processing chain found in the sensor streams for the nearest detected passage within 5 s
@@ -380,7 +386,7 @@ class TwinBag:
                         "line": "",
                         "speed_m_per_s": float(ps.speed.speed_m_s),
                         "consist": "",
-                        "direction": int(ps.speed.direction),
+                        "direction": _DIRECTION_SIGN.get(ps.speed.direction, 0),
                         "n_axles": int(ps.n_axles),
                         "n_axles_detected": int(ps.n_axles),
                         "source": "detected",

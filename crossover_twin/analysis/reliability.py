@@ -29,9 +29,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from crossover_twin.errors import ConfigError, config_error
+from crossover_twin.io.yaml_text import parse_yaml
 
 KEEP_NAME = "keep.txt"
 KEEP_TEXT = "written before the run; a failing command must leave it untouched\n"
@@ -93,9 +92,10 @@ def load_case(path: Path) -> Case:
     """Read and check ``path/case.yaml``."""
     src = str(path / "case.yaml")
     try:
-        doc = yaml.safe_load((path / "case.yaml").read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as exc:
+        text = (path / "case.yaml").read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{src}: cannot read case ({type(exc).__name__})") from None
+    doc = parse_yaml(text, src)
     if not isinstance(doc, dict):
         raise config_error("<document>", type(doc).__name__, "a mapping", src)
     allowed = {"description", "argv", "expect", "mentions", "outputs", "output_contains"}

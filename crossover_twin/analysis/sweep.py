@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from crossover_twin.errors import ConfigError, config_error
+from crossover_twin.errors import ConfigError, config_error, shown
 
 KINDS = ("passage", "calibration")
 BASE_KEYS = {
@@ -133,7 +133,7 @@ def _set_dotted(d: dict[str, Any], key: str, value: Any) -> None:
     for p in parts[:-1]:
         d = d.setdefault(p, {})
         if not isinstance(d, dict):
-            raise ConfigError(f"grid key {key!r}: {p} is not a mapping")
+            raise ConfigError(f"grid key {shown(key)}: {p} is not a mapping")
     d[parts[-1]] = value
 
 
@@ -308,16 +308,16 @@ def _check_edits(where: str, e: Mapping[str, Any], src: str) -> None:
 
 def load_spec(path: str | os.PathLike[str]) -> SweepSpec:
     """Read and check a sweep spec file (one-line ConfigError on anything wrong)."""
-    import yaml
+    from crossover_twin.io.yaml_text import parse_yaml
 
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"{p}: sweep spec does not exist")
     try:
-        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: not valid YAML: {' '.join(str(exc).split())}") from None
-    return parse_spec(doc, str(p), p.parent)
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{p}: cannot read sweep spec ({type(exc).__name__})") from None
+    return parse_spec(parse_yaml(text, str(p)), str(p), p.parent)
 
 
 # --- one variant (runs on a Dask worker) ---------------------------------------------------
@@ -333,7 +333,7 @@ def _bearer_list(spec: Any, fitted: list[int], all_numbers: list[int], where: st
         return [n for n in all_numbers if a <= n <= b]
     if isinstance(spec, list):
         return [int(x) for x in spec]
-    raise ConfigError(f"{where}.bearers = {spec!r} is not allowed (allowed: A:B, a list, all, fitted)")
+    raise ConfigError(f"{where}.bearers = {shown(spec)} is not allowed (allowed: A:B, a list, all, fitted)")
 
 
 def variant_state(layout: Any, base: Mapping[str, Any], edits: Mapping[str, Any]) -> Any:

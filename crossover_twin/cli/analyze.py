@@ -66,9 +66,9 @@ def plot_all(bag: Any, out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from crossover_twin.io.atomic import atomic_write_bytes
+    from crossover_twin.io.atomic import atomic_write_bytes, make_output_dir
 
-    out.mkdir(parents=True, exist_ok=True)
+    make_output_dir(out)
     written = []
 
     def save(fig: Any, name: str) -> None:
@@ -184,9 +184,15 @@ def plot_all(bag: Any, out: Path) -> list[Path]:
 def run(args: argparse.Namespace) -> int:
     from crossover_twin.analysis.bagtables import open_bag
     from crossover_twin.errors import config_error
+    from crossover_twin.io.atomic import check_output_dir, check_output_file
 
     if args.max_rows < 0:
         raise config_error("--max-rows", args.max_rows, "an integer >= 0")
+    # the outputs are checked before the bag is read (processing a long bag takes minutes)
+    if args.json is not None:
+        check_output_file(args.json, "--json")
+    if args.plot is not None:
+        check_output_dir(args.plot, "--plot")
     bag = open_bag(args.bag)
     n = args.max_rows
     top = bag.topics()

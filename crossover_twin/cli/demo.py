@@ -103,8 +103,11 @@ def run(args: argparse.Namespace) -> int:
     if not truth.is_file():
         raise ConfigError(f"--truth = {str(truth)!r} is not allowed (allowed: an existing degradation YAML)")
     t0 = time.perf_counter()
-    for d in (args.bag_dir, args.out):  # check both before touching either
+    from crossover_twin.io.atomic import check_output_dir
+
+    for d, opt in ((args.bag_dir, "--bag-dir"), (args.out, "--out")):  # check both before touching either
         _check_replaceable(d)
+        check_output_dir(d, opt)
     _fresh_dir(args.bag_dir)
     _fresh_dir(args.out)
     bag = args.bag_dir / "campaign"
@@ -155,7 +158,7 @@ def _where(e: dict) -> str:
 
 
 def _summary(report: dict, truth: Path) -> None:
-    import yaml
+    from crossover_twin.io.yaml_text import parse_yaml
 
     steps = report["steps"]
     print("\nwhere the calibrated baseline failed (top of the diagnosis):")
@@ -171,7 +174,7 @@ def _summary(report: dict, truth: Path) -> None:
     if len(steps) > 1 and steps[-1]["mean_abs_error_pct"] > 0:
         ratio = steps[0]["mean_abs_error_pct"] / steps[-1]["mean_abs_error_pct"]
         print(f"  error fell {ratio:.1f}x from the baseline calibration")
-    hidden = yaml.safe_load(truth.read_text()) or {}
+    hidden = parse_yaml(truth.read_text(encoding="utf-8"), str(truth)) or {}
     print("\nthe hidden truth (never shown to the calibrator):")
     for kind, entries in hidden.items():
         for e in entries or []:

@@ -201,8 +201,9 @@ def _chunked(bag: Any, chunk_s: float) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     from crossover_twin.errors import config_error
-    from crossover_twin.io.atomic import atomic_write_json
+    from crossover_twin.io.atomic import atomic_write_json, check_output_file
 
+    check_output_file(args.json, "--json")
     stat: str | int = args.statistic
     if stat not in ("peak", "axle_mean"):
         try:

@@ -29,10 +29,11 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.core.solver.receptance import receptance
     from crossover_twin.core.track.assembly import build_track
     from crossover_twin.errors import config_error
-    from crossover_twin.io.atomic import atomic_write_json
+    from crossover_twin.io.atomic import atomic_write_json, check_output_file
     from crossover_twin.io.degradation import load_degradation
     from crossover_twin.io.site import load_site
 
+    check_output_file(args.json, "--json")
     if not (math.isfinite(args.f_min) and math.isfinite(args.f_max) and 0 < args.f_min < args.f_max <= 20000):
         raise config_error("--f-min/--f-max", f"{args.f_min}/{args.f_max}", "0 < f-min < f-max ≤ 20000 Hz")
     if not 2 <= args.n <= 5000:

@@ -26,6 +26,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from crossover_twin.io.atomic import check_output_dir
+
+    if args.out is not None:
+        check_output_dir(args.out, "--out", new=True)
     if args.recover is not None:
         from crossover_twin.io.bags import recover
 

@@ -29,8 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from crossover_twin.analysis.reliability import load_cases, render, run_all, run_fault_tests
     from crossover_twin.errors import config_error
-    from crossover_twin.io.atomic import atomic_write_text
+    from crossover_twin.io.atomic import atomic_write_text, check_output_file
 
+    check_output_file(args.out, "--out")
     if not 1 <= args.workers <= 16:
         raise config_error("--workers", args.workers, "1 to 16")
     cases = load_cases(args.cases, args.case or None)

@@ -144,6 +144,9 @@ def npz_bytes(res: Any) -> bytes:
 
 def run(args: argparse.Namespace) -> int:
     _check(args)
+    from crossover_twin.io.atomic import check_output_dir
+
+    check_output_dir(args.out, "--out")
     from dataclasses import replace
 
     from crossover_twin.core.excitation import GERMAN_LOW, synthetic_irregularity

@@ -27,10 +27,11 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.core.solver.static import composite_stiffness
     from crossover_twin.core.track.assembly import build_track
     from crossover_twin.errors import config_error
-    from crossover_twin.io.atomic import atomic_write_json
+    from crossover_twin.io.atomic import atomic_write_json, check_output_file
     from crossover_twin.io.degradation import load_degradation
     from crossover_twin.io.site import load_site
 
+    check_output_file(args.json, "--json")
     if not (math.isfinite(args.load_kN) and 0 < args.load_kN <= 1000):
         raise config_error("--load-kN", args.load_kN, "0 < load ≤ 1000 kN")
     if args.elements_per_span is not None and not 1 <= args.elements_per_span <= 4:

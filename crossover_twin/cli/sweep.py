@@ -42,8 +42,11 @@ def run(args: argparse.Namespace) -> int:
 
     from crossover_twin.analysis.sweep import load_spec, run_sweep, write_table
     from crossover_twin.errors import config_error
-    from crossover_twin.io.atomic import atomic_write_json
+    from crossover_twin.io.atomic import atomic_write_json, check_output_file
 
+    base = args.out.with_suffix("") if args.out.suffix in (".csv", ".parquet") else args.out
+    for ext in (".csv", ".json", ".parquet"):
+        check_output_file(base.with_name(base.name + ext), "--out")
     spec = load_spec(args.spec)
     if args.scheduler is not None and not args.scheduler.strip():
         raise config_error("--scheduler", args.scheduler, "an address such as tcp://host:8786")
@@ -81,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     files = write_table(table, args.out)
-    out = args.out.with_suffix("") if args.out.suffix in (".csv", ".parquet") else args.out
+    out = base
 
     def clean(v: object) -> object:
         return None if isinstance(v, float) and not math.isfinite(v) else v

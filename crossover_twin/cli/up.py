@@ -61,10 +61,10 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from crossover_twin.errors import ConfigError, TwinError, config_error
+from crossover_twin.errors import ConfigError, TwinError, config_error, shown
+from crossover_twin.io.atomic import check_output_dir, make_output_dir
 from crossover_twin.io.paths import config_dir
+from crossover_twin.io.yaml_text import parse_yaml
 
 NAME = "up"
 HELP = "start the twin's node graph (one process per node) from one params file"
@@ -273,19 +273,18 @@ class _Child:
 
 def _params_doc(path: Path) -> dict[str, Any]:
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read params file ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: cannot read params file (not UTF-8 text)") from None
-    except yaml.YAMLError:
-        raise ConfigError(f"{path}: not valid YAML") from None
+    doc = parse_yaml(text, str(path))
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: a params file is a mapping of /<node>: ros__parameters:")
     for k, v in doc.items():
         if not (isinstance(k, str) and isinstance(v, dict) and "ros__parameters" in v):
             raise ConfigError(
-                f"{path}: key {k!r} is not allowed (allowed: /<node>: {{ros__parameters: ...}})")
+                f"{path}: key {shown(k)} is not allowed (allowed: /<node>: {{ros__parameters: ...}})")
     return doc
 
 
@@ -352,9 +351,10 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--speed = {args.speed} is not allowed (allowed: 0 < v <= 100 m/s)")
     if args.timeout <= 0 or args.stop_timeout <= 0:
         raise ConfigError("--timeout and --stop-timeout must be > 0 s")
-    if args.record is not None and args.record.exists():
-        raise ConfigError(
-            f"--record = {args.record} is not allowed (allowed: a directory that does not exist)")
+    if args.record is not None:
+        check_output_dir(args.record, "--record", new=True)
+    if args.run_dir is not None:
+        check_output_dir(args.run_dir, "--run-dir")
     if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
         raise ConfigError(f"--foxglove = {args.foxglove} is not allowed (allowed: a port 0..65535)")
     nodes = list(NODES) + (["recorder"] if args.record is not None else []) \
@@ -377,7 +377,7 @@ def run(args: argparse.Namespace) -> int:
     if run_dir is None and env.get("CROSSOVER_TWIN_RUN_DIR"):
         run_dir = Path(env["CROSSOVER_TWIN_RUN_DIR"])
     if run_dir is not None:
-        run_dir.mkdir(parents=True, exist_ok=True)
+        make_output_dir(run_dir)
         env["CROSSOVER_TWIN_RUN_DIR"] = str(run_dir)
         state_note = f"state files in {run_dir}"
     else:

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from crossover_twin.io.atomic import atomic_write_text
+from crossover_twin.io.atomic import atomic_write_text, check_output_file
 
 NAME = "validate"
 HELP = "run all verification cases and write the validation document"
@@ -28,6 +28,7 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.analysis.validation import all_cases
     from crossover_twin.analysis.validation._document import render
 
+    check_output_file(args.out, "--out")
     t0 = time.perf_counter()
     checks = []
     cases = [

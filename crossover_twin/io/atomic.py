@@ -40,3 +40,64 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
 
 def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+
+
+def _nearest_existing(path: Path) -> Path:
+    p = path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _check_creatable(path: Path, option: str, what: str) -> None:
+    """The nearest existing ancestor of ``path`` must be a writable directory."""
+    anc = _nearest_existing(path.parent if str(path.parent) else Path("."))
+    if not anc.is_dir():
+        raise OutputError(
+            f"{path}: {option} cannot write ({anc} is a file; allowed: {what} whose parents are directories)"
+        )
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise OutputError(
+            f"{path}: {option} cannot write ({anc} is not writable; allowed: {what} in a writable directory)"
+        )
+
+
+def check_output_file(path: str | os.PathLike[str], option: str) -> Path:
+    """Refuse, before any work is done, an output file ``path`` (given as ``option``) that could
+    not be written: an existing directory, or a parent that is a file or not writable. An existing
+    regular file is allowed (it is replaced atomically at the end)."""
+    p = Path(path)
+    if p.is_dir():
+        raise OutputError(f"{p}: {option} is an existing directory (allowed: a file path, new or existing)")
+    if p.exists() and not p.is_file():
+        raise OutputError(f"{p}: {option} is not a regular file (allowed: a file path, new or existing)")
+    _check_creatable(p, option, "a file")
+    return p
+
+
+def check_output_dir(path: str | os.PathLike[str], option: str, *, new: bool = False) -> Path:
+    """Refuse, before any work is done, an output directory ``path`` (given as ``option``) that
+    could not be written: an existing file, an existing directory when ``new`` (a bag is always
+    written to a new directory), or a parent that is a file or not writable."""
+    p = Path(path)
+    allowed = "a new directory" if new else "a directory, new or existing"
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"{p}: {option} is an existing file (allowed: {allowed})")
+    if p.exists() and new:
+        raise OutputError(f"{p}: {option} exists already (allowed: {allowed})")
+    if p.is_dir():
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise OutputError(f"{p}: {option} cannot write (the directory is not writable)")
+        return p
+    _check_creatable(p, option, "a directory")
+    return p
+
+
+def make_output_dir(path: str | os.PathLike[str]) -> Path:
+    """``mkdir -p`` of an output directory; an OS error becomes a one-line :class:`OutputError`."""
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{p}: cannot write ({exc.strerror or type(exc).__name__})") from None
+    return p

@@ -30,6 +30,7 @@ from crossover_twin.core.degradation import (
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.errors import ConfigError, config_error
 from crossover_twin.io.atomic import atomic_write_text
+from crossover_twin.io.yaml_text import parse_yaml
 
 _KEYS = {
     "voids": {"line", "bearer", "side", "gap_mm"},
@@ -169,12 +170,7 @@ def load_degradation(path: str | os.PathLike[str], layout: SiteLayout | None = N
         raise ConfigError(f"{p}: cannot read degradation file ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise ConfigError(f"{p}: cannot read degradation file (not UTF-8 text)") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise ConfigError(f"{p}: not valid YAML" + (f" at line {mark.line + 1}" if mark else "")) from None
-    return parse_degradation(doc, str(p), layout)
+    return parse_degradation(parse_yaml(text, str(p)), str(p), layout)
 
 
 def degradation_to_dict(state: DegradationState) -> dict[str, list[dict[str, Any]]]:

@@ -12,8 +12,6 @@ import os
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from crossover_twin.core.layout import (
     BEARER_KINDS,
     SIDE_NAMES,
@@ -27,6 +25,7 @@ from crossover_twin.core.layout import (
 )
 from crossover_twin.errors import ConfigError, config_error
 from crossover_twin.io.paths import resolve
+from crossover_twin.io.yaml_text import parse_yaml
 
 _PARAMS = {  # yaml key -> (TrackParams field, scale to SI, lo, hi) ; hi/lo in yaml units
     "pad_k_kN_per_mm": ("pad_k", 1e6, 1.0, 5000.0),
@@ -116,17 +115,14 @@ class _Ctx:
 
 
 def load_yaml(path: Path) -> Any:
+    """The data of a YAML file, read by the project's strict loader (:mod:`.yaml_text`)."""
     try:
-        with open(path, encoding="utf-8") as fh:
-            return yaml.safe_load(fh)
+        text = Path(path).read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: cannot read (not UTF-8 text)") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}: not valid YAML{where}") from None
+    return parse_yaml(text, str(path))
 
 
 def load_site(spec: str | os.PathLike[str]) -> SiteLayout:

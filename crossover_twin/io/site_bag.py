@@ -39,8 +39,9 @@ from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 
 from crossover_twin.core.sensors.layout import KINDS, LINES, SENSOR_ID_RE, SIDES, SensorLayout, SensorSpec
-from crossover_twin.errors import BagError, ConfigError, TwinError, config_error
+from crossover_twin.errors import BagError, ConfigError, TwinError, config_error, shown
 from crossover_twin.io.atomic import atomic_write_text
+from crossover_twin.io.yaml_text import parse_yaml
 
 SENSORS_YAML = "sensors.yaml"
 LAYOUT_TOPIC = "/site/sensor_layout"
@@ -110,12 +111,7 @@ _SENSOR_KEYS = {
 
 def layout_from_yaml_text(text: str, source: str = SENSORS_YAML) -> SensorLayout:
     """Parse and validate a ``sensors.yaml`` text; errors name the source, field and value."""
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" (line {mark.line + 1})" if mark is not None else ""
-        raise ConfigError(f"{source}: not valid YAML{where}") from None
+    doc = parse_yaml(text, source)
     if not isinstance(doc, dict):
         raise config_error("<document>", type(doc).__name__, "a mapping with 'sensors'", source)
     fmt = doc.get("format", LAYOUT_FORMAT)
@@ -555,13 +551,10 @@ def _check_metadata(path: Path) -> None:
     """metadata.yaml must parse and name only files inside the bag directory (no ``..``, no ``/``)."""
     src = str(path / "metadata.yaml")
     try:
-        doc = yaml.safe_load((path / "metadata.yaml").read_text(encoding="utf-8"))
+        text = (path / "metadata.yaml").read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise BagError(f"{src}: cannot read ({type(exc).__name__})") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise BagError(f"{src}: not valid YAML{where}") from None
+    doc = parse_yaml(text, src, BagError)
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
     if not isinstance(info, dict):
         raise BagError(f"{src}: rosbag2_bagfile_information = {type(info).__name__} is not allowed "
@@ -571,7 +564,7 @@ def _check_metadata(path: Path) -> None:
     for fld, name in names:
         if not isinstance(name, str) or not name or name != Path(name).name or name in (".", ".."):
             raise BagError(
-                f"{src}: {fld} = {name!r} is not allowed (allowed: a file name inside the bag directory)"
+                f"{src}: {fld} = {shown(name)} is not allowed (allowed: a file name inside the bag directory)"
             )
 
 

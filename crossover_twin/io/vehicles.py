@@ -13,11 +13,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from crossover_twin.core.vehicle.params import Consist, VehicleParams
 from crossover_twin.errors import ConfigError, config_error
 from crossover_twin.io.paths import config_dir
+from crossover_twin.io.yaml_text import parse_yaml
 
 # yaml group -> {key: (VehicleParams field, factor to SI)}
 _GROUPS: dict[str, dict[str, tuple[str, float]]] = {
@@ -139,11 +138,7 @@ def load_vehicles(path: str | os.PathLike[str] | None = None) -> dict[str, Consi
         raise ConfigError(f"{p}: cannot read vehicles file ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise ConfigError(f"{p}: cannot read vehicles file (not UTF-8 text)") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    return parse_vehicles(doc, str(p))
+    return parse_vehicles(parse_yaml(text, str(p)), str(p))
 
 
 def get_consist(name: str, path: str | os.PathLike[str] | None = None) -> Consist:

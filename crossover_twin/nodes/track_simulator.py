@@ -69,6 +69,7 @@ from crossover_twin.errors import ConfigError, TwinError
 from crossover_twin.io.atomic import atomic_write_text
 from crossover_twin.io.degradation import degradation_to_dict, load_degradation, parse_degradation
 from crossover_twin.io.site import load_site
+from crossover_twin.io.yaml_text import parse_yaml
 from crossover_twin.nodes import conversions as cv
 from crossover_twin.nodes import qos, topics
 from crossover_twin.nodes.graph import LaunchGate, spin_node
@@ -103,7 +104,7 @@ def default_state_file(param: str, name: str) -> Path | None:
 def read_state_doc(path: Path) -> dict[str, Any]:
     """The YAML mapping of a state file (ConfigError naming the file when unreadable)."""
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = parse_yaml(path.read_text(encoding="utf-8"), str(path))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read state file ({exc.strerror})") from None
     except yaml.YAMLError:
@@ -124,7 +125,7 @@ def read_motion_published(path: Path) -> list[int]:
 def read_state_file(path: Path, layout: SiteLayout) -> tuple[dg.DegradationState, int]:
     """(state, revision) from a state file written by :func:`write_state_file`."""
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = parse_yaml(path.read_text(encoding="utf-8"), str(path))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read state file ({exc.strerror})") from None
     except yaml.YAMLError:

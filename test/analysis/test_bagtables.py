@@ -143,3 +143,23 @@ def test_mcap_file_opens_its_bag_directory(tmp_path):
     b = open_bag(bare)  # no metadata.yaml next to it: read as a plain MCAP
     assert list(b.passages()["passage_id"]) == [1, 2]
     assert b._stats == open_bag(d)._stats
+
+
+def test_site_bag_without_passage_events_lists_the_detected_passages(tmp_path, site_bag):
+    """A site bag with sensor streams and no /site/train_passage (every imported logger campaign):
+    the passages come from the sensor streams, with the direction as a TrainPassage sign."""
+    from crossover_twin.io.site_bag import SiteBagWriter
+
+    sb = read_site_bag(SITE)
+    with SiteBagWriter(tmp_path / "no_events", sb.layout, passage_events=False) as w:
+        w.write_interleaved(
+            {sid: (sb.t0_ns + np.rint(t * 1e9).astype(np.int64), a) for sid, (t, a) in sb.streams.items()}
+        )
+    bag = open_bag(tmp_path / "no_events")
+    ps = bag.passages()
+    assert list(ps["source"]) == ["detected"] * 3
+    # the example's three trains run on the Down line towards +x at 50, 45 and 40 m/s
+    assert list(ps["direction"]) == [1, 1, 1]
+    np.testing.assert_allclose(ps["speed_m_per_s"], [50.0, 45.0, 40.0], rtol=0.05)
+    assert list(ps["n_axles"]) == [16, 16, 16]
+    np.testing.assert_allclose(ps["t_s"], site_bag.passages()["t_s"], atol=1.0)

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
-from crossover_twin.errors import ConfigError
+from crossover_twin.errors import ConfigError, shown
 
 LINES = ("down", "up")
 SIDES = ("cess", "6ft")
@@ -60,34 +60,38 @@ class SensorSpec:
     def __post_init__(self) -> None:
         if not SENSOR_ID_RE.match(self.sensor_id):
             raise ConfigError(
-                f"sensor_id = {self.sensor_id!r} is not allowed (allowed: a letter then "
+                f"sensor_id = {shown(self.sensor_id)} is not allowed (allowed: a letter then "
                 "letters, digits or '_', at most 64 characters)"
             )
         if self.line not in LINES:
-            raise ConfigError(f"{self.sensor_id}: line = {self.line!r} is not allowed (allowed: down, up)")
+            raise ConfigError(
+                f"{self.sensor_id}: line = {shown(self.line)} is not allowed (allowed: down, up)"
+            )
         if self.side not in SIDES:
-            raise ConfigError(f"{self.sensor_id}: side = {self.side!r} is not allowed (allowed: cess, 6ft)")
+            raise ConfigError(
+                f"{self.sensor_id}: side = {shown(self.side)} is not allowed (allowed: cess, 6ft)"
+            )
         if self.kind not in KINDS:
             raise ConfigError(
-                f"{self.sensor_id}: kind = {self.kind!r} is not allowed (allowed: mems, geophone)"
+                f"{self.sensor_id}: kind = {shown(self.kind)} is not allowed (allowed: mems, geophone)"
             )
         if not (np.isfinite(self.lateral_offset_m) and abs(self.lateral_offset_m) < 20.0):
             raise ConfigError(
-                f"{self.sensor_id}: lateral_offset_m = {self.lateral_offset_m!r} is not allowed "
+                f"{self.sensor_id}: lateral_offset_m = {shown(self.lateral_offset_m)} is not allowed "
                 "(allowed: finite, |y| < 20 m)"
             )
         if not (np.isfinite(self.sample_rate_hz) and 50.0 <= self.sample_rate_hz <= 10000.0):
             raise ConfigError(
-                f"{self.sensor_id}: sample_rate_hz = {self.sample_rate_hz!r} is not allowed "
+                f"{self.sensor_id}: sample_rate_hz = {shown(self.sample_rate_hz)} is not allowed "
                 "(allowed: 50 to 10000 Hz)"
             )
         if not (np.isfinite(self.range_g) and 0.5 <= self.range_g <= 200.0):
             raise ConfigError(
-                f"{self.sensor_id}: range_g = {self.range_g!r} is not allowed (allowed: 0.5 to 200 g)"
+                f"{self.sensor_id}: range_g = {shown(self.range_g)} is not allowed (allowed: 0.5 to 200 g)"
             )
         if self.x_m is not None and not (np.isfinite(self.x_m) and abs(self.x_m) < 1e5):
             raise ConfigError(
-                f"{self.sensor_id}: x_m = {self.x_m!r} is not allowed (allowed: finite, |x| < 1e5 m)"
+                f"{self.sensor_id}: x_m = {shown(self.x_m)} is not allowed (allowed: finite, |x| < 1e5 m)"
             )
 
 
@@ -103,7 +107,7 @@ class SensorLayout:
         for s in self.sensors:
             if s.sensor_id in by_id:
                 raise ConfigError(
-                    f"sensor_id = {s.sensor_id!r} is not allowed (allowed: unique ids; it appears twice)"
+                    f"sensor_id = {shown(s.sensor_id)} is not allowed (allowed: unique ids; it appears twice)"
                 )
             by_id[s.sensor_id] = s
         object.__setattr__(self, "_by_id", by_id)
