@@ -56,6 +56,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "truth's impact content aliases through a low order, see docs/decisions.md)",
     )
     parser.add_argument(
+        "--logger-inset", default="0.15", metavar="M|rail",
+        help="where the loggers are glued: M metres in from their bearer end (default 0.15, as on "
+        "site), or 'rail' under the running-rail seat; written as lateral_offset_m in sensors.yaml",
+    )
+    parser.add_argument(
         "--out", type=Path, required=True, metavar="BAGDIR", help="site bag directory to write"
     )
 
@@ -78,6 +83,19 @@ def crop_arg(lay: object, text: str | None) -> object:
     return crop_for(lay, (a, b))  # type: ignore[arg-type]
 
 
+def logger_inset_arg(text: str) -> float | None:
+    """``--logger-inset``: metres from the bearer end, or None for 'rail' (under the seat)."""
+    if str(text).strip().lower() == "rail":
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (np.isfinite(v) and 0.0 <= v <= 2.0):
+        raise ConfigError(f"--logger-inset = {text!r} is not allowed (allowed: 0 to 2 m, or rail)")
+    return v
+
+
 def run(args: argparse.Namespace) -> int:
     from crossover_twin.core.calibration.forward import intercity_train
     from crossover_twin.core.scenario import (
@@ -89,10 +107,12 @@ def run(args: argparse.Namespace) -> int:
     )
     from crossover_twin.core.sensors.mems import MemsParams
     from crossover_twin.core.track.assembly import build_track
+    from crossover_twin.io.atomic import check_output_dir
     from crossover_twin.io.degradation import load_degradation
     from crossover_twin.io.site import load_site
     from crossover_twin.io.site_bag import PassageEvent, write_site_bag
 
+    check_output_dir(args.out, "--out", new=True)  # before the campaign is simulated
     if not 1 <= args.passages <= 200:
         raise ConfigError(f"--passages = {args.passages} is not allowed (allowed: 1 to 200)")
     if args.speed is not None and not (np.isfinite(args.speed) and 1.0 <= args.speed <= 60.0):
@@ -112,7 +132,8 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= args.logger_filter_order <= 12:
         raise ConfigError(f"--logger-filter-order = {args.logger_filter_order} is not allowed "
                           "(allowed: 1 to 12)")
-    sl = sensors_for(truth, places, range_g=args.logger_range)
+    inset = logger_inset_arg(args.logger_inset)
+    sl = sensors_for(truth, places, range_g=args.logger_range, inset_m=inset)
     mems = MemsParams(range_g=args.logger_range, antialias_order=args.logger_filter_order)
     if not 0 <= args.coaches <= 12:
         raise ConfigError(f"--coaches = {args.coaches} is not allowed (allowed: 0 to 12)")

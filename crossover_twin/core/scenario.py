@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy import signal
 
@@ -33,8 +34,9 @@ from crossover_twin.core.calibration.forward import AxleTrain, QuasiStaticSurrog
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.sensors.layout import SensorLayout, SensorSpec, seat_sensor_id
 from crossover_twin.core.sensors.mems import MemsLogger, MemsParams, draw_mems_device, logger_rng
-from crossover_twin.core.track.model import TrackModel
+from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.core.vehicle.params import GRAVITY, Consist
+from crossover_twin.errors import config_error
 
 FloatArray = NDArray[np.float64]
 FAULT_KINDS = ("swap", "dead", "noisy", "saturate")
@@ -142,18 +144,43 @@ class Campaign:
     lines: list[str] = field(default_factory=list)  # line of each passage, e.g. ["down", "up"]
 
 
+LOGGER_INSET_M = 0.15
+"""Default distance of a logger from the end of its bearer [m]: site teams glue the loggers on
+the top face near the bearer ends, clear of the baseplates (a logger body is ~0.1 m long)."""
+
+
+def logger_offset(model: TrackModel, line: str, bearer: int, side: str, inset_m: float | None) -> float:
+    """Lateral offset y [m] of a logger on the ``side`` end of a bearer, ``inset_m`` in from
+    that end (None: under the running-rail seat of that side). The side's end is the bearer end
+    beyond its rail seat, seen from the line centre."""
+    si = model.seat_info
+    y_seat = float(si.y[si.index(line, bearer, side)])
+    if inset_m is None:
+        return y_seat
+    b = model.layout.bearer(line, int(bearer))
+    outward = y_seat >= model.layout.centre_y(line)
+    y_end = b.y_max if outward else b.y_min
+    inset = min(float(inset_m), abs(y_end - y_seat))  # never inside the rail seat
+    return y_end - inset if outward else y_end + inset
+
+
 def sensors_for(
-    model: TrackModel, which: Sequence[tuple[str, int, str]], range_g: float = 4.0
+    model: TrackModel,
+    which: Sequence[tuple[str, int, str]],
+    range_g: float = 4.0,
+    inset_m: float | None = LOGGER_INSET_M,
 ) -> SensorLayout:
-    """A SensorLayout with one sensor per (line, bearer, side) seat of ``model``."""
+    """A SensorLayout with one logger per (line, bearer, side) of ``model``, ``inset_m`` in from
+    that side's bearer end (:func:`logger_offset`; None: under the rail seat)."""
+    if inset_m is not None and not (np.isfinite(inset_m) and 0.0 <= inset_m <= 2.0):
+        raise config_error("logger inset", inset_m, "0 to 2 m from the bearer end")
     si = model.seat_info
     out = []
     for line, bearer, side in which:
         i = si.index(line, bearer, side)
         sid = seat_sensor_id(line, int(bearer), side)
-        out.append(
-            SensorSpec(sid, line, int(bearer), side, float(si.y[i]), 400.0, range_g, "mems", float(si.x[i]))
-        )
+        y = logger_offset(model, line, int(bearer), side, inset_m)
+        out.append(SensorSpec(sid, line, int(bearer), side, y, 400.0, range_g, "mems", float(si.x[i])))
     return SensorLayout.of(out)
 
 
@@ -186,11 +213,11 @@ def _ringing(
 
 def run_campaign(truth: TrackModel, layout: SensorLayout, train: AxleTrain, spec: CampaignSpec) -> Campaign:
     """Simulate the campaign (see the module docstring)."""
-    si = truth.seat_info
     sensors = list(layout)
-    rows = np.array([si.index(s.line, s.bearer, s.side) for s in sensors], dtype=np.int64)
+    # each logger is read where it is glued on its bearer (its lateral offset)
+    glued = truth.sensor_points(sensors)
     # swap faults: the logger labelled cess sits on the 6ft and vice versa
-    src = rows.copy()
+    order = np.arange(len(sensors))
     for f in spec.faults:
         if f.kind not in FAULT_KINDS:
             raise ValueError(f"unknown sensor fault {f.kind!r}")
@@ -198,7 +225,8 @@ def run_campaign(truth: TrackModel, layout: SensorLayout, train: AxleTrain, spec
             i = [k for k, s in enumerate(sensors) if (s.line, s.bearer, s.side) == (f.line, f.bearer, "cess")]
             j = [k for k, s in enumerate(sensors) if (s.line, s.bearer, s.side) == (f.line, f.bearer, "6ft")]
             if i and j:
-                src[i[0]], src[j[0]] = rows[j[0]], rows[i[0]]
+                order[i[0]], order[j[0]] = order[j[0]], order[i[0]]
+    src = ReadPoints(sp.csr_matrix(glued.rows[order]), glued.x[order])
     sur = QuasiStaticSurrogate(truth, src, line=spec.lines[0], dx=spec.dx)
     for ln in spec.lines:
         sur.running_rails(ln)  # a line without its two running rails fails here, not mid-campaign
@@ -247,7 +275,7 @@ def run_campaign(truth: TrackModel, layout: SensorLayout, train: AxleTrain, spec
             if kind == "dead":
                 w = np.zeros_like(w)
             if kind == "saturate":
-                axle_t = t_next + (float(si.x[rows[k]]) + np.asarray(train.offsets)) / v
+                axle_t = t_next + (float(glued.x[k]) + np.asarray(train.offsets)) / v
                 w = w + _ringing(t_sim, axle_t, 0.6e-3 / (2 * np.pi * 60.0) ** 2 * 9.81 * 3.0)
             smp = lg.record(t_first, dt, w)
             chunks[k].append((smp.stamp_s, smp.value))
@@ -267,10 +295,10 @@ def run_campaign(truth: TrackModel, layout: SensorLayout, train: AxleTrain, spec
 
 
 def _dynamic_motion(truth: TrackModel, train: AxleTrain, dyn: DynamicTruth, lf: float, v: float,
-                    rows: NDArray[np.int64]) -> tuple[FloatArray, FloatArray]:
-    """(X, w): front-axle positions (m, X = 0 at the site origin) and the bearer deflection
-    under each seat of ``rows`` relative to the gravity state (m, + down), of one dynamic
-    passage (see DynamicTruth)."""
+                    points: ReadPoints) -> tuple[FloatArray, FloatArray]:
+    """(X, w): front-axle positions (m, X = 0 at the site origin) and the bearer deflection at
+    each of ``points`` relative to the gravity state (m, + down), of one dynamic passage (see
+    DynamicTruth)."""
     from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
     from crossover_twin.core.vehicle import build_train
 
@@ -281,11 +309,9 @@ def _dynamic_motion(truth: TrackModel, train: AxleTrain, dyn: DynamicTruth, lf: 
     # into the 2-40 Hz band the loggers' double integration amplifies (measured: every sensor
     # of a cropped campaign flagged frequency_limit, Up bearers read 0.5-1.3 mm for ~0.1 mm)
     res = simulate_passage(truth, model, v, excitation=exc,
-                           options=PassageOptions(dt_s=dyn.dt_s, record_every=1))
-    si = truth.seat_info
-    col = {k: j for j, k in enumerate(res.seat_keys)}
-    cols = [col[(str(si.line[i]), int(si.bearer[i]), str(si.side[i]))] for i in rows]
-    w = np.asarray(res.seat_displacement[:, cols], dtype=np.float64) - res.static_seat[cols]
+                           options=PassageOptions(dt_s=dyn.dt_s, record_every=1), read_points=points)
+    assert res.point_displacement is not None and res.static_point is not None
+    w = np.asarray(res.point_displacement, dtype=np.float64) - res.static_point
     X = np.interp(res.t_track, res.t_wheel, res.x_front) - float(np.min(res.wheel_offset_m))
     q = int(round(5e-4 / dyn.dt_s))
     if q > 1:

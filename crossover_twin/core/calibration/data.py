@@ -34,6 +34,9 @@ class SensorRecord:
     line: str
     bearer: int
     side: str
+    lateral_offset_m: float | None = None
+    """y of the logger on its bearer [m] (sensors.yaml ``lateral_offset_m``); None: under the
+    running-rail seat of its side."""
 
 
 @dataclass(frozen=True)
@@ -257,7 +260,7 @@ def from_passages(
     keeps a sensor's values only from the passages on its own line (with trains on both
     lines, a Down sensor under an Up train is mostly noise and would only inflate the spread).
     """
-    sensors = tuple(SensorRecord(s.sensor_id, s.line, s.bearer, s.side) for s in layout)
+    sensors = tuple(SensorRecord(s.sensor_id, s.line, s.bearer, s.side, s.lateral_offset_m) for s in layout)
     names = [trains] * len(passages) if isinstance(trains, str) else list(trains)
     lns = [lines] * len(passages) if isinstance(lines, str) else list(lines)
     if len(names) != len(passages) or len(lns) != len(passages):

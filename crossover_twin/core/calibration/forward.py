@@ -72,7 +72,7 @@ from crossover_twin.core.calibration._kernels import (
 from crossover_twin.core.processing.deflection import datum_from_cdf
 from crossover_twin.core.processing.filters import bandpass_sos, bandpass_zero_phase
 from crossover_twin.core.solver.static import StaticSolver
-from crossover_twin.core.track.model import TrackModel
+from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.errors import SolverError
 
 FloatArray = NDArray[np.float64]
@@ -349,16 +349,21 @@ def _gather_rows(
 class QuasiStaticSurrogate:
     """Quasi-static passages on one TrackModel (see the module docstring).
 
-    ``seat_rows`` rows of ``model.seat`` to report (one per sensor); ``line`` the line the
-    trains run on (its two running rails carry the wheels); ``dx`` (m) position step, e.g. 0.1.
+    ``points`` where each sensor is read: :class:`~crossover_twin.core.track.model.ReadPoints`
+    (e.g. ``model.sensor_points(layout)``, each logger where it is glued on its bearer), or
+    rows of ``model.seat`` (under the rails); ``line`` the line the trains run on (its two
+    running rails carry the wheels); ``dx`` (m) position step, e.g. 0.1.
     """
 
-    def __init__(self, model: TrackModel, seat_rows: IntArray, line: str = "down", dx: float = 0.1) -> None:
+    def __init__(self, model: TrackModel, points: ReadPoints | IntArray, line: str = "down",
+                 dx: float = 0.1) -> None:
         if dx <= 0:
             raise ValueError("dx must be > 0")
         self.model = model
-        self.rows = np.asarray(seat_rows, dtype=np.int64)
-        self.n_sen = int(self.rows.size)
+        self.points = points if isinstance(points, ReadPoints) else model.seat_points(points)
+        self.x_sen = self.points.x
+        """(n_sen,) m chainage of each sensor's bearer."""
+        self.n_sen = self.points.n
         self.dx = float(dx)
         self.line = line
         self.rail_names = self.running_rails(line)
@@ -383,7 +388,7 @@ class QuasiStaticSurrogate:
         # Wp = (K_g⁻¹ [U; S]ᵀ)[perm] (n, n_u + n_sen): the rows · K_g⁻¹ in the factor's dof order
         perm = self.fact.perm
         self.perm = perm
-        Wp = self.fact.solve_rows_permuted(sp.vstack([U, sp.csr_matrix(model.seat[self.rows])]))
+        Wp = self.fact.solve_rows_permuted(sp.vstack([U, self.points.rows]))
         self.Wp = Wp
         G = np.ascontiguousarray((U[:, perm] @ Wp).T, dtype=np.float64)  # (n_u + n_sen, n_u)
         self.G_all = G  # (n_u + n_sen, n_u): [G_U; G_S]

@@ -56,7 +56,7 @@ from numpy.typing import NDArray
 from crossover_twin.core.contact import HertzContact
 from crossover_twin.core.excitation import Excitation, SandCGeometry, grid, site_excitation
 from crossover_twin.core.solver import _kernels as kn
-from crossover_twin.core.track.model import TrackModel
+from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.core.vehicle.model import TrainModel, static_on_rigid_rails
 from crossover_twin.errors import SolverError
 
@@ -236,6 +236,11 @@ class PassageResult:
     mean_active_supports: float = 0.0
     max_active_supports: int = 0
     timings: dict[str, float] = field(default_factory=dict)
+    point_displacement: NDArray[np.float32] | None = None
+    """(n_rec, n_points) bearer displacement at the ``read_points`` asked for [m, down] (e.g.
+    each logger where it is glued), on the time base ``t_track``; None when none were asked."""
+    static_point: FloatArray | None = None
+    """(n_points,) gravity value of ``point_displacement`` [m, down]."""
 
     @property
     def simulated_s(self) -> float:
@@ -455,10 +460,13 @@ def site_excitation_for(track: TrackModel, *, sandc: SandCGeometry | None = None
 
 def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
                      excitation: Excitation | None = None, options: PassageOptions | None = None,
-                     progress: Callable[[int, int], None] | None = None) -> PassageResult:
+                     progress: Callable[[int, int], None] | None = None,
+                     read_points: ReadPoints | None = None) -> PassageResult:
     """Run ``train`` over ``track`` at ``speed_m_s`` and return the histories and peaks.
 
     ``progress(done_steps, total_steps)`` is called between windows (for a progress bar).
+    ``read_points`` (e.g. ``track.sensor_points(layout)``): also record the bearer
+    displacement there (:attr:`PassageResult.point_displacement`).
     """
     opt = options or PassageOptions()
     if not (np.isfinite(speed_m_s) and speed_m_s > 0):
@@ -554,8 +562,10 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     sp_side_all = np.array([key_row[(str(a), int(b), str(c))] for a, b, c in
                             zip(sup.line, sup.bearer, sup.side, strict=True)], dtype=np.int64)
     sp_w_all = np.asarray(sup.weight, dtype=np.float64)
-    seat_s_all = track.seat @ u_s
-    seat_P = (track.seat @ P.T).tocsr()
+    n_seat = int(track.seat.shape[0])
+    S_read = track.seat if read_points is None else sp.vstack([track.seat, read_points.rows]).tocsr()
+    seat_s_all = S_read @ u_s
+    seat_P = (S_read @ P.T).tocsr()
     seat_P.sort_indices()
     se_lo, se_hi = _row_span(seat_P)
     conn = track.connections
@@ -820,6 +830,11 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     timings["integration_s"] = t_run
     wall = time.perf_counter() - T0
     t_w = np.asarray(opt.dt_s * np.arange(n_steps + 1), dtype=np.float64)
+    out_pt = None if read_points is None else np.ascontiguousarray(out_seat[:, n_seat:])
+    static_pt = None if read_points is None else seat_s_all[n_seat:].copy()
+    if read_points is not None:
+        out_seat, seat_s_all = np.ascontiguousarray(out_seat[:, :n_seat]), seat_s_all[:n_seat].copy()
+        pk_seat_max, pk_seat_min = pk_seat_max[:n_seat].copy(), pk_seat_min[:n_seat].copy()
     return PassageResult(
         t_wheel=t_w, x_front=xs0 + speed_m_s * t_w,
         contact_force=out_P, rail_deflection=out_wr,
@@ -838,4 +853,4 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
         speed_m_s=float(speed_m_s), wall_s=wall, newton_iterations=int(stats[1]),
         active_set_repeats=int(stats[2]), support_columns=int(stats[3]),
         mean_active_supports=float(stats[4]) / max(n_steps, 1), max_active_supports=int(stats[5]),
-        timings=timings)
+        timings=timings, point_displacement=out_pt, static_point=static_pt)

@@ -556,6 +556,8 @@ def build_track(
         "conn_kv0": kv0,
         "conn_kr0": kr0,
         "bearer_dofs": {k_: (v.flexible, v.ys, v.w, v.r) for k_, v in bdofs.items()},
+        "bearer_phi": {k_: shear_parameter(bE * bI, p.bearer_kappa * bG * bA, np.diff(v.ys))
+                       for k_, v in bdofs.items() if v.flexible},
     }
     return TrackModel(
         n_dof=n,

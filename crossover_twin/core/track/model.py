@@ -56,6 +56,7 @@ Sign conventions: bearer roll ``r`` (rad) is the lateral slope dw/dy (w down, y 
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
@@ -65,6 +66,7 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from crossover_twin.core.track.beam import clamped_compliance_nb, shape_w_nb
+from crossover_twin.errors import config_error
 
 if TYPE_CHECKING:  # pragma: no cover
     from crossover_twin.core.degradation import DegradationState
@@ -289,6 +291,20 @@ class SeatInfo:
 
 
 @dataclass(frozen=True)
+class ReadPoints:
+    """Where a solver reads bearer displacement histories: ``rows`` (csr n_points×n_dof, the
+    displacement of each point is ``rows @ u``) and ``x`` (n_points,) the chainage of each
+    point's bearer centreline along the Down line [m] (where the axles pass it)."""
+
+    rows: sp.csr_matrix
+    x: FloatArray
+
+    @property
+    def n(self) -> int:
+        return int(self.rows.shape[0])
+
+
+@dataclass(frozen=True)
 class SupportBasis:
     """What :meth:`TrackModel.with_degradation` needs to rebuild spring k/c/gap.
 
@@ -348,6 +364,84 @@ class TrackModel:
         from crossover_twin.core.degradation import apply_degradation
 
         return apply_degradation(self, state)
+
+    def point_rows(
+        self, points: Sequence[tuple[str, int, float]], names: Sequence[str] | None = None
+    ) -> sp.csr_matrix:
+        """(n_points, n_dof) rows reading the vertical displacement of bearer ``(line, number)``
+        at lateral offset ``y`` [m] (the frame of ``seat_info.y``), as a logger glued there sees
+        it: ``rows @ u``.
+
+        A rigid bearer reads ``w + r (y − y_c)`` (vertical and roll); a semi-flexible long
+        bearer reads the consistent Timoshenko interpolation of its element holding ``y``, so
+        its bending between the nodes is taken in (exact there: no load acts between nodes).
+        An offset off its bearer is a one-line :class:`~crossover_twin.errors.ConfigError`
+        naming ``names[i]`` (e.g. the sensor id).
+        """
+        dofs_of = self.params.get("bearer_dofs", {})
+        phi_of = self.params.get("bearer_phi", {})
+        lay = self.layout
+        indptr = [0]
+        cols: list[int] = []
+        vals: list[float] = []
+        n_el = np.empty(4)
+        for i, (line, number, y) in enumerate(points):
+            who = names[i] if names is not None else f"{line} bearer {number}"
+            key = (str(line), int(number))
+            if key not in dofs_of:
+                raise config_error(f"{who}: bearer", f"{line} {number}", "a bearer of the site")
+            b = lay.bearer(key[0], key[1])
+            y = float(y)
+            tol = 1e-6
+            if not (np.isfinite(y) and b.y_min - tol <= y <= b.y_max + tol):
+                raise config_error(
+                    f"{who}: lateral_offset_m", y,
+                    f"on {line} bearer {number}: {b.y_min:.3f} to {b.y_max:.3f} m",
+                )
+            flexible, ys, w, r = dofs_of[key]
+            if not flexible:
+                cols += [int(w[0]), int(r[0])]
+                vals += [1.0, y - float(ys[0])]
+            else:
+                e = int(np.clip(np.searchsorted(ys, y, side="right") - 1, 0, ys.size - 2))
+                L = float(ys[e + 1] - ys[e])
+                xi = min(max((y - float(ys[e])) / L, 0.0), 1.0)
+                shape_w_nb(xi, L, float(phi_of[key][e]), n_el)
+                cols += [int(w[e]), int(r[e]), int(w[e + 1]), int(r[e + 1])]
+                vals += [float(v) for v in n_el]
+            indptr.append(len(cols))
+        out = sp.csr_matrix(
+            (np.asarray(vals, dtype=np.float64), np.asarray(cols, dtype=np.int64), np.asarray(indptr)),
+            shape=(len(indptr) - 1, self.n_dof),
+        )
+        out.eliminate_zeros()
+        return out
+
+    def sensor_points(self, sensors: Iterable[Any]) -> ReadPoints:
+        """:meth:`point_rows` of sensors (``line``, ``bearer``, ``side``, ``lateral_offset_m``,
+        ``sensor_id``): each is read where it is glued on its bearer; an offset of None reads
+        it under the running-rail seat of its side."""
+        ss = list(sensors)
+        si = self.seat_info
+
+        def y_of(s: Any) -> float:
+            y = getattr(s, "lateral_offset_m", None)
+            if y is None:
+                try:
+                    return float(si.y[si.index(s.line, int(s.bearer), s.side)])
+                except KeyError:
+                    raise config_error(f"{s.sensor_id}: bearer", f"{s.line} {s.bearer} {s.side}",
+                                       "a bearer side with a running-rail seat") from None
+            return float(y)
+
+        rows = self.point_rows([(s.line, s.bearer, y_of(s)) for s in ss], [s.sensor_id for s in ss])
+        x = np.array([self.layout.bearer(s.line, int(s.bearer)).x for s in ss], dtype=np.float64)
+        return ReadPoints(rows, x)
+
+    def seat_points(self, seat_rows: ArrayLike) -> ReadPoints:
+        """The rail seats ``seat_rows`` (rows of :attr:`seat`) as :class:`ReadPoints`."""
+        idx = np.asarray(seat_rows, dtype=np.int64).reshape(-1)
+        return ReadPoints(sp.csr_matrix(self.seat[idx]), np.asarray(self.seat_info.x[idx], dtype=np.float64))
 
     def with_connections(self, kv: FloatArray, kr: FloatArray) -> TrackModel:
         """Same model with explicit joint stiffnesses (N/m, N·m/rad per joint)."""
