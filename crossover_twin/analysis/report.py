@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from crossover_twin.io.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text
+from crossover_twin.io.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text, make_output_dir
 
 
 def _png(fig: Any, path: Path) -> None:
@@ -63,6 +63,135 @@ def comparison(loop: Any, prob: Any) -> list[dict[str, Any]]:
     return out
 
 
+def stiffness_prior_report(loop: Any, prob: Any) -> dict[str, Any]:
+    """The stiffness prior of the baseline calibration, per line: ``sigma_ln_k`` (spread of
+    ln k), ``length_m`` / ``length_bearers`` (correlation length along the line), ``method``
+    (``marginal_likelihood``; ``marginal_likelihood_site`` for a line with too few own sensors,
+    which takes the site's values), ``log_evidence`` (the site's linearised log marginal
+    likelihood of the deflections), ``n_sensors``, ``at_search_bound``; for the fixed prior
+    ``method`` ``fixed`` and its neighbour σ (``neighbour_sigma_ln_k``)."""
+    chosen = getattr(getattr(loop, "baseline", None), "prior", None)
+    if chosen is not None:
+        return dict(chosen.as_dict())
+    from crossover_twin.core.calibration.problem import SMOOTH_SIGMA
+
+    lines = sorted({str(k[0]) for k in getattr(prob, "keys", ())})
+    return {
+        ln: {
+            "sigma_ln_k": None,
+            "length_m": None,
+            "length_bearers": None,
+            "method": "fixed",
+            "neighbour_sigma_ln_k": SMOOTH_SIGMA,
+            "log_evidence": None,
+        }
+        for ln in lines
+    }
+
+
+def stiffness_report(loop: Any, prob: Any) -> list[dict[str, Any]]:
+    """Per calibrated support (``prob.keys``), the fitted trackbed stiffness and its 90 % interval
+    [kN/mm per sleeper end] from the Laplace approximation at the final fit
+    (``loop.stiffness``, :func:`~crossover_twin.core.calibration.diagnosis.stiffness_intervals`),
+    ``sigma_ln_k`` (posterior σ of ln k), ``measured`` (a valid sensor on that bearer side) and
+    ``at_bound`` ("lower"/"upper": the fit sits at a stiffness bound, where the Gaussian
+    approximation does not hold); empty without intervals."""
+    st = getattr(loop, "stiffness", None)
+    if st is None:
+        return []
+    m = loop.meas
+    measured = {(s.line, s.bearer, s.side) for i, s in enumerate(m.sensors) if m.valid[i]}
+    out = []
+    for i, key in enumerate(prob.keys):
+        out.append(
+            {
+                "line": key[0],
+                "bearer": int(key[1]),
+                "side": key[2],
+                "k_kN_per_mm": _num(math.exp(float(st.theta[i])), 1e-6, 3),
+                "interval_kN_per_mm": [_num(st.lo[i], 1e-6, 3), _num(st.hi[i], 1e-6, 3)],
+                "sigma_ln_k": _num(st.sigma[i], 1.0, 4),
+                "measured": key in measured,
+                "at_bound": st.at_bound[i],
+            }
+        )
+    return out
+
+
+def _fmt(x: float) -> str:
+    """A parameter value as the report prints it: two significant figures below 1, else one
+    decimal (2.1, 0.02, 0)."""
+    if x == 0:
+        return "0"
+    return f"{x:.2g}" if abs(x) < 1 else f"{x:.1f}"
+
+
+def _param_words(key: str) -> tuple[str, str]:
+    """A report parameter key as (name, unit): ``gap_mm`` → ("gap", "mm")."""
+    for suffix, unit in (("_kN_per_mm", "kN/mm"), ("_mm", "mm")):
+        if key.endswith(suffix):
+            return key[: -len(suffix)], unit
+    return key, ""
+
+
+def effect_line(rec: dict[str, Any]) -> str:
+    """One added effect as the report and the console say it, e.g. ``void Down 47 6ft, gap
+    2.1 mm [1.6, 2.6]; places 47: 0.80, 48: 0.20`` (an end at the parameter's bound is named;
+    another line or side of a place is spelt out)."""
+    where = " ".join(
+        str(v)
+        for v in (
+            str(rec.get("line") or "").capitalize(),
+            ",".join(str(b) for b in rec.get("bearers") or []),
+            rec.get("side"),
+        )
+        if v
+    )
+    text = f"{rec.get('effect')} {where}".strip()
+    params = rec.get("params") or {}
+    iv = rec.get("interval") or {}
+    info = rec.get("interval_info") or {}
+    bits = []
+    for key, val in params.items():
+        if not isinstance(val, (int, float)) or isinstance(val, bool):
+            bits.append(f"{key} {val}")
+            continue
+        name, unit = _param_words(key)
+        s = f"{name} {_fmt(float(val))}" + (f" {unit}" if unit else "")
+        if key in iv and iv[key] is not None and None not in iv[key]:
+            s += f" [{_fmt(float(iv[key][0]))}, {_fmt(float(iv[key][1]))}]"
+            reached = info.get("bound_reached") or []
+            if reached:
+                s += f" ({' and '.join(reached)} bound reached)"
+            best = (info.get("estimate") or {}).get(key)
+            if info.get("value_in_interval") is False and isinstance(best, (int, float)):
+                drop = float(info.get("j_at_value", math.nan)) - float(info.get("j_min", math.nan))
+                s += (
+                    f" (outside it: the profile's minimum is at {_fmt(float(best))}, "
+                    f"misfit {drop:.1f} lower)"
+                )
+        bits.append(s)
+    if bits:
+        text += ", " + ", ".join(bits)
+    places = rec.get("places")
+    if places:
+        words = []
+        for p in places:
+            label = ",".join(str(b) for b in p.get("bearers") or [])
+            if p.get("side") != rec.get("side") and p.get("side"):
+                label += f" {p['side']}"
+            if p.get("line") != rec.get("line") and p.get("line"):
+                label = f"{str(p['line']).capitalize()} {label}"
+            words.append(f"{label}: {float(p['weight']):.2f}")
+        text += "; places " + ", ".join(words)
+    return text
+
+
+def added_effects(loop: Any) -> list[dict[str, Any]]:
+    """Every record of ``effects_added`` over the steps, in the order added."""
+    return [e for s in loop.steps for e in s.effects_added]
+
+
 def write_report(
     out: Path, loop: Any, prob: Any, degradation: dict[str, Any], extra: dict[str, Any]
 ) -> dict[str, Any]:
@@ -71,13 +200,33 @@ def write_report(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out.mkdir(parents=True, exist_ok=True)
+    make_output_dir(out)
     steps = [s.as_dict() for s in loop.steps]
+    stiffness = stiffness_report(loop, prob)
+    st = getattr(loop, "stiffness", None)
+    final: dict[str, Any] = {
+        "mean_abs_error_pct": steps[-1]["mean_abs_error_pct"],
+        "degradation": degradation,
+    }
+    if st is not None:
+        # beside the degradation (which stays a loadable --degradation document): the calibrated
+        # supports' stiffness with its interval
+        final["stiffness"] = stiffness
+        final["stiffness_interval"] = {
+            "level": 0.9,
+            "method": "Laplace approximation at the final fit: covariance of ln k (J^T W J + M^T M)^-1, "
+            "J the data Jacobian, M the stiffness prior's rows; k in exp(ln k +- 1.645 sigma), clipped "
+            "at the stiffness bounds; conditional on the added effects' values",
+            "wall_s": round(float(st.wall_s), 3),
+        }
     report = {
         "steps": steps,
         "diagnosis": [c.as_dict() for c in loop.diagnosis[:12]],
-        "final": {"mean_abs_error_pct": steps[-1]["mean_abs_error_pct"], "degradation": degradation},
+        "final": final,
         "sensors": comparison(loop, prob),
+        "stiffness_prior": stiffness_prior_report(loop, prob),
+        # the rough-bed against effects comparison (core/calibration/hypotheses.py), when made
+        **({"hypotheses": dict(loop.hypotheses)} if getattr(loop, "hypotheses", None) else {}),
         **extra,
     }
     atomic_write_json(out / "report.json", report)
@@ -124,6 +273,42 @@ def write_report(
     ax.legend()
     _png(fig, out / "failure_map.png")
     plt.close(fig)
+    chains = sorted({(e["line"], e["side"]) for e in stiffness}, key=lambda c: (c[0] != "down", c[1]))
+    if chains:
+        # the calibrated stiffness per support with its 90 % interval as error bars: filled where
+        # a sensor is, hollow on the unmeasured neighbours
+        fig, axes = plt.subplots(len(chains), 1, figsize=(11, 2.3 * len(chains) + 0.6), squeeze=False)
+        for ax, (ln, side) in zip(axes[:, 0], chains, strict=True):
+            rows = [e for e in stiffness if e["line"] == ln and e["side"] == side]
+            for meas_on, mk, face in ((True, "o", None), (False, "o", "none")):
+                sel = [e for e in rows if e["measured"] == meas_on]
+                if not sel:
+                    continue
+                b = [e["bearer"] for e in sel]
+                k = np.array([e["k_kN_per_mm"] for e in sel], dtype=float)
+                lo = np.array([e["interval_kN_per_mm"][0] for e in sel], dtype=float)
+                hi = np.array([e["interval_kN_per_mm"][1] for e in sel], dtype=float)
+                ax.errorbar(
+                    b,
+                    k,
+                    yerr=[k - lo, hi - k],
+                    fmt=mk,
+                    ms=4,
+                    mfc=face,
+                    capsize=2,
+                    color="C0" if meas_on else "C1",
+                    label="with a sensor" if meas_on else "no sensor",
+                )
+            ax.set_yscale("log")
+            ax.set_ylabel(f"{ln} {side}\nk (kN/mm)")
+            ax.grid(alpha=0.3, which="both")
+        axes[0, 0].legend(fontsize=8)
+        axes[0, 0].set_title(
+            "calibrated trackbed stiffness per sleeper end, 90 % interval (Laplace)", fontsize=9
+        )
+        axes[-1, 0].set_xlabel("bearer")
+        _png(fig, out / "stiffness.png")
+        plt.close(fig)
     lines = [
         "# Calibration report",
         "",
@@ -135,6 +320,21 @@ def write_report(
             f"| {s['name']} | {s['mean_abs_error_pct']:.2f} | {s['rms_error_mm']:.4f} | {s['n_full_solves']} "
             f"| {s['n_lowrank_solves']} | {s['wall_s']:.1f} |"
         )
+    recs = added_effects(loop)
+    if recs:
+        lines += [
+            "",
+            "## Effects added",
+            "",
+            "Each parameter with its 90 % profile-likelihood interval (where the penalised misfit rises "
+            "by 2.71 with the local stiffnesses refitted), and the places of the same effect that "
+            "explain the data almost as well, with their weights (exp(score/2), normalised).",
+            "",
+        ]
+        for rec in recs:
+            ev = rec.get("evidence")
+            p = ev.get("p_value") if isinstance(ev, dict) else None
+            lines.append(f"* {effect_line(rec)}" + (f" (p = {p:.3g})" if isinstance(p, (int, float)) else ""))
     lines += [
         "",
         "![error per step](error_per_step.png)",
@@ -161,5 +361,34 @@ def write_report(
         "",
     ]
     lines += [f"{i + 1}. ({c.score:.1f}) {c.evidence}" for i, c in enumerate(loop.diagnosis[:10])]
+    if stiffness:
+        lines += ["", "## Trackbed stiffness", "", "![stiffness](stiffness.png)", ""]
+        for ln, side in chains:
+            rows = [e for e in stiffness if e["line"] == ln and e["side"] == side]
+            rel = {
+                on: [
+                    e["interval_kN_per_mm"][1] / e["interval_kN_per_mm"][0]
+                    for e in rows
+                    if e["measured"] == on and e["at_bound"] is None and e["interval_kN_per_mm"][0]
+                ]
+                for on in (True, False)
+            }
+            words = ", ".join(
+                f"{'with a sensor' if on else 'without'} x{float(np.median(v)):.2f} ({len(v)})"
+                for on, v in rel.items()
+                if v
+            )
+            bound = sum(1 for e in rows if e["at_bound"] is not None)
+            lines.append(
+                f"* {ln} {side}: "
+                + (f"median ratio of the 90 % interval's ends {words}" if words else "")
+                + ("; " if words and bound else "")
+                + (
+                    f"{bound} supports fitted at a stiffness bound (their interval is not counted: "
+                    "the Laplace approximation does not hold there)"
+                    if bound
+                    else ""
+                )
+            )
     atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
     return report

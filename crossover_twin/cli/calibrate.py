@@ -3,10 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from crossover_twin.errors import ConfigError, config_error
+from crossover_twin.errors import ConfigError, config_error, shown
+
+if TYPE_CHECKING:  # pragma: no cover
+    from crossover_twin.core.calibration.diagnosis import Candidate
+    from crossover_twin.core.layout import SiteLayout
 
 NAME = "calibrate"
 HELP = "calibrate trackbed stiffness on a site bag, map failures, diagnose and add effects"
@@ -16,7 +22,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", type=Path, metavar="BAG", help="site bag directory")
     parser.add_argument("--site", required=True, help="site file or built-in name")
     parser.add_argument("--degradation", type=Path, help="initial degradation YAML (optional)")
-    parser.add_argument("--auto", action="store_true", help="keep adding the best effect while ΔBIC > 10")
+    parser.add_argument(
+        "--auto",
+        action="store_true",
+        help="keep adding the best effect while its score beats the effect-free null (--evidence) and 10",
+    )
     parser.add_argument(
         "--add",
         action="append",
@@ -56,6 +66,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "per passage); by default they are (decision S7-PASS)",
     )
     parser.add_argument(
+        "--evidence",
+        default=None,
+        metavar="{bootstrap,fast,off}",
+        help="how --auto decides to add an effect: its score must beat the largest score the same "
+        "screening finds on effect-free replicates of the fitted baseline (parametric bootstrap) "
+        "at --false-alarm-rate; 'fast' refits the replicates by Gauss-Newton steps and refits "
+        "fewer candidates, 'off' keeps the fixed score > 10; default fast",
+    )
+    parser.add_argument(
+        "--false-alarm-rate",
+        type=float,
+        default=None,
+        metavar="ALPHA",
+        help="false-alarm rate per campaign of --evidence (0 < ALPHA < 1), default 0.05",
+    )
+    parser.add_argument(
+        "--n-bootstrap",
+        type=int,
+        default=None,
+        metavar="N",
+        help="effect-free replicates of --evidence, default 39 (bootstrap) or 19 (fast)",
+    )
+    parser.add_argument(
         "--dynamic",
         action="store_true",
         help="correct the quasi-static model by the dynamic passage (one coupled vehicle-track run "
@@ -64,40 +97,128 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def parse_add(text: str, layout: object) -> object:
+ADD_FORM = "EFFECT:LINE:BEARER[:SIDE][:VALUE]"
+_SIDES = ("cess", "6ft")
+_FAULTS = ("swap", "exclude")
+_NEEDS_SIDE = ("void", "weld_dip")  # their state / load field is one rail seat's
+
+
+def _edge_unit(unit: str) -> tuple[str, float]:
+    """The unit a user types for an SI parameter unit, and the factor from it to SI."""
+    return {"m": ("mm", 1e-3), "N/m": ("kN/mm", 1e6)}.get(unit, ("", 1.0))
+
+
+def parse_add(text: str, layout: SiteLayout) -> Candidate:
+    """One ``--add EFFECT:LINE:BEARER[:SIDE][:VALUE]`` as a diagnosis candidate, checked against
+    the effect's parameter (number, bounds, at the units of the command line: mm, kN/mm) and the
+    site ``layout`` (line, bearer, joint); anything else is a one-line :class:`ConfigError`."""
     from crossover_twin.core.calibration.diagnosis import Candidate
     from crossover_twin.core.effects import Place, all_effects
+
+    def bad(field: str, value: object, allowed: str) -> ConfigError:
+        return ConfigError(
+            f"--add {shown(text)}: {field} = {shown(value)} is not allowed (allowed: {allowed})"
+        )
 
     eff = all_effects()
     parts = text.split(":")
     if parts[0] not in eff:
-        raise ConfigError(f"--add {text!r}: effect = {parts[0]!r} is not allowed (allowed: {', '.join(eff)})")
+        raise bad("effect", parts[0], ", ".join(eff))
     e = eff[parts[0]]
+    if len(parts) < 3:
+        raise ConfigError(f"--add {shown(text)} is not allowed (allowed: {ADD_FORM})")
+    lines = sorted({b.line for b in layout.bearers})
+    line = parts[1]
+    if line not in lines:
+        raise bad("line", line, ", ".join(lines))
+    on_line = f"a bearer number of the {line} line, {layout.bearer_range(line)}"
     try:
-        line = parts[1]
         bearer = int(parts[2])
-    except (IndexError, ValueError):
-        raise ConfigError(
-            f"--add {text!r} is not allowed (allowed: EFFECT:LINE:BEARER[:SIDE][:VALUE])"
-        ) from None
-    side = parts[3] if len(parts) > 3 and parts[3] in ("cess", "6ft") else None
+    except ValueError:
+        raise bad("bearer", parts[2], on_line) from None
+    if not layout.has_bearer(line, bearer):
+        raise bad("bearer", bearer, on_line)
+    if e.name == "connection":
+        joints = layout.joints()
+        if bearer not in joints:
+            shown_joints = ", ".join(map(str, joints[:12])) + (" ..." if len(joints) > 12 else "")
+            raise bad("bearer", bearer, f"a jointed bearer: {shown_joints or 'none in this site'}")
+    side = parts[3] if len(parts) > 3 and parts[3] in _SIDES else None
     rest = parts[4:] if side else parts[3:]
-    vals: tuple[float, ...] = ()
-    if e.params:
-        p = e.params[0]
-        v = float(rest[0]) if rest else p.grid[len(p.grid) // 2]
-        if rest and p.unit == "m":
-            v *= 1e-3
-        if not p.lo <= v <= p.hi:
+    detail = None
+    if e.data_effect:
+        if len(rest) > 1:
             raise ConfigError(
-                f"--add {text!r}: {p.name} = {rest[0] if rest else v} is not allowed "
-                f"(allowed: {p.lo} to {p.hi} {p.unit})"
+                f"--add {shown(text)} is not allowed (allowed: {e.name}:LINE:BEARER[:SIDE][:swap|exclude])"
             )
-        vals = (v,)
-    detail = rest[0] if e.data_effect and rest else ("swap" if e.data_effect and side is None else None)
-    if e.data_effect and detail is None:
-        detail = "exclude"
-    return Candidate(e, Place(line, (bearer,), side, detail), vals, 0.0, 0.0, 0.0)
+        detail = rest[0] if rest else ("swap" if side is None else "exclude")
+        if detail not in _FAULTS:
+            raise bad("fault", detail, ", ".join(_FAULTS))
+        if detail == "exclude" and side is None:
+            raise ConfigError(
+                f"--add {shown(text)}: side is missing (allowed: cess or 6ft after the bearer, the sensor "
+                "to exclude)"
+            )
+        return Candidate(e, Place(line, (bearer,), side, detail), (), 0.0, 0.0, 0.0)
+    if side is None and rest and not _is_number(rest[0]):
+        # neither a side nor a number where SIDE or VALUE goes
+        value = f" or a number ({e.params[0].name})" if e.params else ""
+        raise bad("side", rest[0], ", ".join(_SIDES) + value)
+    if e.name in _NEEDS_SIDE and side is None:
+        raise ConfigError(
+            f"--add {shown(text)}: side is missing (allowed: cess or 6ft after the bearer; a {e.name} "
+            "is at one rail seat)"
+        )
+    if len(rest) > len(e.params):
+        n = len(e.params)
+        names = f" ({', '.join(p.name for p in e.params)})" if n else ""
+        raise ConfigError(
+            f"--add {shown(text)}: values = {shown(':'.join(rest))} are too many "
+            f"(allowed: {n} value{'' if n == 1 else 's'} for {e.name}{names})"
+        )
+    vals: list[float] = []
+    for i, p in enumerate(e.params):
+        unit, to_si = _edge_unit(p.unit)
+        lo, hi = p.lo / to_si, p.hi / to_si
+        if i >= len(rest):
+            vals.append(p.grid[len(p.grid) // 2])
+            continue
+        if p.continuous:
+            allowed = f"a number, {lo:g} to {hi:g}" + (f" {unit}" if unit else "")
+        else:
+            allowed = "one of " + ", ".join(f"{g / to_si:g}" for g in p.grid)
+        try:
+            v = float(rest[i])
+        except ValueError:
+            raise bad(p.name, rest[i], allowed) from None
+        if not (math.isfinite(v) and lo <= v <= hi) or (not p.continuous and v * to_si not in p.grid):
+            raise bad(p.name, rest[i], allowed)
+        vals.append(v * to_si)
+    return Candidate(e, Place(line, (bearer,), side, detail), tuple(vals), 0.0, 0.0, 0.0)
+
+
+def _evidence_settings(args: argparse.Namespace) -> object:
+    """The --evidence, --false-alarm-rate and --n-bootstrap options as the loop's settings, each
+    bad value a one-line :class:`ConfigError` naming the option (checked before the bag is read)."""
+    from crossover_twin.core.calibration.evidence import MODES, N_BOOTSTRAP_MAX, settings_of
+
+    if args.evidence is not None and args.evidence not in MODES:
+        raise config_error("--evidence", args.evidence, ", ".join(MODES))
+    a = args.false_alarm_rate
+    if a is not None and not (math.isfinite(a) and 0.0 < a < 1.0):
+        raise config_error("--false-alarm-rate", a, "a number between 0 and 1 (exclusive), e.g. 0.05")
+    n = args.n_bootstrap
+    if n is not None and not 1 <= n <= N_BOOTSTRAP_MAX:
+        raise config_error("--n-bootstrap", n, f"an integer 1 ... {N_BOOTSTRAP_MAX}")
+    return settings_of(args.evidence, n, a)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def run(args: argparse.Namespace) -> int:
@@ -107,7 +228,7 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from crossover_twin.analysis.report import write_report
+    from crossover_twin.analysis.report import effect_line, write_report
     from crossover_twin.cli.campaign import crop_arg
     from crossover_twin.core.calibration.data import from_passages, lines_by_time, speeds_by_time
     from crossover_twin.core.calibration.diagnosis import run_loop
@@ -115,6 +236,7 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.core.calibration.problem import GAIN_SIGMA_MAX, CalibrationProblem
     from crossover_twin.core.processing.pipeline import process_streams
     from crossover_twin.core.track.assembly import build_track
+    from crossover_twin.io.atomic import check_output_dir
     from crossover_twin.io.degradation import degradation_to_dict, load_degradation
     from crossover_twin.io.site import load_site
     from crossover_twin.io.site_bag import read_site_bag
@@ -128,7 +250,11 @@ def run(args: argparse.Namespace) -> int:
     ):
         # checked before the bag is read and processed (minutes on a long campaign)
         raise config_error("--gain-sigma", args.gain_sigma, f"0 ... {GAIN_SIGMA_MAX:g} (relative, e.g. 0.01)")
+    ev_settings = _evidence_settings(args)
+    check_output_dir(args.report, "--report")
     lay = crop_arg(load_site(args.site), args.bearers)
+    # every --add is checked against the site before the bag is read and processed
+    adds = [parse_add(a, lay) for a in args.add]
     init = load_degradation(args.degradation, lay) if args.degradation else None
     bag = read_site_bag(args.bag)
     train = intercity_train(args.coaches)
@@ -185,15 +311,22 @@ def run(args: argparse.Namespace) -> int:
                 f"{', '.join(f'{v:.1f}' for v in df.speeds)} m/s, factors "
                 f"{float(np.min(df.factor)):.2f}-{float(np.max(df.factor)):.2f} ({df.cpu_s:.1f} s CPU)"
             )
-    adds = [parse_add(a, lay) for a in args.add]
     tty = sys.stdout.isatty()
-    loop = run_loop(
-        prob,
-        adds=adds,
-        auto=args.auto,
-        progress=(print if tty else None),  # type: ignore[arg-type]
-        passages=not args.no_passages,
-    )
+    if args.auto and not adds:
+        from crossover_twin.core.calibration.hypotheses import auto_loop
+
+        # the rough-bed reading against the effects a sound-bed prior names (hypotheses.py)
+        loop = auto_loop(prob, progress=(print if tty else None),  # type: ignore[arg-type]
+                         passages=not args.no_passages, evidence=ev_settings)
+    else:
+        loop = run_loop(
+            prob,
+            adds=adds,
+            auto=args.auto,
+            progress=(print if tty else None),  # type: ignore[arg-type]
+            passages=not args.no_passages,
+            evidence=ev_settings,
+        )
     deg = degradation_to_dict(loop.final_state)
     write_report(
         args.report,
@@ -204,6 +337,15 @@ def run(args: argparse.Namespace) -> int:
             "n_passages": len(passages),
             "matched_readings": bool(matched_kw),
             "passage_consistency": not args.no_passages,
+            # the campaign's effect-free null and add threshold (core/calibration/evidence.py)
+            "evidence": loop.null.as_dict()
+            if loop.null is not None
+            else {
+                "mode": "off" if args.auto else None,
+                "method": "fixed min_score 10 (no stated false-alarm rate)"
+                if args.auto
+                else "no --auto: nothing scored against a null",
+            },
             "wall_s": round(time.perf_counter() - t0, 1),
             "passage_speeds": [
                 {
@@ -223,5 +365,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{i + 1}. ({c.score:.1f}) {c.evidence}")
     for s in loop.steps:
         print(f"{s.name}: mean |error| {s.mean_abs_error_pct:.2f} %, {s.n_full_solves} full solves")
+        for rec in s.effects_added:
+            print(f"  {effect_line(rec)}")
     print(f"wrote {args.report / 'report.json'}")
     return 0

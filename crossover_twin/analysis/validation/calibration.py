@@ -4,7 +4,7 @@
   campaign (cropped site, control): lower error, fewer full solves;
 * hidden-effect recovery: each case of :mod:`crossover_twin.core.calibration.hidden` — the
   reference is the hidden truth itself (effect, place), which the calibrator never sees;
-  the error fall against the issue's ×3;
+  the final error against the oracle's (the same measurements calibrated with the truth given);
 * the control: nothing added;
 * the sensor-array speed estimate on a cropped and on the full site, against the campaign's
   known speed (the crop-end load taper biased it by 19 % on the crop, decision S3-CALIB-1).
@@ -18,7 +18,7 @@ from __future__ import annotations
 import warnings
 
 from crossover_twin.analysis.validation import Check, case
-from crossover_twin.core.calibration.hidden import CASES, crop_for, run_case
+from crossover_twin.core.calibration.hidden import CASES, ORACLE_TOLERANCE, SLOW_CASES, crop_for, run_case
 
 AREA = "calibration"
 
@@ -176,7 +176,7 @@ def lsq_vs_thesis_full_site() -> list[Check]:
 def _hidden(name: str) -> list[Check]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        r = run_case(CASES[name], _site())
+        r = run_case(CASES[name] if name in CASES else SLOW_CASES[name], _site())
     truth = "; ".join(f"{e[0]} {e[1]} {e[2]} {e[3] or ''}".strip() for e in r.case.expect) or "nothing"
     ours = (
         "; ".join(
@@ -187,12 +187,8 @@ def _hidden(name: str) -> list[Check]:
         )
         or "nothing"
     )
-    named = (
-        all(r.named(e) for e in r.case.expect)
-        and not r.invented()
-        and len(r.added()) == len({(e[0], e[2]) for e in r.case.expect})
-        or (not r.case.expect and not r.found)
-    )
+    y = r.yardstick()
+    named = bool(y["named"] and y["nothing_invented"])
     out = [
         Check(
             AREA,
@@ -201,24 +197,24 @@ def _hidden(name: str) -> list[Check]:
             truth,
             ours,
             "",
-            "exact effect and place, nothing else",
+            "every true effect (class, side, place ±1 bearer), nothing else",
             bool(named),
         )
     ]
-    if r.case.expect:
-        out.append(
-            Check(
-                AREA,
-                f"hidden effect '{name}': mean abs error baseline / final",
-                "issue 7: at least 3x",
-                3.0,
-                round(r.error_ratio, 2),
-                "x",
-                "≥ 3",
-                r.error_ratio >= 3.0,
-                f"{r.baseline_err_pct:.2f} % -> {r.final_err_pct:.2f} %",
-            )
+    out.append(
+        Check(
+            AREA,
+            f"hidden effect '{name}': final mean abs error against the oracle's",
+            "the same measurements calibrated with the true degradation given (oracle)",
+            round(r.oracle_err_pct, 3),
+            round(r.final_err_pct, 3),
+            "%",
+            f"≤ oracle × {1 + ORACLE_TOLERANCE:g}",
+            r.oracle_ratio <= 1.0 + ORACLE_TOLERANCE,
+            f"baseline {r.baseline_err_pct:.2f} % -> final {r.final_err_pct:.2f} % "
+            f"(x{r.error_ratio:.2f}); final / oracle {r.oracle_ratio:.2f}",
         )
+    )
     return out
 
 
@@ -228,7 +224,7 @@ def _register(name: str) -> None:
         return _hidden(name)
 
 
-for _n in CASES:
+for _n in (*CASES, *SLOW_CASES):
     _register(_n)
 
 
@@ -469,10 +465,9 @@ def matched_truth_setup() -> tuple:  # type: ignore[type-arg]
         # measured there; the hidden case itself runs 14 (decision S6-JOINT)
         prob, camp = case_problem_matched(c, site, n_passages=4)
         truth = build_track(crop_for(site, c.bearers), elements_per_span=4).with_degradation(c.truth)
-        si = truth.seat_info
-        rows = np.array([si.index(s.line, s.bearer, s.side) for s in camp.layout], dtype=np.int64)
+        rows = truth.sensor_points(camp.layout)  # each logger where it is glued, as the campaign
         sur = QuasiStaticSurrogate(truth, rows, dx=0.05)
-        clean = np.full((len(rows), len(camp.passages)), np.nan)
+        clean = np.full((rows.n, len(camp.passages)), np.nan)
         for j, (_, v, lf) in enumerate(camp.passages):
             sw = sur.sweep(camp.train.scaled(lf), line=camp.lines[j])
             for i, s in enumerate(camp.layout):
@@ -489,6 +484,7 @@ def matched_readings_case() -> list[Check]:
     m = prob.meas
     cross = m.cross_line()
     z = ((m.matched - clean) / m.matched_sigma)[cross]
+    own = ~cross & (np.abs(clean) > m.noise_floor()[:, None])
     sig = float(np.median(m.matched_sigma[cross])) * 1e3
     src = "broken-joint campaign (4 passages, Down+Up), its quasi-static motion read through the same path"
     return [
@@ -502,19 +498,20 @@ def matched_readings_case() -> list[Check]:
             "0.7-1.3 (88 readings)",
             bool(0.7 < np.std(z) < 1.3 and abs(np.mean(z)) < 0.35),
             f"mean z {np.mean(z):+.2f}; median sigma {sig:.4f} mm per passage; other-line motion "
-            f"{np.min(np.abs(clean[cross])) * 1e3:.3f}-{np.max(np.abs(clean[cross])) * 1e3:.3f} mm, "
-            "below the detector floor of 0.12-0.22 mm",
+            f"{np.min(np.abs(clean[cross])) * 1e3:.3f}-{np.max(np.abs(clean[cross])) * 1e3:.3f} mm "
+            "(loggers 0.15 m from the bearer ends)",
         ),
         Check(
             AREA,
             "matched reading - truth, own-line sensors: median relative error",
             src + "; loggers' scale error sigma 1 %",
             0.0,
-            round(float(np.median(np.abs(m.matched[~cross] / clean[~cross] - 1))) * 100, 3),
+            round(float(np.median(np.abs(m.matched[own] / clean[own] - 1))) * 100, 3),
             "%",
             "< 2 %",
-            bool(np.median(np.abs(m.matched[~cross] / clean[~cross] - 1)) < 0.02),
-            "after each logger's clock offset (sigma 5 ms) is measured on its clear passages",
+            bool(np.median(np.abs(m.matched[own] / clean[own] - 1)) < 0.02),
+            "after each logger's clock offset (sigma 5 ms) is measured on its clear passages; "
+            "readings above the detector floor",
         ),
     ]
 

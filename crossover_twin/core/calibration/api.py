@@ -53,6 +53,10 @@ def calibrate_campaign(
                 raise ValueError(f"unknown consist {n!r}: pass trains={{name: AxleTrain}}")
             trains[n] = t
     prob = CalibrationProblem(build_track(layout), meas, trains, state=init_state, gain_sigma=gain_sigma)
+    if auto and not adds:
+        from crossover_twin.core.calibration.hypotheses import auto_loop as checked_loop
+
+        return checked_loop(prob, progress=progress, min_score=min_score, max_effects=max_effects)
     return run_loop(
         prob, adds=list(adds), auto=auto, min_score=min_score, max_effects=max_effects, progress=progress
     )

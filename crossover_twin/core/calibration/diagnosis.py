@@ -30,8 +30,14 @@ terms. The evidence sentence says what it contributed ("consistent over N passag
 
 :func:`run_loop` is the product: baseline calibration (bounded least squares), failure map,
 diagnosis; then each ``--add`` effect, or with ``auto`` the best candidate while its score
-exceeds ``min_score`` (10); after each addition the stiffness is recalibrated, the step
-recorded, and (if more may follow) the diagnosis repeated.
+beats the campaign's effect-free null at the stated false-alarm rate (parametric bootstrap,
+:mod:`~crossover_twin.core.calibration.evidence`; ``min_score`` 10 as a floor, or alone with
+the evidence off); after each addition the stiffness is recalibrated, the step recorded, and
+(if more may follow) the diagnosis repeated. Each added effect's record carries the 90 %
+profile-likelihood interval of its parameter and the places that explain the data almost as
+well (:func:`effect_interval`, :func:`effect_places`), and the final fit the 90 % interval of
+every calibrated stiffness (:func:`stiffness_intervals`; :mod:`~crossover_twin.core.calibration.
+uncertainty`).
 """
 
 from __future__ import annotations
@@ -47,8 +53,16 @@ from numpy.typing import NDArray
 
 from crossover_twin.core.calibration.consistency import Consistency, consistency
 from crossover_twin.core.calibration.data import Measurements
+from crossover_twin.core.calibration.evidence import (
+    FAST_REFINE,
+    EvidenceSettings,
+    NullDistribution,
+    null_distribution,
+    settings_of,
+)
 from crossover_twin.core.calibration.failure import FailureMap, failure_map
 from crossover_twin.core.calibration.matched_rows import MatchedRows, matched_rows
+from crossover_twin.core.calibration.prior import fixed_matrix
 from crossover_twin.core.calibration.problem import (
     K_MAX,
     K_MIN,
@@ -59,6 +73,14 @@ from crossover_twin.core.calibration.problem import (
     MethodResult,
     _bounds_flags,
     bounded_lsq,
+)
+from crossover_twin.core.calibration.uncertainty import (
+    CHI2_90,
+    PLACE_MIN_WEIGHT,
+    LaplaceIntervals,
+    laplace_intervals,
+    place_weights,
+    profile_interval,
 )
 from crossover_twin.core.degradation import DegradationState
 from crossover_twin.core.effects import Effect, Place, all_effects
@@ -320,18 +342,15 @@ def _penalised_system(
 ) -> tuple[FloatArray, FloatArray]:
     """(residuals, Jacobian in θ) of the penalised problem at ``ev``/``theta``: the data rows
     over the data σ (:meth:`CalibrationProblem.sigma`: the MODEL_REL floor and the gain prior),
-    the smoothness pairs and the weak prior, as :meth:`CalibrationProblem.residuals` orders them."""
+    the stiffness prior's rows (:meth:`CalibrationProblem.prior_matrix`: the chosen prior, or the
+    fixed smoothness pairs and weak prior), as :meth:`CalibrationProblem.residuals` orders them."""
     assert ev.jac is not None
     v = prob.meas.valid
     sig = prob.sigma()
     r = prob.residuals(ev.pred, theta, prob.theta_initial())
-    npair = prob.pairs.shape[0]
-    nparam = len(prob.keys)
-    Js = np.zeros((npair, nparam))
-    if npair:
-        Js[np.arange(npair), prob.pairs[:, 0]] = LAM_SMOOTH
-        Js[np.arange(npair), prob.pairs[:, 1]] = -LAM_SMOOTH
-    Jfull = np.vstack([ev.jac[v] / sig[v][:, None], Js, LAM_PRIOR * np.eye(nparam)])
+    pm = getattr(prob, "prior_matrix", None)  # a stand-in problem without one: the fixed prior
+    M = pm() if pm is not None else fixed_matrix(prob.pairs, len(prob.keys), LAM_SMOOTH, LAM_PRIOR)
+    Jfull = np.vstack([ev.jac[v] / sig[v][:, None], M])
     return r, Jfull
 
 
@@ -1193,13 +1212,18 @@ def _passage_words(c: Candidate) -> str:
     )
 
 
+REFINE = 4
+"""Default of ``diagnose(refine=)``: the leading physical candidates re-solved over their grid and
+refitted."""
+
+
 def diagnose(
     prob: CalibrationProblem,
     theta: FloatArray,
     fmap: FailureMap,
     applied: Applied,
     effects: dict[str, Effect] | None = None,
-    refine: int = 4,
+    refine: int = REFINE,
     max_places: int = 3,
     gn_steps: int = 2,
     screening: str = "linear",
@@ -1507,7 +1531,7 @@ def diagnose(
         if top.effect.n_params == 1 and top.effect.params[0].continuous:
             profile_one(top)
     trials.sort(key=lambda c: -c.score)
-    rows = matched_rows(prob.meas) if matched else None
+    rows = matched_rows(prob.meas, rel=math.hypot(prob.model_rel, prob.gain_sigma)) if matched else None
     peak_lead: tuple[Candidate, float] | None = None
     if rows is not None:
         peak_lead = _matched_rescore(
@@ -1565,6 +1589,200 @@ def diagnose(
 _EXCLUDING_FLAGS = frozenset({"saturated", "clipped", "missing_data", "below_noise_floor", "clock_jump"})
 
 
+PROFILE_STEPS = 4
+"""Damped Gauss–Newton steps of each profile point's local refit (:func:`effect_interval`), each
+kept while J falls, stopped once a step falls by less than REFIT_STOP."""
+PROFILE_EVALS = 15
+"""Most profile points (local refits) per effect parameter, the estimate included."""
+
+
+def effect_interval(
+    prob: CalibrationProblem,
+    applied: Applied,
+    c: Candidate,
+    others: tuple[Candidate, ...] = (),
+    max_evals: int = PROFILE_EVALS,
+    theta: FloatArray | None = None,
+) -> tuple[dict[str, list[float]], dict[str, object]] | None:
+    """The 90 % profile-likelihood interval of the parameter of candidate ``c`` (a physical
+    effect with one continuous parameter; None otherwise), before it is applied: the parameter
+    held at each trial value, the stiffnesses within 2 bearers (:func:`_local_params`, those of
+    the diagnosis's refit) and the gaps of the applied voids refitted with it (``c.nb_gaps``)
+    refitted by up to PROFILE_STEPS damped Gauss–Newton steps (:func:`_descend`; each point
+    starts at the nearest point already solved, the first at ``c.theta``, or ``theta``, the
+    current calibration, for a candidate without a refit such as a given ``--add``), with the effects
+    applied so far and ``others`` (a pair's partner) held at their values; the interval is where
+    the candidate's scored misfit rises by CHI2_90 (2.71) above the profile's minimum
+    (:func:`~crossover_twin.core.calibration.uncertainty.profile_interval`), clipped at the
+    parameter's bounds. That misfit is what its score compares: the penalised misfit J of
+    :func:`objective` (peaks and stiffness prior), plus the χ² of the cross-line matched
+    readings near the place when the candidate was re-scored with them (``c.matched``; the
+    refit then takes both lines' stiffnesses within MATCHED_SPAN, as that re-scoring does) and
+    the passage-consistency χ² when it was re-scored with that (``c.passages``, at its σ).
+
+    Returns ``(interval, info)``: ``interval`` {parameter at the report's units: [lo, hi]}
+    (e.g. ``{"gap_mm": [1.6, 2.6]}``), ``info`` the level, the rise, the profile's minimum
+    (``estimate``, ``j_min``), the misfit at the candidate's own value (``j_at_value``) and
+    whether that value lies in the interval (``value_in_interval``: False when the profile
+    found a value that explains the data better by more than the rise), how each end was set
+    (``ends``: ``rise``, ``bound`` or ``open``), ``bound_reached`` ("lower", "upper"), the
+    refits done and the wall time."""
+    eff = c.effect
+    if eff.data_effect or eff.n_params != 1 or not eff.params[0].continuous:
+        return None
+    rows = matched_rows(prob.meas, rel=math.hypot(prob.model_rel, prob.gain_sigma)) if c.matched else None
+    if rows is not None:
+        idx = _local_params(prob, c.place, span=MATCHED_SPAN, both_lines=True)
+        near = rows.near(c.place.bearers, MATCHED_NEAR)
+    else:
+        idx = _local_params(prob, c.place)
+    if idx.size == 0:
+        return None
+    pass_sigma = c.passages.sigma if c.passages is not None else None
+
+    def scored(j: float, ev: Evaluation) -> float:
+        """J and the re-scoring terms the candidate's score holds."""
+        if rows is not None:
+            j += rows.chi2(prob, ev, near)
+        if pass_sigma is not None:
+            j += consistency(prob.meas, ev.per_passage, None, sigma=pass_sigma).chi2
+        return j
+    t0 = time.perf_counter()
+    spec = eff.params[0]
+    lay = prob.base.layout
+    fixed = applied.state
+    fields = list(applied.fields)
+    for o in others:
+        fixed = fixed.merged(o.effect.state(o.place, o.values))
+        lf_o = o.effect.load_field(lay, o.place, o.values)
+        if lf_o is not None:
+            fields.append(lf_o)
+    free = tuple(sorted(i for i in c.nb_gaps if i < len(applied.state.voids)))
+    gaps0 = np.array([c.nb_gaps[i] for i in free], dtype=np.float64)
+    nf = len(free)
+
+    def ev_at(v: float, th: FloatArray, q: FloatArray, jac: bool = False) -> Evaluation:
+        vs = list(fixed.voids)
+        for k, i in enumerate(free):
+            vs[i] = replace(vs[i], gap=float(q[k]))
+        st = replace(fixed, voids=tuple(vs)).merged(eff.state(c.place, (v,)))
+        lf = eff.load_field(lay, c.place, (v,))
+        comb = Applied(st, fields + ([lf] if lf is not None else [])).load_field()
+        return prob.evaluate(th, jac=jac, extra=st, load_field=comb, max_lowrank=LOWRANK_MAX_JOINT)
+
+    at = c.theta if c.theta is not None else theta
+    th_start = np.array(prob.theta_initial() if at is None else at, dtype=np.float64)
+    solved: dict[float, tuple[FloatArray, FloatArray]] = {}
+
+    def profile(v: float) -> float:
+        near = min(solved, key=lambda u: abs(u - v)) if solved else None
+        th, q = solved[near] if near is not None else (th_start, gaps0)
+        try:
+            j, th1, q1, ev1 = _descend(
+                prob,
+                partial(ev_at, v),
+                th.copy(),
+                q.copy(),
+                idx,
+                np.full(nf, GAP_SCALE),
+                np.zeros(nf),
+                np.full(nf, GAP_MAX),
+                PROFILE_STEPS,
+            )
+            out = scored(j, ev1)
+        except _NOT_VIABLE:
+            return math.inf
+        solved[v] = (th1, q1)
+        return out
+
+    saved = prob.state
+    # the problem's own state carries the applied voids; coinciding voids take the LARGER gap:
+    # the freed ones are out of it meanwhile (as in the diagnosis's refit)
+    freed = {(v.line, v.bearer, v.side) for v in (applied.state.voids[i] for i in free)}
+    prob.state = _without_voids(saved, freed)
+    try:
+        x_hat = float(np.clip(c.values[0], spec.lo, spec.hi))
+        pi = profile_interval(
+            profile, x_hat, spec.lo, spec.hi, (spec.hi - spec.lo) / 10.0, CHI2_90, max_evals=max_evals
+        )
+    finally:
+        prob.state = saved
+    (name,) = eff.params_dict((pi.x_min,)).keys()
+    lo_v = eff.params_dict((pi.lo,))[name]
+    hi_v = eff.params_dict((pi.hi,))[name]
+    reached = [s for s, e in (("lower", pi.lo_end), ("upper", pi.hi_end)) if e == "bound"]
+    info: dict[str, object] = {
+        "level": 0.9,
+        "delta_j": round(CHI2_90, 3),
+        "method": "profile likelihood: the parameter fixed, the stiffnesses within 2 bearers "
+        + ("of both lines " if rows is not None else "")
+        + "refitted; the misfit of its score: J"
+        + (" + the cross-line readings' chi2" if rows is not None else "")
+        + (" + the passage-consistency chi2" if pass_sigma is not None else ""),
+        "estimate": eff.params_dict((pi.x_min,)),
+        "estimate_si": float(pi.x_min),
+        "j_min": round(pi.j_min, 3),
+        "j_at_value": round(dict(pi.points)[x_hat], 3),
+        "value_in_interval": bool(pi.lo <= x_hat <= pi.hi),
+        "ends": {name: [pi.lo_end, pi.hi_end]},
+        "bound_reached": reached,
+        "n_refits": pi.n_evals,
+        "wall_s": round(time.perf_counter() - t0, 2),
+    }
+    return {name: [lo_v, hi_v]}, info
+
+
+def effect_places(c: Candidate, ranking: list[Candidate]) -> list[dict[str, object]] | None:
+    """The places that explain the data almost as well as candidate ``c``: the candidates of the
+    same effect class in ``ranking`` (the round's diagnosis; one per place, its best score; pairs
+    only against pairs), weighted ∝ exp(score/2) normalised over them
+    (:func:`~crossover_twin.core.calibration.uncertainty.place_weights`, a BIC-style posterior
+    over places), those of weight ≥ PLACE_MIN_WEIGHT, heaviest first; ``c`` is always among
+    them. None for a rule (a dead-sensor flag's score is no misfit drop)."""
+    if _is_rule(c):
+        return None
+
+    def key(t: Candidate) -> tuple[object, ...]:
+        return (t.place.line, t.place.bearers, t.place.side, t.place.detail)
+
+    best: dict[tuple[object, ...], Candidate] = {key(c): c}
+    for t in ranking:
+        if t is c or t.effect.name != c.effect.name or _is_rule(t):
+            continue
+        if (t.partner is None) != (c.partner is None) or key(t) == key(c):
+            continue
+        if key(t) not in best or t.score > best[key(t)].score:
+            best[key(t)] = t
+    cands = list(best.values())
+    w = place_weights([t.score for t in cands])
+    order = sorted(range(len(cands)), key=lambda i: -w[i])
+    return [
+        {
+            "line": cands[i].place.line,
+            "bearers": list(cands[i].place.bearers),
+            "side": cands[i].place.side,
+            "weight": round(float(w[i]), 3),
+            "score": round(float(cands[i].score), 2),
+        }
+        for i in order
+        if w[i] >= PLACE_MIN_WEIGHT or cands[i] is c
+    ]
+
+
+def stiffness_intervals(prob: CalibrationProblem, theta: FloatArray) -> LaplaceIntervals:
+    """The 90 % interval of every calibrated trackbed stiffness at the fit ``theta`` (with the
+    problem's state and load field, i.e. the effects added): the Laplace approximation of the
+    posterior of θ = ln k, covariance (Aᵀ A)⁻¹ with A the penalised system's Jacobian
+    (:func:`_penalised_system`: the data rows J/σ at the fit, one more Jacobian on its
+    factorisation, and the prior's rows M), k in exp(θ ± 1.645 σ) clipped at K_MIN/K_MAX. The
+    effects' own parameters are held at their values (the intervals are conditional on them)."""
+    t0 = time.perf_counter()
+    ev = prob.evaluate(theta, jac=True, max_lowrank=0)
+    _r, A = _penalised_system(prob, ev, theta)
+    out = laplace_intervals(A, theta, K_MIN, K_MAX)
+    return replace(out, wall_s=time.perf_counter() - t0)
+
+
 @dataclass
 class LoopResult:
     steps: list[Step]
@@ -1578,6 +1796,41 @@ class LoopResult:
     meas: Measurements
     history: list[tuple[str, FailureMap]] = field(default_factory=list)
     diagnoses: list[list[Candidate]] = field(default_factory=list)  # one ranking per round
+    null: NullDistribution | None = None
+    """The campaign's effect-free null and the add threshold taken from it
+    (:mod:`~crossover_twin.core.calibration.evidence`); None when the evidence is off or the
+    loop was not automatic."""
+    stiffness: LaplaceIntervals | None = None
+    """The 90 % interval of each calibrated stiffness (``prob.keys`` order) at the final fit
+    (:func:`stiffness_intervals`); None when not computed (``run_loop(intervals=False)``)."""
+    hypotheses: dict[str, object] = field(default_factory=dict)
+    """The rough-bed against effects comparison of
+    :func:`~crossover_twin.core.calibration.hypotheses.auto_loop` (empty when not made)."""
+
+
+def _is_rule(c: Candidate) -> bool:
+    """A candidate whose score is not a misfit drop: a dead-sensor flag (score = its passages)."""
+    return bool(c.effect.data_effect and c.place.detail == "dead")
+
+
+def _add_evidence(c: Candidate, null: NullDistribution | None, min_score: float) -> dict[str, object]:
+    """The ``evidence`` entry of an automatically added effect's record: against the null when
+    there is one, else the fixed ``min_score`` rule (a dead-sensor flag always is)."""
+    if null is not None and not _is_rule(c):
+        return null.evidence(c.score)
+    why = (
+        "dead-sensor flag (its score is the passage count, not a misfit drop): the min_score rule"
+        if _is_rule(c)
+        else "evidence off: the fixed min_score rule, no stated false-alarm rate"
+    )
+    return {
+        "score": round(c.score, 3),
+        "threshold": min_score,
+        "p_value": None,
+        "n_bootstrap": 0,
+        "false_alarm_rate": None,
+        "method": why,
+    }
 
 
 def _apply(prob: CalibrationProblem, applied: Applied, c: Candidate) -> None:
@@ -1658,6 +1911,35 @@ def recalibrate_local(
     )
 
 
+def screen_max(
+    pr: CalibrationProblem,
+    res: MethodResult,
+    refine: int = REFINE,
+    lookahead: bool = False,
+    matched: bool = True,
+    passages: bool = PASSAGES,
+    min_score: float = 10.0,
+) -> float:
+    """The largest misfit score of the first round of :func:`run_loop` on ``pr`` from its
+    baseline fit ``res``: the failure map and the diagnosis with the loop's options (``refine``
+    leading candidates refitted); −inf when it offers no candidate. A dead-sensor flag does not
+    count (its score is a passage count). The statistic of the evidence's null."""
+    fm = failure_map(pr, res.evaluation, res)
+    d = diagnose(
+        pr,
+        res.theta,
+        fm,
+        Applied(),
+        refine=refine,
+        pairs=lookahead,
+        pair_below=min_score,
+        matched=matched,
+        decide_at=min_score,
+        passages=passages,
+    )
+    return max((c.score for c in d if not _is_rule(c)), default=-math.inf)
+
+
 def run_loop(
     prob: CalibrationProblem,
     adds: list[Candidate] | None = None,
@@ -1668,23 +1950,46 @@ def run_loop(
     lookahead: bool = False,
     matched: bool = True,
     passages: bool = PASSAGES,
+    evidence: str | EvidenceSettings | None = None,
+    n_bootstrap: int | None = None,
+    false_alarm_rate: float | None = None,
+    seed: int | None = None,
+    intervals: bool = True,
+    prior: str = "marginal_likelihood",
 ) -> LoopResult:
-    """Baseline calibration, failure map, diagnosis, effects added one at a time. ``lookahead``:
+    """Baseline calibration, failure map, diagnosis, effects added one at a time.
+
+    ``prior``: the baseline's stiffness prior (:func:`~crossover_twin.core.calibration.problem.bounded_lsq`:
+    ``"marginal_likelihood"`` chosen from the data, or ``"fixed"``); every later step keeps it.
+
+    The add rule of ``auto``: with ``evidence`` on (``"bootstrap"`` or ``"fast"``, or an
+    :class:`~crossover_twin.core.calibration.evidence.EvidenceSettings`; None: its default mode)
+    the best candidate is added while its score beats the campaign's effect-free null at
+    ``false_alarm_rate`` (default 5 %), from ``n_bootstrap`` replicates drawn with ``seed``
+    (:func:`~crossover_twin.core.calibration.evidence.null_distribution`, computed once after
+    the baseline), and ``min_score`` as a floor; ``"off"``: while it exceeds ``min_score``.
+    Each automatically added effect's record gets ``evidence`` (score, threshold, p_value,
+    n_bootstrap, false_alarm_rate, method); the null is ``LoopResult.null``. ``lookahead``:
     when no single effect clears ``min_score``, try two interacting ones together (S5-VOIDS-4;
     off by default: after S5-VOIDS-6 it changed nothing on the measured cases and it costs one
     pair search in the last round, ~20 s on the full site). ``matched``: the diagnosis
     re-scores its leading candidates with the cross-line matched readings when the
     measurements carry usable ones (decision S6-JOINT; nothing changes without them).
     ``passages``: the diagnosis re-scores its leading candidates with the passage-consistency
-    term (decision S7-PASS)."""
+    term (decision S7-PASS). ``intervals``: each added effect's record gets ``interval`` (the
+    90 % profile-likelihood interval of its parameter, :func:`effect_interval`, with
+    ``interval_info``) and, when the diagnosis proposed it, ``places`` (:func:`effect_places`);
+    the final fit's stiffness intervals are ``LoopResult.stiffness``
+    (:func:`stiffness_intervals`)."""
     say = progress or (lambda s: None)
+    ev_settings = settings_of(evidence, n_bootstrap, false_alarm_rate, seed)  # checked before any solve
     steps: list[Step] = []
     applied = Applied()
     base_state = prob.state
     t0 = time.perf_counter()
     n0 = prob.n_full_solves
     say("baseline calibration (bounded least squares)")
-    res = bounded_lsq(prob)
+    res = bounded_lsq(prob, prior=prior)
     e, rms = prob.errors(res.evaluation.pred)
     steps.append(
         Step(
@@ -1701,30 +2006,54 @@ def run_loop(
     res0 = res  # the stiffness-only baseline, kept for the report
     fmap = failure_map(prob, res.evaluation, res)
     history = [("baseline", fmap)]
+
+    screen = partial(
+        screen_max,
+        refine=FAST_REFINE if ev_settings.mode == "fast" else REFINE,
+        lookahead=lookahead,
+        matched=matched,
+        passages=passages,
+        min_score=min_score,
+    )
+
+    null: NullDistribution | None = None
+    if auto and ev_settings.on:
+        say(f"evidence: {ev_settings.replicates} effect-free replicates ({ev_settings.mode})")
+        null = null_distribution(prob, res0, ev_settings, screen, min_score, progress=progress)
+    add_at = null.applied if null is not None else min_score
     say("diagnosis")
 
     def rediagnose(theta: FloatArray, fmap: FailureMap) -> list[Candidate]:
         # the loop's one diagnosis call, after the baseline and after each addition
-        return diagnose(
+        out = diagnose(
             prob,
             theta,
             fmap,
             applied,
             pairs=lookahead,
-            pair_below=min_score,
+            pair_below=add_at,
             matched=matched,
-            decide_at=min_score,
+            decide_at=add_at,
             passages=passages,
         )
+        if null is not None and out and not _is_rule(out[0]):
+            out[0].evidence += ". " + null.words(out[0].score)
+        return out
+
+    def passes(c: Candidate) -> bool:
+        if null is None or _is_rule(c):
+            return c.score > min_score
+        return null.passes(c.score)
 
     diag = rediagnose(theta, fmap)
     first_diag = diag
     diagnoses = [diag]
     queue = list(adds or [])
     while True:
+        given = bool(queue)
         if queue:
             c = queue.pop(0)
-        elif auto and diag and diag[0].score > min_score and len(applied.records) < max_effects:
+        elif auto and diag and passes(diag[0]) and len(applied.records) < max_effects:
             c = diag[0]
         else:
             break
@@ -1737,10 +2066,44 @@ def run_loop(
             for i, g in c.nb_gaps.items()
             if abs(g - vs0[i].gap) > 0.05e-3  # what the one-decimal mm print can show
         )
-        _apply(prob, applied, c)
         added = [c] + ([c.partner] if c.partner is not None else [])
+        # each member's interval before it is applied (the diagnosis's frame: the effects so far
+        # in the problem's state, the member as the extra), the other member held at its value
+        uncertain: list[dict[str, object]] = []
+        for a in added:
+            u: dict[str, object] = {}
+            if intervals:
+                if a.effect.n_params:
+                    say(f"interval of {a.effect.describe(a.place, a.values)}")
+                got = effect_interval(prob, applied, a, tuple(b for b in added if b is not a), theta=theta)
+                if got is not None:
+                    u["interval"], u["interval_info"] = got
+                    info = got[1]
+                    if not given and not info["value_in_interval"]:
+                        # the profile found a value that explains the data better by more than
+                        # the interval's rise (a grid value of the screening, e.g. a degraded
+                        # collar's 0.1 where the data say broken): the effect is added there
+                        old = a.effect.describe(a.place, a.values)
+                        est = info.pop("estimate_si")
+                        assert isinstance(est, float)
+                        a.values = (est,)
+                        info["moved_from"] = old
+                        info["value_in_interval"] = True
+                        say(f"{old}: the profile's minimum explains the data better; added at "
+                            f"{a.effect.describe(a.place, a.values)}")
+                    info.pop("estimate_si", None)
+                if not given:
+                    u["places"] = effect_places(a, diag)
+            uncertain.append(u)
+        _apply(prob, applied, c)
+        applied.records[-1].update(uncertain[0])
+        if not given:
+            applied.records[-1]["evidence"] = _add_evidence(c, null, min_score)
         if c.partner is not None:
             _apply(prob, applied, c.partner)
+            applied.records[-1].update(uncertain[1])
+            if not given:
+                applied.records[-1]["evidence"] = _add_evidence(c.partner, null, min_score)
         what = " + ".join(a.effect.describe(a.place, a.values) for a in added) + (
             f" ({refitted})" if refitted else ""
         )
@@ -1762,7 +2125,9 @@ def run_loop(
         if len(prob.keys) > LOCAL_RECAL_MIN_PARAMS:
             res = recalibrate_local(prob, th_start, where)
         else:
-            res = bounded_lsq(prob, theta0=th_start)
+            # the baseline's prior (chosen from the data, or the fixed one) for every step: the
+            # loop's objective J stays the one its scores were computed in
+            res = bounded_lsq(prob, theta0=th_start, prior=prob.stiffness_prior or "fixed")
         theta = res.theta
         e, rms = prob.errors(res.evaluation.pred)
         steps.append(
@@ -1781,6 +2146,10 @@ def run_loop(
         if queue or (auto and len(applied.records) < max_effects):
             diag = rediagnose(theta, fmap)
             diagnoses.append(diag)
+    stiffness = None
+    if intervals:
+        say("stiffness intervals (Laplace approximation at the final fit)")
+        stiffness = stiffness_intervals(prob, theta)
     final_state = prob.state_at(theta)
     return LoopResult(
         steps,
@@ -1794,4 +2163,6 @@ def run_loop(
         prob.meas,
         history,
         diagnoses,
+        null,
+        stiffness,
     )

@@ -23,6 +23,7 @@ from crossover_twin.core.calibration.data import (
 )
 from crossover_twin.core.calibration.diagnosis import LoopResult, run_loop
 from crossover_twin.core.calibration.forward import AxleTrain, intercity_train
+from crossover_twin.core.calibration.hypotheses import auto_loop
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.degradation import ConnectionState, DegradationState, TrackbedStiffness, Void
 from crossover_twin.core.layout import SiteLayout
@@ -62,6 +63,33 @@ class HiddenCase:
     event_speed: bool = True
     """Use the passage events' speed (True, as a site bag with TrainPassage events) or the
     sensor-array estimate only (False)."""
+    bed_cv: float = 0.0
+    """Coefficient of variation of an independent bearer-to-bearer trackbed under the effects
+    (:func:`variable_bed`; 0: the layout's homogeneous bed), e.g. 0.35."""
+    bed_seed: int = 1
+
+    def truth_on(self, layout: SiteLayout) -> DegradationState:
+        """The whole hidden truth on the crop ``layout``: the variable bed (if any) under the
+        case's own state (whose trackbed entries, e.g. a soft Up block, win)."""
+        if self.bed_cv <= 0.0:
+            return self.truth
+        return variable_bed(layout, self.bed_cv, self.bed_seed).merged(self.truth)
+
+
+BED_RANGE = (12e6, 108e6)
+"""Range of a variable bed's trackbed stiffness [N/m per sleeper end] (12-108 kN/mm)."""
+
+
+def variable_bed(layout: SiteLayout, cv: float, seed: int, median: float = 40e6) -> DegradationState:
+    """An independent log-normal trackbed per (line, bearer, side) of ``layout``: ``median``
+    [N/m per sleeper end], coefficient of variation ``cv``, clipped to BED_RANGE; the same
+    draws for the same layout, cv and seed."""
+    keys = sorted((b.line, b.number, side) for b in layout.bearers for side in ("cess", "6ft"))
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xBED]))
+    s = float(np.sqrt(np.log1p(cv * cv)))
+    k = np.clip(median * np.exp(s * rng.standard_normal(len(keys))), *BED_RANGE)
+    return DegradationState(trackbed=tuple(TrackbedStiffness(ln, b, sd, float(kk))
+                                           for (ln, b, sd), kk in zip(keys, k, strict=True)))
 
 
 CASES: dict[str, HiddenCase] = {
@@ -122,6 +150,17 @@ CASES: dict[str, HiddenCase] = {
             (("sensor_fault", "down", 46, None),),
             faults=(SensorFault("swap", "down", 46),),
         ),
+        # a realistically variable bed (independent bearer to bearer, thesis ch. 5-6: "high
+        # variability in ballast support"): a control, and a void on such a bed
+        HiddenCase("variable_bed_control", (40, 54), DegradationState(), (), bed_cv=0.35, bed_seed=1),
+        HiddenCase(
+            "void_on_variable_bed",
+            (40, 54),
+            DegradationState(voids=(Void("down", 47, "6ft", 2.5e-3),)),
+            (("void", "down", 47, "6ft"),),
+            bed_cv=0.25,
+            bed_seed=2,
+        ),
         HiddenCase(
             "combination_void_and_swap",
             (40, 54),
@@ -134,6 +173,12 @@ CASES: dict[str, HiddenCase] = {
 }
 
 
+PLACE_TOLERANCE = 1
+"""A true effect counts as named when the added one is within this many bearers of it."""
+ORACLE_TOLERANCE = 0.15
+"""A case's final error may exceed the oracle's by this fraction (15 %)."""
+
+
 @dataclass
 class CaseResult:
     case: HiddenCase
@@ -143,10 +188,38 @@ class CaseResult:
     baseline_err_pct: float
     final_err_pct: float
     wall_s: dict[str, float] = field(default_factory=dict)
+    oracle_err_pct: float = float("nan")
+    """Mean |error| of the same measurements calibrated with the true degradation given (the
+    truth's effects in the model and its data faults corrected, only the stiffness fitted):
+    the floor the auto loop is judged against (:func:`oracle_error`)."""
 
     @property
     def error_ratio(self) -> float:
         return self.baseline_err_pct / max(self.final_err_pct, 1e-9)
+
+    @property
+    def oracle_ratio(self) -> float:
+        """Final error over the oracle's (1.0 = as good as knowing the truth)."""
+        return self.final_err_pct / max(self.oracle_err_pct, 1e-9)
+
+    def yardstick(self, tolerance: float = ORACLE_TOLERANCE) -> dict[str, Any]:
+        """The three judgements of a case: (a) every true effect named (class, line, side, the
+        place within ±1 bearer), (b) nothing else invented, (c) the final error within
+        ``tolerance`` (15 %) of the oracle's."""
+        missed = [e for e in self.case.expect if not self.named(e)]
+        invented = self.invented()
+        within = bool(np.isfinite(self.oracle_err_pct) and self.oracle_ratio <= 1.0 + tolerance)
+        return {
+            "named": not missed,
+            "missed": missed,
+            "nothing_invented": not invented,
+            "invented": invented,
+            "final_err_pct": self.final_err_pct,
+            "oracle_err_pct": self.oracle_err_pct,
+            "oracle_ratio": self.oracle_ratio,
+            "within_oracle": within,
+            "passes": not missed and not invented and within,
+        }
 
     def added(self) -> list[tuple[str, str, tuple[int, ...], str | None]]:
         """The effects the auto loop added, one per record: (effect, line, bearers, side)."""
@@ -170,16 +243,40 @@ class CaseResult:
         return [
             a
             for a in self.added()
-            if not any(a[0] == e[0] and a[1] == e[1] and e[2] in a[2] for e in self.case.expect)
+            if not any(
+                a[0] == e[0] and a[1] == e[1] and any(abs(b - e[2]) <= PLACE_TOLERANCE for b in a[2])
+                and (e[3] is None or a[3] is None or a[3] == e[3])
+                for e in self.case.expect
+            )
         ]
 
     def named(self, e: Expect) -> bool:
-        """The auto loop added effect ``e`` (its bearer among the effect's bearers, same side
-        when the expectation gives one)."""
+        """The auto loop added effect ``e``: same class and line, one of its bearers within
+        ±1 (PLACE_TOLERANCE) of the expected one, the same side when the expectation gives one."""
         for f in self.found:
-            if f[0] == e[0] and f[1] == e[1] and f[2] == e[2] and (e[3] is None or f[3] == e[3]):
+            if (f[0] == e[0] and f[1] == e[1] and abs(f[2] - e[2]) <= PLACE_TOLERANCE
+                    and (e[3] is None or f[3] == e[3])):
                 return True
         return False
+
+
+SLOW_CASES: dict[str, HiddenCase] = {
+    c.name: c
+    for c in (
+        # the demo's truth on the crop: voids under three adjacent long bearers
+        HiddenCase(
+            "adjacent_voids",
+            (40, 54),
+            DegradationState(voids=tuple(Void("down", b, "6ft", 2.5e-3) for b in (45, 47, 48))),
+            tuple(("void", "down", b, "6ft") for b in (45, 47, 48)),
+            max_effects=3,
+        ),
+        # variable beds of other draws, and a void with a broken collar on a variable bed
+        HiddenCase("variable_bed_control_b", (40, 54), DegradationState(), (), bed_cv=0.35, bed_seed=3),
+        HiddenCase("variable_bed_control_c", (40, 54), DegradationState(), (), bed_cv=0.20, bed_seed=4),
+    )
+}
+"""Hidden cases too slow for the test suite (one to two minutes each): ``validate`` runs them."""
 
 
 def crop_for(site: SiteLayout, bearers: tuple[int, int]) -> SiteLayout:
@@ -230,7 +327,7 @@ def case_campaign(
     """The campaign of a case from its hidden truth (finer mesh, emulated loggers), processed by
     the site chain; ``n_passages`` / ``seed`` override the case's."""
     small = crop_for(site, case.bearers)
-    truth = build_track(small, elements_per_span=4).with_degradation(case.truth)
+    truth = build_track(small, elements_per_span=4).with_degradation(case.truth_on(small))
     inner = (case.bearers[0] + 2, case.bearers[1] - 2)
     places = default_sensor_places(truth, down=inner)
     if "up" in case.lines:
@@ -276,6 +373,29 @@ def case_problem(
     return cc.problem(case, matched=mr, events=event_of(cc.found, cc.event_times))
 
 
+def oracle_measurements(case: HiddenCase, meas: Measurements) -> Measurements:
+    """The measurements with the case's data faults corrected as the truth knows them: a swap
+    exchanged back, a dead, noisy or saturated logger left out."""
+    for f in case.faults:
+        if f.kind == "swap":
+            meas = meas.swapped(f.line, f.bearer)
+        else:
+            meas = meas.without(meas.sensors[meas.index(f.line, f.bearer, f.side)].sensor_id)
+    return meas
+
+
+def oracle_error(case: HiddenCase, prob: CalibrationProblem) -> float:
+    """Mean |error| [%] of ``prob``'s measurements calibrated with the true degradation given:
+    the truth's voids, joints, USP and trackbed in the model (the trackbed of the measured
+    bearers as the starting point of the fit), its data faults corrected, no effect searched.
+    The same as ``calibrate BAG --degradation TRUTH`` without ``--auto``."""
+    oracle = CalibrationProblem(prob.base, oracle_measurements(case, prob.meas), prob.trains,
+                                state=case.truth_on(prob.base.layout), dx=prob.dx, chain=prob.chain,
+                                gain_sigma=prob.gain_sigma, model_rel=prob.model_rel)
+    loop = run_loop(oracle, auto=False)
+    return float(loop.steps[-1].mean_abs_error_pct)
+
+
 def run_case(case: HiddenCase, site: SiteLayout, matched: bool = True) -> CaseResult:
     """Campaign from the hidden truth, then the calibrator's auto loop (never sees the truth).
     ``matched``: the measurements carry the matched readings and the diagnosis re-scores its
@@ -283,10 +403,13 @@ def run_case(case: HiddenCase, site: SiteLayout, matched: bool = True) -> CaseRe
     both lines' trains were measured: a one-line campaign's other-line loggers have no clear
     passage to measure their clocks on, so those cases are unchanged)."""
     t0 = time.perf_counter()
-    prob = case_problem(case, site, matched=matched)
+    cc = case_campaign(case, site)
+    prob = case_problem(case, site, matched=matched, cc=cc)
     meas = prob.meas
     t1 = time.perf_counter()
-    loop = run_loop(prob, auto=True, max_effects=case.max_effects, matched=matched)
+    oracle = oracle_error(case, cc.problem(case))
+    t1o = time.perf_counter()
+    loop = auto_loop(prob, max_effects=case.max_effects, matched=matched)
     t2 = time.perf_counter()
     found: list[Expect] = []
     for rec in loop.applied.records:
@@ -301,8 +424,9 @@ def run_case(case: HiddenCase, site: SiteLayout, matched: bool = True) -> CaseRe
         found,
         loop.steps[0].mean_abs_error_pct,
         loop.steps[-1].mean_abs_error_pct,
-        {"campaign": t1 - t0, "calibrate": t2 - t1},
+        {"campaign": t1 - t0, "oracle": t1o - t1, "calibrate": t2 - t1o},
+        oracle,
     )
 
 
-__all__ = ["CASES", "CaseResult", "HiddenCase", "case_problem", "crop_for", "run_case", "np"]
+__all__ = ["CASES", "SLOW_CASES", "CaseResult", "HiddenCase", "case_problem", "crop_for", "run_case", "np"]

@@ -30,8 +30,9 @@ FloatArray = NDArray[np.float64]
 
 def matched_mask(meas: Measurements, cross_only: bool = True) -> NDArray[np.bool_]:
     """(n_sensor, n_passage) the matched readings to use: finite value and sigma, the sensor not
-    excluded nor ``clock_unaligned``, and (``cross_only``) the passage on the other line (the
-    readings the peak objective does not already hold). All False without matched readings."""
+    excluded nor ``clock_unaligned``, and (``cross_only``) the passage on the other line without
+    a usable peak of the sensor (the readings the peak objective does not already hold). All
+    False without matched readings."""
     if meas.matched is None or meas.matched_sigma is None:
         return np.zeros(meas.peak.shape, dtype=bool)
     ok = np.isfinite(meas.matched) & np.isfinite(meas.matched_sigma) & (meas.matched_sigma > 0)
@@ -43,7 +44,11 @@ def matched_mask(meas: Measurements, cross_only: bool = True) -> NDArray[np.bool
     )
     ok &= good[:, None]
     if cross_only:
-        ok &= meas.cross_line()
+        # the other line's passages the detector did not measure: where it gave a peak (a
+        # logger near the collar under the other line's trains), the peak objective holds it,
+        # and the reading, taken at axle times on a steep influence line, carries the logger
+        # clock's error (5 ms is 0.2 m at 40 m/s) that its noise sigma does not
+        ok &= meas.cross_line() & ~np.isfinite(np.asarray(meas.peak, dtype=np.float64))
     return np.asarray(ok, dtype=bool)
 
 
@@ -100,18 +105,23 @@ class MatchedRows:
         return float(r @ r)
 
 
-def matched_rows(meas: Measurements) -> MatchedRows | None:
+def matched_rows(meas: Measurements, rel: float = 0.0) -> MatchedRows | None:
     """The rows of ``meas``'s matched readings (:func:`matched_mask`), None when it has none
     usable (no matched readings, or a one-line campaign whose other-line loggers' clocks could
-    not be measured)."""
+    not be measured). ``rel`` [-]: the relative uncertainty of the model's reading (model form
+    and logger gain, e.g. 0.032), added in quadrature to each reading's noise σ as the peaks'
+    σ has it (a logger near the collar reads the other line's trains at 0.1-0.3 mm, where 3 %
+    is several times its noise)."""
     mask = matched_mask(meas)
     if not mask.any():
         return None
     assert meas.matched is not None and meas.matched_sigma is not None
+    y = np.where(mask, meas.matched, 0.0)
+    sigma = np.sqrt(np.where(mask, meas.matched_sigma, 1.0) ** 2 + (rel * y) ** 2)
     return MatchedRows(
         mask,
-        np.where(mask, meas.matched, 0.0),
-        np.where(mask, meas.matched_sigma, 1.0),
+        y,
+        sigma,
         np.array([s.bearer for s in meas.sensors], dtype=np.int64),
     )
 

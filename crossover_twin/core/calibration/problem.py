@@ -11,10 +11,13 @@ measured passages of the processed model peak (like with like, per passage speed
   sleeper end lower bound; unmeasured sides take the mean of their measured neighbours; stop
   when the mean absolute error changes by less than 0.001 % (relative) or after ``max_iter``.
 * :func:`bounded_lsq` — ``scipy.optimize.least_squares`` (trust-region reflective, bounds)
-  on residuals (model − measured)/σ, σ from the spread over passages, plus smoothness along
-  the line (differences of ln k between neighbouring bearers of the same line and side) and a
-  weak prior; the Jacobian is analytic: exact sensitivities of the raw quasi-static peak
-  (adjoint, same factorisation) scaled by each passage's processed/raw peak ratio.
+  on residuals (model − measured)/σ, σ from the spread over passages, plus a prior of ln k
+  along the line: by default an exponentially correlated variation whose spread and length
+  per line are chosen from the data by the marginal likelihood (core/calibration/prior.py),
+  or (``prior="fixed"``) smoothness (differences of ln k between neighbouring bearers of the
+  same line and side, σ = SMOOTH_SIGMA) and a weak prior; the Jacobian is analytic: exact
+  sensitivities of the raw quasi-static peak (adjoint, same factorisation) scaled by each
+  passage's processed/raw peak ratio.
 
 Each sensor's gain (its logger's residual scale error) is a nuisance parameter with a Gaussian
 prior (``gain_sigma``, default GAIN_SIGMA = 1 %), eliminated in closed form: the data σ carries it
@@ -49,6 +52,17 @@ from crossover_twin.core.calibration.forward import (
     processed_heavy_light,
     processed_peaks_multi,
 )
+from crossover_twin.core.calibration.prior import (
+    Chain,
+    Linearised,
+    StiffnessPrior,
+    chains_of,
+    choose,
+    fixed_matrix,
+    log_evidence_fixed,
+    log_evidence_of,
+    ou_matrix,
+)
 from crossover_twin.core.degradation import DegradationState, TrackbedStiffness
 from crossover_twin.core.sensors.mems import MemsParams
 from crossover_twin.core.track.model import TrackModel
@@ -59,8 +73,9 @@ K_MIN = 5e6  # N/m per sleeper end: thesis lower bound 5 kN/mm/se
 K_MAX = 1e9  # N/m per sleeper end: 1000 kN/mm, far above any ballast
 SMOOTH_SIGMA = 0.15
 """Prior spread of ln k between NEIGHBOURING bearers of one line and side [-]: their trackbed
-stiffness differs by ~15 % (one standard deviation) on a sound, uniformly maintained bed. Fixed
-for every case (decision C7); a local softness beyond that needs a physical explanation."""
+stiffness differs by ~15 % (one standard deviation) on a sound, uniformly maintained bed. The
+fixed prior's value (``bounded_lsq(prior="fixed")``, and the objective of a problem without a
+chosen prior); by default the baseline chooses the prior from the data (core/calibration/prior.py)."""
 LAM_SMOOTH = 1.0 / SMOOTH_SIGMA  # weight of the smoothness residuals (1/σ of Δ ln k)
 LAM_PRIOR = 0.05  # weak pull of ln k towards the initial state (1/σ = 20 in ln k: uninformative)
 MODEL_REL = 0.03
@@ -131,6 +146,9 @@ class MethodResult:
     at_upper: NDArray[np.bool_]
     history_track: list[float] = field(default_factory=list)
     """mean abs error (%) of the track model alone (no sensor gains) after each full solve"""
+    prior: StiffnessPrior | None = None
+    """The stiffness prior the fit used when chosen from the data (:func:`bounded_lsq`'s
+    ``prior="marginal_likelihood"``); None: the fixed prior."""
 
 
 @dataclass
@@ -172,6 +190,11 @@ def passage_group(p: PassageInfo) -> str:
 class CalibrationProblem:
     """Measurements + base model + effects → residuals, predictions and Jacobians."""
 
+    stiffness_prior: StiffnessPrior | None = None
+    """The prior of θ − θ0 that :meth:`residuals` and :meth:`prior_matrix` use: one chosen from
+    the data (set by :func:`bounded_lsq`, core/calibration/prior.py), or None, the fixed
+    neighbour prior (SMOOTH_SIGMA, LAM_PRIOR)."""
+
     def __init__(
         self,
         base: TrackModel,
@@ -208,6 +231,11 @@ class CalibrationProblem:
         self.dyn_factor: FloatArray | None = None
         si = base.seat_info
         self.seat_rows = np.array([si.index(s.line, s.bearer, s.side) for s in meas.sensors], dtype=np.int64)
+        # every prediction reads each sensor where it is glued on its bearer (its offset is
+        # checked here, once, with the one-line error)
+        base.sensor_points(meas.sensors)
+        self.neighbour_span = int(neighbour_span)
+        """Bearers on each side of a measured one whose stiffness is a parameter, e.g. 2."""
         self.keys = self._param_keys(neighbour_span)
         self.key_index = {k: i for i, k in enumerate(self.keys)}
         self.pairs = self._neighbour_pairs()
@@ -253,6 +281,27 @@ class CalibrationProblem:
             if a[0] == b[0] and a[2] == b[2]:
                 out.append((i, i + 1))
         return np.asarray(out, dtype=np.int64).reshape(-1, 2)
+
+    def prior_chains(self) -> list[Chain]:
+        """The (line, side) chains of the parameters along the line (bearer x [m])."""
+        lay = self.base.layout
+        xs = {(b.line, b.number): float(b.x) for b in lay.bearers}
+        return chains_of(self.keys, xs)
+
+    def prior_matrix(self, lam_smooth: float | None = None, lam_prior: float | None = None) -> FloatArray:
+        """(rows, n_param) the prior residuals' matrix: prior residuals = M·(θ − θ0), their
+        Jacobian M. The chosen prior's (:attr:`stiffness_prior`) unless it is None or a weight is
+        given; else the fixed prior's with ``lam_smooth`` / ``lam_prior`` (default LAM_SMOOTH,
+        LAM_PRIOR), in the row order of :meth:`residuals`."""
+        chosen = self.stiffness_prior
+        if chosen is not None and lam_smooth is None and lam_prior is None:
+            return chosen.matrix
+        return fixed_matrix(
+            self.pairs,
+            len(self.keys),
+            LAM_SMOOTH if lam_smooth is None else float(lam_smooth),
+            LAM_PRIOR if lam_prior is None else float(lam_prior),
+        )
 
     def theta_initial(self) -> FloatArray:
         """ln k of every parameter in the base state (layout value or the state's trackbed).
@@ -387,7 +436,7 @@ class CalibrationProblem:
             pred = np.where(use.any(axis=1), row_nanmean(np.where(use, per, np.nan)), row_nanmean(per))
         n_sen = len(m.sensors)
         chain = self.chain
-        x_seat = sur.model.seat_info.x[sur.rows]
+        x_seat = sur.x_sen
 
         def heavy_light() -> FloatArray:
             hl = np.full(n_sen, np.nan)
@@ -496,7 +545,7 @@ class CalibrationProblem:
                 self.n_reused += 1
             else:
                 if pert is None:
-                    sur = QuasiStaticSurrogate(model, self.seat_rows, dx=self.dx)
+                    sur = QuasiStaticSurrogate(model, model.sensor_points(self.meas.sensors), dx=self.dx)
                     if is_ref:
                         self._ref = sur
                         self._epochs += 1
@@ -602,15 +651,22 @@ class CalibrationProblem:
         pred: FloatArray,
         theta: FloatArray,
         theta0: FloatArray,
-        lam_smooth: float = LAM_SMOOTH,
-        lam_prior: float = LAM_PRIOR,
+        lam_smooth: float | None = None,
+        lam_prior: float | None = None,
         sigma_rel: float | None = None,
     ) -> FloatArray:
-        """Penalised residuals: data (p − ȳ)/σ (:meth:`sigma`, the gains marginalised), the
-        smoothness of θ − θ0 along the line and the weak prior."""
+        """Penalised residuals: data (p − ȳ)/σ (:meth:`sigma`, the gains marginalised), then the
+        prior of θ − θ0: the chosen prior's rows (:attr:`stiffness_prior`, M·(θ − θ0)) when one
+        is set and no weight is given, else the fixed prior's, the smoothness along the line
+        (``lam_smooth``, default LAM_SMOOTH) and the weak pull (``lam_prior``, LAM_PRIOR)."""
         v = self.meas.valid
         y, sig = self.meas.mean(), self.sigma(rel=sigma_rel)
         r_data = (pred[v] - y[v]) / sig[v]
+        chosen = getattr(self, "stiffness_prior", None)  # a stand-in problem may have none
+        if chosen is not None and lam_smooth is None and lam_prior is None:
+            return np.asarray(np.r_[r_data, chosen.matrix @ (theta - theta0)])
+        lam_smooth = LAM_SMOOTH if lam_smooth is None else lam_smooth
+        lam_prior = LAM_PRIOR if lam_prior is None else lam_prior
         # smoothness of the DEPARTURE from the prior map theta0 along the line: a stiffness step
         # that the layout or an added effect put into theta0 (a transition, eq. 5.4's softened
         # Up bed of a joined block) is free; only the calibrated change is asked to be smooth
@@ -685,8 +741,7 @@ def discrepancy_of(meas: Measurements, model: FloatArray) -> tuple[float, int]:
 def heavy_light_model(sw: Sweep, sur: QuasiStaticSurrogate) -> FloatArray:
     """Model heavy/light ratio per sensor: mean deflection when the first four axles stand over
     the sensor's bearer, over the mean when the other axles do (raw quasi-static values)."""
-    si = sur.model.seat_info
-    xb = si.x[sur.rows]
+    xb = sur.x_sen
     offs = np.asarray(sw.train.offsets)
     if offs.size <= 4:
         return np.full(xb.size, np.nan)
@@ -762,17 +817,74 @@ def thesis_iterative(
     )
 
 
+PRIOR_ROUNDS = 4
+"""Most MAP fit ↔ prior choice alternations of :func:`bounded_lsq` (``prior="marginal_likelihood"``)."""
+PRIOR_SETTLE = 0.5
+"""The alternation stops when the previous prior's linearised log evidence at the new fit is
+within this of the best one [log units]: a smaller gain is no evidence for a change."""
+PRIOR_TRIM_Z = 3.0
+"""A valid sensor whose residual under the fixed prior's fit exceeds this many data σ is left
+out of the prior's choice (not out of the fit): at 3σ a sound bed's scatter leaves one sensor in
+370; on the hidden cases a void's sensors reach 4.3-4.7σ, a swapped pair's 5-11σ (and a CV 40 %
+bed leaves at most one sensor of 37 out)."""
+
+
+def linearised(
+    prob: CalibrationProblem,
+    ev: Evaluation,
+    theta: FloatArray,
+    theta0: FloatArray,
+    sig: FloatArray,
+    use: NDArray[np.bool_] | None = None,
+) -> Linearised:
+    """The linear-Gaussian model of the deflections at ``ev`` (with its Jacobian) in
+    ``d = θ − θ0``: ``z = Jw d + ε`` with ``Jw = J/σ`` and ``z = Jw (θ − θ0) − (p − ȳ)/σ`` over
+    the sensors ``use`` (default the valid ones; σ the data σ ``sig``, m)."""
+    assert ev.jac is not None
+    v = prob.meas.valid if use is None else np.asarray(use, dtype=bool)
+    y = prob.meas.mean()
+    Jw = ev.jac[v] / sig[v][:, None]
+    r = (ev.pred[v] - y[v]) / sig[v]
+    z = Jw @ (np.asarray(theta) - np.asarray(theta0)) - r
+    return Linearised(Jw, z, float(np.sum(np.log(sig[v]))))
+
+
 def bounded_lsq(
     prob: CalibrationProblem,
     theta0: FloatArray | None = None,
-    lam_smooth: float = LAM_SMOOTH,
-    lam_prior: float = LAM_PRIOR,
+    lam_smooth: float | None = None,
+    lam_prior: float | None = None,
     max_nfev: int = 25,
     sigma_rel: float | None = None,
+    prior: str | StiffnessPrior | None = None,
+    max_rounds: int = PRIOR_ROUNDS,
 ) -> MethodResult:
-    """Bounded least squares with analytic sensitivities, regularised along the line."""
+    """Bounded least squares with analytic sensitivities, regularised along the line.
+
+    ``prior``: ``"marginal_likelihood"`` (the default unless a weight is given) chooses the
+    prior's spread and correlation length per line from the data (core/calibration/prior.py):
+    the fixed prior's fit first (its sensors beyond PRIOR_TRIM_Z data σ are left out of the
+    choice), the evidence linearised there, the MAP fit under the chosen prior (started at the
+    linear model's MAP), the choice again at that fit, ... until the previous choice's evidence
+    is within PRIOR_SETTLE of the best (at most ``max_rounds`` fits after the first); ``"fixed"`` (or any
+    ``lam_smooth`` / ``lam_prior`` given) the fixed neighbour prior with those weights (default
+    LAM_SMOOTH, LAM_PRIOR); a :class:`StiffnessPrior` that prior as it is. The prior used is
+    left on ``prob.stiffness_prior`` (None for the fixed prior), so that the diagnosis and
+    every later objective use it, and returned in ``MethodResult.prior``."""
     t0 = time.perf_counter()
     n0 = prob.n_full_solves
+    if prior is None:
+        prior = "fixed" if (lam_smooth is not None or lam_prior is not None) else "marginal_likelihood"
+    nparam = len(prob.keys)
+    if isinstance(prior, StiffnessPrior):
+        if prior.matrix.ndim != 2 or prior.matrix.shape[1] != nparam:
+            raise config_error(
+                "prior.matrix columns", prior.matrix.shape, f"{nparam} (one per stiffness parameter)"
+            )
+    elif prior not in ("marginal_likelihood", "fixed"):
+        raise config_error("prior", prior, "marginal_likelihood, fixed, or a StiffnessPrior")
+    if not (isinstance(max_rounds, int) and max_rounds >= 1):
+        raise config_error("max_rounds", max_rounds, "an integer >= 1")
     th_init = np.array(prob.theta_initial() if theta0 is None else theta0, dtype=np.float64)
     th_prior = prob.theta_initial()
     lo, hi = math.log(K_MIN), math.log(K_MAX)
@@ -781,42 +893,51 @@ def bounded_lsq(
     hist_t: list[float] = []
     v = prob.meas.valid
     sig = prob.sigma(rel=sigma_rel)
-    npair = prob.pairs.shape[0]
-    nparam = len(prob.keys)
+    fixed = prior == "fixed"
+    ls = (LAM_SMOOTH if lam_smooth is None else lam_smooth) if fixed else None
+    lp = (LAM_PRIOR if lam_prior is None else lam_prior) if fixed else None
 
-    def fun(th: FloatArray) -> FloatArray:
-        ev = prob.evaluate(th, max_lowrank=0)
-        hist.append(prob.errors(ev.pred)[0])
-        hist_t.append(prob.errors(ev.pred, with_gains=False)[0])
-        return prob.residuals(ev.pred, th, th_prior, lam_smooth, lam_prior, sigma_rel)
+    def fit(th_start: FloatArray) -> FloatArray:
+        """The MAP θ under the prior on ``prob`` (or the fixed weights), from ``th_start``."""
+        M = prob.prior_matrix(ls, lp)
 
-    def jac(th: FloatArray) -> FloatArray:
-        ev = prob.evaluate(th, jac=True, max_lowrank=0)
-        assert ev.jac is not None
-        Jd = ev.jac[v] / sig[v][:, None]
-        Js = np.zeros((npair, nparam))
-        if npair:
-            Js[np.arange(npair), prob.pairs[:, 0]] = lam_smooth
-            Js[np.arange(npair), prob.pairs[:, 1]] = -lam_smooth
-        Jp = lam_prior * np.eye(nparam)
-        return np.asarray(np.vstack([Jd, Js, Jp]))
+        def fun(th: FloatArray) -> FloatArray:
+            ev = prob.evaluate(th, max_lowrank=0)
+            hist.append(prob.errors(ev.pred)[0])
+            hist_t.append(prob.errors(ev.pred, with_gains=False)[0])
+            return prob.residuals(ev.pred, th, th_prior, ls, lp, sigma_rel)
 
-    res = least_squares(
-        fun,
-        th_init,
-        jac=jac,
-        bounds=(lo, hi),
-        method="trf",
-        x_scale="jac",
-        max_nfev=max_nfev,
-        xtol=1e-8,
-        ftol=1e-6,
-    )
-    ev = prob.evaluate(res.x, max_lowrank=0)
-    atl, ath = _bounds_flags(res.x)
+        def jac(th: FloatArray) -> FloatArray:
+            ev = prob.evaluate(th, jac=True, max_lowrank=0)
+            assert ev.jac is not None
+            return np.asarray(np.vstack([ev.jac[v] / sig[v][:, None], M]))
+
+        res = least_squares(
+            fun,
+            np.clip(th_start, lo + 1e-9, hi - 1e-9),
+            jac=jac,
+            bounds=(lo, hi),
+            method="trf",
+            x_scale="jac",
+            max_nfev=max_nfev,
+            xtol=1e-8,
+            ftol=1e-6,
+        )
+        return np.asarray(res.x)
+
+    if isinstance(prior, StiffnessPrior):
+        prob.stiffness_prior = prior
+        theta = fit(th_init)
+    elif fixed:
+        prob.stiffness_prior = None
+        theta = fit(th_init)
+    else:
+        theta = _fit_marginal_likelihood(prob, th_init, th_prior, sig, max_rounds, fit)
+    ev = prob.evaluate(theta, max_lowrank=0)
+    atl, ath = _bounds_flags(theta)
     return MethodResult(
         "bounded_lsq",
-        np.asarray(res.x),
+        theta,
         ev,
         hist,
         prob.n_full_solves - n0,
@@ -824,7 +945,78 @@ def bounded_lsq(
         atl,
         ath,
         hist_t,
+        prob.stiffness_prior,
     )
+
+
+def _fit_marginal_likelihood(
+    prob: CalibrationProblem,
+    th_init: FloatArray,
+    th_prior: FloatArray,
+    sig: FloatArray,
+    max_rounds: int,
+    fit: Callable[[FloatArray], FloatArray],
+) -> FloatArray:
+    """The alternation of :func:`bounded_lsq` (``prior="marginal_likelihood"``): returns the MAP
+    θ under the prior it leaves on ``prob.stiffness_prior``."""
+    nparam = len(prob.keys)
+    chains = prob.prior_chains()
+    v = prob.meas.valid
+    # per line: its valid sensors with a usable passage of a train on that line
+    m = prob.meas
+    own_line = np.array([[p.line == s.line for p in m.passages] for s in m.sensors], dtype=bool)
+    seen = v & np.any(np.isfinite(m.peak) & own_line.reshape(m.peak.shape), axis=1)
+    n_own: dict[str, int] = {}
+    for j, s in enumerate(prob.meas.sensors):
+        n_own[s.line] = n_own.get(s.line, 0) + int(seen[j])
+    M_fixed = fixed_matrix(prob.pairs, nparam, LAM_SMOOTH, LAM_PRIOR)
+    lo, hi = math.log(K_MIN), math.log(K_MAX)
+    # the outliers of the fixed prior's fit (|z| > PRIOR_TRIM_Z) do not inform the choice: a void,
+    # a swapped or faulty record is no sample of the bed's variability, and a spread chosen to
+    # explain it would let the stiffness absorb it before the diagnosis sees it
+    prob.stiffness_prior = None
+    theta = fit(th_init)
+    ev = prob.evaluate(theta, max_lowrank=0)
+    with np.errstate(all="ignore"):
+        z_ref = np.abs((ev.pred - m.mean()) / sig)
+    use = v & ~(np.nan_to_num(z_ref, nan=0.0) > PRIOR_TRIM_Z)
+    left_out: dict[str, tuple[str, ...]] = {}
+    for i in np.nonzero(v & ~use)[0]:
+        left_out[m.sensors[i].line] = (*left_out.get(m.sensors[i].line, ()), m.sensors[i].sensor_id)
+    prev: StiffnessPrior | None = None
+    prev_h: dict[str, tuple[float, float]] | None = None
+    for rnd in range(1, max_rounds + 1):
+        ev = prob.evaluate(theta, jac=True, max_lowrank=0)
+        lin = linearised(prob, ev, theta, th_prior, sig, use)
+        lines, log_ev = choose(lin, chains, n_own, start=prev_h)
+        hyper = {ln: (lp.sigma, lp.length_m) for ln, lp in lines.items()}
+        ev_fixed = log_evidence_fixed(lin, M_fixed)
+        if prev is not None and prev_h is not None:
+            ev_prev = log_evidence_of(lin, chains, prev_h)
+            if log_ev - ev_prev < PRIOR_SETTLE:
+                # θ is the MAP under the previous prior, and the data ask for no other
+                prob.stiffness_prior = StiffnessPrior(
+                    prev.lines, prev.matrix, ev_prev, ev_fixed, rnd - 1, left_out
+                )
+                return theta
+        M = ou_matrix(chains, hyper, nparam)
+        prob.stiffness_prior = StiffnessPrior(lines, M, log_ev, ev_fixed, rnd, left_out)
+        start = np.clip(th_prior + lin.posterior_mean(M.T @ M), lo + 1e-9, hi - 1e-9)
+        theta = fit(start)
+        prev, prev_h = prob.stiffness_prior, hyper
+    # the last fit's prior, with its evidence at that fit
+    ev = prob.evaluate(theta, jac=True, max_lowrank=0)
+    lin = linearised(prob, ev, theta, th_prior, sig, use)
+    assert prev is not None and prev_h is not None
+    prob.stiffness_prior = StiffnessPrior(
+        prev.lines,
+        prev.matrix,
+        log_evidence_of(lin, chains, prev_h),
+        log_evidence_fixed(lin, M_fixed),
+        max_rounds,
+        left_out,
+    )
+    return theta
 
 
 def thesis_tie_map(prob: CalibrationProblem) -> tuple[FloatArray, NDArray[np.int64]]:

@@ -33,16 +33,19 @@ def test_matched_readings_against_the_noise_free_truth(setup: tuple) -> None:
     cross = m.cross_line()
     z = (m.matched - clean) / m.matched_sigma
     zc = z[cross]
-    # below the floor (Up sensors under Down trains and vice versa, 0.01-0.05 mm): the reading
-    # is the truth plus noise of the stated sigma (88 readings: mean within ±0.35, std 0.7-1.3)
+    # the other line's trains (Up loggers under Down trains and vice versa: 0.02-0.4 mm with the
+    # loggers glued near the bearer ends, the 6ft ones next to the collar): the reading is the
+    # truth plus noise of the stated sigma (88 readings: mean within ±0.35, std 0.7-1.3)
     assert zc.size == 88 and np.all(np.isfinite(zc))
     assert abs(float(np.mean(zc))) < 0.35
     assert 0.7 < float(np.std(zc)) < 1.3
-    assert float(np.max(np.abs(clean[cross]))) < 0.06e-3  # these are below the detector floor
+    assert float(np.min(np.abs(clean[cross]))) < 0.06e-3  # the cess ends' are below the detector floor
     assert float(np.median(m.matched_sigma[cross])) < 0.02e-3
-    # on the own line (0.4-1.1 mm) the reading is the truth within the loggers' scale error
-    # (σ 1 %, a few up to 2.7 %) and the noise: after the clock-offset correction
-    rel = np.abs(m.matched[~cross] / clean[~cross] - 1.0)
+    # on the own line the reading is the truth within the loggers' scale error (σ 1 %) and the
+    # noise, after the clock-offset correction; where it stands above the detector floor
+    own = ~cross & (np.abs(clean) > m.noise_floor()[:, None])
+    rel = np.abs(m.matched[own] / clean[own] - 1.0)
+    assert own.sum() > 40
     assert float(np.median(rel)) < 0.02 and float(np.max(rel)) < 0.08
     # every logger's clock offset was measured on its own line's passages (σ 5 ms)
     assert all("clock_unaligned" not in f for f in (m.matched_flags or ()))
@@ -110,8 +113,7 @@ def test_diagnosis_rescoring_points_at_the_joint_below_the_threshold_at_4_passag
     """The auto loop with the matched re-scoring (decision S6-JOINT) on the 4-passage campaign:
     the readings make the true joint the leading candidate, above the void at the same bearer's
     Down 6ft end (the own-line alternative), but below the threshold of 10, so nothing is added
-    (the hidden case runs 14 passages, where it is named); without them the failure map offers
-    no place at all."""
+    (the hidden case runs 14 passages, where it is named); without them the joint scores lower."""
     from crossover_twin.analysis.validation.calibration import broken_joint_matched_case, joint_limit_run
 
     for c in broken_joint_matched_case():
@@ -119,7 +121,9 @@ def test_diagnosis_rescoring_points_at_the_joint_below_the_threshold_at_4_passag
     on, off = joint_limit_run()
     phys = [c for c in on.diagnosis if not c.effect.data_effect]
     lead = phys[0]
-    assert (lead.effect.name, lead.place.bearers, lead.values) == ("connection", (47,), (0.0,))
+    # the true joint at a weakened grid value (0.1 or below; an added effect would take its
+    # profile's minimum)
+    assert (lead.effect.name, lead.place.bearers) == ("connection", (47,)) and lead.values[0] <= 0.1
     assert lead.matched is not None and lead.matched.n_readings == 88
     assert lead.matched.chi2_fit < lead.matched.chi2_ref  # the readings are explained better
     void = [c for c in phys if (c.effect.name, c.place.bearers, c.place.side) == ("void", (47,), "6ft")]
@@ -127,4 +131,7 @@ def test_diagnosis_rescoring_points_at_the_joint_below_the_threshold_at_4_passag
     assert void[0].matched is not None and void[0].matched.chi2_fit > void[0].matched.chi2_ref
     assert "cross-line" in lead.evidence
     assert not on.applied.records and not off.applied.records
-    assert not [c for c in off.diagnosis if c.effect.name == "connection"]
+    # without the readings the peaks alone (the 6ft loggers next to the collar) score the
+    # joint lower than with them
+    joint_off = [c for c in off.diagnosis if c.effect.name == "connection" and c.place.bearers == (47,)]
+    assert all(c.score < lead.score for c in joint_off)
