@@ -14,7 +14,11 @@ from scipy import fft as sfft
 from crossover_twin.analysis.validation import Check, case
 from crossover_twin.core.processing import model_to_measured, process_streams, summarise
 from crossover_twin.core.processing.deflection import datum_from_cdf
-from crossover_twin.core.processing.filters import accel_to_displacement, bandpass_gain
+from crossover_twin.core.processing.filters import (
+    accel_to_displacement,
+    bandpass_gain,
+    displacement_noise_rms,
+)
 from crossover_twin.core.sensors.mems import G0, MemsParams
 from crossover_twin.core.sensors.synthetic import bogie_train, double_bowl_campaign
 
@@ -233,9 +237,7 @@ def noise_floor() -> Check:
         a = G0 + rng.normal(0.0, p.noise_rms_g * G0, int(20 * fs))
         d = accel_to_displacement(a, fs)
         vals.append(np.std(d[int(fs) : -int(fs)]))
-    f = np.linspace(0.2, 0.5 * fs, 100000)
-    s_a = (p.noise_density_g * G0) ** 2
-    ref = float(np.sqrt(np.trapezoid(s_a * bandpass_gain(f, fs) / (2 * np.pi * f) ** 4, f)))
+    ref = displacement_noise_rms(p.noise_density_g * G0, fs)
     ours = float(np.mean(vals))
     return Check(
         AREA,

@@ -50,6 +50,17 @@ def bandpass_gain(
     return np.asarray(np.abs(h) ** 2, dtype=np.float64)
 
 
+def displacement_noise_rms(noise_density_ms2: float, fs: float, f_lo: float = 2.0, f_hi: float = 40.0,
+                           order: int = 4) -> float:
+    """RMS [m] of the chain's displacement from white acceleration noise of density
+    ``noise_density_ms2`` [m/s²/√Hz] sampled at ``fs`` [Hz]: ``√∫ S_a |H(f)|² / (2πf)⁴ df`` over
+    0.2 Hz … fs/2, H the zero-phase band-pass (e.g. 430 µg/√Hz at 400 Hz: 0.025 mm)."""
+    f = np.linspace(0.2, 0.5 * fs, 100000)
+    s_a = float(noise_density_ms2) ** 2
+    integrand = s_a * bandpass_gain(f, fs, f_lo, f_hi, order) / (2 * np.pi * f) ** 4
+    return float(np.sqrt(np.trapezoid(integrand, f)))
+
+
 def integrate_detrended(x: NDArray[np.float64], fs: float, times: int, axis: int = 0) -> NDArray[np.float64]:
     """Integrate ``x`` ``times`` times along ``axis`` (trapezoid rule), removing the best-fit
     straight line after each integration.
