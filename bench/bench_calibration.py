@@ -15,10 +15,11 @@ import os
 import time
 import warnings
 
-from crossover_twin.core.calibration.data import from_passages, speeds_by_time
+from crossover_twin.core.calibration.data import from_passages, lines_by_time, speeds_by_time
 from crossover_twin.core.calibration.diagnosis import run_loop
 from crossover_twin.core.calibration.forward import intercity_train
 from crossover_twin.core.calibration.hidden import crop_for
+from crossover_twin.core.calibration.hypotheses import auto_loop
 from crossover_twin.core.calibration.problem import (
     CalibrationProblem,
     bounded_lsq,
@@ -37,27 +38,84 @@ TRUTH = DegradationState(
 )
 
 
-def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
-    warnings.simplefilter("ignore", RuntimeWarning)
+def oracle_err(lay: object, meas: object, train: object) -> float:
+    """Mean |error| [%] of the same measurements calibrated with the truth given (no search)."""
+    prob = CalibrationProblem(build_track(lay), meas, {train.name: train}, state=TRUTH)  # type: ignore[arg-type, attr-defined]
+    return float(run_loop(prob, auto=False).steps[-1].mean_abs_error_pct)
+
+
+def two_lines(quick: bool) -> dict:  # type: ignore[type-arg]
+    """The issue-18 case: the whole default site, 12 passages alternating Down and Up, mixed
+    speeds, the product's auto loop with evidence and intervals, against the oracle."""
+    n_pass = 4 if quick else 12
+    lay, sl, train, meas = campaign(quick, n_pass, ("down", "up"))
+    prob = CalibrationProblem(build_track(lay), meas, {train.name: train})
+    t1, c1 = time.perf_counter(), time.process_time()
+    loop = auto_loop(prob, max_effects=4)
+    ours, ours_cpu = time.perf_counter() - t1, time.process_time() - c1
+    prob_t = CalibrationProblem(build_track(lay), meas, {train.name: train})
+    t2 = time.perf_counter()
+    thesis_iterative(prob_t)
+    base = time.perf_counter() - t2
+    oracle = oracle_err(lay, meas, train)
+    return {
+        "name": "calibration_auto_loop_two_lines" + ("_quick" if quick else ""),
+        "what": f"{'cropped site Down 40-54' if quick else 'full default site'}, {len(sl)} sensors, "
+        f"{n_pass} passages alternating Down and Up: calibrate --auto (evidence fast, intervals, the "
+        "rough-bed check)",
+        "ours_s": ours,
+        "baseline": "thesis iterative method (Fig. 5.7), baseline calibration only",
+        "baseline_s": base,
+        "ratio": base / ours,
+        "dof": int(prob.base.n_dof),
+        "steps": sum(s.n_full_solves for s in loop.steps),
+        "notes": "; ".join(f"{s.name}: {s.mean_abs_error_pct:.2f} %" for s in loop.steps)
+        + f"; oracle (truth given) {oracle:.2f} %",
+        "extra": {
+            "ours_cpu_s": round(ours_cpu, 1),
+            "oracle_err_pct": round(oracle, 3),
+            "final_over_oracle": round(loop.steps[-1].mean_abs_error_pct / oracle, 3),
+            "evidence_s": round(float(loop.null.wall_s), 1) if loop.null is not None else None,
+            "kept": loop.hypotheses.get("kept"),
+            "effects_added": [f"{r['effect']} {r['line']} {','.join(map(str, r['bearers'] or []))} "
+                              f"{r['side'] or ''} {r['params']}".replace("  ", " ")
+                              for r in loop.applied.records],
+        },
+    }
+
+
+def campaign(quick: bool, n_pass: int, lines: tuple[str, ...]) -> tuple:  # type: ignore[type-arg]
+    """(layout, sensors, train, measurements) of the bench truth's campaign: the full default site
+    (the crop Down 40-54 when ``quick``), ``n_pass`` passages alternating over ``lines``, the
+    passage events' speeds and lines as a site bag with TrainPassage events carries them."""
     site = load_site("default")
     lay = crop_for(site, (40, 54)) if quick else site
-    n_pass = 4 if quick else 10
-    t0 = time.perf_counter()
     truth = build_track(lay, elements_per_span=4).with_degradation(TRUTH)
     places = default_sensor_places(truth, down=(42, 52)) if quick else default_sensor_places(truth)
     sl = sensors_for(truth, places)
     train = intercity_train(4)
-    camp = run_campaign(truth, sl, train, CampaignSpec(n_passages=n_pass, seed=7))
+    camp = run_campaign(truth, sl, train, CampaignSpec(n_passages=n_pass, seed=7, lines=lines))
     found = process_streams(sl, camp.streams)
-    # the passage events' speeds, as a site bag with TrainPassage events carries them
-    speeds = speeds_by_time(found, [t for t, _, _ in camp.passages], [v for _, v, _ in camp.passages])
-    meas = from_passages(found, sl, train.name, speeds=speeds)
+    t_ev = [t for t, _, _ in camp.passages]
+    speeds = speeds_by_time(found, t_ev, [v for _, v, _ in camp.passages])
+    meas = from_passages(found, sl, train.name, lines=lines_by_time(found, t_ev, camp.lines),
+                         cross_line=len(lines) == 1, speeds=speeds)
+    return lay, sl, train, meas
+
+
+def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
+    warnings.simplefilter("ignore", RuntimeWarning)
+    n_pass = 4 if quick else 10
+    t0 = time.perf_counter()
+    lay, sl, train, meas = campaign(quick, n_pass, ("down",))
     t_camp = time.perf_counter() - t0
 
     prob = CalibrationProblem(build_track(lay), meas, {train.name: train})
     t1, c1 = time.perf_counter(), time.process_time()
-    loop = run_loop(prob, auto=True, max_effects=4)
+    # the product's auto loop (calibrate --auto): evidence, intervals, the rough-bed check
+    loop = auto_loop(prob, max_effects=4)
     ours, ours_cpu = time.perf_counter() - t1, time.process_time() - c1
+    oracle = oracle_err(lay, meas, train)
 
     prob_t = CalibrationProblem(build_track(lay), meas, {train.name: train})
     t2, c2 = time.perf_counter(), time.process_time()
@@ -89,9 +147,12 @@ def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
             "ratio": base / ours,
             "dof": int(prob.base.n_dof),
             "steps": sum(s.n_full_solves for s in loop.steps),
-            "notes": "; ".join(f"{s.name}: {s.mean_abs_error_pct:.2f} %" for s in loop.steps),
+            "notes": "; ".join(f"{s.name}: {s.mean_abs_error_pct:.2f} %" for s in loop.steps)
+            + f"; oracle (truth given) {oracle:.2f} %",
             "extra": {
                 "campaign_s": round(t_camp, 1),
+                "oracle_err_pct": round(oracle, 3),
+                "final_over_oracle": round(loop.steps[-1].mean_abs_error_pct / oracle, 3),
                 "ours_cpu_s": round(ours_cpu, 1),
                 "thesis_cpu_s": round(base_cpu, 1),
                 "loop_full_solves": prob.n_full_solves,
@@ -129,5 +190,6 @@ def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
                     max(abs(p.array_speed / p.speed - 1.0) for p in meas.passages) * 100, 2
                 ),
             },
-        }
+        },
+        two_lines(quick),
     ]

@@ -52,6 +52,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--passages", type=int, default=6, help="train passages in the campaign (default 6)")
     parser.add_argument("--seed", type=int, default=1, help="campaign seed (default 1)")
     parser.add_argument(
+        "--logger-inset", default="rail", metavar="M|rail",
+        help="where the campaign's loggers are glued (campaign --logger-inset): 'rail' under the "
+        "running-rail seats (default), or M metres from the bearer ends, as on site (next to the "
+        "collar, a Down 6ft void of a long bearer is then barely seen: see README)",
+    )
+    parser.add_argument(
         "--bearers",
         default="38:58",
         metavar="A:B",
@@ -103,8 +109,10 @@ def run(args: argparse.Namespace) -> int:
     if not truth.is_file():
         raise ConfigError(f"--truth = {str(truth)!r} is not allowed (allowed: an existing degradation YAML)")
     t0 = time.perf_counter()
+    from crossover_twin.cli.campaign import logger_inset_arg
     from crossover_twin.io.atomic import check_output_dir
 
+    logger_inset_arg(args.logger_inset)  # a bad value is one line before anything is touched
     for d, opt in ((args.bag_dir, "--bag-dir"), (args.out, "--out")):  # check both before touching either
         _check_replaceable(d)
         check_output_dir(d, opt)
@@ -127,6 +135,8 @@ def run(args: argparse.Namespace) -> int:
             str(args.passages),
             "--seed",
             str(args.seed),
+            "--logger-inset",
+            str(args.logger_inset),
             "--out",
             str(bag),
         ],
