@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>crossover_twin</name>
-  <version>0.9.0</version>
+  <version>0.10.0</version>
   <description>Digital twin of a railway crossover (switches and crossings): discretely supported
     track, vehicle and contact, MEMS bearer sensors, calibration against site bags.</description>
   <maintainer email="crossover-twin@example.org">crossover_twin developers</maintainer>

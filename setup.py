@@ -17,7 +17,7 @@ NODES = [
 
 setup(
     name=PACKAGE,
-    version="0.9.0",
+    version="0.10.0",
     description="Digital twin of a railway crossover as ROS 2 Jazzy nodes",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
     package_data={PACKAGE: ["py.typed"]},

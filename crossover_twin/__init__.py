@@ -15,4 +15,4 @@ positive towards the 6ft (towards the Up line). kN/mm per sleeper end appears on
 edges (config files, reports, CLI output).
 """
 
-__version__ = "0.9.0"
+__version__ = "0.10.0"

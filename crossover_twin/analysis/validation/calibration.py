@@ -423,13 +423,14 @@ def gain_prior_case() -> list[Check]:
     out.append(
         Check(
             AREA,
-            "void Down 47 6ft: error fall baseline / final with the gain prior at 0 / 0.5x / 1x / 2x",
-            "issue 7: at least 3x",
-            3.0,
-            round(v1["base"] / v1["final"], 2),
-            "x",
-            "≥ 3 at the default prior, void named at every prior",
-            v1["base"] / v1["final"] >= 3.0 and all(r["named"] == 1.0 for r in void),
+            "void Down 47 6ft: named with the gain prior at 0 / 0.5x / 1x / 2x",
+            "the hidden truth (void Down 47 6ft); the error is judged against the oracle "
+            "in the hidden-effect cases",
+            len(void),
+            int(sum(r["named"] == 1.0 for r in void)),
+            "priors",
+            "named at every prior, nothing else",
+            all(r["named"] == 1.0 for r in void),
             "; ".join(
                 f"σ {100 * r['gain_sigma']:g} %: {r['base']:.3f} -> {r['final']:.3f} % "
                 f"(x{r['base'] / r['final']:.2f}; track alone "
@@ -650,9 +651,7 @@ def floor_decomposition(case_name: str = "control") -> dict[str, float]:
     assert camp is not None
     out["n_valid"] = float(len(keep_ids))
     # the truth's own motion, per passage (speed, load), through the site chain and the model chain
-    si = truth.seat_info
-    rows = np.array([si.index(s.line, s.bearer, s.side) for s in sl], dtype=np.int64)
-    sur = QuasiStaticSurrogate(truth, rows, dx=0.05)
+    sur = QuasiStaticSurrogate(truth, truth.sensor_points(sl), dx=0.05)  # where the loggers are glued
     ids = [s.sensor_id for s in sl]
     sel = [i for i, s in enumerate(ids) if s in keep_ids]
     exact = np.full(base.peak.shape, np.nan)

@@ -85,10 +85,10 @@ def _dynamic_control(dynamic: bool) -> tuple[float, list[str], float]:
     import time
 
     from crossover_twin.core.calibration.data import from_passages, speeds_by_time
-    from crossover_twin.core.calibration.diagnosis import run_loop
     from crossover_twin.core.calibration.dynamic_correction import correct_problem
     from crossover_twin.core.calibration.forward import intercity_train
     from crossover_twin.core.calibration.hidden import crop_for
+    from crossover_twin.core.calibration.hypotheses import auto_loop
     from crossover_twin.core.calibration.problem import CalibrationProblem
     from crossover_twin.core.processing.pipeline import process_streams
     from crossover_twin.core.scenario import (
@@ -118,7 +118,7 @@ def _dynamic_control(dynamic: bool) -> tuple[float, list[str], float]:
     prob = CalibrationProblem(build_track(small), meas, {train.name: train})
     if dynamic:
         correct_problem(prob, train, consist)
-    loop = run_loop(prob, auto=True)
+    loop = auto_loop(prob)  # calibrate --auto's loop
     added = [f"{r['effect']} {r['line']} {r.get('bearers')} {r.get('side')}" for r in loop.applied.records]
     return loop.steps[0].mean_abs_error_pct, added, time.process_time() - t0
 

@@ -80,10 +80,25 @@ def dynamic_seat_peaks(res: PassageResult, keys: list[tuple[str, int, str]],
     col = {k: j for j, k in enumerate(res.seat_keys)}
     cols = [col[k] for k in keys]
     W = np.asarray(res.seat_displacement, dtype=np.float64)[:, cols] - res.static_seat[cols]
-    t = res.t_track
+    return W.max(axis=0), _chain_peaks(W, res.t_track, chain)
+
+
+def dynamic_point_peaks(res: PassageResult, chain: ChainParams) -> tuple[FloatArray, FloatArray]:
+    """(raw, processed) peak deflection (m, + down, from the gravity state) of a dynamic
+    passage at the ``read_points`` it was run with (``res.point_displacement``), as
+    :func:`dynamic_seat_peaks` processes them."""
+    if res.point_displacement is None or res.static_point is None:
+        raise ValueError("the passage was run without read_points")
+    W = np.asarray(res.point_displacement, dtype=np.float64) - res.static_point
+    return W.max(axis=0), _chain_peaks(W, res.t_track, chain)
+
+
+def _chain_peaks(W: FloatArray, t: FloatArray, chain: ChainParams) -> FloatArray:
+    """Processed peaks of the histories ``W`` (n_t, n) on the time base ``t``: resampled at the
+    logger rate with the chain's rest padding, through the like-with-like chain."""
     tq = np.arange(t[0] - chain.pad_s, t[-1] + chain.pad_s, 1.0 / chain.fs)
-    wt = np.stack([np.interp(tq, t, W[:, j], left=0.0, right=0.0) for j in range(len(keys))])
-    return W.max(axis=0), chain_peak(wt, chain)
+    wt = np.stack([np.interp(tq, t, W[:, j], left=0.0, right=0.0) for j in range(W.shape[1])])
+    return chain_peak(wt, chain)
 
 
 def surrogate_vs_dynamic(

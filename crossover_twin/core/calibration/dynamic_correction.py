@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from crossover_twin.core.calibration.dynamic_check import dynamic_seat_peaks
+from crossover_twin.core.calibration.dynamic_check import dynamic_point_peaks
 from crossover_twin.core.calibration.forward import (
     AxleTrain,
     ChainParams,
@@ -39,7 +39,7 @@ from crossover_twin.core.calibration.forward import (
 )
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
-from crossover_twin.core.track.model import TrackModel
+from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.core.vehicle.params import Consist
 
 FloatArray = NDArray[np.float64]
@@ -69,7 +69,7 @@ def speed_grid(speeds: Sequence[float], step: float = 7.5) -> FloatArray:
 
 def dynamic_factors(
     model: TrackModel,
-    seat_rows: NDArray[np.int64],
+    points: ReadPoints | NDArray[np.int64],
     train: AxleTrain,
     consist: Consist,
     speeds: Sequence[float],
@@ -79,8 +79,9 @@ def dynamic_factors(
     dx: float = 0.1,
     min_peak_m: float = 0.05e-3,
 ) -> DynamicFactors:
-    """The factors on ``model`` (the calibrator's) for the sensors at ``seat_rows`` (see the
-    module docstring); ``consist`` is made to carry ``train``'s static axle loads."""
+    """The factors on ``model`` (the calibrator's) for the sensors at ``points`` (each where it
+    is glued, ``model.sensor_points(...)``, or rows of ``model.seat``; see the module
+    docstring); ``consist`` is made to carry ``train``'s static axle loads."""
     import time
 
     from crossover_twin.core.scenario import consist_for
@@ -91,14 +92,14 @@ def dynamic_factors(
     grid = np.asarray(sorted(float(v) for v in speeds), dtype=np.float64)
     veh = build_train(consist_for(train, consist))
     exc = site_excitation_for(model, use_sandc=sandc)
-    sur = QuasiStaticSurrogate(model, seat_rows, line="down", dx=dx)
+    pts = points if isinstance(points, ReadPoints) else model.seat_points(points)
+    sur = QuasiStaticSurrogate(model, pts, line="down", dx=dx)
     sw = sur.sweep(train, line="down")
-    si = model.seat_info
-    keys = [(str(si.line[i]), int(si.bearer[i]), str(si.side[i])) for i in seat_rows]
-    out = np.ones((seat_rows.size, grid.size))
+    out = np.ones((pts.n, grid.size))
     for k, v in enumerate(grid):
-        res = simulate_passage(model, veh, float(v), excitation=exc, options=PassageOptions(dt_s=dt_s))
-        _, dyn = dynamic_seat_peaks(res, keys, p)
+        res = simulate_passage(model, veh, float(v), excitation=exc, options=PassageOptions(dt_s=dt_s),
+                               read_points=pts)
+        _, dyn = dynamic_point_peaks(res, p)
         qs = processed_peaks(sw, float(v), p)
         ok = qs > min_peak_m
         out[ok, k] = dyn[ok] / qs[ok]
@@ -122,7 +123,8 @@ def correct_problem(prob: CalibrationProblem, train: AxleTrain, consist: Consist
     down = [p.speed for p in m.passages if p.line == "down"]
     if not down:
         return None
-    df = dynamic_factors(prob.model_at(prob.theta_initial()), prob.seat_rows, train, consist,
+    model = prob.model_at(prob.theta_initial())
+    df = dynamic_factors(model, model.sensor_points(m.sensors), train, consist,
                          [float(v) for v in speed_grid(down)], chain=prob.chain, dx=prob.dx)
     prob.dyn_factor = passage_factors(df, [p.speed for p in m.passages], [p.line for p in m.passages])
     return df
