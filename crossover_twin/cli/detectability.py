@@ -9,6 +9,7 @@ along the crossover, ``DIR/detectability.png``.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -92,8 +93,12 @@ def run(args: argparse.Namespace) -> int:
 
     check_output_dir(args.out, "--out")
     lines = tuple(v.strip() for v in str(args.lines).split(",") if v.strip())
-    if len(set(lines)) != len(lines):
+    if not lines or len(set(lines)) != len(lines) or any(v not in ("down", "up") for v in lines):
         raise ConfigError(f"--lines = {args.lines!r} is not allowed (allowed: down, up or down,up)")
+    if not 1 <= args.passages <= 200:
+        raise ConfigError(f"--passages = {args.passages} is not allowed (allowed: 1 to 200)")
+    if not (math.isfinite(args.speed) and 1.0 <= args.speed <= 60.0):
+        raise ConfigError(f"--speed = {args.speed} is not allowed (allowed: 1 to 60 m/s)")
     plan = Plan(args.passages, lines, float(args.speed))
     settings = EvidenceSettings(mode=args.evidence, false_alarm_rate=args.false_alarm_rate)
     t0 = time.perf_counter()
