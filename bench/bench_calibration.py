@@ -58,29 +58,37 @@ def two_lines(quick: bool) -> dict:  # type: ignore[type-arg]
     thesis_iterative(prob_t)
     base = time.perf_counter() - t2
     oracle = oracle_err(lay, meas, train)
-    return {
-        "name": "calibration_auto_loop_two_lines" + ("_quick" if quick else ""),
-        "what": f"{'cropped site Down 40-54' if quick else 'full default site'}, {len(sl)} sensors, "
-        f"{n_pass} passages alternating Down and Up: calibrate --auto (evidence fast, intervals, the "
-        "rough-bed check)",
-        "ours_s": ours,
-        "baseline": "thesis iterative method (Fig. 5.7), baseline calibration only",
-        "baseline_s": base,
-        "ratio": base / ours,
-        "dof": int(prob.base.n_dof),
-        "steps": sum(s.n_full_solves for s in loop.steps),
-        "notes": "; ".join(f"{s.name}: {s.mean_abs_error_pct:.2f} %" for s in loop.steps)
-        + f"; oracle (truth given) {oracle:.2f} %",
-        "extra": {
+    what = (f"{'cropped site Down 40-54' if quick else 'full default site'}, {len(sl)} sensors, "
+            f"{n_pass} passages alternating Down and Up: calibrate --auto (evidence fast, intervals, "
+            "the rough-bed check)")
+    return result("calibration_auto_loop_two_lines" + ("_quick" if quick else ""), what, ours, base,
+                  prob, loop, oracle, {
             "ours_cpu_s": round(ours_cpu, 1),
-            "oracle_err_pct": round(oracle, 3),
-            "final_over_oracle": round(loop.steps[-1].mean_abs_error_pct / oracle, 3),
             "evidence_s": round(float(loop.null.wall_s), 1) if loop.null is not None else None,
             "kept": loop.hypotheses.get("kept"),
             "effects_added": [f"{r['effect']} {r['line']} {','.join(map(str, r['bearers'] or []))} "
                               f"{r['side'] or ''} {r['params']}".replace("  ", " ")
                               for r in loop.applied.records],
-        },
+    })
+
+
+def result(name: str, what: str, ours: float, base: float, prob: CalibrationProblem, loop: object,
+           oracle: float, extra: dict) -> dict:  # type: ignore[type-arg]
+    """One bench row of an auto loop against the thesis method, with its oracle."""
+    steps = loop.steps  # type: ignore[attr-defined]
+    return {
+        "name": name,
+        "what": what,
+        "ours_s": ours,
+        "baseline": "thesis iterative method (Fig. 5.7), baseline calibration only",
+        "baseline_s": base,
+        "ratio": base / ours,
+        "dof": int(prob.base.n_dof),
+        "steps": sum(s.n_full_solves for s in steps),
+        "notes": "; ".join(f"{s.name}: {s.mean_abs_error_pct:.2f} %" for s in steps)
+        + f"; oracle (truth given) {oracle:.2f} %",
+        "extra": {"oracle_err_pct": round(oracle, 3),
+                  "final_over_oracle": round(steps[-1].mean_abs_error_pct / oracle, 3), **extra},
     }
 
 
@@ -136,23 +144,13 @@ def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
     lsq_free_s = time.perf_counter() - t3
     err_l = prob_l.errors(lsq_free.evaluation.pred)[0]
     lsq0 = loop.steps[0]
+    what = (f"{'cropped site Down 40-54' if quick else 'full default site'}, {len(sl)} sensors, "
+            f"{n_pass} passages: baseline LSQ + failure map + diagnosis + auto loop")
     return [
-        {
-            "name": "calibration_auto_loop" + ("_quick" if quick else ""),
-            "what": f"{'cropped site Down 40-54' if quick else 'full default site'}, {len(sl)} sensors, "
-            f"{n_pass} passages: baseline LSQ + failure map + diagnosis + auto loop",
-            "ours_s": ours,
-            "baseline": "thesis iterative method (Fig. 5.7), baseline calibration only",
-            "baseline_s": base,
-            "ratio": base / ours,
-            "dof": int(prob.base.n_dof),
-            "steps": sum(s.n_full_solves for s in loop.steps),
-            "notes": "; ".join(f"{s.name}: {s.mean_abs_error_pct:.2f} %" for s in loop.steps)
-            + f"; oracle (truth given) {oracle:.2f} %",
-            "extra": {
+        result(
+            "calibration_auto_loop" + ("_quick" if quick else ""), what, ours, base, prob, loop, oracle,
+            {
                 "campaign_s": round(t_camp, 1),
-                "oracle_err_pct": round(oracle, 3),
-                "final_over_oracle": round(loop.steps[-1].mean_abs_error_pct / oracle, 3),
                 "ours_cpu_s": round(ours_cpu, 1),
                 "thesis_cpu_s": round(base_cpu, 1),
                 "loop_full_solves": prob.n_full_solves,
@@ -190,6 +188,6 @@ def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
                     max(abs(p.array_speed / p.speed - 1.0) for p in meas.passages) * 100, 2
                 ),
             },
-        },
+        ),
         two_lines(quick),
     ]
