@@ -134,12 +134,13 @@ class Detectability:
 
 
 def planning_problem(
-    model: TrackModel, sensors: SensorLayout, train: AxleTrain, plan: Plan
+    model: TrackModel, sensors: SensorLayout, train: AxleTrain, plan: Plan, span: int = 2
 ) -> CalibrationProblem:
     """The calibration problem of the planned campaign on the as-designed ``model``: each
     sensor's peaks are the model's under its own line's trains, spread over the passages by the
     loggers' displacement noise and the load variation (``load_sigma`` of the peak), below the
-    detector's floor (5 × noise) left out as the detector leaves them."""
+    detector's floor (5 × noise) left out as the detector leaves them; ``span`` bearers on each
+    side of a measured one have their stiffness as a parameter."""
     recs = tuple(SensorRecord(s.sensor_id, s.line, s.bearer, s.side, s.lateral_offset_m) for s in sensors)
     passages = tuple(PassageInfo(j, plan.speed_m_s, train.name, plan.line_of(j), "event")
                      for j in range(plan.n_passages))
@@ -148,7 +149,7 @@ def planning_problem(
     ones = np.ones((n, m))
     seed = Measurements(recs, passages, ones * 1e-3, ones * np.nan, ones * 0.0,
                         tuple(() for _ in recs), noise=np.full(n, noise))
-    first = CalibrationProblem(model, seed, {train.name: train})
+    first = CalibrationProblem(model, seed, {train.name: train}, neighbour_span=span)
     pred = np.asarray(first.evaluate(first.theta_initial()).per_passage)
     # a one-line campaign keeps the other line's loggers' peaks under its trains, a two-line
     # campaign each logger's own line only (as the calibrator reads them)
@@ -164,7 +165,7 @@ def planning_problem(
             spread = np.hypot(noise, plan.load_sigma * peak[i, js])
             peak[i, js] = peak[i, js] + spread * e
     meas = replace(seed, peak=peak, trough=np.zeros((n, m)), n_below_floor=np.zeros(n, dtype=np.int64))
-    return CalibrationProblem(model, meas, {train.name: train})
+    return first.fresh(meas=meas)
 
 
 def _base_operator(prob: CalibrationProblem) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
@@ -236,7 +237,7 @@ def detectability(
     threshold (:func:`planning_threshold`; default the loop's); mode ``off`` holds the limits to
     the ``min_score`` floor alone."""
     say = progress or (lambda s: None)
-    prob = planning_problem(model, sensors, train, plan)
+    prob = planning_problem(model, sensors, train, plan, span)
     settings = evidence or EvidenceSettings()
     null: dict[str, object] = {}
     if settings.on:
@@ -257,14 +258,8 @@ def detectability(
         return np.asarray(prob.evaluate(th0, extra=extra).pred) - pred0
 
     lay = model.layout
-    near: set[tuple[str, int]] = set()
-    for s in sensors:
-        nums = [b.number for b in lay.bearers_of(s.line)]
-        if s.bearer in nums:
-            i = nums.index(s.bearer)
-            near.update((s.line, b) for b in nums[max(0, i - span): i + span + 1])
-    sides = [(ln, b, sd) for ln, b in sorted(near, key=lambda k: (k[0], lay.bearer(*k).x))
-             for sd in ("cess", "6ft")]
+    # the bearer sides the calibration has as parameters: those within ``span`` of a sensor
+    sides = sorted(prob.keys, key=lambda k: (k[0], lay.bearer(k[0], k[1]).x, k[2] != "cess"))
     voids = []
     for k, (ln, b, sd) in enumerate(sides):
         if k % 20 == 0:

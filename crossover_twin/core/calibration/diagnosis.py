@@ -1531,7 +1531,7 @@ def diagnose(
         if top.effect.n_params == 1 and top.effect.params[0].continuous:
             profile_one(top)
     trials.sort(key=lambda c: -c.score)
-    rows = matched_rows(prob.meas, rel=math.hypot(prob.model_rel, prob.gain_sigma)) if matched else None
+    rows = matched_rows(prob.meas, rel=prob.reading_rel) if matched else None
     peak_lead: tuple[Candidate, float] | None = None
     if rows is not None:
         peak_lead = _matched_rescore(
@@ -1630,7 +1630,7 @@ def effect_interval(
     eff = c.effect
     if eff.data_effect or eff.n_params != 1 or not eff.params[0].continuous:
         return None
-    rows = matched_rows(prob.meas, rel=math.hypot(prob.model_rel, prob.gain_sigma)) if c.matched else None
+    rows = matched_rows(prob.meas, rel=prob.reading_rel) if c.matched else None
     if rows is not None:
         idx = _local_params(prob, c.place, span=MATCHED_SPAN, both_lines=True)
         near = rows.near(c.place.bearers, MATCHED_NEAR)
@@ -1976,7 +1976,7 @@ def run_loop(
     re-scores its leading candidates with the cross-line matched readings when the
     measurements carry usable ones (decision S6-JOINT; nothing changes without them).
     ``passages``: the diagnosis re-scores its leading candidates with the passage-consistency
-    term (decision S7-PASS). ``intervals``: each added effect's record gets ``interval`` (the
+    term. ``intervals``: each added effect's record gets ``interval`` (the
     90 % profile-likelihood interval of its parameter, :func:`effect_interval`, with
     ``interval_info``) and, when the diagnosis proposed it, ``places`` (:func:`effect_places`);
     the final fit's stiffness intervals are ``LoopResult.stiffness``

@@ -44,10 +44,8 @@ campaign's false-alarm rate is the stated one; later rounds are held to the same
 
 from __future__ import annotations
 
-import copy
 import math
 import time
-from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -345,15 +343,7 @@ def replicate_problem(prob: CalibrationProblem, meas: Measurements) -> Calibrati
     """``prob`` with the measurements ``meas`` (same sensors and passages): the same model,
     trains, state, stiffness prior and options, its own evaluation store and counters (the
     campaign's store is not touched)."""
-    pr = copy.copy(prob)
-    pr.meas = meas
-    pr._store = OrderedDict()
-    pr._cache = {}
-    pr._ref = None
-    pr._chain_ref = {}
-    pr.n_full_solves = 0
-    pr.n_lowrank = 0
-    return pr
+    return prob.fresh(meas=meas)
 
 
 FAST_STEPS = 2

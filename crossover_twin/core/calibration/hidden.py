@@ -389,9 +389,7 @@ def oracle_error(case: HiddenCase, prob: CalibrationProblem) -> float:
     the truth's voids, joints, USP and trackbed in the model (the trackbed of the measured
     bearers as the starting point of the fit), its data faults corrected, no effect searched.
     The same as ``calibrate BAG --degradation TRUTH`` without ``--auto``."""
-    oracle = CalibrationProblem(prob.base, oracle_measurements(case, prob.meas), prob.trains,
-                                state=case.truth_on(prob.base.layout), dx=prob.dx, chain=prob.chain,
-                                gain_sigma=prob.gain_sigma, model_rel=prob.model_rel)
+    oracle = prob.fresh(meas=oracle_measurements(case, prob.meas), state=case.truth_on(prob.base.layout))
     loop = run_loop(oracle, auto=False)
     return float(loop.steps[-1].mean_abs_error_pct)
 

@@ -32,16 +32,6 @@ EVIDENCE_MARGIN = 3.0
 """Log-evidence margin the effects' reading must win by (e³ ≈ 20 : 1, 'strong')."""
 
 
-def fresh(prob: CalibrationProblem) -> CalibrationProblem:
-    """A new problem on the same model, measurements, trains and settings (no caches shared)."""
-    out = CalibrationProblem(prob.base, prob.meas, prob.trains, state=prob.state,
-                             model_edits=prob.model_edits, dx=prob.dx, chain=prob.chain,
-                             neighbour_span=prob.neighbour_span, load_field=prob.load_field,
-                             gain_sigma=prob.gain_sigma, model_rel=prob.model_rel)
-    out.dyn_factor = prob.dyn_factor
-    return out
-
-
 def _physical(loop: LoopResult) -> set[tuple[object, ...]]:
     """(effect, line, bearers, side) of the physical effects a loop added."""
     out: set[tuple[object, ...]] = set()
@@ -81,11 +71,11 @@ def auto_loop(prob: CalibrationProblem, progress: Callable[[str], None] | None =
     against the effects a sound-bed prior names (module docstring). ``prob`` is left as the
     returned loop's problem leaves it."""
     say = progress or (lambda s: None)
-    origin = fresh(prob)
+    origin = prob.fresh()
     loop_a = run_loop(prob, auto=True, progress=progress, **kw)
     say("proposal under the sound-bed prior")
     quick = {k: v for k, v in kw.items() if k not in ("evidence", "intervals")}
-    prob_b = fresh(origin)
+    prob_b = origin.fresh()
     loop_b = run_loop(prob_b, auto=True, evidence="off", intervals=False, prior="fixed", **quick)
     new = _physical(loop_b) - _physical(loop_a)
     info: dict[str, object] = {"rough_bed": sorted(map(str, _physical(loop_a))),
@@ -96,10 +86,8 @@ def auto_loop(prob: CalibrationProblem, progress: Callable[[str], None] | None =
         loop_a.hypotheses = info
         return loop_a
     # the effects' reading with its own prior chosen from the data, the effects in the model
-    prob_c = fresh(origin)
-    prob_c.state = origin.state.merged(loop_b.applied.state)
+    prob_c = origin.fresh(meas=loop_b.meas, state=origin.state.merged(loop_b.applied.state))
     prob_c.load_field = loop_b.applied.load_field()
-    prob_c.meas = loop_b.meas
     res_c = bounded_lsq(prob_c, theta0=loop_b.theta, prior="marginal_likelihood")
     n = int(prob.meas.valid.sum())
     ev_a = log_evidence_at(prob, loop_a.theta) - 0.5 * _n_params(loop_a) * math.log(max(n, 2))

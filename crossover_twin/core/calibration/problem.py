@@ -65,7 +65,7 @@ from crossover_twin.core.calibration.prior import (
 )
 from crossover_twin.core.degradation import DegradationState, TrackbedStiffness
 from crossover_twin.core.sensors.mems import MemsParams
-from crossover_twin.core.track.model import TrackModel
+from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.errors import config_error
 
 FloatArray = NDArray[np.float64]
@@ -232,8 +232,8 @@ class CalibrationProblem:
         si = base.seat_info
         self.seat_rows = np.array([si.index(s.line, s.bearer, s.side) for s in meas.sensors], dtype=np.int64)
         # every prediction reads each sensor where it is glued on its bearer (its offset is
-        # checked here, once, with the one-line error)
-        base.sensor_points(meas.sensors)
+        # checked here, once, with the one-line error); a model on the same mesh reuses them
+        self._points = base.sensor_points(meas.sensors)
         self.neighbour_span = int(neighbour_span)
         """Bearers on each side of a measured one whose stiffness is a parameter, e.g. 2."""
         self.keys = self._param_keys(neighbour_span)
@@ -257,6 +257,35 @@ class CalibrationProblem:
         for p in meas.passages:
             if p.train not in trains:
                 raise ValueError(f"passage {p.passage_id}: unknown train {p.train!r}")
+
+    def fresh(
+        self, meas: Measurements | None = None, state: DegradationState | None = None
+    ) -> CalibrationProblem:
+        """A new problem on the same model, trains and options (its stiffness prior and dynamic
+        factor included), with ``meas`` / ``state`` in place of the current ones when given; its
+        own evaluation store, caches and counters."""
+        out = CalibrationProblem(self.base, self.meas if meas is None else meas, self.trains,
+                                 state=self.state if state is None else state,
+                                 model_edits=self.model_edits,
+                                 dx=self.dx, chain=self.chain, neighbour_span=self.neighbour_span,
+                                 load_field=self.load_field, gain_sigma=self.gain_sigma,
+                                 model_rel=self.model_rel)
+        out.dyn_factor = self.dyn_factor
+        out.stiffness_prior = self.stiffness_prior
+        return out
+
+    @property
+    def reading_rel(self) -> float:
+        """Relative σ of a model reading beyond its noise [-]: the model-form floor and the
+        logger gain prior in quadrature, e.g. 0.032."""
+        return math.hypot(self.model_rel, self.gain_sigma)
+
+    def _points_of(self, model: TrackModel) -> ReadPoints:
+        """Where ``model`` reads the sensors: the problem's own points on the base mesh (a
+        degradation state does not re-mesh), read anew on a model an edit re-meshed."""
+        if model.params.get("bearer_dofs") is self.base.params.get("bearer_dofs"):
+            return self._points
+        return model.sensor_points(self.meas.sensors)
 
     # -- parameters ------------------------------------------------------------------------------
     def _param_keys(self, span: int) -> list[ParamKey]:
@@ -545,7 +574,7 @@ class CalibrationProblem:
                 self.n_reused += 1
             else:
                 if pert is None:
-                    sur = QuasiStaticSurrogate(model, model.sensor_points(self.meas.sensors), dx=self.dx)
+                    sur = QuasiStaticSurrogate(model, self._points_of(model), dx=self.dx)
                     if is_ref:
                         self._ref = sur
                         self._epochs += 1
