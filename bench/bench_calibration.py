@@ -16,10 +16,7 @@ import time
 import warnings
 
 from crossover_twin.core.calibration.data import from_passages, lines_by_time, speeds_by_time
-from crossover_twin.core.calibration.diagnosis import run_loop
 from crossover_twin.core.calibration.forward import intercity_train
-from crossover_twin.core.calibration.hidden import crop_for
-from crossover_twin.core.calibration.hypotheses import auto_loop
 from crossover_twin.core.calibration.problem import (
     CalibrationProblem,
     bounded_lsq,
@@ -27,6 +24,9 @@ from crossover_twin.core.calibration.problem import (
     thesis_iterative,
 )
 from crossover_twin.core.degradation import ConnectionState, DegradationState, Void
+from crossover_twin.core.diagnosis import DiagnosisSettings, run_loop
+from crossover_twin.core.diagnosis.hidden import crop_for
+from crossover_twin.core.diagnosis.hypotheses import auto_loop
 from crossover_twin.core.processing.pipeline import process_streams
 from crossover_twin.core.scenario import CampaignSpec, default_sensor_places, run_campaign, sensors_for
 from crossover_twin.core.track.assembly import build_track
@@ -51,7 +51,7 @@ def two_lines(quick: bool) -> dict:  # type: ignore[type-arg]
     lay, sl, train, meas = campaign(quick, n_pass, ("down", "up"))
     prob = CalibrationProblem(build_track(lay), meas, {train.name: train})
     t1, c1 = time.perf_counter(), time.process_time()
-    loop = auto_loop(prob, max_effects=4)
+    loop = auto_loop(prob, settings=DiagnosisSettings(max_effects=4))
     ours, ours_cpu = time.perf_counter() - t1, time.process_time() - c1
     prob_t = CalibrationProblem(build_track(lay), meas, {train.name: train})
     t2 = time.perf_counter()
@@ -121,7 +121,7 @@ def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
     prob = CalibrationProblem(build_track(lay), meas, {train.name: train})
     t1, c1 = time.perf_counter(), time.process_time()
     # the product's auto loop (calibrate --auto): evidence, intervals, the rough-bed check
-    loop = auto_loop(prob, max_effects=4)
+    loop = auto_loop(prob, settings=DiagnosisSettings(max_effects=4))
     ours, ours_cpu = time.perf_counter() - t1, time.process_time() - c1
     oracle = oracle_err(lay, meas, train)
 

@@ -92,7 +92,7 @@ def stiffness_prior_report(loop: Any, prob: Any) -> dict[str, Any]:
 def stiffness_report(loop: Any, prob: Any) -> list[dict[str, Any]]:
     """Per calibrated support (``prob.keys``), the fitted trackbed stiffness and its 90 % interval
     [kN/mm per sleeper end] from the Laplace approximation at the final fit
-    (``loop.stiffness``, :func:`~crossover_twin.core.calibration.diagnosis.stiffness_intervals`),
+    (``loop.stiffness``, :func:`~crossover_twin.core.diagnosis.intervals.stiffness_intervals`),
     ``sigma_ln_k`` (posterior σ of ln k), ``measured`` (a valid sensor on that bearer side) and
     ``at_bound`` ("lower"/"upper": the fit sits at a stiffness bound, where the Gaussian
     approximation does not hold); empty without intervals."""
@@ -192,6 +192,36 @@ def added_effects(loop: Any) -> list[dict[str, Any]]:
     return [e for s in loop.steps for e in s.effects_added]
 
 
+def aliasing_report(meas: Any) -> dict[str, Any] | None:
+    """The sensors whose data alias (``Measurements.aliasing``): each with the estimated folded
+    displacement and its mean peak, and what the fit did with them; None when none alias."""
+    flagged = np.asarray(getattr(meas, "aliasing", np.zeros(0, dtype=bool)))
+    if not flagged.any():
+        return None
+    y = meas.mean()
+    n_al = np.asarray(meas.n_aliasing)
+    rows = [
+        {
+            "sensor": s.sensor_id,
+            "folded_mm": _num(float(meas.alias[i]), 1e3),
+            "peak_mm": _num(float(y[i]), 1e3),
+            "passages_flagged": int(n_al[i]),
+            "passages_usable": int(meas.n_usable[i]),
+        }
+        for i, s in enumerate(meas.sensors)
+        if flagged[i]
+    ]
+    return {
+        "n_sensors": len(rows),
+        "of": len(meas.sensors),
+        "what": "content above half the sample rate folded into the processing band by the loggers' "
+        "low-pass (estimated from the passage's power just below half the sample rate, beyond the noise)",
+        "action": "down-weighted: the estimated folded displacement is added in quadrature to each "
+        "sensor's sigma, so no effect is named to explain it",
+        "sensors": rows,
+    }
+
+
 def write_report(
     out: Path, loop: Any, prob: Any, degradation: dict[str, Any], extra: dict[str, Any]
 ) -> dict[str, Any]:
@@ -225,8 +255,11 @@ def write_report(
         "final": final,
         "sensors": comparison(loop, prob),
         "stiffness_prior": stiffness_prior_report(loop, prob),
-        # the rough-bed against effects comparison (core/calibration/hypotheses.py), when made
+        # the rough-bed against effects comparison (core/diagnosis/hypotheses.py), when made
         **({"hypotheses": dict(loop.hypotheses)} if getattr(loop, "hypotheses", None) else {}),
+        # candidates taken back because the shown error rose after adding them (core/diagnosis/loop.py)
+        **({"rejected_effects": list(loop.rejected)} if getattr(loop, "rejected", None) else {}),
+        **({"aliasing": al} if (al := aliasing_report(loop.meas)) is not None else {}),
         **extra,
     }
     atomic_write_json(out / "report.json", report)
@@ -335,6 +368,27 @@ def write_report(
             ev = rec.get("evidence")
             p = ev.get("p_value") if isinstance(ev, dict) else None
             lines.append(f"* {effect_line(rec)}" + (f" (p = {p:.3g})" if isinstance(p, (int, float)) else ""))
+    al_rep = aliasing_report(loop.meas)
+    if al_rep is not None:
+        worst = sorted(al_rep["sensors"], key=lambda r: -(r["folded_mm"] or 0.0))[:5]
+        lines += [
+            "",
+            "## Sensors whose data alias",
+            "",
+            f"{al_rep['n_sensors']} of {al_rep['of']} sensors: {al_rep['what']}; {al_rep['action']}. "
+            "Largest: "
+            + ", ".join(f"{r['sensor']} {r['folded_mm']:.3f} mm on {r['peak_mm']:.3f} mm" for r in worst)
+            + ". A logger with a steeper anti-alias filter or a higher sample rate avoids it.",
+        ]
+    taken_back = list(getattr(loop, "rejected", None) or [])
+    if taken_back:
+        lines += ["", "## Candidates taken back", ""]
+    for rej in taken_back:
+        where = " ".join(str(x) for x in (rej.get("line"), rej.get("bearers"), rej.get("side")) if x)
+        lines.append(
+            f"* {rej['effect']} {where}: score {rej['score']:.1f}, but the mean |error| rose "
+            f"{rej['error_before_pct']:.2f} -> {rej['error_after_pct']:.2f} %: {rej['why']}"
+        )
     lines += [
         "",
         "![error per step](error_per_step.png)",

@@ -472,8 +472,8 @@ def run_calibration_variant(base: Mapping[str, Any], variant: Variant) -> dict[s
     """A hidden-truth calibration: the variant's edits (degradation, usp, connection, trackbed)
     are the TRUTH; a campaign is made from it on the cropped site (finer mesh, emulated MEMS,
     varying speeds and loads) and the calibrator's auto loop runs on the processed data only
-    (:func:`crossover_twin.core.calibration.hidden.run_case`, as the hidden-effect tests)."""
-    from crossover_twin.core.calibration.hidden import HiddenCase, run_case
+    (:func:`crossover_twin.core.diagnosis.hidden.run_case`, as the hidden-effect tests)."""
+    from crossover_twin.core.diagnosis.hidden import HiddenCase, run_case
     from crossover_twin.io.degradation import degradation_to_dict
     from crossover_twin.io.site import load_site
 

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 from crossover_twin.errors import ConfigError, config_error, shown
 
 if TYPE_CHECKING:  # pragma: no cover
-    from crossover_twin.core.calibration.diagnosis import Candidate
+    from crossover_twin.core.diagnosis import Candidate
     from crossover_twin.core.layout import SiteLayout
 
 NAME = "calibrate"
@@ -112,7 +112,7 @@ def parse_add(text: str, layout: SiteLayout) -> Candidate:
     """One ``--add EFFECT:LINE:BEARER[:SIDE][:VALUE]`` as a diagnosis candidate, checked against
     the effect's parameter (number, bounds, at the units of the command line: mm, kN/mm) and the
     site ``layout`` (line, bearer, joint); anything else is a one-line :class:`ConfigError`."""
-    from crossover_twin.core.calibration.diagnosis import Candidate
+    from crossover_twin.core.diagnosis import Candidate
     from crossover_twin.core.effects import Place, all_effects
 
     def bad(field: str, value: object, allowed: str) -> ConfigError:
@@ -200,7 +200,7 @@ def parse_add(text: str, layout: SiteLayout) -> Candidate:
 def _evidence_settings(args: argparse.Namespace) -> object:
     """The --evidence, --false-alarm-rate and --n-bootstrap options as the loop's settings, each
     bad value a one-line :class:`ConfigError` naming the option (checked before the bag is read)."""
-    from crossover_twin.core.calibration.evidence import MODES, N_BOOTSTRAP_MAX, settings_of
+    from crossover_twin.core.diagnosis.evidence import MODES, N_BOOTSTRAP_MAX, settings_of
 
     if args.evidence is not None and args.evidence not in MODES:
         raise config_error("--evidence", args.evidence, ", ".join(MODES))
@@ -231,9 +231,9 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.analysis.report import effect_line, write_report
     from crossover_twin.cli.campaign import crop_arg
     from crossover_twin.core.calibration.data import from_passages, lines_by_time, speeds_by_time
-    from crossover_twin.core.calibration.diagnosis import run_loop
     from crossover_twin.core.calibration.forward import intercity_train
     from crossover_twin.core.calibration.problem import GAIN_SIGMA_MAX, CalibrationProblem
+    from crossover_twin.core.diagnosis import DiagnosisSettings, run_loop
     from crossover_twin.core.processing.pipeline import process_streams
     from crossover_twin.core.track.assembly import build_track
     from crossover_twin.io.atomic import check_output_dir
@@ -312,19 +312,20 @@ def run(args: argparse.Namespace) -> int:
                 f"{float(np.min(df.factor)):.2f}-{float(np.max(df.factor)):.2f} ({df.cpu_s:.1f} s CPU)"
             )
     tty = sys.stdout.isatty()
+    settings = DiagnosisSettings(passages=not args.no_passages)
     if args.auto and not adds:
-        from crossover_twin.core.calibration.hypotheses import auto_loop
+        from crossover_twin.core.diagnosis.hypotheses import auto_loop
 
         # the rough-bed reading against the effects a sound-bed prior names (hypotheses.py)
         loop = auto_loop(prob, progress=(print if tty else None),  # type: ignore[arg-type]
-                         passages=not args.no_passages, evidence=ev_settings)
+                         settings=settings, evidence=ev_settings)
     else:
         loop = run_loop(
             prob,
             adds=adds,
             auto=args.auto,
             progress=(print if tty else None),  # type: ignore[arg-type]
-            passages=not args.no_passages,
+            settings=settings,
             evidence=ev_settings,
         )
     deg = degradation_to_dict(loop.final_state)
@@ -337,7 +338,7 @@ def run(args: argparse.Namespace) -> int:
             "n_passages": len(passages),
             "matched_readings": bool(matched_kw),
             "passage_consistency": not args.no_passages,
-            # the campaign's effect-free null and add threshold (core/calibration/evidence.py)
+            # the campaign's effect-free null and add threshold (core/diagnosis/evidence.py)
             "evidence": loop.null.as_dict()
             if loop.null is not None
             else {
@@ -367,5 +368,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"{s.name}: mean |error| {s.mean_abs_error_pct:.2f} %, {s.n_full_solves} full solves")
         for rec in s.effects_added:
             print(f"  {effect_line(rec)}")
+    for rej in loop.rejected:
+        print(f"  taken back: {rej['effect']} {rej.get('line') or ''} {rej.get('bearers') or ''} "
+              f"{rej.get('side') or ''} (score {rej['score']:.1f}; mean |error| "
+              f"{rej['error_before_pct']:.2f} -> {rej['error_after_pct']:.2f} %)")
     print(f"wrote {args.report / 'report.json'}")
     return 0

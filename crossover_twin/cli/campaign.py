@@ -69,7 +69,7 @@ def crop_arg(lay: object, text: str | None) -> object:
     """The site cropped to ``A:B`` Down bearers (``--bearers``), or unchanged."""
     if not text:
         return lay
-    from crossover_twin.core.calibration.hidden import crop_for
+    from crossover_twin.core.diagnosis.hidden import crop_for
 
     try:
         a, b = (int(v) for v in text.split(":"))

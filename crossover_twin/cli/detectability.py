@@ -2,7 +2,7 @@
 
 Per bearer side the smallest void gap, per collar the smallest loss of stiffness, that the
 planned loggers and traffic would name at the stated false-alarm rate
-(:mod:`crossover_twin.core.calibration.detectability`); ``DIR/detectability.json`` and a plot
+(:mod:`crossover_twin.core.diagnosis.detectability`); ``DIR/detectability.json`` and a plot
 along the crossover, ``DIR/detectability.png``.
 """
 
@@ -81,9 +81,9 @@ def _plot(path: Path, result: Any, layout: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from crossover_twin.cli.campaign import crop_arg
-    from crossover_twin.core.calibration.detectability import Plan, detectability
-    from crossover_twin.core.calibration.evidence import EvidenceSettings
     from crossover_twin.core.calibration.forward import intercity_train
+    from crossover_twin.core.diagnosis.detectability import Plan, detectability
+    from crossover_twin.core.diagnosis.evidence import EvidenceSettings
     from crossover_twin.core.scenario import default_sensor_places, sensors_for
     from crossover_twin.core.track.assembly import build_track
     from crossover_twin.errors import ConfigError

@@ -19,7 +19,7 @@ site model on them and publishes the DegradationState the twin runs on.
   run is processed and calibrated without waiting for another train. A window closed this way
   while still active is flagged ``truncated_window`` (as at the end of a bag).
 * Calibration: after every ``calibrate_every`` new passages,
-  :func:`crossover_twin.core.calibration.api.calibrate_campaign` runs on the last
+  :func:`crossover_twin.core.diagnosis.api.calibrate_campaign` runs on the last
   ``max_passages`` of them (``auto`` adds effects, ``initial_degradation`` is its starting
   state; the model is ``site`` cropped as track_simulator's) in a worker thread, so the Imu
   callbacks keep being served. Its ``final_state`` goes out on ``/twin/degradation``
@@ -344,8 +344,8 @@ class Calibrator(Node):
         return self._trains[consist]
 
     def _start(self) -> None:
-        from crossover_twin.core.calibration.api import calibrate_campaign
         from crossover_twin.core.calibration.data import from_passages
+        from crossover_twin.core.diagnosis.api import calibrate_campaign
 
         if self.calib_layout is None:
             return

@@ -136,9 +136,9 @@ def long_bearer_offset() -> list[Check]:
 def end_loggers_control() -> list[Check]:
     from dataclasses import replace as dc_replace
 
-    from crossover_twin.core.calibration.diagnosis import run_loop
-    from crossover_twin.core.calibration.hidden import CASES, case_campaign
     from crossover_twin.core.calibration.problem import CalibrationProblem
+    from crossover_twin.core.diagnosis import DiagnosisSettings, run_loop
+    from crossover_twin.core.diagnosis.hidden import CASES, case_campaign
     from crossover_twin.io.site import load_site
 
     c = CASES["control"]
@@ -151,7 +151,7 @@ def end_loggers_control() -> list[Check]:
             meas = dc_replace(prob.meas, sensors=tuple(dc_replace(s, lateral_offset_m=None)
                                                        for s in prob.meas.sensors))
             prob = CalibrationProblem(build_track(cc.layout), meas, {cc.train.name: cc.train})
-        loop = run_loop(prob, auto=True, max_effects=c.max_effects, matched=False)
+        loop = run_loop(prob, auto=True, settings=DiagnosisSettings(max_effects=c.max_effects, matched=False))
         errs[mode] = (loop.steps[0].mean_abs_error_pct, len(loop.applied.records))
     return [Check(
         AREA,

@@ -2,7 +2,7 @@
 
 * least squares against the thesis iterative method (Fig. 5.7) on the SAME hidden-truth
   campaign (cropped site, control): lower error, fewer full solves;
-* hidden-effect recovery: each case of :mod:`crossover_twin.core.calibration.hidden` — the
+* hidden-effect recovery: each case of :mod:`crossover_twin.core.diagnosis.hidden` — the
   reference is the hidden truth itself (effect, place), which the calibrator never sees;
   the final error against the oracle's (the same measurements calibrated with the truth given);
 * the control: nothing added;
@@ -18,7 +18,7 @@ from __future__ import annotations
 import warnings
 
 from crossover_twin.analysis.validation import Check, case
-from crossover_twin.core.calibration.hidden import CASES, ORACLE_TOLERANCE, SLOW_CASES, crop_for, run_case
+from crossover_twin.core.diagnosis.hidden import CASES, ORACLE_TOLERANCE, SLOW_CASES, crop_for, run_case
 
 AREA = "calibration"
 
@@ -315,9 +315,9 @@ def gain_runs(case_name: str, gains: tuple[float, ...] = (0.0, 0.005, 0.01, 0.02
     measurements the step used), and the fitted gains against the drawn ones (control only)."""
     import numpy as np
 
-    from crossover_twin.core.calibration.diagnosis import run_loop
-    from crossover_twin.core.calibration.hidden import case_problem
     from crossover_twin.core.calibration.problem import CalibrationProblem
+    from crossover_twin.core.diagnosis import DiagnosisSettings, run_loop
+    from crossover_twin.core.diagnosis.hidden import case_problem
 
     c = CASES[case_name]
     base = case_problem(c, _site())
@@ -325,7 +325,7 @@ def gain_runs(case_name: str, gains: tuple[float, ...] = (0.0, 0.005, 0.01, 0.02
     for g in gains:
         prob = CalibrationProblem(base.base, base.meas, base.trains, gain_sigma=g)
         meas0 = prob.meas
-        loop = run_loop(prob, auto=True, max_effects=c.max_effects)
+        loop = run_loop(prob, auto=True, settings=DiagnosisSettings(max_effects=c.max_effects))
         pf, pb = loop.evaluation.pred, loop.baseline.evaluation.pred
         row = {
             "gain_sigma": g,
@@ -457,7 +457,7 @@ def matched_truth_setup() -> tuple:  # type: ignore[type-arg]
 
         from crossover_twin.core.calibration.data import model_matched
         from crossover_twin.core.calibration.forward import QuasiStaticSurrogate
-        from crossover_twin.core.calibration.matched_evidence import case_problem_matched
+        from crossover_twin.core.diagnosis.matched_evidence import case_problem_matched
         from crossover_twin.core.track.assembly import build_track
 
         c = CASES["broken_joint"]
@@ -522,15 +522,15 @@ def joint_limit_run() -> tuple:  # type: ignore[type-arg]
     campaign at 4 passages (:func:`matched_truth_setup`'s problem, each on its own copy).
     Computed once per process."""
     if "joint_limit" not in _MATCHED_CACHE:
-        from crossover_twin.core.calibration.diagnosis import run_loop
-        from crossover_twin.core.calibration.matched_evidence import case_problem_matched
+        from crossover_twin.core.diagnosis import DiagnosisSettings, run_loop
+        from crossover_twin.core.diagnosis.matched_evidence import case_problem_matched
 
         runs = []
         for use in (True, False):
             prob, _ = case_problem_matched(CASES["broken_joint"], _site(), n_passages=4)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                runs.append(run_loop(prob, auto=True, max_effects=1, matched=use))
+                runs.append(run_loop(prob, auto=True, settings=DiagnosisSettings(max_effects=1, matched=use)))
         _MATCHED_CACHE["joint_limit"] = tuple(runs)
     return _MATCHED_CACHE["joint_limit"]
 
@@ -596,8 +596,8 @@ def floor_decomposition(case_name: str = "control") -> dict[str, float]:
 
     from crossover_twin.core.calibration.data import from_passages, lines_by_time, speeds_by_time
     from crossover_twin.core.calibration.forward import QuasiStaticSurrogate, processed_peaks_multi
-    from crossover_twin.core.calibration.hidden import case_problem
     from crossover_twin.core.calibration.problem import CalibrationProblem, bounded_lsq
+    from crossover_twin.core.diagnosis.hidden import case_problem
     from crossover_twin.core.processing.pipeline import model_to_measured, process_streams
     from crossover_twin.core.scenario import CampaignSpec, default_sensor_places, run_campaign, sensors_for
     from crossover_twin.core.sensors.mems import MemsParams
@@ -739,10 +739,11 @@ def passage_term_run(n_passages: int = 10) -> dict[str, float]:
     import numpy as np
 
     from crossover_twin.core.calibration.consistency import consistency
-    from crossover_twin.core.calibration.diagnosis import _elasticity, _FreshField
-    from crossover_twin.core.calibration.hidden import case_campaign
     from crossover_twin.core.calibration.problem import bounded_lsq
     from crossover_twin.core.degradation import DegradationState
+    from crossover_twin.core.diagnosis.hidden import case_campaign
+    from crossover_twin.core.diagnosis.rescoring import FreshField as _FreshField
+    from crossover_twin.core.diagnosis.rescoring import elasticity as _elasticity
 
     case = dataclasses.replace(CASES["void_long_bearer"], n_passages=n_passages)
     cc = case_campaign(case, _site())

@@ -87,9 +87,9 @@ def _dynamic_control(dynamic: bool) -> tuple[float, list[str], float]:
     from crossover_twin.core.calibration.data import from_passages, speeds_by_time
     from crossover_twin.core.calibration.dynamic_correction import correct_problem
     from crossover_twin.core.calibration.forward import intercity_train
-    from crossover_twin.core.calibration.hidden import crop_for
-    from crossover_twin.core.calibration.hypotheses import auto_loop
     from crossover_twin.core.calibration.problem import CalibrationProblem
+    from crossover_twin.core.diagnosis.hidden import crop_for
+    from crossover_twin.core.diagnosis.hypotheses import auto_loop
     from crossover_twin.core.processing.pipeline import process_streams
     from crossover_twin.core.scenario import (
         CampaignSpec,

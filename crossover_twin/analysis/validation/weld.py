@@ -54,8 +54,8 @@ def _runs(crop: tuple[int, int], b0: int, speeds: tuple[float, ...], with_force:
         QuasiStaticSurrogate,
         intercity_train,
     )
-    from crossover_twin.core.calibration.hidden import crop_for
     from crossover_twin.core.degradation import DegradationState, WeldDip
+    from crossover_twin.core.diagnosis.hidden import crop_for
     from crossover_twin.core.effects.weld_dip import WeldLoadField, track_at
     from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
     from crossover_twin.core.track.assembly import build_track

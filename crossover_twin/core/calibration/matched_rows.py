@@ -4,7 +4,7 @@ The calibrator's objective fits the detector's PEAKS of each sensor under its ow
 trains. The matched readings (:mod:`crossover_twin.core.processing.matched`, decision S5-JOINT)
 also read every sensor at the OTHER line's passages, where its motion (0.01-0.05 mm) is below
 the detector's floor. This module turns them into rows (model − measured)/σ for the re-scoring
-of diagnosis candidates (:func:`crossover_twin.core.calibration.diagnosis.diagnose`), kept out
+of diagnosis candidates (:func:`crossover_twin.core.diagnosis.pipeline.diagnose`), kept out
 of the stiffness objective because one model reading costs ~2.3 ms (44 sensors × 20 passages
 ≈ 2 s per evaluation): only a few candidates are re-scored with them.
 

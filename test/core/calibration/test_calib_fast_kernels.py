@@ -22,8 +22,8 @@ from crossover_twin.core.calibration.forward import (
     processed_peaks,
     processed_peaks_reference,
 )
-from crossover_twin.core.calibration.hidden import crop_for
 from crossover_twin.core.degradation import DegradationState, Void
+from crossover_twin.core.diagnosis.hidden import crop_for
 from crossover_twin.core.processing.deflection import datum_from_cdf
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.core.track.model import TrackModel

@@ -8,8 +8,8 @@ import pytest
 
 from crossover_twin.core.calibration._kernels import _datum_cdf_nb, chain_peaks_nb, changed_rows_nb
 from crossover_twin.core.calibration.forward import AxleTrain, QuasiStaticSurrogate
-from crossover_twin.core.calibration.hidden import crop_for
 from crossover_twin.core.degradation import ConnectionState, DegradationState, Void
+from crossover_twin.core.diagnosis.hidden import crop_for
 from crossover_twin.core.processing.deflection import datum_from_cdf
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.core.track.model import TrackModel

@@ -17,8 +17,8 @@ from crossover_twin.core.calibration.forward import (
     intercity_train,
     processed_peaks,
 )
-from crossover_twin.core.calibration.hidden import crop_for
 from crossover_twin.core.calibration.problem import CalibrationProblem
+from crossover_twin.core.diagnosis.hidden import crop_for
 from crossover_twin.core.layout import plain_layout
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.io.site import load_site

@@ -21,8 +21,8 @@ from crossover_twin.core.calibration.forward import (
     intercity_train,
     processed_peaks_multi,
 )
-from crossover_twin.core.calibration.hidden import crop_for
 from crossover_twin.core.calibration.problem import CalibrationProblem, bounded_lsq
+from crossover_twin.core.diagnosis.hidden import crop_for
 from crossover_twin.core.processing.pipeline import exact_acceleration, model_to_measured
 from crossover_twin.core.scenario import default_sensor_places
 from crossover_twin.core.track.assembly import build_track

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from crossover_twin.analysis.validation.calibration import matched_readings_case, matched_truth_setup
-from crossover_twin.core.calibration.matched_evidence import matched_mask
+from crossover_twin.core.diagnosis.matched_evidence import matched_mask
 
 
 @pytest.fixture(scope="module")
@@ -74,8 +74,8 @@ def test_measurements_keep_the_below_floor_readings(setup: tuple) -> None:
 
 
 def test_the_other_line_readings_point_at_the_broken_joint(setup: tuple) -> None:
-    from crossover_twin.core.calibration.matched_evidence import evidence
     from crossover_twin.core.degradation import ConnectionState, DegradationState
+    from crossover_twin.core.diagnosis.matched_evidence import evidence
 
     prob, _, _ = setup
     th = prob.theta_initial()  # the truth's trackbed (the case hides only the joint)

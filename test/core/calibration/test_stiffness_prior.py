@@ -20,7 +20,6 @@ import numpy as np
 import pytest
 
 from crossover_twin.analysis.report import stiffness_prior_report
-from crossover_twin.core.calibration.hidden import HiddenCase, case_campaign, crop_for
 from crossover_twin.core.calibration.prior import (
     LEVEL_SIGMA,
     MIN_LINE_SENSORS,
@@ -32,6 +31,7 @@ from crossover_twin.core.calibration.prior import (
 )
 from crossover_twin.core.calibration.problem import CalibrationProblem, MethodResult, bounded_lsq
 from crossover_twin.core.degradation import DegradationState, TrackbedStiffness
+from crossover_twin.core.diagnosis.hidden import HiddenCase, case_campaign, crop_for
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.errors import ConfigError

@@ -11,7 +11,7 @@ import numpy as np
 
 from crossover_twin.analysis.validation.calibration import SPEED_TOL_CROP, array_speed_on_campaigns
 from crossover_twin.core.calibration.forward import END_TAPER, AxleTrain, QuasiStaticSurrogate
-from crossover_twin.core.calibration.hidden import crop_for
+from crossover_twin.core.diagnosis.hidden import crop_for
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.io.site import load_site
 

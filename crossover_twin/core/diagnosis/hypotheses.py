@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from crossover_twin.core.calibration.diagnosis import LoopResult, run_loop
 from crossover_twin.core.calibration.prior import log_evidence_of
 from crossover_twin.core.calibration.problem import CalibrationProblem, bounded_lsq, linearised
+from crossover_twin.core.diagnosis.loop import LoopResult, run_loop
 from crossover_twin.core.effects.base import REGISTRY
 
 EVIDENCE_MARGIN = 3.0
@@ -65,8 +65,12 @@ def log_evidence_at(prob: CalibrationProblem, theta: np.ndarray) -> float:
     return float(log_evidence_of(lin, prob.prior_chains(), hyper))
 
 
-def auto_loop(prob: CalibrationProblem, progress: Callable[[str], None] | None = None,
-              margin: float = EVIDENCE_MARGIN, **kw: Any) -> LoopResult:
+def auto_loop(
+    prob: CalibrationProblem,
+    progress: Callable[[str], None] | None = None,
+    margin: float = EVIDENCE_MARGIN,
+    **kw: Any,
+) -> LoopResult:
     """The auto loop (``run_loop(prob, auto=True, **kw)``) under the chosen prior, checked
     against the effects a sound-bed prior names (module docstring). ``prob`` is left as the
     returned loop's problem leaves it."""
@@ -78,9 +82,11 @@ def auto_loop(prob: CalibrationProblem, progress: Callable[[str], None] | None =
     prob_b = origin.fresh()
     loop_b = run_loop(prob_b, auto=True, evidence="off", intervals=False, prior="fixed", **quick)
     new = _physical(loop_b) - _physical(loop_a)
-    info: dict[str, object] = {"rough_bed": sorted(map(str, _physical(loop_a))),
-                               "sound_bed_proposal": sorted(map(str, _physical(loop_b))),
-                               "margin": margin}
+    info: dict[str, object] = {
+        "rough_bed": sorted(map(str, _physical(loop_a))),
+        "sound_bed_proposal": sorted(map(str, _physical(loop_b))),
+        "margin": margin,
+    }
     if not new:
         info["kept"] = "rough_bed (the sound-bed prior names nothing more)"
         loop_a.hypotheses = info

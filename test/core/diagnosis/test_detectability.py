@@ -1,4 +1,4 @@
-"""core/calibration/detectability.py and the ``detectability`` command.
+"""core/diagnosis/detectability.py and the ``detectability`` command.
 
 The expected score is checked on a toy linear-Gaussian problem whose answer is known; the
 limits on a crop must fall with more passages; the command writes its JSON and plot, and
@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from crossover_twin.core.calibration.detectability import Plan, detectability, expected_score
-from crossover_twin.core.calibration.evidence import EvidenceSettings
 from crossover_twin.core.calibration.forward import intercity_train
-from crossover_twin.core.calibration.hidden import crop_for
+from crossover_twin.core.diagnosis.detectability import Plan, detectability, expected_score
+from crossover_twin.core.diagnosis.evidence import EvidenceSettings
+from crossover_twin.core.diagnosis.hidden import crop_for
 from crossover_twin.core.scenario import default_sensor_places, sensors_for
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.errors import ConfigError
@@ -59,13 +59,19 @@ def test_more_passages_detect_smaller_voids(crop) -> None:  # type: ignore[no-un
     few = detectability(m, sl, intercity_train(4), Plan(2), off)
     many = detectability(m, sl, intercity_train(4), Plan(12), off)
     big = 1.0  # "not detected" ranks above any gap tried
-    worse = [(a.bearer, a.side) for a, b in zip(few.voids, many.voids, strict=True)
-             if (b.value if b.value is not None else big) > (a.value if a.value is not None else big)]
+    worse = [
+        (a.bearer, a.side)
+        for a, b in zip(few.voids, many.voids, strict=True)
+        if (b.value if b.value is not None else big) > (a.value if a.value is not None else big)
+    ]
     assert not worse, worse
     assert sum(b.value is not None for b in many.voids) > 0
     # the scores grow with the passages (the data's σ falls as 1/√n) where both are detected
-    assert all(b.largest_score >= a.largest_score - 1e-6 for a, b in zip(few.voids, many.voids, strict=True)
-               if a.value is not None)
+    assert all(
+        b.largest_score >= a.largest_score - 1e-6
+        for a, b in zip(few.voids, many.voids, strict=True)
+        if a.value is not None
+    )
     # a measured Down long bearer's 6ft side: a 2.5 mm void (the hidden-effect case) is within reach
     lim = next(v for v in many.voids if (v.line, v.bearer, v.side) == ("down", 47, "6ft"))
     assert lim.value is not None and lim.value <= 2.5e-3
@@ -79,8 +85,12 @@ def test_plan_refuses_bad_values() -> None:
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "crossover_twin.cli.main", "detectability", *args],
-                          capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "crossover_twin.cli.main", "detectability", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 def test_command_writes_json_and_plot(tmp_path: Path) -> None:
@@ -96,10 +106,22 @@ def test_command_writes_json_and_plot(tmp_path: Path) -> None:
 
 def test_command_refuses_sensors_of_another_site(tmp_path: Path) -> None:
     yaml = tmp_path / "sensors.yaml"
-    yaml.write_text("format: crossover_twin/sensors\nversion: 1\nsensors:\n"
-                    "- {id: D200_cess, line: down, bearer: 200, side: cess, lateral_offset_m: -1.1}\n")
-    r = _cli("--site", "plain", "--sensors", str(yaml), "--passages", "4", "--evidence", "off",
-             "--out", str(tmp_path / "o"))
+    yaml.write_text(
+        "format: crossover_twin/sensors\nversion: 1\nsensors:\n"
+        "- {id: D200_cess, line: down, bearer: 200, side: cess, lateral_offset_m: -1.1}\n"
+    )
+    r = _cli(
+        "--site",
+        "plain",
+        "--sensors",
+        str(yaml),
+        "--passages",
+        "4",
+        "--evidence",
+        "off",
+        "--out",
+        str(tmp_path / "o"),
+    )
     assert r.returncode == 2
     lines = [ln for ln in r.stderr.strip().splitlines() if ln]
     assert len(lines) == 1 and "D200_cess" in lines[0], r.stderr

@@ -1,7 +1,7 @@
 """Evidence with a stated false-alarm rate: the diagnosis's score against its effect-free null.
 
 The diagnosis scores a candidate effect by its penalised misfit drop (score = χ² drop − p ln n
-plus the re-scoring terms, :mod:`~crossover_twin.core.calibration.diagnosis`). A fixed
+plus the re-scoring terms, :mod:`~crossover_twin.core.diagnosis.pipeline`). A fixed
 threshold on that score says nothing about how often the screening finds a candidate that high
 on data with no effect at all. This module measures it, per campaign, by PARAMETRIC BOOTSTRAP:
 
@@ -126,6 +126,11 @@ class EvidenceSettings:
         if not self.on:
             return 0
         return int(self.n_bootstrap) if self.n_bootstrap is not None else N_BOOTSTRAP[self.mode]
+
+    def refine(self, default: int) -> int:
+        """The leading candidates a replicate's diagnosis refits: FAST_REFINE in ``fast``, else
+        the loop's own ``default``."""
+        return min(FAST_REFINE, default) if self.mode == "fast" else default
 
 
 def settings_of(

@@ -25,11 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from crossover_twin.core.calibration.diagnosis import penalty
-from crossover_twin.core.calibration.hidden import HiddenCase, case_campaign, case_problem
 from crossover_twin.core.calibration.matched_rows import matched_mask, model_matched_all
 from crossover_twin.core.calibration.problem import K_MAX, K_MIN, CalibrationProblem
 from crossover_twin.core.degradation import DegradationState
+from crossover_twin.core.diagnosis.hidden import HiddenCase, case_campaign, case_problem
+from crossover_twin.core.diagnosis.objective import penalty
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.scenario import Campaign
 

@@ -1,4 +1,4 @@
-"""Evidence with a stated false-alarm rate (issue 18 §2, core/calibration/evidence.py): the
+"""Evidence with a stated false-alarm rate (issue 18 §2, core/diagnosis/evidence.py): the
 order-statistic threshold and the bootstrap p-value on known distributions, the null's noise
 model against a synthetic campaign of known noise, and the auto loop's add rule on the hidden
 control and void crops (4 passages, ``fast`` evidence), with the reproducibility of the
@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 from crossover_twin.core.calibration.data import Measurements, PassageInfo, SensorRecord
-from crossover_twin.core.calibration.diagnosis import objective, run_loop
-from crossover_twin.core.calibration.evidence import (
+from crossover_twin.core.calibration.problem import CalibrationProblem, bounded_lsq
+from crossover_twin.core.diagnosis import DiagnosisSettings, run_loop
+from crossover_twin.core.diagnosis.evidence import (
     EvidenceSettings,
     NoiseModel,
     NullDistribution,
@@ -27,8 +28,8 @@ from crossover_twin.core.calibration.evidence import (
     simulate,
     threshold_of,
 )
-from crossover_twin.core.calibration.hidden import CASES, CaseCampaign, case_campaign
-from crossover_twin.core.calibration.problem import CalibrationProblem, bounded_lsq
+from crossover_twin.core.diagnosis.hidden import CASES, CaseCampaign, case_campaign
+from crossover_twin.core.diagnosis.objective import objective
 from crossover_twin.errors import ConfigError
 from crossover_twin.io.site import load_site
 
@@ -148,7 +149,12 @@ def _problem(name: str) -> CalibrationProblem:
 def _loop(name: str, **kw: object):  # type: ignore[no-untyped-def]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        return run_loop(_problem(name), auto=True, max_effects=CASES[name].max_effects, matched=False, **kw)
+        return run_loop(
+            _problem(name),
+            auto=True,
+            settings=DiagnosisSettings(max_effects=CASES[name].max_effects, matched=False),
+            **kw,
+        )
 
 
 def test_control_threshold_above_every_candidate_and_nothing_added() -> None:

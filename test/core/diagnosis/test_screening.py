@@ -1,8 +1,7 @@
-"""Linearised candidate screening and the soft-Up-bed places (S4-CALIBID), on small stand-ins
-(no track model): the Gauss-Newton value and predicted misfit of one sensitivity column, the
-runs of soft joined Up bearers read from the calibrated stiffness map, and the grid walk of a
-screened candidate (S6-LOOP-1): the whole grid's best value on a unimodal profile with fewer
-evaluations."""
+"""The diagnosis's screening (core/diagnosis/screening.py) and the soft-Up-bed places, on small
+stand-ins (no track model): the Gauss-Newton value and predicted misfit of one sensitivity column,
+the runs of soft joined Up bearers read from the calibrated stiffness map, and the grid walk of a
+screened candidate: the whole grid's best value on a unimodal profile with fewer evaluations."""
 
 from __future__ import annotations
 
@@ -10,15 +9,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from crossover_twin.core.calibration.diagnosis import (
-    Applied,
-    _screen_grid,
-    _screen_linear,
-    _screen_walk,
-    penalty,
-)
 from crossover_twin.core.calibration.failure import FailureMap
 from crossover_twin.core.degradation import DegradationState, Void
+from crossover_twin.core.diagnosis.candidates import Applied
+from crossover_twin.core.diagnosis.context import Round
+from crossover_twin.core.diagnosis.objective import penalty
+from crossover_twin.core.diagnosis.screening import screen_grid, screen_linear, screen_walk
+from crossover_twin.core.diagnosis.settings import DEFAULT
 from crossover_twin.core.effects.adjacent_track_support import AdjacentTrackSupport, soft_runs
 from crossover_twin.core.effects.base import Effect, ParamSpec, Place
 
@@ -72,18 +69,19 @@ class _Prob:
         return float(np.mean(np.abs(pred - self.y) / self.y) * 100), 0.0
 
 
+def _round(prob: _Prob, j0: float, app: Applied) -> Round:
+    """A round on the stand-in: J0 given, n = 10 data, no failure map."""
+    ev0 = _Ev(prob.a)  # not counted as a solve: the round's own evaluation is made before screening
+    return Round(prob, np.zeros(1), None, app, DEFAULT, 10.0, ev0, j0, 10, 0.0, None)  # type: ignore[arg-type]
+
+
 def _run(prob: _Prob) -> tuple[object, object, float]:
     th = np.zeros(1)
     eff, place, app = _Gap(), Place("down", (1,), "6ft"), Applied()
-    cache: dict = {}
-
-    def rvec(t: np.ndarray) -> np.ndarray:
-        return prob.residuals(prob.evaluate(t, extra=app.state).pred, t, t)
-
-    r0 = rvec(th)
+    r0 = prob.residuals(prob.evaluate(th, extra=app.state).pred, th, th)
     j0 = float(r0 @ r0)
-    lin = _screen_linear(prob, eff, place, th, app, j0, 10, 0.0, rvec, cache)  # type: ignore[arg-type]
-    grid = _screen_grid(prob, eff, place, th, app, j0, 10, 0.0, eff.grid(), {})  # type: ignore[arg-type]
+    lin = screen_linear(_round(prob, j0, app), eff, place, th)
+    grid = screen_grid(_round(prob, j0, app), eff, place, th, eff.grid())
     return lin, grid, j0
 
 
@@ -180,8 +178,8 @@ def _unimodal(g_star: float) -> _Prob:
 def _walk_and_grid(g_star: float, start: float) -> tuple[object, object, int, int]:
     th, eff, place, app = np.zeros(1), _GapFine(), Place("down", (1,), "6ft"), Applied()
     pw, pg = _unimodal(g_star), _unimodal(g_star)
-    walk = _screen_walk(pw, eff, place, th, app, 100.0, 10, 0.0, start, {})  # type: ignore[arg-type]
-    grid = _screen_grid(pg, eff, place, th, app, 100.0, 10, 0.0, eff.grid(), {})  # type: ignore[arg-type]
+    walk = screen_walk(_round(pw, 100.0, app), eff, place, th, start)
+    grid = screen_grid(_round(pg, 100.0, app), eff, place, th, eff.grid())
     return walk, grid, pw.n_eval, pg.n_eval
 
 

@@ -15,7 +15,7 @@ import warnings
 
 import pytest
 
-from crossover_twin.core.calibration.hidden import CASES, ORACLE_TOLERANCE, CaseResult, run_case
+from crossover_twin.core.diagnosis.hidden import CASES, ORACLE_TOLERANCE, CaseResult, run_case
 from crossover_twin.io.site import load_site
 
 _RESULTS: dict[str, CaseResult] = {}

@@ -1,4 +1,4 @@
-"""Uncertainty on what the calibration reports (issue 18 §3, core/calibration/uncertainty.py):
+"""Uncertainty on what the calibration reports (issue 18 §3, core/diagnosis/uncertainty.py):
 the profile-interval search on functions whose 2.71 rise is known, the place weights and the
 Laplace intervals on known linear-Gaussian systems, then the auto loop on the hidden void crop
 (``void_long_bearer``, truth gap 2.5 mm at Down 47 6ft, 4 passages, evidence off): the void's
@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from crossover_twin.core.calibration.uncertainty import (
+from crossover_twin.core.diagnosis.uncertainty import (
     CHI2_90,
     Z90,
     laplace_intervals,
@@ -131,8 +131,8 @@ _LOOP: dict[str, Any] = {}
 
 def _void() -> tuple[Any, Any]:
     if not _LOOP:
-        from crossover_twin.core.calibration.diagnosis import run_loop
-        from crossover_twin.core.calibration.hidden import CASES, case_campaign
+        from crossover_twin.core.diagnosis import DiagnosisSettings, run_loop
+        from crossover_twin.core.diagnosis.hidden import CASES, case_campaign
         from crossover_twin.io.site import load_site
 
         case = CASES["void_long_bearer"]
@@ -140,7 +140,9 @@ def _void() -> tuple[Any, Any]:
             warnings.simplefilter("ignore", RuntimeWarning)
             prob = case_campaign(case, load_site("default")).problem(case)
             _LOOP["prob"] = prob
-            _LOOP["loop"] = run_loop(prob, auto=True, max_effects=1, matched=False, evidence="off")
+            _LOOP["loop"] = run_loop(
+                prob, auto=True, settings=DiagnosisSettings(max_effects=1, matched=False), evidence="off"
+            )
     return _LOOP["loop"], _LOOP["prob"]
 
 

@@ -21,10 +21,13 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 from crossover_twin.core.calibration.data import Measurements
-from crossover_twin.core.calibration.diagnosis import Candidate, LoopResult, run_loop
 from crossover_twin.core.calibration.forward import AxleTrain, intercity_train
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.degradation import DegradationState
+from crossover_twin.core.diagnosis.candidates import Candidate
+from crossover_twin.core.diagnosis.hypotheses import auto_loop as checked_loop
+from crossover_twin.core.diagnosis.loop import LoopResult, run_loop
+from crossover_twin.core.diagnosis.settings import DEFAULT, DiagnosisSettings
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.track.assembly import build_track
 
@@ -36,8 +39,7 @@ def calibrate_campaign(
     auto: bool = True,
     adds: Sequence[Candidate] = (),
     trains: dict[str, AxleTrain] | None = None,
-    min_score: float = 10.0,
-    max_effects: int = 4,
+    settings: DiagnosisSettings = DEFAULT,
     progress: Callable[[str], None] | None = None,
     gain_sigma: float | None = None,
 ) -> LoopResult:
@@ -54,12 +56,8 @@ def calibrate_campaign(
             trains[n] = t
     prob = CalibrationProblem(build_track(layout), meas, trains, state=init_state, gain_sigma=gain_sigma)
     if auto and not adds:
-        from crossover_twin.core.calibration.hypotheses import auto_loop as checked_loop
-
-        return checked_loop(prob, progress=progress, min_score=min_score, max_effects=max_effects)
-    return run_loop(
-        prob, adds=list(adds), auto=auto, min_score=min_score, max_effects=max_effects, progress=progress
-    )
+        return checked_loop(prob, progress=progress, settings=settings)
+    return run_loop(prob, adds=list(adds), auto=auto, progress=progress, settings=settings)
 
 
 def auto_loop(

@@ -1,4 +1,4 @@
-"""Dead-sensor rule of diagnosis: a sensor without usable data is called dead only where a
+"""Dead-sensor rule of the diagnosis's screening: a sensor without usable data is called dead only where a
 working logger would have seen the model's movement (above the detector's noise floor)."""
 
 from __future__ import annotations
@@ -8,7 +8,10 @@ from types import SimpleNamespace
 import numpy as np
 
 from crossover_twin.core.calibration.data import Measurements, PassageInfo, SensorRecord
-from crossover_twin.core.calibration.diagnosis import DEAD_MIN_M, DEAD_SNR, _dead_sensors
+from crossover_twin.core.diagnosis.screening import dead_sensors as _dead_sensors
+from crossover_twin.core.diagnosis.settings import DEFAULT
+
+DEAD_MIN_M, DEAD_SNR = DEFAULT.dead_min_m, DEFAULT.dead_snr
 
 
 def _meas(noise: np.ndarray | None) -> Measurements:

@@ -9,7 +9,7 @@ it does not apply). :func:`run_case` returns the loop result and the named place
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -21,11 +21,12 @@ from crossover_twin.core.calibration.data import (
     lines_by_time,
     speeds_by_time,
 )
-from crossover_twin.core.calibration.diagnosis import LoopResult, run_loop
 from crossover_twin.core.calibration.forward import AxleTrain, intercity_train
-from crossover_twin.core.calibration.hypotheses import auto_loop
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.degradation import ConnectionState, DegradationState, TrackbedStiffness, Void
+from crossover_twin.core.diagnosis.hypotheses import auto_loop
+from crossover_twin.core.diagnosis.loop import LoopResult, run_loop
+from crossover_twin.core.diagnosis.settings import DEFAULT
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.processing.matched import matched_readings
 from crossover_twin.core.processing.pipeline import PassageResult, process_streams
@@ -88,8 +89,11 @@ def variable_bed(layout: SiteLayout, cv: float, seed: int, median: float = 40e6)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xBED]))
     s = float(np.sqrt(np.log1p(cv * cv)))
     k = np.clip(median * np.exp(s * rng.standard_normal(len(keys))), *BED_RANGE)
-    return DegradationState(trackbed=tuple(TrackbedStiffness(ln, b, sd, float(kk))
-                                           for (ln, b, sd), kk in zip(keys, k, strict=True)))
+    return DegradationState(
+        trackbed=tuple(
+            TrackbedStiffness(ln, b, sd, float(kk)) for (ln, b, sd), kk in zip(keys, k, strict=True)
+        )
+    )
 
 
 CASES: dict[str, HiddenCase] = {
@@ -244,7 +248,9 @@ class CaseResult:
             a
             for a in self.added()
             if not any(
-                a[0] == e[0] and a[1] == e[1] and any(abs(b - e[2]) <= PLACE_TOLERANCE for b in a[2])
+                a[0] == e[0]
+                and a[1] == e[1]
+                and any(abs(b - e[2]) <= PLACE_TOLERANCE for b in a[2])
                 and (e[3] is None or a[3] is None or a[3] == e[3])
                 for e in self.case.expect
             )
@@ -254,8 +260,12 @@ class CaseResult:
         """The auto loop added effect ``e``: same class and line, one of its bearers within
         ±1 (PLACE_TOLERANCE) of the expected one, the same side when the expectation gives one."""
         for f in self.found:
-            if (f[0] == e[0] and f[1] == e[1] and abs(f[2] - e[2]) <= PLACE_TOLERANCE
-                    and (e[3] is None or f[3] == e[3])):
+            if (
+                f[0] == e[0]
+                and f[1] == e[1]
+                and abs(f[2] - e[2]) <= PLACE_TOLERANCE
+                and (e[3] is None or f[3] == e[3])
+            ):
                 return True
         return False
 
@@ -397,9 +407,9 @@ def oracle_error(case: HiddenCase, prob: CalibrationProblem) -> float:
 def run_case(case: HiddenCase, site: SiteLayout, matched: bool = True) -> CaseResult:
     """Campaign from the hidden truth, then the calibrator's auto loop (never sees the truth).
     ``matched``: the measurements carry the matched readings and the diagnosis re-scores its
-    leading candidates with the cross-line ones (decision S6-JOINT; they are only usable when
+    leading candidates with the cross-line ones (they are only usable when
     both lines' trains were measured: a one-line campaign's other-line loggers have no clear
-    passage to measure their clocks on, so those cases are unchanged)."""
+    passage to measure their clocks on)."""
     t0 = time.perf_counter()
     cc = case_campaign(case, site)
     prob = case_problem(case, site, matched=matched, cc=cc)
@@ -407,7 +417,7 @@ def run_case(case: HiddenCase, site: SiteLayout, matched: bool = True) -> CaseRe
     t1 = time.perf_counter()
     oracle = oracle_error(case, cc.problem(case))
     t1o = time.perf_counter()
-    loop = auto_loop(prob, max_effects=case.max_effects, matched=matched)
+    loop = auto_loop(prob, settings=replace(DEFAULT, max_effects=case.max_effects, matched=matched))
     t2 = time.perf_counter()
     found: list[Expect] = []
     for rec in loop.applied.records:

@@ -1,4 +1,4 @@
-"""The passage-consistency term in the diagnosis (decision S7-PASS), on hidden-truth campaigns.
+"""The passage-consistency term in the diagnosis, on hidden-truth campaigns.
 
 * the void case (4 passages): the leading candidate is re-scored with the term; its score is
   the peak score plus the χ² drop minus the larger BIC penalty, the score without the term is
@@ -21,8 +21,8 @@ import pytest
 
 from crossover_twin.analysis.validation.calibration import passage_term_checks, passage_term_run
 from crossover_twin.core.calibration.consistency import consistency
-from crossover_twin.core.calibration.diagnosis import run_loop
-from crossover_twin.core.calibration.hidden import CASES, case_problem, run_case
+from crossover_twin.core.diagnosis import DiagnosisSettings, run_loop
+from crossover_twin.core.diagnosis.hidden import CASES, case_problem, run_case
 from crossover_twin.io.site import load_site
 
 
@@ -32,7 +32,9 @@ def _quiet_case(name: str, passages: bool):  # type: ignore[no-untyped-def]
         if passages:
             return run_case(CASES[name], load_site("default"))
         prob = case_problem(CASES[name], load_site("default"), matched=True)
-        return run_loop(prob, auto=True, max_effects=CASES[name].max_effects, passages=False)
+        return run_loop(
+            prob, auto=True, settings=DiagnosisSettings(max_effects=CASES[name].max_effects, passages=False)
+        )
 
 
 def test_void_case_rescored_by_the_passage_term() -> None:

@@ -3,7 +3,7 @@
 Before going to site, a campaign is a sensor layout, a number of passages on each line and the
 loggers' noise. For every bearer side (a void) and every Down–Up collar (a loss of stiffness)
 this module finds the smallest effect whose EXPECTED diagnosis score beats the threshold the
-auto loop applies (the false-alarm threshold of :mod:`~crossover_twin.core.calibration.evidence`,
+auto loop applies (the false-alarm threshold of :mod:`~crossover_twin.core.diagnosis.evidence`,
 never below its ``min_score`` floor).
 
 The expected score of an effect is its noise-free (Asimov) value, exact in the effect and
@@ -32,10 +32,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crossover_twin.core.calibration.data import Measurements, PassageInfo, SensorRecord
-from crossover_twin.core.calibration.evidence import EvidenceSettings, null_distribution
 from crossover_twin.core.calibration.forward import AxleTrain
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.degradation import CONNECTION_PRESETS, ConnectionState, DegradationState, Void
+from crossover_twin.core.diagnosis.evidence import EvidenceSettings, null_distribution
+from crossover_twin.core.diagnosis.settings import DEFAULT
 from crossover_twin.core.processing.filters import displacement_noise_rms
 from crossover_twin.core.sensors.layout import SensorLayout
 from crossover_twin.core.sensors.mems import G0, MemsParams
@@ -50,8 +51,8 @@ COLLAR_FRACTIONS = (0.1, 0.01, 1e-3, 1e-4, 1e-5, 0.0)
 """Fractions of the rigid collar's stiffness left that are tried, the mildest loss first: 0.1
 is the degraded preset (50 MN/mm), 0 the broken one; the collar stays far stiffer than the bed
 down to ~1e-4 (50 kN/mm)."""
-MIN_SCORE = 10.0
-"""The auto loop's floor on a score (``run_loop(min_score=)``)."""
+MIN_SCORE = DEFAULT.min_score
+"""The auto loop's floor on a score (``DiagnosisSettings.min_score``)."""
 
 
 @dataclass(frozen=True)
@@ -112,9 +113,14 @@ class Detectability:
         """The JSON form: gaps in mm, collar stiffness in kN/mm (the rigid collar is 500 000)."""
 
         def lim(L: Limit, scale: float, key: str) -> dict[str, object]:
-            return {"line": L.line, "bearer": L.bearer, **({"side": L.side} if L.side else {}),
-                    key: None if L.value is None else round(L.value * scale, 4),
-                    "expected_score": round(L.score, 2), "largest_tried_score": round(L.largest_score, 2)}
+            return {
+                "line": L.line,
+                "bearer": L.bearer,
+                **({"side": L.side} if L.side else {}),
+                key: None if L.value is None else round(L.value * scale, 4),
+                "expected_score": round(L.score, 2),
+                "largest_tried_score": round(L.largest_score, 2),
+            }
 
         return {
             "threshold": round(self.threshold, 3),
@@ -124,12 +130,13 @@ class Detectability:
             "voids": [lim(L, 1e3, "smallest_gap_mm") for L in self.voids],
             "collars": [lim(L, 1e-6, "detected_at_or_below_kN_per_mm") for L in self.collars],
             "gaps_tried_mm": [round(g * 1e3, 3) for g in GAPS_M],
-            "collar_kN_per_mm_tried": [round(f * CONNECTION_PRESETS["rigid"][0] * 1e-6, 3)
-                                       for f in COLLAR_FRACTIONS],
+            "collar_kN_per_mm_tried": [
+                round(f * CONNECTION_PRESETS["rigid"][0] * 1e-6, 3) for f in COLLAR_FRACTIONS
+            ],
             "n_evaluations": self.n_evaluations,
             "null": self.null,
             "method": "expected (noise-free) diagnosis score of each effect, exact in the effect, "
-                      "the baseline's stiffness fit linearised; see core/calibration/detectability.py",
+            "the baseline's stiffness fit linearised; see core/diagnosis/detectability.py",
         }
 
 
@@ -142,13 +149,21 @@ def planning_problem(
     detector's floor (5 × noise) left out as the detector leaves them; ``span`` bearers on each
     side of a measured one have their stiffness as a parameter."""
     recs = tuple(SensorRecord(s.sensor_id, s.line, s.bearer, s.side, s.lateral_offset_m) for s in sensors)
-    passages = tuple(PassageInfo(j, plan.speed_m_s, train.name, plan.line_of(j), "event")
-                     for j in range(plan.n_passages))
+    passages = tuple(
+        PassageInfo(j, plan.speed_m_s, train.name, plan.line_of(j), "event") for j in range(plan.n_passages)
+    )
     n, m = len(recs), len(passages)
     noise = displacement_noise_rms(plan.mems.noise_density_g * G0, plan.mems.odr_hz)
     ones = np.ones((n, m))
-    seed = Measurements(recs, passages, ones * 1e-3, ones * np.nan, ones * 0.0,
-                        tuple(() for _ in recs), noise=np.full(n, noise))
+    seed = Measurements(
+        recs,
+        passages,
+        ones * 1e-3,
+        ones * np.nan,
+        ones * 0.0,
+        tuple(() for _ in recs),
+        noise=np.full(n, noise),
+    )
     first = CalibrationProblem(model, seed, {train.name: train}, neighbour_span=span)
     pred = np.asarray(first.evaluate(first.theta_initial()).per_passage)
     # a one-line campaign keeps the other line's loggers' peaks under its trains, a two-line
@@ -191,8 +206,9 @@ def expected_score(
     return float(dw @ dw - z @ z) - p * math.log(max(n, 2))
 
 
-def _smallest(values: Sequence[float], score_of: Callable[[float], float], threshold: float
-              ) -> tuple[float | None, float, float]:
+def _smallest(
+    values: Sequence[float], score_of: Callable[[float], float], threshold: float
+) -> tuple[float | None, float, float]:
     """The first of ``values`` (ordered from the smallest effect) whose score reaches
     ``threshold``, by bisection (scores grow with the effect), its score, the last one's."""
     top = score_of(values[-1])
@@ -215,11 +231,11 @@ def planning_threshold(
     """The score an effect must beat on the planned campaign ``prob``: the false-alarm
     threshold of its effect-free null (``settings``, the auto loop's evidence), at least the
     loop's ``min_score``; and the null's summary (``NullDistribution.as_dict``)."""
-    from crossover_twin.core.calibration.diagnosis import screen_max
     from crossover_twin.core.calibration.problem import bounded_lsq
+    from crossover_twin.core.diagnosis.loop import screen_max
 
     base = bounded_lsq(prob)
-    null = null_distribution(prob, base, settings, lambda pr, res: screen_max(pr, res), MIN_SCORE)
+    null = null_distribution(prob, base, settings, screen_max, MIN_SCORE)
     return float(null.applied), null.as_dict()
 
 
@@ -243,8 +259,10 @@ def detectability(
     if settings.on:
         say(f"threshold: {settings.replicates} effect-free replicates of the planned campaign")
         threshold, null = planning_threshold(prob, settings)
-        source = (f"false-alarm rate {settings.false_alarm_rate:g} per campaign from {settings.replicates} "
-                  f"effect-free replicates ({settings.mode}), at least min_score {MIN_SCORE:g}")
+        source = (
+            f"false-alarm rate {settings.false_alarm_rate:g} per campaign from {settings.replicates} "
+            f"effect-free replicates ({settings.mode}), at least min_score {MIN_SCORE:g}"
+        )
     else:
         threshold, source = MIN_SCORE, f"min_score {MIN_SCORE:g} (evidence off)"
     pred0, chol, v, Jw = _base_operator(prob)
@@ -273,6 +291,7 @@ def detectability(
     kv0, kr0 = CONNECTION_PRESETS["rigid"]
     collars = []
     for b in lay.joints():
+
         def collar_score(f: float, b: int = b) -> float:
             st = ConnectionState(b, None, f * kv0, f * kr0) if f > 0 else ConnectionState(b, "broken")
             return expected_score(change(DegradationState(connections=(st,))), chol, v, Jw, w, 1, n)
@@ -281,4 +300,3 @@ def detectability(
         collars.append(Limit("collar", "down", int(b), None, None if val is None else val * kv0, sc, top))
     noise = float(np.nanmedian(np.asarray(prob.meas.noise))) if prob.meas.noise is not None else float("nan")
     return Detectability(voids, collars, float(threshold), source, n, count[0], noise, null)
-

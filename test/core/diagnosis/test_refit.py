@@ -1,6 +1,6 @@
-"""S5-VOIDS: the Gauss-Newton step on effect parameters (the pair fit and the refit of an
-applied neighbour void's gap) and the bookkeeping when a candidate re-sizes an applied void,
-on small stand-ins (no track model)."""
+"""The local refits (core/diagnosis/refit.py): the Gauss-Newton step on effect parameters (the
+pair fit and the refit of an applied neighbour void's gap), and the bookkeeping when a candidate
+re-sizes an applied void (core/diagnosis/loop.py), on small stand-ins (no track model)."""
 
 from __future__ import annotations
 
@@ -8,14 +8,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crossover_twin.core.calibration.diagnosis import (
-    Applied,
-    Candidate,
-    _apply,
-    _gn_local_extra,
-    _without_voids,
-)
 from crossover_twin.core.degradation import DegradationState, Void
+from crossover_twin.core.diagnosis.candidates import Applied, Candidate
+from crossover_twin.core.diagnosis.loop import apply_candidate as _apply
+from crossover_twin.core.diagnosis.objective import without_voids as _without_voids
+from crossover_twin.core.diagnosis.refit import gn_local_extra as _gn_local_extra
 from crossover_twin.core.effects import all_effects
 from crossover_twin.core.effects.base import Place
 
