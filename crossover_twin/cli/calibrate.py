@@ -372,5 +372,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"  taken back: {rej['effect']} {rej.get('line') or ''} {rej.get('bearers') or ''} "
               f"{rej.get('side') or ''} (score {rej['score']:.1f}; mean |error| "
               f"{rej['error_before_pct']:.2f} -> {rej['error_after_pct']:.2f} %)")
+    n_alias = int(np.count_nonzero(loop.meas.aliasing))
+    if n_alias:
+        print(f"aliasing: {n_alias} of {len(loop.meas.sensors)} sensors carry content folded from above half "
+              "their sample rate; down-weighted (report.md)")
     print(f"wrote {args.report / 'report.json'}")
     return 0

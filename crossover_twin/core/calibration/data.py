@@ -81,6 +81,16 @@ class Measurements:
     below_noise_floor (peak < 5 x noise rms, not usable), e.g. 0 on a Down sensor, 5 of 6 on an
     Up sensor 0.08 mm from a Down train; None when not known (counted as 0)."""
 
+    alias: FloatArray | None = None
+    """(n_sensor,) m median over the sensor's usable windows of the estimated displacement folded
+    into the band from above half its sample rate
+    (:func:`~crossover_twin.core.processing.aliasing.folded_displacement_rms`), e.g. 2e-5 on
+    quasi-static data, 0.5e-3 at a 2nd-order logger next to the crossing nose on dynamic data;
+    None when not known."""
+    n_aliasing: NDArray[np.int64] | None = None
+    """(n_sensor,) -, how many of the sensor's usable windows the chain flagged ``aliasing``;
+    None when not known (counted as 0)."""
+
     matched: FloatArray | None = None
     """(n_sensor, n_passage) m matched reading of every sensor at every passage
     (:mod:`crossover_twin.core.processing.matched`: the processed deflection read at the
@@ -154,6 +164,17 @@ class Measurements:
         return np.asarray(np.asarray(self.n_below_floor) > self.n_usable, dtype=bool)
 
     @property
+    def aliasing(self) -> NDArray[np.bool_]:
+        """Sensors flagged ``aliasing`` in most of their usable passages: their data carry
+        content folded from above half the sample rate, estimated per sensor in :attr:`alias`.
+        :meth:`sigma` takes that estimate in quadrature, so such a sensor weighs in the fit by
+        what its data can say and is not explained by an effect."""
+        if self.n_aliasing is None or self.alias is None:
+            return np.zeros(len(self.sensors), dtype=bool)
+        n_al = np.asarray(self.n_aliasing)
+        return np.asarray((n_al > 0) & (2 * n_al > self.n_usable) & np.isfinite(self.alias), dtype=bool)
+
+    @property
     def valid(self) -> NDArray[np.bool_]:
         """Sensors with at least one usable passage, not noise-limited and not excluded: the set
         both the calibration objective and the reported errors use."""
@@ -174,13 +195,17 @@ class Measurements:
         return np.asarray(np.nan_to_num(s, nan=0.0))
 
     def sigma(self, rel_floor: float = 0.03, abs_floor: float = 2e-5) -> FloatArray:
-        """Uncertainty of each sensor's mean (m): spread/√n with floors for the model error."""
+        """Uncertainty of each sensor's mean (m): spread/√n with floors for the model error, and
+        the estimated aliased displacement of the :attr:`aliasing` sensors (a bias common to
+        their passages, which the spread does not hold)."""
         n = np.maximum(self.n_usable, 1)
+        folded = np.where(self.aliasing, np.nan_to_num(self.alias) if self.alias is not None else 0.0, 0.0)
         return np.asarray(
             np.sqrt(
                 (self.spread() / np.sqrt(n)) ** 2
                 + (rel_floor * np.nan_to_num(self.mean())) ** 2
                 + abs_floor**2
+                + folded**2
             )
         )
 
@@ -203,6 +228,8 @@ class Measurements:
             flags=tuple(self.flags[k] for k in order),
             noise=None if self.noise is None else np.asarray(self.noise)[order],
             n_below_floor=None if self.n_below_floor is None else np.asarray(self.n_below_floor)[order],
+            alias=None if self.alias is None else np.asarray(self.alias)[order],
+            n_aliasing=None if self.n_aliasing is None else np.asarray(self.n_aliasing)[order],
             matched=None if self.matched is None else np.asarray(self.matched)[order],
             matched_sigma=None if self.matched_sigma is None else np.asarray(self.matched_sigma)[order],
             matched_flags=None if self.matched_flags is None else tuple(self.matched_flags[k] for k in order),
@@ -298,6 +325,8 @@ def from_passages(
     hl = np.full((n, m), np.nan)
     tr = np.full((n, m), np.nan)
     nz = np.full((n, m), np.nan)
+    al = np.full((n, m), np.nan)
+    n_al = np.zeros(n, dtype=np.int64)
     flags: list[set[str]] = [set() for _ in sensors]
     nb = np.zeros(n, dtype=np.int64)
     for j, p in enumerate(passages):
@@ -316,12 +345,17 @@ def from_passages(
                 continue
             peak[i, j] = w.peak_m
             tr[i, j] = w.trough_m
+            al[i, j] = float(getattr(w, "alias_m", np.nan))
+            n_al[i] += "aliasing" in w.flags
             ax = np.asarray(w.axle_peaks_m, dtype=np.float64)
             if ax.size > heavy_axles + 1:
                 hl[i, j] = float(np.mean(ax[:heavy_axles]) / np.mean(ax[heavy_axles:]))
     with np.errstate(all="ignore"):
         noise = np.asarray(
             [float(np.nanmedian(r)) if np.isfinite(r).any() else np.nan for r in nz], dtype=np.float64
+        )
+        alias = np.asarray(
+            [float(np.nanmedian(r)) if np.isfinite(r).any() else np.nan for r in al], dtype=np.float64
         )
     mv = ms = None
     mf = None
@@ -346,6 +380,8 @@ def from_passages(
         tuple(tuple(sorted(f)) for f in flags),
         noise=noise,
         n_below_floor=nb,
+        alias=alias,
+        n_aliasing=n_al,
         matched=mv,
         matched_sigma=ms,
         matched_flags=mf,

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
+from crossover_twin.core.processing.aliasing import folded_displacement_rms
 from crossover_twin.core.processing.filters import accel_to_displacement
 from crossover_twin.core.processing.params import EXCLUDING_FLAGS, ProcessingParams
 from crossover_twin.core.sensors.mems import G0
@@ -68,6 +69,9 @@ class WindowResult:
     fs_hz: float = 400.0
     trace: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False, compare=False)
     """Displacement minus datum over the window [m, + down] (for the speed estimate and plots)."""
+    alias_m: float = float("nan")
+    """Estimated rms displacement folded into the band from above half the sample rate [m]
+    (:func:`~.aliasing.folded_displacement_rms`), e.g. 2e-5 on quasi-static data; NaN unknown."""
 
     @property
     def usable(self) -> bool:
@@ -239,6 +243,12 @@ def analyse_window(
         noise = float(np.std(wq[e:-e]))
     if np.isfinite(noise) and peak < p.noise_floor_factor * noise:
         flags.append("below_noise_floor")
+    alias = folded_displacement_rms(
+        ag[act], ag[quiet] if quiet.sum() >= int(1.5 * fs) else ag[:0], fs, p.f_low_hz, p.f_high_hz,
+        p.antialias_order, p.order,
+    )
+    if np.isfinite(alias) and alias > p.alias_limit * peak:
+        flags.append("aliasing")
 
     seg = ag[act] - np.mean(ag[act])
     spec = np.abs(np.fft.rfft(seg)) ** 2
@@ -276,4 +286,5 @@ def analyse_window(
         grid_t0_s=t0,
         fs_hz=fs,
         trace=rel,
+        alias_m=alias,
     )

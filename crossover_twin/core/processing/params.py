@@ -16,7 +16,7 @@ EXCLUDING_FLAGS = frozenset(
     }
 )
 # Flags that are reported but keep the value.
-INFORMATIVE_FLAGS = frozenset({"dropouts", "frequency_limit", "no_axles", "not_detected"})
+INFORMATIVE_FLAGS = frozenset({"aliasing", "dropouts", "frequency_limit", "no_axles", "not_detected"})
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,12 @@ class ProcessingParams:
     """A peak below this many times the quiet-time displacement rms is "below_noise_floor" [-]."""
     hf_limit_fraction: float = 0.5
     """Share of acceleration power above ``f_high_hz`` that flags "frequency_limit" [-]."""
+    antialias_order: int = 2
+    """Order of the loggers' internal low-pass at half the sample rate, for the aliasing estimate
+    (:mod:`.aliasing`): 2, the ADXL345 model of the emulated loggers (an assumption)."""
+    alias_limit: float = 0.2
+    """An estimated folded displacement above this fraction of the peak flags "aliasing" [-]
+    (quasi-static data: 0.02-0.09; dynamic S&C data through 2nd-order loggers: 0.5 median)."""
     datum_search_fraction: float = 0.6
     """The at-rest level is searched among this least-downward share of samples [-]."""
     axle_min_height: float = 0.3
@@ -75,6 +81,10 @@ class ProcessingParams:
             raise ValueError("post_s must not exceed hold_s")
         if self.detect_off_m_s2 > self.detect_on_m_s2:
             raise ValueError("detect_off_m_s2 must not exceed detect_on_m_s2")
+        if not (isinstance(self.antialias_order, int) and 1 <= self.antialias_order <= 16):
+            raise ValueError(f"antialias_order = {self.antialias_order!r} is not allowed (allowed: 1 to 16)")
+        if not self.alias_limit > 0:
+            raise ValueError(f"alias_limit = {self.alias_limit!r} is not allowed (allowed: > 0)")
 
 
 DEFAULT_PARAMS = ProcessingParams()

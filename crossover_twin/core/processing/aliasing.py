@@ -1,0 +1,76 @@
+"""How much of a logger's record is aliased: content above half the sample rate folded into the
+processing band.
+
+A MEMS logger samples at its output data rate fs behind an internal low-pass at fs/2 of low
+order (the ADXL345 model: 2nd order). Content above fs/2 is only attenuated by that filter and
+folds back: what lies at fs − f and fs + f appears at f. Double integration multiplies what lands
+in the 2–40 Hz band by 1/(2πf)⁴, so impact content of a few hundred Hz at the crossing nose,
+folded to a few Hz, can dwarf the deflection.
+
+The content above fs/2 is not in the record, but its level just below fs/2 is: the estimate
+takes the acceleration power density of the passage in the top of the band (0.6–0.95 fs/2) in
+excess of the quiet lead-in's (the logger noise), undoes the low-pass there (the level reaching
+the filter), assumes the same level continues above fs/2 (impacts are broadband to kHz), and
+folds it through the filter into the processing band:
+
+    A(f) = T · (|H(fs − f)|² + |H(fs + f)|²),   var(w) = ∫ A(f) |B(f)|² / (2πf)⁴ df
+
+with H the logger's low-pass (Butterworth of ``order`` at fs/2) and B the processing band-pass.
+On a dynamic S&C campaign with 2nd-order loggers it gave 0.5 × the peak deflection (median over
+sensors; the peaks were 68 % too high against loggers with an 8th-order filter); 0.01 × with the
+8th-order loggers and 0.02 × on quasi-static data.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import signal
+
+FloatArray = NDArray[np.float64]
+
+TOP_BAND = (0.6, 0.95)
+"""Part of [0, fs/2] whose power density sets the level reaching the logger's low-pass [-]."""
+
+
+def butterworth_power_gain(f: FloatArray, fc: float, order: int) -> FloatArray:
+    """|H(f)|² of a Butterworth low-pass of ``order`` with corner ``fc`` [Hz]."""
+    return np.asarray(1.0 / (1.0 + (np.asarray(f, dtype=np.float64) / fc) ** (2 * order)), dtype=np.float64)
+
+
+def folded_displacement_rms(
+    a_active: FloatArray,
+    a_quiet: FloatArray,
+    fs: float,
+    f_low: float,
+    f_high: float,
+    order: int,
+    band_order: int = 2,
+) -> float:
+    """Estimated rms displacement [m] that content above ``fs``/2 folds into the processing band
+    [``f_low``, ``f_high``] (module docstring) for a passage's acceleration ``a_active`` [m/s²]
+    and the quiet lead-in ``a_quiet`` of the same logger (the noise; empty: none subtracted);
+    ``order`` the logger low-pass's, ``band_order`` the processing band-pass's. NaN when the
+    passage is too short to estimate (fewer than 32 samples)."""
+    a = np.asarray(a_active, dtype=np.float64)
+    if a.size < 32 or not (fs > 0 and 0 < f_low < f_high < 0.5 * fs and order >= 1):
+        return math.nan
+    nper = int(min(128, a.size))
+    f, p = signal.welch(a - np.mean(a), fs, nperseg=nper)
+    q = np.asarray(a_quiet, dtype=np.float64)
+    pq = np.zeros_like(p)
+    if q.size >= nper:
+        _fq, pq = signal.welch(q - np.mean(q), fs, nperseg=nper)
+    fn = 0.5 * fs
+    top = (f >= TOP_BAND[0] * fn) & (f < TOP_BAND[1] * fn)
+    if not top.any():
+        return math.nan
+    level = float(np.median(np.maximum(p[top] - pq[top], 0.0) / butterworth_power_gain(f[top], fn, order)))
+    fb = np.linspace(f_low, f_high, 256)
+    folded = level * (butterworth_power_gain(fs - fb, fn, order) + butterworth_power_gain(fs + fb, fn, order))
+    lowpass = butterworth_power_gain(fb, f_high, band_order)
+    band = lowpass * (1.0 - butterworth_power_gain(fb, f_low, band_order))
+    var = float(np.trapezoid(folded * band / (2.0 * np.pi * fb) ** 4, fb))
+    return math.sqrt(max(var, 0.0))
