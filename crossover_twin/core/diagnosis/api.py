@@ -8,7 +8,7 @@
 * :func:`auto_loop` the same with ``auto=True``.
 
 Each sensor's gain (its logger's residual scale error) is a nuisance parameter with a Gaussian
-prior of ``gain_sigma`` (decision S5-FLOOR); the reported errors count the fitted gains as part of
+prior of ``gain_sigma``; the reported errors count the fitted gains as part of
 the model (``CalibrationProblem.errors(pred, with_gains=False)`` gives the track model alone).
 
 ``meas`` comes from :func:`crossover_twin.core.calibration.data.from_passages` (processed site

@@ -50,7 +50,7 @@ class HiddenCase:
     """``bearers`` (first, last) Down bearers of the crop; sensors on both sides of the Down
     bearers two inside the crop ends (plus the jointed Up bearers); ``truth`` the hidden state;
     ``faults`` data faults; ``expect`` what must be named (empty: the control); ``lines``
-    the lines the campaign's trains run on, alternating (decision C16)."""
+    the lines the campaign's trains run on, alternating."""
 
     name: str
     bearers: tuple[int, int]
@@ -112,7 +112,7 @@ CASES: dict[str, HiddenCase] = {
             DegradationState(connections=(ConnectionState(47, "broken"),)),
             (("connection", "down", 47, None),),
             lines=("down", "up"),
-            # 14 passages (7 Down + 7 Up), not 4 (decision S6-JOINT): the broken collar's
+            # 14 passages (7 Down + 7 Up), not 4: the broken collar's
             # own-line change is absorbed by a local softening, and its cross-line signature is
             # ~0.01 mm per passage (D047 cess under Up trains -0.025 -> -0.011 mm, Up 46-48 under
             # Down trains +-0.006-0.008 mm) against the matched readings' sigma 0.011-0.019 mm,
@@ -140,7 +140,7 @@ CASES: dict[str, HiddenCase] = {
             ),
             (("adjacent_track_support", "up", 47, None),),
             lines=("down", "up"),
-            # 14 passages (7 Down + 7 Up) like the broken-joint case, not 4 (decision S7-SOFT):
+            # 14 passages (7 Down + 7 Up) like the broken-joint case, not 4:
             # trains alternate between the lines, so 4 passages gave each sensor 2 and the Down
             # sensors, which the soft Up bed does not move, kept a 1.67 % floor (0.94 % at 7, the
             # one-line crop's 0.91 % at 4). Measured (seed 3): x2.14 at 4, x2.64 at 8, x3.33 at
@@ -284,6 +284,29 @@ SLOW_CASES: dict[str, HiddenCase] = {
         # variable beds of other draws, and a void with a broken collar on a variable bed
         HiddenCase("variable_bed_control_b", (40, 54), DegradationState(), (), bed_cv=0.35, bed_seed=3),
         HiddenCase("variable_bed_control_c", (40, 54), DegradationState(), (), bed_cv=0.20, bed_seed=4),
+        # several defects at once on both lines' traffic (issue 18): two broken collars away from
+        # the nose, and voids with a degraded collar
+        HiddenCase(
+            "two_broken_collars",
+            (40, 54),
+            DegradationState(connections=(ConnectionState(43, "broken"), ConnectionState(51, "broken"))),
+            (("connection", "down", 43, None), ("connection", "down", 51, None)),
+            lines=("down", "up"),
+            n_passages=14,
+            max_effects=2,
+        ),
+        HiddenCase(
+            "voids_and_degraded_collar",
+            (40, 54),
+            DegradationState(
+                voids=(Void("down", 45, "6ft", 2.5e-3),),
+                connections=(ConnectionState(50, "degraded"),),
+            ),
+            (("void", "down", 45, "6ft"), ("connection", "down", 50, None)),
+            lines=("down", "up"),
+            n_passages=14,
+            max_effects=2,
+        ),
     )
 }
 """Hidden cases too slow for the test suite (one to two minutes each): ``validate`` runs them."""
@@ -368,7 +391,7 @@ def case_problem(
 ) -> CalibrationProblem:
     """The calibrator's problem of a case: :func:`case_campaign` (or ``cc``), and the
     calibrator's model of the crop (never the truth); ``matched``: with every sensor's matched
-    reading at every passage (``Measurements.matched``, decision S5-JOINT), as a site bag with
+    reading at every passage (``Measurements.matched``), as a site bag with
     passage events allows."""
     cc = cc or case_campaign(case, site)
     if not matched:
