@@ -25,9 +25,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
+
+from crossover_twin.core.laws import hertz
+from crossover_twin.core.laws import hertz_compression as law_hertz_compression
 
 STEEL_E_PA = 210e9
 """Young's modulus of wheel and rail steel [Pa]; 210 GPa (thesis Table 3.1)."""
@@ -83,29 +85,21 @@ def hertz_constant(wheel_radius_m: float, rail_crown_radius_m: float,
     E = float(ellipe(e2))
     a = (3.0 * P * (K - E) / (2.0 * np.pi * Estar * A * e2)) ** (1.0 / 3.0)
     delta = 3.0 * P * K / (2.0 * np.pi * a * Estar)
-    return float(P / delta ** 1.5)
+    return float(P / hertz(delta, 1.0)[0])  # the law with C_H = 1 carries δ^1.5
 
 
 def hertz_constant_empirical(wheel_radius_m: float) -> float:
     """C_H from the empirical worn-profile formula ``δ = 3.86e-8 R^-0.115 P^(2/3)`` (SI)."""
     G = 3.86e-8 * wheel_radius_m ** (-0.115)
-    return float(G ** -1.5)
-
-
-@njit(cache=True)
-def hertz_force_nb(delta: float, c_h: float) -> tuple[float, float]:
-    """(P [N], dP/dδ [N/m]) of the Hertz law with loss of contact."""
-    if delta <= 0.0:
-        return 0.0, 0.0
-    r = np.sqrt(delta)
-    return c_h * delta * r, 1.5 * c_h * r
+    return float(1.0 / hertz(G, 1.0)[0])  # δ = G P^(2/3) is the law with C_H = G^-1.5
 
 
 def hertz_force(delta: float, c_h: float) -> float:
-    """P [N] for compression ``delta`` [m] (0 when the wheel has left the rail)."""
-    return float(hertz_force_nb(float(delta), float(c_h))[0])
+    """P [N] for compression ``delta`` [m] (0 when the wheel has left the rail); the law is
+    :func:`crossover_twin.core.laws.hertz`."""
+    return float(hertz(float(delta), float(c_h))[0])
 
 
 def hertz_compression(P: float, c_h: float) -> float:
-    """Static compression δ [m] under load P [N] ≥ 0."""
-    return float((max(P, 0.0) / c_h) ** (2.0 / 3.0))
+    """Static compression δ [m] under load P [N] ≥ 0 (:func:`crossover_twin.core.laws.hertz_compression`)."""
+    return float(law_hertz_compression(float(P), float(c_h)))

@@ -224,12 +224,6 @@ class DegradationState:
             positive("welds", i, "length_m", w.length, allow_zero=False, hi=20.0)
 
 
-def usp_series(k_trackbed: np.ndarray, k_usp: np.ndarray) -> np.ndarray:
-    """Eq. 4.4: 1/K_eq = 1/K_USP + 1/K_support (per sleeper end, N/m). k_usp = inf: no USP."""
-    with np.errstate(divide="ignore"):
-        return np.asarray(1.0 / (1.0 / k_trackbed + 1.0 / k_usp), dtype=np.float64)
-
-
 def apply_degradation(model: TrackModel, state: DegradationState | None,
                       spread: VoidSpread = VOID_SPREAD) -> TrackModel:
     """A new TrackModel with ``state`` applied to the as-designed springs and joints; voids on

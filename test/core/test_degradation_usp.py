@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from crossover_twin.core.degradation import DegradationState, UspState, usp_series
+from crossover_twin.core.degradation import DegradationState, UspState
+from crossover_twin.core.laws import series_stiffness_array
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.io.site import load_site
 
@@ -18,7 +19,7 @@ def test_medium_usp_on_a_site_without_one_uses_the_medium_stiffness() -> None:
     for kind, k_usp in (("medium", lay.params.usp_medium), ("soft", lay.params.usp_soft)):
         model = base.with_degradation(DegradationState(usp=(UspState("down", b, kind),)))
         m = (model.supports.line == "down") & (model.supports.bearer == b)
-        want = usp_series(base.basis.k_side[m], np.full(int(m.sum()), k_usp))
+        want = series_stiffness_array(base.basis.k_side[m], np.full(int(m.sum()), k_usp))
         # the support springs of that bearer are the trackbed in series with the USP (eq. 4.4)
         k_have = model.supports.k[m]
         k_bare = base.supports.k[m]

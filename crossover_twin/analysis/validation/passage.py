@@ -22,6 +22,7 @@ from crossover_twin.analysis.validation import Check, case, rel_err
 from crossover_twin.core.contact import HertzContact, hertz_constant, hertz_constant_empirical
 from crossover_twin.core.degradation import ConnectionState, DegradationState, UspState, Void
 from crossover_twin.core.excitation import dipped_joint, grid, make_excitation
+from crossover_twin.core.laws import hertz_array
 from crossover_twin.core.layout import Bearer, SiteLayout
 from crossover_twin.core.solver.passage import (
     PassageOptions,
@@ -87,7 +88,7 @@ def vehicle_and_contact() -> list[Check]:
 
     ch = HertzContact(v.wheel_radius_m).c_h()
     u = static_on_rigid_rails(tr, ch)
-    P = ch * np.maximum(tr.wheel_g @ u, 0.0) ** 1.5
+    P = hertz_array(np.ascontiguousarray(tr.wheel_g @ u), np.full(tr.n_wheels, ch))[0]
     total = (v.total_mass_kg()) * GRAVITY
     # circular limit: crossed cylinders of equal radius R = a sphere of radius R on a plane,
     # closed form 4/3 E* sqrt(R)
@@ -155,7 +156,7 @@ def _static_under_load(track: TrackModel, x: float, P: float) -> tuple[float, np
         kk = np.where(act, sup.k, 0.0)
         Kt = (track.K + sup.B.T @ sp.diags(kk) @ sup.B).tocsc()
         u = spla.splu(Kt).solve(f + sup.B.T @ (kk * np.where(nl, sup.gap, 0.0)))
-        new = ~nl | (sup.B @ u > sup.gap)
+        new = sup.in_contact(sup.B @ u)
         if np.array_equal(new, act):
             break
         act = new

@@ -13,7 +13,8 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from crossover_twin.analysis.validation import Check, case, rel_err
-from crossover_twin.core.degradation import DegradationState, UspState, Void, usp_series
+from crossover_twin.core.degradation import DegradationState, UspState, Void
+from crossover_twin.core.laws import series_stiffness
 from crossover_twin.core.layout import RailSection, SiteLayout, TrackParams, plain_layout
 from crossover_twin.core.solver.receptance import receptance
 from crossover_twin.core.solver.static import (
@@ -253,7 +254,7 @@ def usp_equivalents() -> list[Check]:
     p = TrackParams()
     out = []
     for kind, table in (("soft", 23.6), ("medium", 26.5)):
-        ours = float(usp_series(np.array([p.trackbed_k]), np.array([p.usp_k(kind)]))[0]) / 1e6
+        ours = series_stiffness(p.trackbed_k, p.usp_k(kind)) / 1e6
         # and through the assembled model: a rigid sleeper with that USP
         lay = plain_layout("usp", 12, 0.65, params=p)
         lay = replace(lay, bearers=tuple(replace(b, usp=kind) for b in lay.bearers))

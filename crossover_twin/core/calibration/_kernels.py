@@ -22,6 +22,8 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+from crossover_twin.core.laws import support_in_contact
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
@@ -78,7 +80,7 @@ def _contact_chunk_nb(
                 A[i] = A_out[c - 1, i]
         else:  # the contact state of the base response itself
             for i in range(n_s):
-                A[i] = (not nl[i]) or (R[row, i] > gap[i])
+                A[i] = support_in_contact(R[row, i], gap[i], nl[i])
         n_hist = 0
         done = False
         for _it in range(max_iter):
@@ -130,7 +132,7 @@ def _contact_chunk_nb(
                     u[i] = y[i]
             same = True
             for i in range(n_s):
-                A_new[i] = (not nl[i]) or (u[i] > gap[i])
+                A_new[i] = support_in_contact(u[i], gap[i], nl[i])
                 if A_new[i] != A[i]:
                     same = False
             if same:
@@ -234,7 +236,7 @@ def changed_rows_nb(R: FloatArray, nl: BoolArray, gap: FloatArray, A_ref: BoolAr
     n = 0
     for c in range(n_x):
         for i in range(n_s):
-            if ((not nl[i]) or (R[c, i] > gap[i])) != A_ref[i]:
+            if support_in_contact(R[c, i], gap[i], nl[i]) != A_ref[i]:
                 out[n] = c
                 n += 1
                 break

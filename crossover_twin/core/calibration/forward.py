@@ -69,6 +69,12 @@ from crossover_twin.core.calibration._kernels import (
     contact_columns_nb,
     gather_axpy_nb,
 )
+from crossover_twin.core.laws import (
+    support_in_contact_array,
+    support_in_contact_columns,
+    support_stretch_array,
+    support_stretch_columns,
+)
 from crossover_twin.core.processing.deflection import datum_from_cdf
 from crossover_twin.core.processing.filters import bandpass_sos, bandpass_zero_phase
 from crossover_twin.core.solver.static import StaticSolver
@@ -516,9 +522,11 @@ class QuasiStaticSurrogate:
         return y[: self.n_u] - corr_u, y[self.n_u :] - corr_s
 
     def _contact(self, d: FloatArray, pert: Perturbation) -> BoolArray:
-        gap = pert.gap if d.ndim == 1 else pert.gap[:, None]
-        nl = self.nl if d.ndim == 1 else self.nl[:, None]
-        return np.asarray(~nl | (d > gap), dtype=bool)
+        gap = np.ascontiguousarray(pert.gap, dtype=np.float64)
+        d = np.ascontiguousarray(d, dtype=np.float64)
+        if d.ndim == 1:
+            return support_in_contact_array(d, gap, self.nl)
+        return support_in_contact_columns(d, gap, self.nl)
 
     def _active_set(
         self, base: FloatArray, pert: Perturbation, A: BoolArray, max_iter: int = 60
@@ -808,10 +816,11 @@ class QuasiStaticSurrogate:
                 Dsets[c] = (np.concatenate([nz.astype(np.int64), D_j]), np.concatenate([ds_s[q, nz], s_j]))
         raw = w[np.arange(self.n_sen), pk]
         dpk = d[pk]  # (n_sensor, n_s)
-        act_pk = ~self.nl[None, :] | (dpk > pert.gap[None, :])
-        phi = np.where(act_pk, np.where(self.nl[None, :], dpk - pert.gap[None, :], dpk), 0.0)
+        gap = np.ascontiguousarray(pert.gap, dtype=np.float64)
+        dpk_t = np.ascontiguousarray(dpk.T)
+        phi = support_stretch_columns(dpk_t, gap, self.nl).T
         dg = ug[: self.n_s]
-        phi_g = np.where(Ag, np.where(self.nl, dg - pert.gap, dg), 0.0)
+        phi_g = support_stretch_array(np.ascontiguousarray(dg), gap, self.nl)  # Ag = contact of dg
         default = (Dg, s_g)
         Dp = [Dsets.get(int(c), default) for c in pk]
         lift = np.min(d, axis=0) - dg if keep_lift else np.zeros(0)

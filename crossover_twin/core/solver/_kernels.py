@@ -34,6 +34,7 @@ import scipy.sparse.linalg as spla
 from numba import njit
 from numpy.typing import NDArray
 
+from crossover_twin.core.laws import hertz, support_in_contact, support_stretch
 from crossover_twin.core.track.beam import clamped_compliance_nb, shape_w_nb
 
 FloatArray = NDArray[np.float64]
@@ -1266,17 +1267,10 @@ def run_window(
             for _it in range(40):
                 for i in range(m):
                     if el_type[i] == 0:
-                        d = s[i]
-                        if d > 0.0:
-                            rt = np.sqrt(d)
-                            psi[i] = wheel_ch[el_id[i]] * d * rt
-                            dpsi[i] = 1.5 * wheel_ch[el_id[i]] * rt
-                        else:
-                            psi[i] = 0.0
-                            dpsi[i] = 0.0
+                        psi[i], dpsi[i] = hertz(s[i], wheel_ch[el_id[i]])
                     else:
                         q = el_id[i]
-                        contact = s[i] > sp_gap[q]
+                        contact = support_in_contact(s[i], sp_gap[q], True)
                         kq = sp_k[q]
                         cq = sp_c[q]
                         f_act = kq * (s[i] - sp_gap[q]) + cq * (a1 * s[i] + el_e[i])
@@ -1451,7 +1445,7 @@ def run_window(
             for q in range(ns):
                 d = dnew[q]
                 if sp_nl[q] == 1 and in_set[q] == 0:
-                    st = 1 if d > sp_gap[q] else 0
+                    st = 1 if support_in_contact(d, sp_gap[q], True) else 0
                     if st != sp_ref[q]:
                         in_set[q] = 1
                         added += 1
@@ -1540,8 +1534,8 @@ def run_window(
                    + alpha * (tCv[i] + (rhs[i] - a0 * pm) * iopa - a1 * pc))
             rhs[i] = acc
             ustar[i] = acc
-        # support forces (branch-free; the gap is 0 for linear springs), then the ballast
-        # force per side as a gather over its springs (side_ptr / side_q), not a scatter
+        # support forces, then the ballast force per side as a gather over its springs
+        # (side_ptr / side_q), not a scatter
         for q in range(ns):
             d = dnew[q]
             an = a0 * (d - sd[q]) - a2 * svd[q] - a3 * sad[q]
@@ -1549,11 +1543,11 @@ def run_window(
             sad[q] = an
             svd[q] = vq
             sd[q] = d
-            g = d - sp_gap[q]
-            c_on = g > 0.0
-            in_set[q] = 1 if (sp_nl[q] == 1 and (1 if c_on else 0) != sp_ref[q]) else 0
-            f = sp_k[q] * g + sp_c[q] * vq
-            fq[q] = sp_w[q] * f if (c_on or sp_nl[q] == 0) else 0.0
+            nlq = sp_nl[q] == 1
+            c_on = support_in_contact(d, sp_gap[q], nlq)
+            in_set[q] = 1 if (nlq and (1 if c_on else 0) != sp_ref[q]) else 0
+            f = sp_k[q] * support_stretch(d, sp_gap[q], nlq) + sp_c[q] * vq
+            fq[q] = sp_w[q] * f if c_on else 0.0
         for z in range(bal_rows.shape[0]):
             acc = 0.0
             for t in range(side_ptr[z], side_ptr[z + 1]):

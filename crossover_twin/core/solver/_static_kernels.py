@@ -17,6 +17,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from crossover_twin.core.laws import support_in_contact, support_stretch
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
@@ -30,10 +32,8 @@ SINGULAR = 4
 
 @njit(cache=True)
 def _phi2(d: float, k: float, gap: float, nl: bool) -> float:
-    if nl:
-        p = d - gap
-        return k * p * p if p > 0.0 else 0.0
-    return k * d * d
+    p = support_stretch(d, gap, nl)
+    return k * p * p
 
 
 @njit(cache=True)
@@ -89,19 +89,14 @@ def _deriv(
         if a0[i]:
             g -= k[i] * di * dd[i]
         g += h0[i] * dd[i]
-        if nl[i]:
-            p = di - gap[i]
-            if p > 0.0:
-                g += k[i] * p * dd[i]
-        else:
-            g += k[i] * di * dd[i]
+        g += k[i] * support_stretch(di, gap[i], nl[i]) * dd[i]
     return g
 
 
 @njit(cache=True)
 def _contact(d: FloatArray, gap: FloatArray, nl: BoolArray, out: BoolArray) -> None:
     for i in range(d.shape[0]):
-        out[i] = (not nl[i]) or d[i] > gap[i]
+        out[i] = support_in_contact(d[i], gap[i], nl[i])
 
 
 @njit(cache=True)

@@ -80,6 +80,7 @@ from numpy.typing import NDArray
 
 from crossover_twin.core.contact import HertzContact
 from crossover_twin.core.excitation import Excitation, make_excitation
+from crossover_twin.core.laws import support_in_contact_array
 from crossover_twin.core.layout import Bearer, RailSection, RailSpec, SiteLayout, TrackParams
 from crossover_twin.core.solver.static import FactorCache, StaticSolver, solve_gravity
 from crossover_twin.core.track.assembly import build_track
@@ -630,7 +631,7 @@ class TrackSide:
                 rhs = base_rhs + opa * (Bt @ (ca * Bcv - q))
                 un = self._factor(active).solve(rhs)
                 d = d_s + B @ un
-                new_active = np.where(nlm, d > gap, True)
+                new_active = support_in_contact_array(np.ascontiguousarray(d), gap, nlm)
                 if np.array_equal(new_active, active):
                     break
                 key = np.packbits(new_active).tobytes()

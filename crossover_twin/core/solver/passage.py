@@ -55,6 +55,7 @@ from numpy.typing import NDArray
 
 from crossover_twin.core.contact import HertzContact
 from crossover_twin.core.excitation import Excitation, SandCGeometry, grid, site_excitation
+from crossover_twin.core.laws import hertz_array
 from crossover_twin.core.solver import _kernels as kn
 from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.core.vehicle.model import TrainModel, static_on_rigid_rails
@@ -304,7 +305,7 @@ def static_track(track: TrackModel, max_iter: int = 50) -> tuple[FloatArray, NDA
         f = track.f_gravity + sup.B.T @ (kk * np.where(nl, sup.gap, 0.0))
         u = spla.splu(Kt).solve(f)
         d = sup.B @ u
-        new = ~nl | (d > sup.gap)
+        new = sup.in_contact(d)
         if np.array_equal(new, act):
             return u, act
         act = new
@@ -498,7 +499,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     uv[w_dofs] += float(np.mean(lev_ends[0::2]))
     vv = np.zeros(train.n_dof)
     av = np.zeros(train.n_dof)
-    static_P = ch * np.maximum(train.wheel_g @ uv - float(np.mean(lev_ends[0::2])), 0.0) ** 1.5
+    static_P = hertz_array(np.ascontiguousarray(train.wheel_g @ uv - float(np.mean(lev_ends[0::2]))), ch)[0]
     timings["static_s"] = time.perf_counter() - T0
 
     # ---- global ordering along x (free DOFs only: the running-rail end nodes are held) ----

@@ -44,6 +44,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
+from crossover_twin.core.laws import support_in_contact_columns, support_stretch_array
 from crossover_twin.core.solver import _static_kernels as K_
 from crossover_twin.core.solver.banded import BandedCholesky, band_permutation
 from crossover_twin.core.track.model import TrackModel
@@ -127,12 +128,10 @@ class StaticSolver:
         return f
 
     def active_of(self, u: FloatArray) -> BoolArray:
-        d = self._B @ u
-        return np.asarray(~self._nl | (d > self._gap), dtype=np.bool_)
+        return self.model.supports.in_contact(self._B @ u)
 
     def energy(self, u: FloatArray, f: FloatArray) -> float:
-        d = self._B @ u
-        phi = np.where(self._nl, np.maximum(d - self._gap, 0.0), d)
+        phi = support_stretch_array(np.ascontiguousarray(self._B @ u), self._gap, self._nl)
         return float(0.5 * u @ (self.model.K @ u) - f @ u + 0.5 * np.sum(self._k * phi * phi))
 
     def _line_search(self, u: FloatArray, du: FloatArray, f: FloatArray) -> float:
@@ -144,8 +143,7 @@ class StaticSolver:
         a1 = float(du @ Kdu)
 
         def deriv(t: float) -> float:
-            d = d0 + t * dd
-            phi = np.where(self._nl, np.maximum(d - self._gap, 0.0), d)
+            phi = support_stretch_array(d0 + t * dd, self._gap, self._nl)
             return a0 + t * a1 + float(np.sum(self._k * phi * dd))
 
         if deriv(1.0) <= 0.0:
@@ -495,7 +493,7 @@ def composite_stiffness(
         for j, (_, _, rows) in enumerate(chunk):
             F[rail_dof[rows], j] += load
         U = base_solve(F) + g.u[:, None]
-        act = ~nl[:, None] | ((B @ U) > gap[:, None])
+        act = support_in_contact_columns(np.ascontiguousarray(B @ U), gap, nl)
         flip = act != g.active[:, None]
         changed = np.any(flip, axis=0)
         if isinstance(solver, LowRankStaticSolver) and np.any(changed):

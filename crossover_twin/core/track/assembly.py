@@ -30,7 +30,13 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from crossover_twin.core.degradation import CONNECTION_PRESETS, usp_series
+from crossover_twin.core.degradation import CONNECTION_PRESETS
+from crossover_twin.core.laws import (
+    kelvin_damping,
+    kelvin_damping_array,
+    series_stiffness_array,
+    voided_stiffness_array,
+)
 from crossover_twin.core.layout import Bearer, SiteLayout, TrackParams
 from crossover_twin.core.track.beam import element_matrices, shape_w, shear_parameter
 from crossover_twin.core.track.model import (
@@ -127,12 +133,12 @@ def support_arrays(
 ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
     """Spring k (N/m), c (N·s/m) and tensionless flags from side stiffnesses and USP types."""
     p = layout.params
-    k_usp = np.array([p.usp_k(str(u)) for u in usp])
-    k_eq = usp_series(k_side, k_usp)
+    k_usp = np.array([p.usp_k(str(u)) for u in usp], dtype=np.float64)
+    k_eq = series_stiffness_array(np.ascontiguousarray(k_side, dtype=np.float64), k_usp)
     if rigid_void is not None:
-        k_eq = k_eq / (1.0 + 1e3 * rigid_void)  # eq. 5.2, gap in mm
+        k_eq = voided_stiffness_array(k_eq, np.ascontiguousarray(rigid_void, dtype=np.float64))
     k = basis.frac * k_eq
-    c = p.trackbed_loss * k / (2.0 * math.pi * p.f_damping)
+    c = kelvin_damping_array(k, p.trackbed_loss, p.f_damping)
     return k, c, basis.tensionless.copy()
 
 
@@ -281,7 +287,7 @@ def build_track(
             fg[dofs] += q * np.array([le_ / 2, le_ * le_ / 12, le_ / 2, -le_ * le_ / 12])
 
     # rail pads
-    cpad = p.pad_loss * p.pad_k / (2 * math.pi * p.f_damping)
+    cpad = kelvin_damping(p.pad_k, p.pad_loss, p.f_damping)
     for r in layout.rails:
         rm = rails[r.name]
         for node, b, y in rail_nodes[r.name][2]:

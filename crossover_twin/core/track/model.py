@@ -65,6 +65,7 @@ import scipy.sparse as sp
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from crossover_twin.core.laws import support_in_contact_array, support_stretch_array
 from crossover_twin.core.track.beam import clamped_compliance_nb, shape_w_nb
 from crossover_twin.errors import config_error
 
@@ -216,12 +217,15 @@ class Supports:
 
     def in_contact(self, d: FloatArray) -> BoolArray:
         """Which springs carry force at compression ``d`` (m)."""
-        return np.asarray(~self.nonlinear | (d > self.gap), dtype=np.bool_)
+        d = np.ascontiguousarray(d, dtype=np.float64)
+        return support_in_contact_array(d, np.ascontiguousarray(self.gap, dtype=np.float64), self.nonlinear)
 
     def force(self, d: FloatArray, v: FloatArray | None = None) -> FloatArray:
         """Support force (N, positive = pushing the bearer UP, i.e. resisting d > 0)."""
+        d = np.ascontiguousarray(d, dtype=np.float64)
         act = self.in_contact(d)
-        f = np.where(self.nonlinear, self.k * np.maximum(d - self.gap, 0.0), self.k * d)
+        gap = np.ascontiguousarray(self.gap, dtype=np.float64)
+        f = self.k * support_stretch_array(d, gap, self.nonlinear)
         if v is not None:
             f = f + self.c * v
         return np.asarray(np.where(act, f, 0.0), dtype=np.float64)

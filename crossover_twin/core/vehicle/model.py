@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from crossover_twin.core.laws import hertz_array, hertz_compression_array
 from crossover_twin.core.vehicle.params import GRAVITY, Consist
 from crossover_twin.errors import SolverError
 
@@ -183,7 +184,8 @@ def static_on_rigid_rails(train: TrainModel, c_h: NDArray[np.float64] | float,
                           tol: float = 1e-9, max_iter: int = 60) -> NDArray[np.float64]:
     """Static equilibrium of the train standing on level rigid rails with Hertz contacts.
 
-    Solves ``K u + Σ_i g_i P_i = f`` with ``P_i = C_H max(0, g_i·u)^1.5`` by Newton.
+    Solves ``K u + Σ_i g_i P_i = f`` by Newton, ``P_i`` the Hertz law
+    (:func:`crossover_twin.core.laws.hertz`).
     Returns the displacement (n,) [m, down]; contact forces follow from the contact law.
     """
     n = train.n_dof
@@ -192,16 +194,15 @@ def static_on_rigid_rails(train: TrainModel, c_h: NDArray[np.float64] | float,
     # start: every wheel compressed by its nominal share, bodies floating on the suspension
     u = np.zeros(n)
     share = float(train.f_gravity.sum()) / train.n_wheels
-    d0 = (share / ch) ** (2.0 / 3.0)
-    kc = 1.5 * ch * np.sqrt(d0)
+    ch = np.ascontiguousarray(ch, dtype=np.float64)
+    d0 = hertz_compression_array(np.full(train.n_wheels, share), ch)
+    kc = hertz_array(d0, ch)[1]
     A = train.K + G.T @ (kc[:, None] * G)
     u = np.asarray(np.linalg.solve(A, train.f_gravity), dtype=np.float64)
     for _ in range(max_iter):
-        d = G @ u
-        dp = np.maximum(d, 0.0)
-        P = ch * dp ** 1.5
+        P, dP = hertz_array(np.ascontiguousarray(G @ u), ch)
         r = train.f_gravity - train.K @ u - G.T @ P
-        kt = 1.5 * ch * np.sqrt(dp) + 1e-3 * float(np.mean(kc))
+        kt = dP + 1e-3 * float(np.mean(kc))
         du = np.linalg.solve(train.K + G.T @ (kt[:, None] * G), r)
         u += du
         if np.max(np.abs(du)) < tol * max(1e-6, float(np.max(np.abs(u)))):

@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 
 from crossover_twin.core.contact import hertz_constant
 from crossover_twin.core.excitation import weld_dip
+from crossover_twin.core.laws import hertz, hertz_compression
 from crossover_twin.core.solver.static import StaticSolver
 from crossover_twin.core.track.model import TrackModel
 
@@ -111,7 +112,7 @@ class Wheel:
     def k_hertz(self) -> float:
         """Linearised Hertz stiffness dP/dδ at the static load [N/m], ~1.4e9 for 100 kN."""
         ch = hertz_constant(self.radius, self.rail_crown_radius)
-        return float(1.5 * ch ** (2.0 / 3.0) * max(self.load, 1.0) ** (1.0 / 3.0))
+        return float(hertz(hertz_compression(max(self.load, 1.0), ch), ch)[1])
 
 
 @dataclass(frozen=True)
