@@ -603,51 +603,6 @@ def chain_rows_multi_nb(
 
 
 @njit(cache=True, parallel=True)
-def band_cho_solve_nb(cb: FloatArray, Y: FloatArray, block: int) -> None:
-    """In place ``Y ← (L Lᵀ)⁻¹ Y`` for the lower banded Cholesky factor ``cb`` (LAPACK lower
-    band storage, ``cb[i − j, j] = L[i, j]``, as ``scipy.linalg.cholesky_banded(lower=True)``
-    returns it) and many right-hand sides ``Y`` (n, m), row-major. The right-hand sides are
-    split into blocks of ``block`` columns solved in parallel; within a block each row is
-    accumulated in a local buffer by contiguous AXPYs over the block's columns (vectorised),
-    where LAPACK's ``pbtrs`` runs one right-hand side at a time (measured 3-4x less CPU for
-    the full site's 1282 right-hand sides, 3506 dofs, bandwidth 49)."""
-    bw = cb.shape[0] - 1
-    n, m = Y.shape
-    nb = (m + block - 1) // block
-    for q in prange(nb):
-        j0 = q * block
-        j1 = min(m, j0 + block)
-        w = j1 - j0
-        acc = np.empty(w)
-        # forward: L y = b
-        for i in range(n):
-            for j in range(w):
-                acc[j] = Y[i, j0 + j]
-            for k in range(1, min(bw, i) + 1):
-                lik = cb[k, i - k]
-                if lik != 0.0:
-                    row = Y[i - k, j0:j1]
-                    for j in range(w):
-                        acc[j] -= lik * row[j]
-            d = 1.0 / cb[0, i]
-            for j in range(w):
-                Y[i, j0 + j] = acc[j] * d
-        # backward: Lᵀ x = y
-        for i in range(n - 1, -1, -1):
-            for j in range(w):
-                acc[j] = Y[i, j0 + j]
-            for k in range(1, min(bw, n - 1 - i) + 1):
-                lki = cb[k, i]
-                if lki != 0.0:
-                    row = Y[i + k, j0:j1]
-                    for j in range(w):
-                        acc[j] -= lki * row[j]
-            d = 1.0 / cb[0, i]
-            for j in range(w):
-                Y[i, j0 + j] = acc[j] * d
-
-
-@njit(cache=True, parallel=True)
 def gather_axpy_nb(out: FloatArray, rows: IntArray, src: IntArray, val: FloatArray, A: FloatArray) -> None:
     """``out[rows[t], :] += val[t] · A[src[t], :]`` for every t, ``rows`` sorted ascending
     (the triples of one output row are contiguous, so output rows run in parallel without

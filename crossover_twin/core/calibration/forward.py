@@ -16,7 +16,8 @@ How it is fast ("factorisation reuse")
 --------------------------------------
 One sparse factorisation per forward solve: the structure plus the supports in contact at
 gravity (``A_g``), reordered by reverse Cuthill–McKee into a band of width ~50 and factorised
-by banded Cholesky. From it, the dense block ``W = [B; S] K_g⁻¹`` (springs and sensor seats
+by the track's banded Cholesky (:class:`~crossover_twin.core.solver.banded.BandedCholesky`, the
+one the static solver uses too). From it, the dense block ``W = [B; S] K_g⁻¹`` (springs and sensor seats
 by DOFs) costs one block back-substitution. Then
 
 * influence lines ``W N(x)ᵀ`` of a unit wheel load at every grid point of each rail are a
@@ -53,15 +54,12 @@ from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.linalg.blas import dgemm
 from scipy.signal import sosfilt_zi
-from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from crossover_twin.core.calibration._kernels import (
-    band_cho_solve_nb,
     chain_peaks_nb,
     chain_rows_multi_nb,
     chain_rows_nb,
@@ -77,6 +75,7 @@ from crossover_twin.core.laws import (
 )
 from crossover_twin.core.processing.deflection import datum_from_cdf
 from crossover_twin.core.processing.filters import bandpass_sos, bandpass_zero_phase
+from crossover_twin.core.solver.banded import BandedCholesky
 from crossover_twin.core.solver.static import StaticSolver
 from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.errors import SolverError
@@ -233,55 +232,6 @@ def intercity_train(n_coaches: int = 4, loco: bool = True, g: float = 9.81) -> A
 
 
 # --------------------------------------------------------------------------------------------
-# banded factorisation
-# --------------------------------------------------------------------------------------------
-
-
-class BandedSPD:
-    """Banded Cholesky of a sparse SPD matrix after reverse Cuthill–McKee reordering."""
-
-    def __init__(self, A: sp.spmatrix) -> None:
-        A = sp.csr_matrix(A)
-        self.n = int(A.shape[0])
-        self.perm = np.asarray(reverse_cuthill_mckee(A, symmetric_mode=True), dtype=np.int64)
-        Ap = sp.coo_matrix(A[self.perm][:, self.perm])
-        low = Ap.row >= Ap.col
-        r, c, v = Ap.row[low], Ap.col[low], Ap.data[low]
-        self.bandwidth = int(np.max(r - c)) if r.size else 0
-        ab = np.zeros((self.bandwidth + 1, self.n))
-        np.add.at(ab, (r - c, c), v)
-        try:
-            self._c = sla.cholesky_banded(ab, lower=True, check_finite=False)
-        except np.linalg.LinAlgError:
-            raise SolverError(
-                "static stiffness is not positive definite: a bearer or rail has "
-                "lost all support (floating body)"
-            ) from None
-
-    def solve(self, R: FloatArray) -> FloatArray:
-        """K⁻¹ R for R (n,) or (n, m)."""
-        R = np.asarray(R, dtype=np.float64)
-        X = sla.cho_solve_banded((self._c, True), R[self.perm], check_finite=False)
-        out = np.empty_like(X)
-        out[self.perm] = X
-        return np.asarray(out, dtype=np.float64)
-
-    def solve_rows_permuted(self, Rt: sp.spmatrix) -> FloatArray:
-        """``(K⁻¹ Rtᵀ)[perm]`` (n, m) for the sparse right-hand sides given as the ROWS of
-        ``Rt`` (m, n): the solution in the factor's (RCM) dof order, row-major, by the
-        parallel block kernel :func:`~crossover_twin.core.calibration._kernels.band_cho_solve_nb`.
-        Staying in the permuted order saves scattering the (n, m) result back; callers permute
-        their sparse operators instead (``op[:, perm]``)."""
-        iperm = np.empty_like(self.perm)
-        iperm[self.perm] = np.arange(self.n)
-        R = sp.coo_matrix(Rt)
-        Y = np.zeros((self.n, R.shape[0]))
-        np.add.at(Y, (iperm[R.col], R.row), R.data)
-        band_cho_solve_nb(self._c, Y, 64)
-        return Y
-
-
-# --------------------------------------------------------------------------------------------
 # the surrogate
 # --------------------------------------------------------------------------------------------
 
@@ -388,7 +338,7 @@ class QuasiStaticSurrogate:
         # gravity contact set of the factorised model (the track's own exact solver)
         g = StaticSolver(model).solve(model.f_gravity)
         self.active_g = np.asarray(g.active, dtype=bool)
-        self.fact = BandedSPD(model.K_with_supports(self.active_g))
+        self.fact = BandedCholesky(model.K_with_supports(self.active_g))
         U = sp.vstack([B, Cv, Cr]).tocsr()  # update rows: springs, joints (v, r)
         self.n_u = int(U.shape[0])
         # Wp = (K_g⁻¹ [U; S]ᵀ)[perm] (n, n_u + n_sen): the rows · K_g⁻¹ in the factor's dof order

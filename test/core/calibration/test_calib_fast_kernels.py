@@ -1,4 +1,4 @@
-"""The calibrator's speed kernels (S4-CALIBFAST) against the plain paths they replace: the
+"""The calibrator's speed kernels against the plain paths they replace: the
 fused chain against resample + scipy sosfiltfilt + the sorted-CDF datum, the block banded
 solve against LAPACK, the chunked contact kernel against itself unchunked, the gather-AXPY
 train sum against a dense product, the grouped sensitivity solves against finite differences
@@ -12,7 +12,6 @@ import scipy.linalg as sla
 
 from crossover_twin.core.calibration._kernels import (
     _datum_cdf_nb,
-    band_cho_solve_nb,
     contact_columns_nb,
     gather_axpy_nb,
 )
@@ -25,6 +24,7 @@ from crossover_twin.core.calibration.forward import (
 from crossover_twin.core.calibration.hidden import crop_for
 from crossover_twin.core.degradation import DegradationState, Void
 from crossover_twin.core.processing.deflection import datum_from_cdf
+from crossover_twin.core.solver.banded import band_cho_solve_nb
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.core.track.model import TrackModel
 from crossover_twin.io.site import load_site
