@@ -20,25 +20,24 @@ Fields mirror the degradation YAML file of issue 3 (read/written by
 * ``usp``          USP type of a bearer (none|soft|medium), replacing the layout's.
 * ``welds``        weld dips (an excitation for the vehicle model; the track ignores them).
 
-``apply_degradation(model, state)`` rebuilds only the spring arrays and the connection part
+This module is data only. :func:`crossover_twin.core.track.degrade.apply_degradation` (what
+:meth:`TrackModel.with_degradation` calls) rebuilds only the spring arrays and the connection part
 of K, so it costs milliseconds: the calibrator calls it thousands of times.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from crossover_twin.errors import config_error
 
 if TYPE_CHECKING:  # pragma: no cover
     from crossover_twin.core.layout import SiteLayout
-    from crossover_twin.core.track.model import TrackModel
 
 SIDES = ("cess", "6ft")
 LINES = ("down", "up")
@@ -222,85 +221,3 @@ class DegradationState:
                 raise config_error(f"welds[{i}].x_m", w.x, allowed, src)
             positive("welds", i, "depth_mm", w.depth, hi=0.02, unit_scale=1e3, unit=" mm")
             positive("welds", i, "length_m", w.length, allow_zero=False, hi=20.0)
-
-
-def apply_degradation(model: TrackModel, state: DegradationState | None,
-                      spread: VoidSpread = VOID_SPREAD) -> TrackModel:
-    """A new TrackModel with ``state`` applied to the as-designed springs and joints; voids on
-    semi-flexible bearers spread as ``spread`` says (default: thesis Fig. 5.21, in metres)."""
-    from crossover_twin.core.track.assembly import support_arrays
-
-    state = state or DegradationState()
-    sup = model.supports
-    basis = model.basis
-    lay = model.layout
-
-    # side-level overrides -------------------------------------------------------------
-    k_side = basis.k_side.copy()
-    # a wider string dtype: the basis array is as wide as its longest kind ("<U4" on a site
-    # with no medium USP), and numpy would silently cut "medium" to "medi"
-    usp = basis.usp.astype("<U16")
-    key_line, key_bearer, key_side = sup.line, sup.bearer, sup.side
-    for t in state.trackbed:
-        m = (key_line == t.line) & (key_bearer == t.bearer) & (key_side == t.side)
-        k_side[m] = t.k
-    for u in state.usp:
-        m = (key_line == u.line) & (key_bearer == u.bearer)
-        usp[m] = u.type
-    gap = np.zeros(sup.n)
-    void_mask = np.zeros(sup.n, dtype=bool)   # springs under a void entry obey eq. 5.3 (even at gap 0)
-    rigid_void = np.zeros(sup.n)          # gap (m) for eq. 5.2 on rigid bearers
-    for v in state.voids:
-        m = (key_line == v.line) & (key_bearer == v.bearer)
-        if not np.any(m):
-            continue
-        flex = bool(np.any(basis.flexible[m]))
-        if not flex:
-            ms = m & (key_side == v.side)
-            rigid_void[ms] = np.maximum(rigid_void[ms], v.gap)
-            continue
-        # Fig. 5.21 in metres: full gap over the body under the rail of that side, −0.5 mm
-        # over the adjacent bodies, profile sampled at each spring's own position
-        part_springs = np.nonzero(m & (basis.part >= 0))[0]
-        side_springs = part_springs[key_side[part_springs] == v.side]
-        if side_springs.size == 0:
-            continue
-        centre = side_springs[0]
-        y_rail = float(basis.rail_y[centre])
-        same_part = np.nonzero(basis.part == basis.part[centre])[0]
-        d = np.abs(sup.y[same_part] - y_rail)
-        g = spread.same_part(v.gap, d)
-        gap[same_part] = np.maximum(gap[same_part], g)
-        void_mask[same_part[d <= spread.reach() + 1e-9]] = True
-        # Fig. 5.21 / §5: a 6ft void on a jointed bearer whose collar lies inside the void's
-        # extent continues over the first body of the other track's part, 1 mm less
-        if v.side == "6ft" and v.gap > spread.cross_step:
-            other = "up" if v.line == "down" else "down"
-            j = np.nonzero(model.connections.bearer == v.bearer)[0]
-            partner = np.nonzero((key_line == other) & (key_bearer == v.bearer) & basis.flexible)[0]
-            if j.size and partner.size:
-                yj = float(model.connections.y[j[0]])
-                if abs(yj - y_rail) <= spread.reach() + 1e-9:
-                    near = partner[np.abs(sup.y[partner] - yj) <= spread.body_length + 1e-9]
-                    gap[near] = np.maximum(gap[near], v.gap - spread.cross_step)
-                    void_mask[near] = True
-    k, c, tensionless = support_arrays(lay, k_side, usp, basis, rigid_void)
-    tensionless = tensionless | (gap > 0) | void_mask
-    new_sup = replace(sup, k=k, c=c, gap=gap, tensionless=tensionless)
-
-    # connections ---------------------------------------------------------------------
-    conn = model.connections
-    kv = conn.kv.copy()
-    kr = conn.kr.copy()
-    base_kv, base_kr = model.params["conn_kv0"], model.params["conn_kr0"]
-    kv[:] = base_kv
-    kr[:] = base_kr
-    for cs in state.connections:
-        hit = np.nonzero(conn.bearer == cs.bearer)[0]
-        if hit.size:
-            a, b = cs.stiffness()
-            kv[hit] = a
-            kr[hit] = b
-    new_conn = replace(conn, kv=kv, kr=kr)
-    K = sp.csr_matrix(model.K_no_conn + new_conn.stiffness_matrix())
-    return replace(model, supports=new_sup, connections=new_conn, K=K, degradation=state)

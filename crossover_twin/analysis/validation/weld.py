@@ -57,10 +57,10 @@ def _runs(crop: tuple[int, int], b0: int, speeds: tuple[float, ...], with_force:
     from crossover_twin.core.calibration.hidden import crop_for
     from crossover_twin.core.degradation import DegradationState, WeldDip
     from crossover_twin.core.effects.weld_dip import WeldLoadField, track_at
+    from crossover_twin.core.solver.p2 import Wheel, dip_force
     from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
     from crossover_twin.core.track.assembly import build_track
     from crossover_twin.core.vehicle import build_train
-    from crossover_twin.core.vehicle.p2 import Wheel, dip_force
     from crossover_twin.io.site import load_site
     from crossover_twin.io.vehicles import site_traffic_consist
 
@@ -151,7 +151,7 @@ def p2_checks(speeds: tuple[float, ...] = SPEEDS) -> list[Check]:
     quadratic approach on each side) against Jenkins' P2 = 2αv √(M/(M+m)) [1 − πc/(4√(k(M+m)))]
     √(k M), the P2 read as the track spring force k_t·max z_r."""
     from crossover_twin.core.excitation import dipped_joint
-    from crossover_twin.core.vehicle.p2 import DT_S, EffectiveTrack, Wheel, response_of_trajectory
+    from crossover_twin.core.solver.p2 import DT_S, EffectiveTrack, Wheel, response_of_trajectory
 
     et = EffectiveTrack(72e6, 230.0, 3.35e4, 34.5)  # the plain line's fit (effective_track)
     wh = Wheel(1300.0, 100e3, 0.5)

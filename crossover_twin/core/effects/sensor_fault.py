@@ -6,8 +6,12 @@ the measurements (exchange, or exclude the sensor) and changes no model paramete
 
 from __future__ import annotations
 
-from crossover_twin.core.calibration.data import Measurements
+from typing import TYPE_CHECKING
+
 from crossover_twin.core.effects.base import Effect, Place, register
+
+if TYPE_CHECKING:
+    from crossover_twin.core.calibration.data import Measurements
 
 
 @register

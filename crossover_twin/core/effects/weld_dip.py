@@ -6,7 +6,7 @@ distance after it.
 
 The quasi-static model carries it as a SPEED-DEPENDENT wheel-load factor on that rail,
 ``1 + ΔF(x − x_weld; v, depth)/P_wheel`` per axle, with ΔF from the wheel-over-dip model
-(:mod:`crossover_twin.core.vehicle.p2`: the axle's unsprung mass on its primary suspension
+(:mod:`crossover_twin.core.solver.p2`: the axle's unsprung mass on its primary suspension
 and on linearised Hertz contact, on the track's point receptance at the weld, fitted from the
 factorised TrackModel). The
 parameter is the physical dip depth (m); the DegradationState records the same weld
@@ -27,8 +27,8 @@ import numpy as np
 
 from crossover_twin.core.degradation import DegradationState, WeldDip
 from crossover_twin.core.effects.base import Effect, FloatArray, ParamSpec, Place, register
+from crossover_twin.core.solver.p2 import TabulatedTrack, Wheel, dip_force, tabulated_track
 from crossover_twin.core.track.model import TrackModel
-from crossover_twin.core.vehicle.p2 import TabulatedTrack, Wheel, dip_force, tabulated_track
 
 LENGTH = 1.0
 """Length of the weld dip [m] (the raised cosine's base; e.g. 1 m, a typical weld-dip
@@ -45,7 +45,7 @@ _TRACK_CACHE: OrderedDict[tuple[int, str, float], tuple[TrackModel, TabulatedTra
 
 
 def track_at(model: TrackModel, rail: str, x: float) -> TabulatedTrack:
-    """:func:`~crossover_twin.core.vehicle.p2.tabulated_track` of ``model`` at (rail, x), kept
+    """:func:`~crossover_twin.core.solver.p2.tabulated_track` of ``model`` at (rail, x), kept
     per model object (the cache holds the model, so its id cannot be reused while cached)."""
     key = (id(model), rail, round(float(x), 6))
     got = _TRACK_CACHE.get(key)

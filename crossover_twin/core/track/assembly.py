@@ -31,14 +31,10 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from crossover_twin.core.degradation import CONNECTION_PRESETS
-from crossover_twin.core.laws import (
-    kelvin_damping,
-    kelvin_damping_array,
-    series_stiffness_array,
-    voided_stiffness_array,
-)
+from crossover_twin.core.laws import kelvin_damping
 from crossover_twin.core.layout import Bearer, SiteLayout, TrackParams
 from crossover_twin.core.track.beam import element_matrices, shape_w, shear_parameter
+from crossover_twin.core.track.degrade import support_arrays
 from crossover_twin.core.track.model import (
     DOWN_RUNNING_RAILS,
     Connections,
@@ -122,24 +118,6 @@ def _flexible_nodes(b: Bearer, layout: SiteLayout, max_seg: float) -> FloatArray
         n = max(1, math.ceil((c - a) / max_seg - 1e-9))
         out.extend(list(a + (c - a) * np.arange(1, n + 1) / n))
     return np.asarray(out, dtype=np.float64)
-
-
-def support_arrays(
-    layout: SiteLayout,
-    k_side: FloatArray,
-    usp: NDArray[np.str_],
-    basis: SupportBasis,
-    rigid_void: FloatArray | None = None,
-) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
-    """Spring k (N/m), c (N·s/m) and tensionless flags from side stiffnesses and USP types."""
-    p = layout.params
-    k_usp = np.array([p.usp_k(str(u)) for u in usp], dtype=np.float64)
-    k_eq = series_stiffness_array(np.ascontiguousarray(k_side, dtype=np.float64), k_usp)
-    if rigid_void is not None:
-        k_eq = voided_stiffness_array(k_eq, np.ascontiguousarray(rigid_void, dtype=np.float64))
-    k = basis.frac * k_eq
-    c = kelvin_damping_array(k, p.trackbed_loss, p.f_damping)
-    return k, c, basis.tensionless.copy()
 
 
 def build_track(

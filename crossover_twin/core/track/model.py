@@ -365,7 +365,7 @@ class TrackModel:
 
     def with_degradation(self, state: DegradationState | None) -> TrackModel:
         """Apply a DegradationState (replaces any previous one; None = as designed)."""
-        from crossover_twin.core.degradation import apply_degradation
+        from crossover_twin.core.track.degrade import apply_degradation
 
         return apply_degradation(self, state)
 

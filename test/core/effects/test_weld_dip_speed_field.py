@@ -13,8 +13,8 @@ from crossover_twin.core.calibration.forward import COACH_WHEELSET, LOCO_WHEELSE
 from crossover_twin.core.effects.base import Place
 from crossover_twin.core.effects.weld_dip import WeldDipEffect, WeldLoadField
 from crossover_twin.core.layout import plain_layout
+from crossover_twin.core.solver.p2 import EffectiveTrack, Wheel, dip_force
 from crossover_twin.core.track.assembly import build_track
-from crossover_twin.core.vehicle.p2 import EffectiveTrack, Wheel, dip_force
 from crossover_twin.io.vehicles import get_consist
 
 TRACK = EffectiveTrack(72e6, 230.0, 3.35e4, 34.5)
