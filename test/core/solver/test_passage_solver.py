@@ -4,6 +4,7 @@ site, outputs."""
 from __future__ import annotations
 
 import numpy as np
+import passage_reference as pref  # test/core/solver: the reference algorithms
 import pytest
 import scipy.sparse as sp
 
@@ -22,13 +23,13 @@ def _spd(n: int, seed: int) -> sp.csr_matrix:
 
 def test_envelope_factor_and_solve_match_dense() -> None:
     A = _spd(120, 3)
-    f, p, v, d = kn.csr_to_envelope(A)
-    L, D = kn.env_ldl(f, p, v, d)
+    f, p, v, d = pref.csr_to_envelope(A)
+    L, D = pref.env_ldl(f, p, v, d)
     b = np.random.default_rng(1).standard_normal(120)
     x = b.copy()
-    kn.env_solve(f, p, L, D, x)
+    pref.env_solve(f, p, L, D, x)
     assert np.allclose(A @ x, b, rtol=0, atol=1e-10 * np.abs(b).max())
-    lo, ptr, val = kn.compliance_columns(f, p, L, D, np.array([5, 77], dtype=np.int64), 1e-15)
+    lo, ptr, val = pref.compliance_columns(f, p, L, D, np.array([5, 77], dtype=np.int64), 1e-15)
     Ainv = np.linalg.inv(A.toarray())
     for j in (5, 77):
         col = np.zeros(120)
@@ -40,12 +41,12 @@ def test_envelope_factor_and_solve_match_dense() -> None:
 def test_not_positive_definite_is_reported() -> None:
     A = sp.csr_matrix(np.array([[1.0, 2.0], [2.0, 1.0]]))
     with pytest.raises(ArithmeticError):
-        kn.env_ldl(*kn.csr_to_envelope(A))
+        pref.env_ldl(*pref.csr_to_envelope(A))
 
 
 def test_sparse_lu_solve_matches_dense() -> None:
     A = _spd(150, 4)
-    fac = kn.sparse_lu(A)
+    fac = pref.sparse_lu(A)
     b = np.random.default_rng(2).standard_normal(150)
     x = b.copy()
     kn.lu_solve(*fac, x)
@@ -56,7 +57,7 @@ def test_sparse_lu_solve_matches_dense() -> None:
     kn.lu_solve(*fac, e)
     assert np.allclose(e, np.linalg.inv(A.toarray())[:, 40], rtol=0, atol=1e-13)
     with pytest.raises(ArithmeticError):
-        kn.sparse_lu(sp.csr_matrix(np.array([[1.0, 2.0], [2.0, 1.0]])))
+        pref.sparse_lu(sp.csr_matrix(np.array([[1.0, 2.0], [2.0, 1.0]])))
 
 
 def test_window_ldl_equals_superlu_and_dense() -> None:
@@ -65,7 +66,7 @@ def test_window_ldl_equals_superlu_and_dense() -> None:
     sub-window of the pattern (``window_csr``) factorises as the sliced matrix."""
     A = _spd(150, 4)
     A.sort_indices()
-    ref = kn.sparse_lu(A)
+    ref = pref.sparse_lu(A)
     fac = kn.window_ldl(A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data)
     for a, b in zip(fac[0:2] + fac[3:5], ref[0:2] + ref[3:5], strict=True):
         np.testing.assert_array_equal(a, b)  # same pattern, same layout
@@ -75,7 +76,7 @@ def test_window_ldl_equals_superlu_and_dense() -> None:
     x = b.copy()
     kn.lu_solve(*fac, x)
     assert np.allclose(A @ x, b, rtol=0, atol=1e-10 * np.abs(b).max())
-    wp, wi, wq, bw = kn.window_csr(A.indptr, A.indices, 30, 110)
+    wp, wi, wq, bw = pref.window_csr(A.indptr, A.indices, 30, 110)
     sub = A[30:110, 30:110].tocsr()
     sub.sort_indices()
     np.testing.assert_array_equal(wp, sub.indptr)
@@ -104,7 +105,7 @@ def test_restricted_compliance_columns_match_full_solve() -> None:
     level once the reach covers the decay (the passage uses 4.3 m; the columns fall below
     1e-13 of their peak within ~4.5 m on the default site)."""
     A, x = _chain(400, 0.1)
-    fac = kn.sparse_lu(A)
+    fac = pref.sparse_lu(A)
     cols = np.array([30, 200, 390], dtype=np.int64)
     Ainv = np.linalg.inv(A.toarray())
     lo_f, ptr_f, val_f = kn.compliance_columns_lu(*fac, cols, 1e-13, x, np.inf)
@@ -181,13 +182,13 @@ def test_lu_solve_pairs_matches_lu_solve() -> None:
     for n in (40, 41):
         A = sp.random(n, n, density=0.08, random_state=rng)
         A = (A + A.T + sp.diags(np.full(n, 6.0))).tocsr()
-        fac = kn.sparse_lu(A)
+        fac = pref.sparse_lu(A)
         b = rng.standard_normal(n)
         x_ref = b.copy()
         kn.lu_solve(*fac, x_ref)
         u32 = [a.astype(np.uint32) for a in (fac[3], fac[4])]
         x = b.copy()
-        kn.lu_solve_pairs(*kn.build_pairs(*fac), u32[0], u32[1], fac[5], x)
+        pref.lu_solve_pairs(*kn.build_pairs(*fac), u32[0], u32[1], fac[5], x)
         np.testing.assert_allclose(x, x_ref, rtol=1e-12, atol=1e-14 * np.abs(x_ref).max())
         np.testing.assert_allclose(A @ x, b, rtol=1e-10, atol=1e-12)
 

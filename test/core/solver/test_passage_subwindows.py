@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import numpy as np
+import passage_reference as pref  # test/core/solver: the reference algorithms
 import pytest
 import scipy.sparse as sp
 
@@ -49,7 +50,7 @@ def test_window_csr_sel_is_the_submatrix() -> None:
         W = sp.csr_matrix((A.data[wq], wi, wp), shape=(sel.size, sel.size))
         np.testing.assert_array_equal(W.toarray(), A[sel][:, sel].toarray())
         if sel.size == 30:  # one range: the same arrays as window_csr
-            ref = kn.window_csr(ptr, idx, 10, 40)
+            ref = pref.window_csr(ptr, idx, 10, 40)
             for a, b in zip((wp, wi, wq, _bw), ref, strict=True):
                 np.testing.assert_array_equal(a, b)
 
