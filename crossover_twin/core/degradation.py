@@ -1,6 +1,6 @@
-"""DegradationState: the condition of a built track, as data, and how it edits a TrackModel.
+"""DegradationState: the condition of a built track, as data.
 
-Fields mirror the degradation YAML file of issue 3 (read/written by
+Fields mirror the degradation YAML file (read/written by
 ``crossover_twin.io.degradation`` in kN/mm and mm; SI here):
 
 * ``voids``        gap under a bearer side (m). On a semi-flexible bearer the gap is spread as

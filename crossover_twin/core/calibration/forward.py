@@ -35,11 +35,11 @@ model: one factorisation, one block back-substitution, every position of every t
 Sensitivities reuse the factorisation of the forward solve at the same parameters.
 
 Where the time goes (full default site, 3506 dofs, 936 springs, 290 sensors, 10 passages, one
-BLAS thread; decision S4-CALIBFAST): the block back-substitution for the 1282 right-hand sides
+BLAS thread): the block back-substitution for the 1282 right-hand sides
 (numba block-AXPY kernel, ~0.09 s), the train sums over the influence lines (gather-AXPY
 kernel), the contact fix-ups (:func:`~crossover_twin.core.calibration._kernels.contact_columns_nb`,
 ~1300 of 2195 positions, ~1.5 iterations each, in place and from the gravity contact set's
-solution, so each iteration updates the ~8 springs the position changes; decision S8-FRAME)
+solution, so each iteration updates the ~8 springs the position changes)
 and the like-with-like chain of every sensor-passage record
 (:func:`~crossover_twin.core.calibration._kernels.chain_rows_multi_nb`, ~90 µs per record,
 all passages of a sweep in one parallel call). Every kernel is exact (the same values as the
@@ -85,11 +85,10 @@ IntArray = NDArray[np.int64]
 END_TAPER = 1.5
 """Length [m] over which the wheel loads ramp in and out at the ends of each rail of the model
 (the train comes from and leaves to track outside it: no load steps at a free rail end).
-1.5 m ≈ two bearer spacings, the margin between a cropped site's ends and its first sensors.
-It was 6 m: on a ~11 m cropped site that ramp covered the whole rail, every sensor's history
-became (influence line) × (a load hump centred on the crop), the response peaks were pulled
-up to 0.56 m towards the crop centre, and the sensor-array speed estimate read 19 % high
-(decision S3-CALIB-1); with 1.5 m it reads 2-5 % high there and 0.2 % on the full site."""
+1.5 m ≈ two bearer spacings, the margin between a cropped site's ends and its first sensors;
+a ramp as long as a cropped site (~11 m) would shape every sensor's history into a load hump
+centred on the crop and pull the peaks towards it. The sensor-array speed estimate reads 2-5 %
+high on a cropped site with it, 0.2 % on the full site."""
 BoolArray = NDArray[np.bool_]
 Frame = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
 """A contact fix-up frame: (s_eff, c_eff (n_u,), G_U (n_u, n_u), G_ST (n_u, n_sen)) of one state."""

@@ -557,7 +557,7 @@ def _clip_column(
     (global ``l2g[lj]``) clipped to the index range of that DOF's sub-window (local = global −
     shift), as rows ``[ap_lo, ap_hi)`` of ``gcol_val[ap_base + row]``, with its force factor
     ``fa``. Inlined at Numba IR level: a call with array arguments would cost an NRT
-    incref/decref pair per array (session 3)."""
+    incref/decref pair per array."""
     gj = l2g[lj]
     ca = gcol_lo[gj] - (gj - lj)
     rlo = l_rlo[lj]
@@ -577,7 +577,7 @@ def _axpy_outside(
 ) -> None:
     """``r −= f_a · column_a`` for the ``na`` clipped columns of a fused pass, over the rows
     OUTSIDE ``[ilo, ihi)`` (the rows all of them cover, which the caller does in one pass).
-    Unsigned offsets instead of views (session 5): no wraparound test and no NRT
+    Unsigned offsets instead of views: no wraparound test and no NRT
     incref/decref pair per view."""
     for a in range(na):
         fa = ap_f[a]
@@ -594,49 +594,36 @@ def _axpy_outside(
 
 @njit(cache=True, fastmath=True)
 def run_window(
-    # time and scheme ------------------------------------------------------------------
-    step0: int, step_end: int, dt: float, speed: float, x_front0: float, x_switch: float,
-    coef: FloatArray,
-    # track window (local DOF q = sorted DOF l2g[q]; one or more index ranges, session 6) -
-    l2g: IntArray, l_rlo: IntArray, l_rhi: IntArray,
-    fLp: U32Array, fLi: U32Array, fLx: FloatArray, fUp: U32Array, fUi: U32Array, fUx: FloatArray,
-    Up: U32Array, Ui: U32Array, UV: FloatArray, MCp: U32Array, MCi: U32Array, MCv: FloatArray,
-    pLp: U32Array, pLi: U32Array, pLv: FloatArray, pL10: FloatArray, pUp: U32Array, pUi: U32Array,
-    pUv: FloatArray, pU01: FloatArray, pD0: FloatArray, pD1: FloatArray,
-    gcol_lo: IntArray, gcol_ptr: IntArray, gcol_end: IntArray, gcol_val: FloatArray, dof_slot: IntArray,
-    slots: FloatArray,
-    du: FloatArray, dv: FloatArray, da: FloatArray, fnl_prev: FloatArray,
-    gmap: IntArray, u_static: FloatArray,
-    # running rails (global DOF numbering; gmap → local) --------------------------------
-    rail_x: FloatArray, rail_w: IntArray, rail_t: IntArray, rail_L: FloatArray, rail_phi: FloatArray,
-    rail_EI: FloatArray, rail_kGA: FloatArray,
-    rail_ptr: IntArray, rail_ept: IntArray, rail_end_level: FloatArray,
-    # vehicle ---------------------------------------------------------------------------
-    Pcat: FloatArray, KWg: FloatArray, wv_lo: IntArray, wv_hi: IntArray, qv: FloatArray,
-    uv: FloatArray, vv: FloatArray, av: FloatArray, fnlv_prev: FloatArray,
-    Wg: FloatArray, Gvv: FloatArray, wheel_off: FloatArray, wheel_side: IntArray, wheel_ch: FloatArray,
-    vb_lo: IntArray, vb_hi: IntArray, wheel_veh: IntArray, wheel_mate: IntArray, col_rtol: float,
-    # excitation --------------------------------------------------------------------------
-    ex_x0: float, ex_dx: float, ex_eta: FloatArray,
-    # supports in the window (local B rows) -----------------------------------------------
-    sp_ptr: IntArray, sp_idx: IntArray, sp_val: FloatArray, sp_k: FloatArray, sp_c: FloatArray,
-    sp_gap: FloatArray, sp_nl: IntArray, sp_ds: FloatArray, sp_ref: IntArray, sp_side: IntArray,
-    sp_w: FloatArray, sp4_idx: U32Array, sp4_val: FloatArray, side_ptr: IntArray, side_q: IntArray,
-    # outputs -----------------------------------------------------------------------------
-    seat_p: IntArray, seat_i: IntArray, seat_x: FloatArray, seat_row: IntArray, seat_s: FloatArray,
-    cv_p: IntArray, cv_i: IntArray, cv_x: FloatArray, cr_p: IntArray, cr_i: IntArray, cr_x: FloatArray,
-    conn_row: IntArray, conn_kv: FloatArray, conn_kr: FloatArray, conn_sv: FloatArray, conn_sr: FloatArray,
-    rec_every: int,
-    out_P: F32Array, out_wr: F32Array, out_seat: F32Array, out_bal: F32Array,
-    out_cf: F32Array, out_ct: F32Array,
-    pk_seat_max: FloatArray, pk_seat_min: FloatArray, pk_bal: FloatArray, pk_cf: FloatArray,
-    pk_ct: FloatArray, pk_P: FloatArray, bal_rows: IntArray, bal_work: FloatArray, stats: IntArray,
+    steps: tuple[int, int, float, float, float, float, FloatArray, int],
+    window: tuple[IntArray, IntArray, IntArray, U32Array, U32Array, FloatArray, U32Array, U32Array,
+                  FloatArray, U32Array, U32Array, FloatArray, U32Array, U32Array, FloatArray, U32Array,
+                  U32Array, FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray, IntArray,
+                  FloatArray, IntArray, FloatArray, float, IntArray, FloatArray],
+    state: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    rails: tuple[FloatArray, IntArray, IntArray, FloatArray, FloatArray, FloatArray, FloatArray, IntArray,
+                 IntArray, FloatArray],
+    vehicle: tuple[FloatArray, FloatArray, IntArray, IntArray, FloatArray, FloatArray, FloatArray, FloatArray,
+                   FloatArray, FloatArray, FloatArray, FloatArray, IntArray, FloatArray, IntArray, IntArray,
+                   IntArray, IntArray],
+    excitation: tuple[float, float, FloatArray],
+    supports: tuple[IntArray, IntArray, FloatArray, FloatArray, FloatArray, FloatArray, IntArray, FloatArray,
+                    IntArray, FloatArray, U32Array, FloatArray, IntArray, IntArray],
+    readers: tuple[IntArray, IntArray, FloatArray, IntArray, FloatArray, IntArray, IntArray, FloatArray,
+                   IntArray, IntArray, FloatArray, IntArray, FloatArray, FloatArray, FloatArray, FloatArray],
+    outputs: tuple[F32Array, F32Array, F32Array, F32Array, F32Array, F32Array, FloatArray, FloatArray,
+                   FloatArray, FloatArray, FloatArray, FloatArray, IntArray, FloatArray, IntArray],
 ) -> int:
     """Advance the coupled system from ``step0`` until the front wheel passes ``x_switch`` or
     ``step_end`` is reached; returns the next step index.
 
+    The inputs come in bundles (tuples, unpacked below in this order): ``steps`` the time and
+    the scheme; ``window`` the window's DOFs, factor, structure products and compliance
+    columns; ``state`` the track state; ``rails`` the running rails; ``vehicle`` the train;
+    ``excitation`` the wheel trajectories; ``supports`` the trackbed springs in the window;
+    ``readers`` the seat and connection rows; ``outputs`` the histories and peaks written.
+
     The window: ``l2g`` (n,) the sorted (global) index of each local DOF — one or more index
-    ranges numbered consecutively (sub-windows, session 6), ``l_rlo`` / ``l_rhi`` the local
+    ranges numbered consecutively (sub-windows), ``l_rlo`` / ``l_rhi`` the local
     bounds of each DOF's range (a stored rail column, contiguous in the global ordering, is
     mapped by its DOF's shift ``l2g[j] − j`` and clipped to that range); ``wheel_mate`` the
     other wheel of each wheel's axle (−1: none; both apply their columns in one pass);
@@ -646,19 +633,38 @@ def run_window(
     images M·u, M·v, M·a, C·u, C·v, C·a, K·u of the state); ``MCv`` (nnz, 2) holds [M, C] on
     the row pairs ``MCp, MCi`` of :func:`pair_rows` as (nnz, 4) [M, C of row 2p, M, C of row
     2p+1] (one product per step: the predictor needs no K product).
-    Vehicle: ``Kvinv`` = K_v,eff⁻¹ and the vehicle predictor u*_v = qv + Pv1 u_v + Pv2 v_v +
-    Pv3 a_v + α Kvinv f_nl,v (qv = K_v,eff⁻¹ f_g; Pv1 = K_v,eff⁻¹ (a0 M + (1+α) a1 C + α K),
-    Pv2 = K_v,eff⁻¹ (a2 M + ((1+α) a4 + α) C), Pv3 = K_v,eff⁻¹ (a3 M + (1+α) a5 C)), all
-    block diagonal (one block per vehicle), given as ``Pcat`` (nv, 4 b_max): row i holds
-    [Pv1, Pv2, Pv3, α Kvinv] over the b columns of its block side by side (S6-PERF2).
+    Vehicle: the predictor u*_v = ``qv`` + P1 u_v + P2 v_v + P3 a_v + α K_v,eff⁻¹ f_nl,v with
+    ``qv`` = K_v,eff⁻¹ f_g, P1 = K_v,eff⁻¹ (a0 M + (1+α) a1 C + α K), P2 = K_v,eff⁻¹ (a2 M +
+    ((1+α) a4 + α) C), P3 = K_v,eff⁻¹ (a3 M + (1+α) a5 C), all block diagonal (one block per
+    vehicle), comes as ``Pcat`` (nv, 4 b_max): row i holds [P1, P2, P3, α K_v,eff⁻¹] over the
+    b columns of its block side by side, so u*_v,i is one dot product with the stacked state.
     The accept: u_v = u*_v − (1+α) KWg ψ, ``KWg`` (nv, nw) = K_v,eff⁻¹ W_gᵀ within each
-    vehicle's block, over the wheels ``[wv_lo[i], wv_hi[i])`` of DOF i's vehicle (S6-PERF2).
+    vehicle's block, over the wheels ``[wv_lo[i], wv_hi[i])`` of DOF i's vehicle.
     ``du, dv, da`` (track perturbation from the static state, window DOFs) and ``uv, vv, av``
     (vehicle, total) are updated in place. Per step: one envelope solve (linear predictor),
     a Newton iteration on the compressions of the active elements (wheels and the supports
     whose contact state differs from the static one) with their exact mutual compliance, and
     the converged forces applied through the compliance columns.
     """
+    # time and scheme
+    step0, step_end, dt, speed, x_front0, x_switch, coef, rec_every = steps
+    # track window (local DOF q = sorted DOF l2g[q]; one or more index ranges)
+    (l2g, l_rlo, l_rhi, fLp, fLi, fLx, fUp, fUi, fUx, Up, Ui, UV, MCp, MCi, MCv,
+     pLp, pLi, pLv, pL10, pD0, pD1, gcol_lo, gcol_ptr, gcol_end, gcol_val, dof_slot, slots,
+     col_rtol, gmap, u_static) = window
+    du, dv, da, fnl_prev = state
+    # running rails (global DOF numbering; gmap → local)
+    rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr, rail_ept, rail_end_level = rails
+    (Pcat, KWg, wv_lo, wv_hi, qv, uv, vv, av, fnlv_prev, Wg, Gvv, wheel_off, wheel_side, wheel_ch,
+     vb_lo, vb_hi, wheel_veh, wheel_mate) = vehicle
+    ex_x0, ex_dx, ex_eta = excitation
+    # supports in the window (local B rows)
+    (sp_ptr, sp_idx, sp_val, sp_k, sp_c, sp_gap, sp_nl, sp_ds, sp_ref, sp_w, sp4_idx, sp4_val,
+     side_ptr, side_q) = supports
+    (seat_p, seat_i, seat_x, seat_row, seat_s, cv_p, cv_i, cv_x, cr_p, cr_i, cr_x,
+     conn_row, conn_kv, conn_kr, conn_sv, conn_sr) = readers
+    (out_P, out_wr, out_seat, out_bal, out_cf, out_ct, pk_seat_max, pk_seat_min, pk_bal, pk_cf,
+     pk_ct, pk_P, bal_rows, bal_work, stats) = outputs
     a0, a1, a2, a3, a4, a5 = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
     alpha = coef[6]
     gam = coef[7]
@@ -720,14 +726,14 @@ def run_window(
     dofs = np.empty(4, np.int64)
     Nw = np.empty(4)
     wheel_level = np.zeros(nw)
-    # contact force of each wheel at the last step (the Newton start of the next; session 5):
+    # contact force of each wheel at the last step (the Newton start of the next):
     # from the recorded (float32) history at the window start — only a starting point
     psi_w = np.empty(nw)
     for w in range(nw):
         psi_w[w] = out_P[step0, w]
     wheel_node = np.full(nw, -1, np.int64)
     # the vehicle state stacked per block as [u_v, v_v, a_v, f_nl,v] (the right operand of
-    # Pcat's rows; S6-PERF2), kept in step with uv, vv, av, fnlv_prev
+    # Pcat's rows), kept in step with uv, vv, av, fnlv_prev
     zv = np.empty(4 * nv)
     for i in range(nv):
         lo = vb_lo[i]
@@ -740,18 +746,18 @@ def run_window(
     fnl_cnt = 0
     seat_val = np.empty(seat_row.shape[0])
     # in_set: the nonlinear springs whose state differs from the reference (set at the end of
-    # each step in the support-force loop, session 6; none at the window start: the state
+    # each step in the support-force loop; none at the window start: the state
     # carried over is re-tested in the step)
     n_used = 0
     for q in range(n):
         if dof_slot[q] >= 0:
             n_used += 1
-    # compliance columns of lifted springs: one per spring ROW, K_eff⁻¹ Bᵀ_q (session 4; was
-    # one per DOF: 4 slot columns per Gauss spring), applied over their range above col_rtol
+    # compliance columns of lifted springs: one per spring ROW, K_eff⁻¹ Bᵀ_q (not one per
+    # DOF: that would be 4 slot columns per Gauss spring), applied over their range above col_rtol
     sp_slot = np.full(ns, -1, np.int64)
     slot_lo = np.zeros(nslot, np.int64)
     slot_hi = np.full(nslot, n, np.int64)
-    # support compressions d = d_static + B du and their rates B dv, B da (session 4): set up
+    # support compressions d = d_static + B du and their rates B dv, B da: set up
     # here, then one gather per spring and step (d from the corrected state) and the Newmark
     # recursion for the rates, exact up to rounding as B is constant
     sd = np.empty(ns)
@@ -793,12 +799,11 @@ def run_window(
                        + alpha * (tCv[i] + tKu[i] + fnl_prev[i]))
                 rhs[i] = acc
                 ustar[i] = acc
-        # (S6-PERF2: the symmetric solve from the L pairs alone; pUp.. pU01 are unused)
+        # the symmetric solve from the L pairs alone
         ldl_solve_pairs(pLp, pLi, pLv, pL10, pD0, pD1, idl, ustar)
         # vehicle: the matrices are block diagonal (one block per vehicle, no couplers)
-        # (session 5: one pass with K_v,eff⁻¹ premultiplied, Pv1..3 and qv from passage.py;
-        # was the right-hand side M_v(..) + C_v(..) + α K_v u_v, then a K_v,eff⁻¹ product)
-        # (S6-PERF2: one dot product of length 4b per row, Pcat with the stacked state zv)
+        # with K_v,eff⁻¹ premultiplied (Pcat, qv from passage.py): one dot product of length
+        # 4b per row with the stacked state zv
         for i in range(nv):
             acc = qv[i]
             zb = np.uint64(4 * vb_lo[i])
@@ -814,7 +819,7 @@ def run_window(
             p1 = rail_ptr[rl + 1]
             e0 = rail_ept[rl]
             # the wheel's rail node: from last step's by a forward walk (the wheels only move
-            # forward; session 5), a binary search at the window start — the same node as
+            # forward), a binary search at the window start — the same node as
             # the element search (largest node ≤ x, at most the last element's start)
             on = xw >= rail_x[p0] and xw <= rail_x[p1 - 1]
             lo = wheel_node[w]
@@ -899,7 +904,7 @@ def run_window(
             # DOF gets a window solve, cached in a slot). When the slots run out they are all
             # freed and the gathering restarts, so that every DOF of THIS step has a valid slot
             # (freeing them mid-gathering left earlier DOFs of the step at slot -1, which numba
-            # wraps to the last slot: a wrong compliance and a spurious spike, S3-PERF2).
+            # wraps to the last slot: a wrong compliance and a spurious spike).
             n_reset = 0
             while True:
                 full = False
@@ -968,7 +973,7 @@ def run_window(
                         # the track part of two wheels' mutual compliance is zero when one is off
                         # the rails or they are more than 8 m apart (the compliance columns are
                         # zero, < 1e-13, beyond ~5 m); wheels of one vehicle keep the vehicle's
-                        # (the other bogie; session 5: skips the zero track reads, exact)
+                        # (the other bogie: skips the zero track reads, exact)
                         far = abs(wheel_off[el_id[i]] - wheel_off[el_id[j]]) > 8.0
                         if el_nt[i] == 0 or el_nt[j] == 0 or far:
                             acc = 0.0
@@ -1014,7 +1019,7 @@ def run_window(
             # independent groups of elements (mutual compliance below 1e-10 of the geometric
             # mean of the own ones counts as none): long consists solve per bogie, not m³
             ncomp = _components(S, m, comp, 1e-10)
-            # Newton start (session 5): the wheels' compressions under last step's contact
+            # Newton start: the wheels' compressions under last step's contact
             # forces, s = s0 − (S + g_ff) ψ_prev (the forces change little in one step; 3.9 →
             # ~2 iterations per step on the fast mesh); the springs from their predictor value.
             # The iteration converges to the same root (monotone ψ, S ≥ 0) to its tolerance.
@@ -1074,7 +1079,7 @@ def run_window(
             for i in range(n):
                 r[i] = ustar[i]
             # the two wheels of an axle (``wheel_mate``; wheel w is element w) in one pass over
-            # the rows their 8 stored columns cover (session 6: one load/store of r for 8
+            # the rows their 8 stored columns cover (one load/store of r for 8
             # columns instead of 2 × 4), the rest column by column, as for one wheel below
             for i in range(m_w):
                 axle_done[i] = 0
@@ -1142,7 +1147,7 @@ def run_window(
                 elif psi[i] != 0.0 and el_nt[i] == 4 and gcol_lo[l2g[el_li[i, 0]]] >= 0 \
                         and gcol_lo[l2g[el_li[i, 1]]] >= 0 and gcol_lo[l2g[el_li[i, 2]]] >= 0 \
                         and gcol_lo[l2g[el_li[i, 3]]] >= 0:
-                    # a wheel on its element (4 DOFs with stored columns; session 4): one pass
+                    # a wheel on its element (4 DOFs with stored columns): one pass
                     # over the rows all four columns cover (one load/store of r for four
                     # columns), the rest column by column
                     # (each column clipped to the index range of its DOF: local = global − shift)
@@ -1187,7 +1192,7 @@ def run_window(
                             z0 = rlo - ca if ca < rlo else 0
                             z1 = rhi - ca if rhi - ca < ln else ln
                             if z1 > z0:
-                                # unsigned offsets (no wraparound test, no view; session 5)
+                                # unsigned offsets (no wraparound test, no view)
                                 ur = np.uint64(ca + z0)
                                 ug = np.uint64(cq0 + z0)
                                 for z in range(np.uint64(z1 - z0)):
@@ -1215,7 +1220,7 @@ def run_window(
                 break
             stats[2] += 1
         # ---- accept ---------------------------------------------------------------------
-        # (the track state: in the image recursion's loop below, session 6; r is the new du)
+        # (the track state: in the image recursion's loop below; r is the new du)
         for j in range(nv):
             rv[j] = 0.0
         for i in range(m_w):
@@ -1289,7 +1294,7 @@ def run_window(
             tCa[i] = ca
             tCu[i] = pc
             # the next step's predictor right-hand side (as at the top of the loop), with
-            # K·u + f_nl = (rhs − a0 M·u)/(1+α) − a1 C·u (session 6: K·u itself is not stored,
+            # K·u + f_nl = (rhs − a0 M·u)/(1+α) − a1 C·u (K·u itself is not stored,
             # its f_nl cancels)
             acc = (a0 * pm + a2 * tMv[i] + a3 * ma + opa * (a1 * pc + a4 * tCv[i] + a5 * ca)
                    + alpha * (tCv[i] + (rhs[i] - a0 * pm) * iopa - a1 * pc))

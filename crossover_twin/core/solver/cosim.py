@@ -32,13 +32,13 @@ supports shares the high-frequency receptance of the detailed track (same rails 
 so the mismatch — and the gain — stay small; what is left of it at the sleeper-passing
 frequency (next to the wheel-on-track resonance) is what the smoothing keeps out of the loop.
 
-Measured (session 2, docs/decisions.md "ROS twin"; tests test_cosim.py and
+Measured (docs/decisions.md "ROS twin"; tests test_cosim.py and
 test_cosim_crossover.py): plain test track and the crossover part of the default site
 (x 30–60 m: long bearers, nose, Up line) both converge in 2–3 iterations (residual < 0.2 %)
 and agree with the fused solver within the issue's 2 % (bearer displacement) and 5 %
 (contact force).
 
-With the S&C wheel trajectories (session 3, test_cosim_sandc.py, docs/decisions.md "Split
+With the S&C wheel trajectories (test_cosim_sandc.py, docs/decisions.md "Split
 coupling with S&C"): the equivalent track takes the SITE (``site`` / ``site_detail`` of
 :func:`equivalent_track_model`; ``cosimulate`` passes the track's layout by default,
 vehicle_contact its ``site`` parameter): the running-rail sections with their zone factors,
@@ -52,7 +52,7 @@ sleepers with a spring under each rail do not have (per-seat errors up to 12 % o
 with the sections alone). Measured with the default ``site_detail="line"``: crop 30–60 m
 −0.56 % (peak bearer displacement) / −0.32 % (peak contact force), per seat ≤ 1.8 % of the
 peak; whole default site −0.03 % / −0.53 %, per seat ≤ 1.9 %, converged after 1 update.
-Without S&C: whole site +0.11 % / −0.36 % (session 2's plain equivalent: +1.9 % / +0.3 %).
+Without S&C: whole site +0.11 % / −0.36 % (a plain 56E1 equivalent: +1.9 % / +0.3 %).
 The DegradationState's weld dips are not in the graph's excitation (vehicle_contact sees
 only the TrackState).
 

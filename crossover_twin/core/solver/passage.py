@@ -30,7 +30,7 @@ Procedure
 4. Moving window: only the track within ``margin_m`` of the outermost wheels (plus the shift
    length) is integrated; outside it the track is at its static state. The window moves by
    ``shift_m`` at a time; its state is carried over DOF by DOF. With ``sub_windows`` (the
-   ``"fast"`` preset, session 6) the window is one index range per group of wheels (per bogie)
+   ``"fast"`` preset) the window is one index range per group of wheels (per bogie)
    instead of one from the last wheel to the first; the track between the groups beyond the
    margin is at its static state too. With ``window=False`` the whole site is integrated (same
    code, one window) — the tests compare the two.
@@ -108,18 +108,18 @@ class PassageOptions:
     0.2 % (displacement) / 1.8 % (nose contact force) of 2 at no real saving in time."""
     idle_elements_per_span: int = 1
     """Rail elements per span on the Up running rails (no Down wheel runs on them) [-]
-    (:func:`passage_track` builds the track with it; session 3; the diverging rails keep
-    ``elements_per_span`` since session 4). Default-site passage against 2 everywhere (site of
-    session 4): peaks within 0.02 % (displacement, contact force), connection force/torque per
-    joint within 1.1 / 1.0 % of the largest; 8 % fewer window DOF (validation case
-    ``idle_rail_mesh``; with the diverging rails coarse too: 3.9 % torque at joint 43)."""
+    (:func:`passage_track` builds the track with it; the diverging rails keep
+    ``elements_per_span``). Default-site passage against 2 everywhere: peaks within 0.02 %
+    (displacement, contact force), connection force/torque per joint within 1.1 / 1.0 % of
+    the largest; 8 % fewer window DOF (validation case ``idle_rail_mesh``; with the
+    diverging rails coarse too: 3.9 % torque at joint 43)."""
     bearer_support: str = "gauss"
     """How the semi-flexible long bearers carry trackbed and mass in the passage mesh
     (:func:`passage_track` builds the track with it; ``build_track(bearer_support=)``):
     ``"gauss"`` — trackbed springs at 2 Gauss points per chain element read through the
     Timoshenko shape functions, consistent bearer mass; ``"nodes"`` — one spring and lumped
-    mass per chain node (the ``build_track`` default). Session 3 (S3-PERF2, validation case
-    ``connection_chain_convergence``, against a 0.1 m chain): at the default 0.4 m chain the
+    mass per chain node (the ``build_track`` default). Validation case
+    ``connection_chain_convergence``, against a 0.1 m chain: at the default 0.4 m chain the
     per-joint connection force / torque are within 9.7 / 12.4 % of the largest joint with
     ``"nodes"`` and 3.2 / 1.5 % with ``"gauss"``; displacement and contact force move < 0.1 %.
     Cost: +39 % CPU per passage (more springs, 4×4 spring blocks in the M/C product)."""
@@ -129,9 +129,9 @@ class PassageOptions:
     None = the layout's value (0.4 m on the default site); e.g. 0.6 in the ``"fast"`` mesh."""
     column_rtol: float = 1e-13
     """Compliance columns (running-rail DOFs, lifted springs) are stored and applied over the
-    rows above this fraction of their largest entry [-]; e.g. 1e-13 (session 2..5)."""
+    rows above this fraction of their largest entry [-]; e.g. 1e-13."""
     sub_windows: bool = False
-    """One window per group of wheels (session 6): the track within ``margin_m`` (plus the
+    """One window per group of wheels: the track within ``margin_m`` (plus the
     shift length) of each wheel, the wheels' ranges merged where they overlap — for the
     Manchester vehicle one range per bogie (2 × 15.5 m instead of 34.5 m); the track between
     the groups beyond the margin is held at its static state, as outside the window. A
@@ -153,12 +153,12 @@ class PassageOptions:
 
     @classmethod
     def fast(cls, **kw: Any) -> PassageOptions:
-        """The ``"fast"`` passage mesh (S5-PERF): ``elements_per_span = 1`` (every rail),
-        ``bearer_max_segment = 0.6`` m, Gauss trackbed support on the chains, and since
-        session 6 ``sub_windows = True`` (one window range per bogie). Validation case
+        """The ``"fast"`` passage mesh: ``elements_per_span = 1`` (every rail),
+        ``bearer_max_segment = 0.6`` m, Gauss trackbed support on the chains, and
+        ``sub_windows = True`` (one window range per bogie). Validation case
         ``fast_mesh`` (default site, manchester 50 m/s, dt 0.1 ms) holds the issue's convergence
         criteria against the finest reference and reports the per-joint connection peaks against
-        the accurate mesh (docs/decisions.md, "Passage solver speed, session 5")."""
+        the accurate mesh (docs/decisions.md, passage solver speed)."""
         return cls.for_mesh("fast", **kw)
 
     def scheme(self) -> FloatArray:
@@ -180,7 +180,7 @@ MESH_PRESETS: dict[str, dict[str, Any]] = {
 """Passage mesh presets (:meth:`PassageOptions.for_mesh`): the PassageOptions fields each one
 sets. ``"accurate"``: the defaults (2 el/span on the Down running and diverging rails, 1 on the
 Up rails, chains at the layout's 0.4 m, one window range). ``"fast"``: 1 el/span everywhere,
-chains ≤ 0.6 m, and (session 6) one window range per bogie (``sub_windows``, validation case
+chains ≤ 0.6 m, and one window range per bogie (``sub_windows``, validation case
 ``sub_windows``; the case ``fast_mesh`` runs the whole preset)."""
 
 
@@ -324,7 +324,7 @@ def dof_positions(track: TrackModel) -> FloatArray:
     bx = {(b.line, b.number): b.x for b in track.layout.bearers}
     B = sup.B.tocsr()
     # each DOF of a support row without an x yet takes the row's bearer x, the first row (in
-    # row order) with a known bearer winning (vectorised, session 5; was a loop over rows)
+    # row order) with a known bearer winning
     xq = np.array([bx.get((str(a), int(b)), np.nan) for a, b in zip(sup.line, sup.bearer, strict=True)])
     rows = np.repeat(np.arange(sup.n), np.diff(B.indptr))
     ok = ~np.isnan(xq[rows])
@@ -373,7 +373,7 @@ def _window_pattern(ptr: IntArray, idx: IntArray, vals: FloatArray, sel: IntArra
     """Rows and columns ``sel`` (the window's sorted DOFs; ``g2l`` global → local, −1
     outside) of a CSR pattern with sorted columns (``ptr``, ``idx``, int64) with its per-entry
     values ``vals`` (nnz, k): (row pointers, local column indices, values (nnz_w, k)),
-    unsigned (:func:`kn.window_csr_sel`, numba; was numpy masks, session 5)."""
+    unsigned (:func:`kn.window_csr_sel`)."""
     wp, wi, wq, _ = kn.window_csr_sel(ptr, idx, sel, g2l)
     return wp.astype(np.uint32), wi.astype(np.uint32), np.ascontiguousarray(vals[wq])
 
@@ -382,8 +382,8 @@ def _local_csr(B: tuple[IntArray, IntArray, FloatArray], rows: IntArray,
                g2l: IntArray) -> tuple[IntArray, IntArray, FloatArray]:
     """Rows ``rows`` of the CSR arrays ``B`` = (indptr, indices, data) (int64, sorted
     indices) in the window's local numbering ``g2l`` (global → local); every column of those
-    rows must lie in the window (the callers select them so, :func:`_rows_in`). numba
-    (:func:`kn.local_rows_map`) since session 5."""
+    rows must lie in the window (the callers select them so, :func:`_rows_in`);
+    :func:`kn.local_rows_map`."""
     return kn.local_rows_map(B[0], B[1], B[2], rows.astype(np.int64), g2l)
 
 
@@ -528,7 +528,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     for A in (Ms, Ks, Cs, Keff):
         A.sort_indices()
     Keff_ptr, Keff_idx = Keff.indptr.astype(np.int64), Keff.indices.astype(np.int64)
-    # K-free predictor (session 3): the kernel carries M·u, M·v, M·a, C·u, C·v, C·a and K·u
+    # K-free predictor: the kernel carries M·u, M·v, M·a, C·u, C·v, C·a and K·u
     # of the track state; per step it needs only M·u and C·u (pattern MC, values [M, C]); the
     # rest follow by the Newmark recursion and K·u from K_eff·u = rhs − (1+α) f_nl. The full
     # pattern U with [M, C, K] sets the images up exactly at the start of each window.
@@ -602,7 +602,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     Mv, Cv, Kv = train.M, train.C, train.K
     Kv_eff = a0 * Mv + opa * (a1 * Cv + Kv)
     Kvinv = np.asarray(np.linalg.inv(Kv_eff), dtype=np.float64)
-    # the vehicle predictor with K_v,eff⁻¹ premultiplied (run_window's docstring; session 5)
+    # the vehicle predictor with K_v,eff⁻¹ premultiplied (run_window's docstring)
     Pv1 = np.ascontiguousarray(Kvinv @ (a0 * Mv + opa * a1 * Cv + opt.alpha * Kv))
     Pv2 = np.ascontiguousarray(Kvinv @ (float(coef[2]) * Mv + (opa * float(coef[4]) + opt.alpha) * Cv))
     Pv3 = np.ascontiguousarray(Kvinv @ (float(coef[3]) * Mv + opa * float(coef[5]) * Cv))
@@ -619,7 +619,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     if vb_lo.size != train.n_dof:  # a custom train model: treat it as one block
         vb_lo = np.zeros(train.n_dof, dtype=np.int64)
         vb_hi = np.full(train.n_dof, train.n_dof, dtype=np.int64)
-    # the predictor's four block rows side by side (S6-PERF2): row i holds [Pv1, Pv2, Pv3,
+    # the predictor's four block rows side by side: row i holds [Pv1, Pv2, Pv3,
     # α K_v,eff⁻¹] over its block's b = vb_hi − vb_lo columns, so that u*_v,i = qv_i + one dot
     # product of length 4b with the kernel's stacked state [u_v, v_v, a_v, f_nl,v] of the block
     nb_max = int(np.max(vb_hi - vb_lo)) if vb_lo.size else 0
@@ -633,8 +633,8 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     wheel_first = np.array([int(np.nonzero(np.abs(train.wheel_g[w]) > 0)[0][0])
                             for w in range(train.n_wheels)], dtype=np.int64)
     wheel_veh = vb_lo[wheel_first].astype(np.int64)
-    # the accept's K_v,eff⁻¹ W_gᵀ within each vehicle's block (S6-PERF2: was W_gᵀ ψ, then a
-    # K_v,eff⁻¹ product per step) and each DOF's wheel range (its vehicle's wheels; all wheels
+    # the accept's K_v,eff⁻¹ W_gᵀ within each vehicle's block (no K_v,eff⁻¹ product per
+    # step) and each DOF's wheel range (its vehicle's wheels; all wheels
     # when they are not contiguous — KWg is zero outside the vehicle)
     nw_t = train.n_wheels
     KWg = np.zeros((train.n_dof, nw_t))
@@ -647,7 +647,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
         if ws.size and ws[-1] - ws[0] + 1 == ws.size:
             wv_lo[i], wv_hi[i] = int(ws[0]), int(ws[-1]) + 1
     # the other wheel of each wheel's axle (same vehicle and offset, the other rail; -1 if
-    # none): the kernel applies both wheels' compliance columns in one pass (session 6)
+    # none): the kernel applies both wheels' compliance columns in one pass
     wheel_mate = np.full(train.n_wheels, -1, dtype=np.int64)
     for w in range(train.n_wheels):
         for w2 in range(train.n_wheels):
@@ -718,14 +718,14 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
         else:
             ranges = [(0, nf, -np.inf, np.inf)]
             x_switch = np.inf
-        # the window's DOFs: one or more index ranges of the along-x ordering (sub-windows,
-        # session 6), numbered consecutively; l_rlo / l_rhi: local bounds of each DOF's range
+        # the window's DOFs: one or more index ranges of the along-x ordering (sub-windows),
+        # numbered consecutively; l_rlo / l_rhi: local bounds of each DOF's range
         sel, l_rlo, l_rhi = kn.window_maps(np.array([a for a, _, _, _ in ranges], dtype=np.int64),
                                            np.array([b for _, b, _, _ in ranges], dtype=np.int64), g2l)
         n = sel.size
         tw = time.perf_counter()
-        # window set-up in numba (session 4): the window's K_eff and its sparse LDLᵀ in the
-        # along-x ordering (was scipy slicing + SuperLU, ~20 % of the passage)
+        # window set-up in numba: the window's K_eff and its sparse LDLᵀ in the along-x
+        # ordering (scipy slicing + SuperLU cost ~20 % of the passage)
         kw_ptr, kw_idx, kw_q, p = kn.window_csr_sel(Keff_ptr, Keff_idx, sel, g2l)
         try:
             fac = kn.window_ldl(kw_ptr, kw_idx, Keff.data[kw_q])
@@ -789,25 +789,26 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
             slot_buf = np.zeros(N_COLUMN_SLOTS * max(n, 2048))
         slots = slot_buf[:N_COLUMN_SLOTS * n].reshape(N_COLUMN_SLOTS, n)
         try:
+            pLp, pLi, pLv, pL10, _pUp, _pUi, _pUv, _pU01, pD0, pD1 = pairs
             new_step = kn.run_window(
-                step, n_steps, opt.dt_s, float(speed_m_s), xs0, float(x_switch), coef,
-                sel, l_rlo, l_rhi, fLp_u, fLi_u, fLx, fUp_u, fUi_u, fUx,
-                Uw_ptr, Uw_idx, UVw, MCw_ptr, MCw_idx, MCVw, *pairs,
-                gcol_lo, gcol_ptr, gcol_end, gcol_val, dof_slot, slots,
-                du, dv, da, fnl, gmap, u_s,
-                rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr, rail_ept, lev_ends,
-                Pcat, KWg, wv_lo, wv_hi, qv, uv, vv, av, fnlv_prev,
-                Wg, Gvv, off, wheel_side, ch, vb_lo, vb_hi, wheel_veh, wheel_mate, float(opt.column_rtol),
-                excitation.x0, excitation.dx, np.ascontiguousarray(excitation.eta, dtype=np.float64),
-                spp, spi, spv, sup.k[srows], sup.c[srows],
-                np.where(sup.nonlinear[srows], sup.gap[srows], 0.0),
-                sup.nonlinear[srows].astype(np.int64), d_s[srows], ref[srows], sp_side_all[srows],
-                sp_w_all[srows], sp4_idx, sp4_val, side_ptr, side_q,
-                sep, sei, sev, serows.astype(np.int64), seat_s_all[serows],
-                cvp, cvi, cvx, crp, cri, crx, crow.astype(np.int64), conn.kv[crow], conn.kr[crow],
-                np.asarray(conn_sv[crow], dtype=np.float64), np.asarray(conn_sr[crow], dtype=np.float64), rec,
-                out_P, out_wr, out_seat, out_bal, out_cf, out_ct,
-                pk_seat_max, pk_seat_min, pk_bal, pk_cf, pk_ct, pk_P, bal_rows, bal_work, stats)
+                (step, n_steps, opt.dt_s, float(speed_m_s), xs0, float(x_switch), coef, rec),
+                (sel, l_rlo, l_rhi, fLp_u, fLi_u, fLx, fUp_u, fUi_u, fUx,
+                 Uw_ptr, Uw_idx, UVw, MCw_ptr, MCw_idx, MCVw, pLp, pLi, pLv, pL10, pD0, pD1,
+                 gcol_lo, gcol_ptr, gcol_end, gcol_val, dof_slot, slots, float(opt.column_rtol), gmap, u_s),
+                (du, dv, da, fnl),
+                (rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr, rail_ept, lev_ends),
+                (Pcat, KWg, wv_lo, wv_hi, qv, uv, vv, av, fnlv_prev,
+                 Wg, Gvv, off, wheel_side, ch, vb_lo, vb_hi, wheel_veh, wheel_mate),
+                (excitation.x0, excitation.dx, np.ascontiguousarray(excitation.eta, dtype=np.float64)),
+                (spp, spi, spv, sup.k[srows], sup.c[srows],
+                 np.where(sup.nonlinear[srows], sup.gap[srows], 0.0),
+                 sup.nonlinear[srows].astype(np.int64), d_s[srows], ref[srows],
+                 sp_w_all[srows], sp4_idx, sp4_val, side_ptr, side_q),
+                (sep, sei, sev, serows.astype(np.int64), seat_s_all[serows],
+                 cvp, cvi, cvx, crp, cri, crx, crow.astype(np.int64), conn.kv[crow], conn.kr[crow],
+                 np.asarray(conn_sv[crow], dtype=np.float64), np.asarray(conn_sr[crow], dtype=np.float64)),
+                (out_P, out_wr, out_seat, out_bal, out_cf, out_ct,
+                 pk_seat_max, pk_seat_min, pk_bal, pk_cf, pk_ct, pk_P, bal_rows, bal_work, stats))
         except ValueError as exc:  # the kernel's only raise: compliance-column slots exhausted
             raise SolverError(f"{exc} ({N_COLUMN_SLOTS}); more springs lift off in one step than "
                               "passage.N_COLUMN_SLOTS allows: raise it") from None

@@ -139,7 +139,7 @@ def build_track(
     passages of Down trains (an Up train would run on a coarse rail). The non-running rails
     (the diverging rails of the S&C, next to the Down rails near the nose) keep
     ``elements_per_span``: coarsening them too moved the joint-43 torque by 3.9 % of the
-    largest joint on the site of session 4 (1.0 % with the Up rails alone; S4-PERF).
+    largest joint on the default site (1.0 % with the Up rails alone).
     ``bearer_max_segment`` [m] — largest segment of a semi-flexible bearer's node chain, e.g.
     0.753 (half the track base: the thesis' own rule, §4.4, 9–10 bodies per bearer).
     ``bearer_support`` — how a semi-flexible bearer chain carries its trackbed and mass:
@@ -147,7 +147,8 @@ def build_track(
     inertia lumped per node tributary; ``"gauss"``: the trackbed integrated over each chain
     element by 2-point Gauss quadrature (one tensionless spring per Gauss point, read through
     the element's Timoshenko shape functions, like a wheel on the rail) and the consistent
-    Timoshenko mass and gravity load of each element. See the S3-PERF2 decisions for why.
+    Timoshenko mass and gravity load of each element; it converges the per-joint connection
+    force and torque with a coarser chain (validation case ``connection_chain_convergence``).
     """
     p: TrackParams = layout.params
     n_el = int(elements_per_span or p.elements_per_span)
@@ -211,7 +212,7 @@ def build_track(
         yl = [sy[0]]
         node_of_seat = [(0, seats[0][1], float(sy[0]))]
         # idle mesh: only the other line's running rails (the Up rails); the S&C's
-        # non-running (diverging) rails keep the full mesh (session 4, see build_track)
+        # non-running (diverging) rails keep the full mesh (see build_track)
         ne = n_el_idle if (r.running and r.name not in running_names) else n_el
         for i in range(len(seats) - 1):
             t = np.arange(1, ne + 1) / ne

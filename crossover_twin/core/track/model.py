@@ -314,9 +314,10 @@ class SupportBasis:
 
     Per spring: ``frac`` (-) share of its (line, bearer, side) stiffness; ``usp`` the layout
     USP type; ``k_side`` (N/m) layout trackbed stiffness of the side without USP; ``flexible``
-    whether the spring belongs to a semi-flexible bearer; ``order`` position of the spring
-    along its bearer part (for the Fig. 5.21 void spreading); ``seat_dist`` (m) lateral
-    distance to the nearest running rail of its side.
+    whether the spring belongs to a semi-flexible bearer; ``part`` the bearer part (one Down or
+    Up part of a bearer) it supports; ``order`` its position along that part; ``rail_y`` (m)
+    the lateral position of the running rail of its side (the centre of the Fig. 5.21 void
+    spreading); ``tensionless`` the as-designed lift-off flag.
     """
 
     frac: FloatArray
