@@ -46,7 +46,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -459,6 +459,109 @@ def site_excitation_for(track: TrackModel, *, sandc: SandCGeometry | None = None
                            irregularity=irr, welds=welds)
 
 
+def running_rail_arrays(rails: Sequence[Any]) -> tuple[FloatArray, IntArray, IntArray, FloatArray, FloatArray,
+                                                       FloatArray, FloatArray, IntArray, IntArray]:
+    """The two running rails (:class:`~crossover_twin.core.track.model.RailMesh`) as the passage
+    kernel's rail bundle: node x, w and θ DOFs (global numbering), element L, φ, EI, κGA, and
+    the node / element pointers of each rail."""
+    rail_x = np.concatenate([r.x for r in rails])
+    rail_w = np.concatenate([r.w_dof for r in rails]).astype(np.int64)
+    rail_t = np.concatenate([r.t_dof for r in rails]).astype(np.int64)
+    rail_L = np.concatenate([r.L for r in rails])
+    rail_phi = np.concatenate([r.phi for r in rails])
+    rail_EI = np.concatenate([r.EI for r in rails]).astype(np.float64)
+    rail_kGA = np.concatenate([r.kGA for r in rails]).astype(np.float64)
+    rail_ptr = np.array([0, rails[0].x.size, rails[0].x.size + rails[1].x.size], dtype=np.int64)
+    rail_ept = np.array([0, rails[0].L.size, rails[0].L.size + rails[1].L.size], dtype=np.int64)
+    return rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr, rail_ept
+
+
+class VehicleOperators(NamedTuple):
+    """The train's operators for the passage kernel (run_window's docstring): the predictor
+    ``Pcat`` (nv, 4 b_max) and ``qv`` (nv,), the accept ``KWg`` (nv, nw) with each DOF's wheel
+    range ``[wv_lo, wv_hi)``, the wheel rows ``Wg`` (nw, nv) and their mutual compliance
+    ``Gvv`` (nw, nw), the wheels' rail sides, each DOF's vehicle block ``[vb_lo, vb_hi)``, each
+    wheel's vehicle (its block's first DOF) and the other wheel of its axle (−1: none)."""
+
+    Pcat: FloatArray
+    KWg: FloatArray
+    wv_lo: IntArray
+    wv_hi: IntArray
+    qv: FloatArray
+    Wg: FloatArray
+    Gvv: FloatArray
+    wheel_side: IntArray
+    vb_lo: IntArray
+    vb_hi: IntArray
+    wheel_veh: IntArray
+    wheel_mate: IntArray
+
+
+def vehicle_operators(train: TrainModel, coef: FloatArray, alpha: float) -> VehicleOperators:
+    """:class:`VehicleOperators` of ``train`` for the HHT-α coefficients ``coef``
+    (:meth:`PassageOptions.scheme`) and ``alpha``."""
+    a0, a1 = float(coef[0]), float(coef[1])
+    opa = 1.0 + alpha
+    Mv, Cv, Kv = train.M, train.C, train.K
+    Kv_eff = a0 * Mv + opa * (a1 * Cv + Kv)
+    Kvinv = np.asarray(np.linalg.inv(Kv_eff), dtype=np.float64)
+    # the vehicle predictor with K_v,eff⁻¹ premultiplied (run_window's docstring)
+    Pv1 = np.ascontiguousarray(Kvinv @ (a0 * Mv + opa * a1 * Cv + alpha * Kv))
+    Pv2 = np.ascontiguousarray(Kvinv @ (float(coef[2]) * Mv + (opa * float(coef[4]) + alpha) * Cv))
+    Pv3 = np.ascontiguousarray(Kvinv @ (float(coef[3]) * Mv + opa * float(coef[5]) * Cv))
+    qv = np.ascontiguousarray(Kvinv @ train.f_gravity)
+    Wg = np.ascontiguousarray(train.wheel_g)
+    Gvv = Wg @ Kvinv @ Wg.T
+    wheel_side = train.wheel_side.astype(np.int64)
+    # vehicle DOF blocks (block diagonal matrices: one block per vehicle, no couplers)
+    sizes = [2 if v.kind == "wheelset" else 17 for v in train.consist.vehicles]
+    starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    veh_of_dof = np.repeat(np.arange(len(sizes)), sizes)
+    vb_lo = starts[veh_of_dof]
+    vb_hi = starts[veh_of_dof + 1]
+    if vb_lo.size != train.n_dof:  # a custom train model: treat it as one block
+        vb_lo = np.zeros(train.n_dof, dtype=np.int64)
+        vb_hi = np.full(train.n_dof, train.n_dof, dtype=np.int64)
+    # the predictor's four block rows side by side: row i holds [Pv1, Pv2, Pv3,
+    # α K_v,eff⁻¹] over its block's b = vb_hi − vb_lo columns, so that u*_v,i = qv_i + one dot
+    # product of length 4b with the kernel's stacked state [u_v, v_v, a_v, f_nl,v] of the block
+    nb_max = int(np.max(vb_hi - vb_lo)) if vb_lo.size else 0
+    Pcat = np.zeros((train.n_dof, 4 * nb_max))
+    for i in range(train.n_dof):
+        lo_i, hi_i = int(vb_lo[i]), int(vb_hi[i])
+        b_i = hi_i - lo_i
+        for t, Pt in enumerate((Pv1, Pv2, Pv3, alpha * Kvinv)):
+            Pcat[i, t * b_i:(t + 1) * b_i] = Pt[i, lo_i:hi_i]
+    # for each wheel: the index of the first DOF of its block (vb_lo[first] = first)
+    wheel_first = np.array([int(np.nonzero(np.abs(train.wheel_g[w]) > 0)[0][0])
+                            for w in range(train.n_wheels)], dtype=np.int64)
+    wheel_veh = vb_lo[wheel_first].astype(np.int64)
+    # the accept's K_v,eff⁻¹ W_gᵀ within each vehicle's block (no K_v,eff⁻¹ product per
+    # step) and each DOF's wheel range (its vehicle's wheels; all wheels
+    # when they are not contiguous — KWg is zero outside the vehicle)
+    nw_t = train.n_wheels
+    KWg = np.zeros((train.n_dof, nw_t))
+    wv_lo = np.zeros(train.n_dof, dtype=np.int64)
+    wv_hi = np.full(train.n_dof, nw_t, dtype=np.int64)
+    for i in range(train.n_dof):
+        lo_i, hi_i = int(vb_lo[i]), int(vb_hi[i])
+        ws = np.nonzero(wheel_veh == lo_i)[0]
+        KWg[i, ws] = Wg[ws, lo_i:hi_i] @ Kvinv[i, lo_i:hi_i]
+        if ws.size and ws[-1] - ws[0] + 1 == ws.size:
+            wv_lo[i], wv_hi[i] = int(ws[0]), int(ws[-1]) + 1
+    # the other wheel of each wheel's axle (same vehicle and offset, the other rail; -1 if
+    # none): the kernel applies both wheels' compliance columns in one pass
+    wheel_mate = np.full(train.n_wheels, -1, dtype=np.int64)
+    for w in range(train.n_wheels):
+        for w2 in range(train.n_wheels):
+            if (w2 != w and wheel_veh[w2] == wheel_veh[w] and train.wheel_side[w2] != train.wheel_side[w]
+                    and abs(float(train.wheel_offset_m[w2]) - float(train.wheel_offset_m[w])) < 1e-9):
+                wheel_mate[w] = w2
+                break
+    return VehicleOperators(Pcat, KWg, wv_lo, wv_hi, qv, Wg, Gvv, wheel_side, vb_lo, vb_hi, wheel_veh,
+                            wheel_mate)
+
+
 def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
                      excitation: Excitation | None = None, options: PassageOptions | None = None,
                      progress: Callable[[int, int], None] | None = None,
@@ -588,73 +691,12 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     timings["ordering_s"] = time.perf_counter() - t1
 
     # rails in global DOF numbering, with the local map applied in the kernel
-    rail_x = np.concatenate([r.x for r in rails])
-    rail_w = np.concatenate([r.w_dof for r in rails]).astype(np.int64)
-    rail_t = np.concatenate([r.t_dof for r in rails]).astype(np.int64)
-    rail_L = np.concatenate([r.L for r in rails])
-    rail_phi = np.concatenate([r.phi for r in rails])
-    rail_EI = np.concatenate([r.EI for r in rails]).astype(np.float64)
-    rail_kGA = np.concatenate([r.kGA for r in rails]).astype(np.float64)
-    rail_ptr = np.array([0, rails[0].x.size, rails[0].x.size + rails[1].x.size], dtype=np.int64)
-    rail_ept = np.array([0, rails[0].L.size, rails[0].L.size + rails[1].L.size], dtype=np.int64)
+    (rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr,
+     rail_ept) = running_rail_arrays(rails)
 
     # vehicle
-    Mv, Cv, Kv = train.M, train.C, train.K
-    Kv_eff = a0 * Mv + opa * (a1 * Cv + Kv)
-    Kvinv = np.asarray(np.linalg.inv(Kv_eff), dtype=np.float64)
-    # the vehicle predictor with K_v,eff⁻¹ premultiplied (run_window's docstring)
-    Pv1 = np.ascontiguousarray(Kvinv @ (a0 * Mv + opa * a1 * Cv + opt.alpha * Kv))
-    Pv2 = np.ascontiguousarray(Kvinv @ (float(coef[2]) * Mv + (opa * float(coef[4]) + opt.alpha) * Cv))
-    Pv3 = np.ascontiguousarray(Kvinv @ (float(coef[3]) * Mv + opa * float(coef[5]) * Cv))
-    qv = np.ascontiguousarray(Kvinv @ train.f_gravity)
-    Wg = np.ascontiguousarray(train.wheel_g)
-    Gvv = Wg @ Kvinv @ Wg.T
-    wheel_side = train.wheel_side.astype(np.int64)
-    # vehicle DOF blocks (block diagonal matrices: one block per vehicle, no couplers)
-    sizes = [2 if v.kind == "wheelset" else 17 for v in train.consist.vehicles]
-    starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-    veh_of_dof = np.repeat(np.arange(len(sizes)), sizes)
-    vb_lo = starts[veh_of_dof]
-    vb_hi = starts[veh_of_dof + 1]
-    if vb_lo.size != train.n_dof:  # a custom train model: treat it as one block
-        vb_lo = np.zeros(train.n_dof, dtype=np.int64)
-        vb_hi = np.full(train.n_dof, train.n_dof, dtype=np.int64)
-    # the predictor's four block rows side by side: row i holds [Pv1, Pv2, Pv3,
-    # α K_v,eff⁻¹] over its block's b = vb_hi − vb_lo columns, so that u*_v,i = qv_i + one dot
-    # product of length 4b with the kernel's stacked state [u_v, v_v, a_v, f_nl,v] of the block
-    nb_max = int(np.max(vb_hi - vb_lo)) if vb_lo.size else 0
-    Pcat = np.zeros((train.n_dof, 4 * nb_max))
-    for i in range(train.n_dof):
-        lo_i, hi_i = int(vb_lo[i]), int(vb_hi[i])
-        b_i = hi_i - lo_i
-        for t, Pt in enumerate((Pv1, Pv2, Pv3, opt.alpha * Kvinv)):
-            Pcat[i, t * b_i:(t + 1) * b_i] = Pt[i, lo_i:hi_i]
-    # for each wheel: the index of the first DOF of its block (vb_lo[first] = first)
-    wheel_first = np.array([int(np.nonzero(np.abs(train.wheel_g[w]) > 0)[0][0])
-                            for w in range(train.n_wheels)], dtype=np.int64)
-    wheel_veh = vb_lo[wheel_first].astype(np.int64)
-    # the accept's K_v,eff⁻¹ W_gᵀ within each vehicle's block (no K_v,eff⁻¹ product per
-    # step) and each DOF's wheel range (its vehicle's wheels; all wheels
-    # when they are not contiguous — KWg is zero outside the vehicle)
-    nw_t = train.n_wheels
-    KWg = np.zeros((train.n_dof, nw_t))
-    wv_lo = np.zeros(train.n_dof, dtype=np.int64)
-    wv_hi = np.full(train.n_dof, nw_t, dtype=np.int64)
-    for i in range(train.n_dof):
-        lo_i, hi_i = int(vb_lo[i]), int(vb_hi[i])
-        ws = np.nonzero(wheel_veh == lo_i)[0]
-        KWg[i, ws] = Wg[ws, lo_i:hi_i] @ Kvinv[i, lo_i:hi_i]
-        if ws.size and ws[-1] - ws[0] + 1 == ws.size:
-            wv_lo[i], wv_hi[i] = int(ws[0]), int(ws[-1]) + 1
-    # the other wheel of each wheel's axle (same vehicle and offset, the other rail; -1 if
-    # none): the kernel applies both wheels' compliance columns in one pass
-    wheel_mate = np.full(train.n_wheels, -1, dtype=np.int64)
-    for w in range(train.n_wheels):
-        for w2 in range(train.n_wheels):
-            if (w2 != w and wheel_veh[w2] == wheel_veh[w] and train.wheel_side[w2] != train.wheel_side[w]
-                    and abs(float(train.wheel_offset_m[w2]) - float(train.wheel_offset_m[w])) < 1e-9):
-                wheel_mate[w] = w2
-                break
+    (Pcat, KWg, wv_lo, wv_hi, qv, Wg, Gvv, wheel_side, vb_lo, vb_hi, wheel_veh,
+     wheel_mate) = vehicle_operators(train, coef, opt.alpha)
     off = train.wheel_offset_m
     if excitation is None:
         excitation = Excitation(0.0, 1.0, np.zeros((2, 2)))
