@@ -16,9 +16,6 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parents[1] / "crossover_twin"
 
 KNOWN_PACKAGE_CYCLES: dict[frozenset[str], str] = {
-    frozenset({"crossover_twin.core.calibration", "crossover_twin.core.scenario"}):
-        "core/scenario.py builds campaigns on the calibrator's surrogate while "
-        "core/calibration/hidden.py builds its cases from core/scenario.py",
     frozenset({"crossover_twin.analysis", "crossover_twin.cli"}):
         "analysis/sweep.py calls cli/campaign.py",
 }

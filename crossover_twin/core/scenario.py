@@ -35,7 +35,7 @@ from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.sensors.layout import SensorLayout, SensorSpec, seat_sensor_id
 from crossover_twin.core.sensors.mems import MemsLogger, MemsParams, draw_mems_device, logger_rng
 from crossover_twin.core.track.model import ReadPoints, TrackModel
-from crossover_twin.core.vehicle.params import GRAVITY, Consist
+from crossover_twin.core.vehicle.params import Consist, consist_for
 from crossover_twin.errors import config_error
 
 FloatArray = NDArray[np.float64]
@@ -72,25 +72,6 @@ class DynamicTruth:
             raise ValueError(f"DynamicTruth.consist {self.consist.name!r}: needs cars (4 axles each)")
         if not (np.isfinite(self.dt_s) and 1e-6 <= self.dt_s <= 5e-4):
             raise ValueError(f"DynamicTruth.dt_s = {self.dt_s}: allowed 1e-6 to 5e-4 s")
-
-
-def consist_for(train: AxleTrain, consist: Consist, load_factor: float = 1.0,
-                g: float = GRAVITY) -> Consist:
-    """``consist`` with each vehicle's body mass set so its 4 static axle loads sum to those
-    of ``train``'s matching 4 axles times ``load_factor`` (the payload rides on the body)."""
-    n = len(consist.vehicles)
-    if len(train.axle_loads) != 4 * n:
-        raise ValueError(f"consist {consist.name!r} has {n} vehicles (4 axles each) but train "
-                         f"{train.name!r} has {len(train.axle_loads)} axles")
-    out = []
-    for i, v in enumerate(consist.vehicles):
-        total = load_factor * sum(train.axle_loads[4 * i : 4 * i + 4]) / g
-        body = total - 2.0 * v.bogie_mass_kg - 4.0 * v.wheelset_mass_kg
-        if body <= 0.0:
-            raise ValueError(f"vehicle {i} ({v.name}): axle loads of {train.name!r} are below its "
-                             "bogie and wheelset weight")
-        out.append(replace(v, body_mass_kg=body))
-    return Consist(consist.name, tuple(out))
 
 
 @dataclass(frozen=True)

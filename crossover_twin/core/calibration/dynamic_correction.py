@@ -40,7 +40,7 @@ from crossover_twin.core.calibration.forward import (
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
 from crossover_twin.core.track.model import ReadPoints, TrackModel
-from crossover_twin.core.vehicle.params import Consist
+from crossover_twin.core.vehicle.params import Consist, consist_for
 
 FloatArray = NDArray[np.float64]
 
@@ -84,7 +84,6 @@ def dynamic_factors(
     docstring); ``consist`` is made to carry ``train``'s static axle loads."""
     import time
 
-    from crossover_twin.core.scenario import consist_for
     from crossover_twin.core.vehicle import build_train
 
     t0 = time.process_time()

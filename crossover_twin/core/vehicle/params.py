@@ -15,7 +15,8 @@ offset ``s`` ahead of a body's centre and lateral offset ``y`` moves by ``w - sÂ
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 GRAVITY = 9.81
 """Gravitational acceleration used throughout the vehicle model [m/sÂ²] (thesis value)."""
@@ -107,3 +108,31 @@ class Consist:
     def length_m(self) -> float:
         """Train length over buffers [m]."""
         return float(sum(v.length_m for v in self.vehicles))
+
+
+class AxleLoads(Protocol):
+    """A named train of static axle loads [N], front first (e.g. the calibrator's AxleTrain)."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def axle_loads(self) -> tuple[float, ...]: ...
+
+
+def consist_for(train: AxleLoads, consist: Consist, load_factor: float = 1.0,
+                g: float = GRAVITY) -> Consist:
+    """``consist`` with each vehicle's body mass set so its 4 static axle loads sum to those
+    of ``train``'s matching 4 axles times ``load_factor`` (the payload rides on the body)."""
+    n = len(consist.vehicles)
+    if len(train.axle_loads) != 4 * n:
+        raise ValueError(f"consist {consist.name!r} has {n} vehicles (4 axles each) but train "
+                         f"{train.name!r} has {len(train.axle_loads)} axles")
+    out = []
+    for i, v in enumerate(consist.vehicles):
+        total = load_factor * sum(train.axle_loads[4 * i : 4 * i + 4]) / g
+        body = total - 2.0 * v.bogie_mass_kg - 4.0 * v.wheelset_mass_kg
+        if body <= 0.0:
+            raise ValueError(f"vehicle {i} ({v.name}): axle loads of {train.name!r} are below its "
+                             "bogie and wheelset weight")
+        out.append(replace(v, body_mass_kg=body))
+    return Consist(consist.name, tuple(out))
