@@ -22,6 +22,8 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+from crossover_twin.core.laws import support_in_contact
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
@@ -78,7 +80,7 @@ def _contact_chunk_nb(
                 A[i] = A_out[c - 1, i]
         else:  # the contact state of the base response itself
             for i in range(n_s):
-                A[i] = (not nl[i]) or (R[row, i] > gap[i])
+                A[i] = support_in_contact(R[row, i], gap[i], nl[i])
         n_hist = 0
         done = False
         for _it in range(max_iter):
@@ -130,7 +132,7 @@ def _contact_chunk_nb(
                     u[i] = y[i]
             same = True
             for i in range(n_s):
-                A_new[i] = (not nl[i]) or (u[i] > gap[i])
+                A_new[i] = support_in_contact(u[i], gap[i], nl[i])
                 if A_new[i] != A[i]:
                     same = False
             if same:
@@ -234,7 +236,7 @@ def changed_rows_nb(R: FloatArray, nl: BoolArray, gap: FloatArray, A_ref: BoolAr
     n = 0
     for c in range(n_x):
         for i in range(n_s):
-            if ((not nl[i]) or (R[c, i] > gap[i])) != A_ref[i]:
+            if support_in_contact(R[c, i], gap[i], nl[i]) != A_ref[i]:
                 out[n] = c
                 n += 1
                 break
@@ -598,51 +600,6 @@ def chain_rows_multi_nb(
             out[p],
         )
     return out.T.copy()
-
-
-@njit(cache=True, parallel=True)
-def band_cho_solve_nb(cb: FloatArray, Y: FloatArray, block: int) -> None:
-    """In place ``Y ← (L Lᵀ)⁻¹ Y`` for the lower banded Cholesky factor ``cb`` (LAPACK lower
-    band storage, ``cb[i − j, j] = L[i, j]``, as ``scipy.linalg.cholesky_banded(lower=True)``
-    returns it) and many right-hand sides ``Y`` (n, m), row-major. The right-hand sides are
-    split into blocks of ``block`` columns solved in parallel; within a block each row is
-    accumulated in a local buffer by contiguous AXPYs over the block's columns (vectorised),
-    where LAPACK's ``pbtrs`` runs one right-hand side at a time (measured 3-4x less CPU for
-    the full site's 1282 right-hand sides, 3506 dofs, bandwidth 49)."""
-    bw = cb.shape[0] - 1
-    n, m = Y.shape
-    nb = (m + block - 1) // block
-    for q in prange(nb):
-        j0 = q * block
-        j1 = min(m, j0 + block)
-        w = j1 - j0
-        acc = np.empty(w)
-        # forward: L y = b
-        for i in range(n):
-            for j in range(w):
-                acc[j] = Y[i, j0 + j]
-            for k in range(1, min(bw, i) + 1):
-                lik = cb[k, i - k]
-                if lik != 0.0:
-                    row = Y[i - k, j0:j1]
-                    for j in range(w):
-                        acc[j] -= lik * row[j]
-            d = 1.0 / cb[0, i]
-            for j in range(w):
-                Y[i, j0 + j] = acc[j] * d
-        # backward: Lᵀ x = y
-        for i in range(n - 1, -1, -1):
-            for j in range(w):
-                acc[j] = Y[i, j0 + j]
-            for k in range(1, min(bw, n - 1 - i) + 1):
-                lki = cb[k, i]
-                if lki != 0.0:
-                    row = Y[i + k, j0:j1]
-                    for j in range(w):
-                        acc[j] -= lki * row[j]
-            d = 1.0 / cb[0, i]
-            for j in range(w):
-                Y[i, j0 + j] = acc[j] * d
 
 
 @njit(cache=True, parallel=True)

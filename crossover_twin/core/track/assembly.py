@@ -30,9 +30,11 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from crossover_twin.core.degradation import CONNECTION_PRESETS, usp_series
+from crossover_twin.core.degradation import CONNECTION_PRESETS
+from crossover_twin.core.laws import kelvin_damping
 from crossover_twin.core.layout import Bearer, SiteLayout, TrackParams
 from crossover_twin.core.track.beam import element_matrices, shape_w, shear_parameter
+from crossover_twin.core.track.degrade import support_arrays
 from crossover_twin.core.track.model import (
     DOWN_RUNNING_RAILS,
     Connections,
@@ -118,24 +120,6 @@ def _flexible_nodes(b: Bearer, layout: SiteLayout, max_seg: float) -> FloatArray
     return np.asarray(out, dtype=np.float64)
 
 
-def support_arrays(
-    layout: SiteLayout,
-    k_side: FloatArray,
-    usp: NDArray[np.str_],
-    basis: SupportBasis,
-    rigid_void: FloatArray | None = None,
-) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
-    """Spring k (N/m), c (N·s/m) and tensionless flags from side stiffnesses and USP types."""
-    p = layout.params
-    k_usp = np.array([p.usp_k(str(u)) for u in usp])
-    k_eq = usp_series(k_side, k_usp)
-    if rigid_void is not None:
-        k_eq = k_eq / (1.0 + 1e3 * rigid_void)  # eq. 5.2, gap in mm
-    k = basis.frac * k_eq
-    c = p.trackbed_loss * k / (2.0 * math.pi * p.f_damping)
-    return k, c, basis.tensionless.copy()
-
-
 def build_track(
     layout: SiteLayout,
     *,
@@ -155,7 +139,7 @@ def build_track(
     passages of Down trains (an Up train would run on a coarse rail). The non-running rails
     (the diverging rails of the S&C, next to the Down rails near the nose) keep
     ``elements_per_span``: coarsening them too moved the joint-43 torque by 3.9 % of the
-    largest joint on the site of session 4 (1.0 % with the Up rails alone; S4-PERF).
+    largest joint on the default site (1.0 % with the Up rails alone).
     ``bearer_max_segment`` [m] — largest segment of a semi-flexible bearer's node chain, e.g.
     0.753 (half the track base: the thesis' own rule, §4.4, 9–10 bodies per bearer).
     ``bearer_support`` — how a semi-flexible bearer chain carries its trackbed and mass:
@@ -163,7 +147,8 @@ def build_track(
     inertia lumped per node tributary; ``"gauss"``: the trackbed integrated over each chain
     element by 2-point Gauss quadrature (one tensionless spring per Gauss point, read through
     the element's Timoshenko shape functions, like a wheel on the rail) and the consistent
-    Timoshenko mass and gravity load of each element. See the S3-PERF2 decisions for why.
+    Timoshenko mass and gravity load of each element; it converges the per-joint connection
+    force and torque with a coarser chain (validation case ``connection_chain_convergence``).
     """
     p: TrackParams = layout.params
     n_el = int(elements_per_span or p.elements_per_span)
@@ -227,7 +212,7 @@ def build_track(
         yl = [sy[0]]
         node_of_seat = [(0, seats[0][1], float(sy[0]))]
         # idle mesh: only the other line's running rails (the Up rails); the S&C's
-        # non-running (diverging) rails keep the full mesh (session 4, see build_track)
+        # non-running (diverging) rails keep the full mesh (see build_track)
         ne = n_el_idle if (r.running and r.name not in running_names) else n_el
         for i in range(len(seats) - 1):
             t = np.arange(1, ne + 1) / ne
@@ -281,7 +266,7 @@ def build_track(
             fg[dofs] += q * np.array([le_ / 2, le_ * le_ / 12, le_ / 2, -le_ * le_ / 12])
 
     # rail pads
-    cpad = p.pad_loss * p.pad_k / (2 * math.pi * p.f_damping)
+    cpad = kelvin_damping(p.pad_k, p.pad_loss, p.f_damping)
     for r in layout.rails:
         rm = rails[r.name]
         for node, b, y in rail_nodes[r.name][2]:
