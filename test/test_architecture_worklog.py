@@ -23,8 +23,8 @@ SCOPE = (
     "core/track/*.py",
     "core/solver/*.py",
     "core/vehicle/*.py",
-    "core/calibration/_kernels.py",
-    "core/calibration/forward.py",
+    "core/calibration/*.py",
+    "core/diagnosis/*.py",
 )
 
 

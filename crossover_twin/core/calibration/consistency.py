@@ -1,8 +1,8 @@
-"""Consistency across passages: the passage-to-passage variation as evidence (issue #7, S7-PASS).
+"""Consistency across passages: the passage-to-passage variation as evidence.
 
 The diagnosis's objective fits each sensor's MEAN over its passages. What varies from passage
 to passage at one sensor is thrown away there, although a model can say something about it:
-the processing chain's response and (with S7-WELD) a weld dip's dynamic increment change with
+the processing chain's response and a speed-dependent weld dip's dynamic increment change with
 each passage's speed, and a sleeper end hanging over a gap responds non-proportionally to the
 passage's (unknown) passenger load. This module scores that variation.
 

@@ -157,7 +157,7 @@ class Measurements:
         usable. Their mean is then the mean of the few windows whose peak plus noise happened to
         clear the floor: a selected sample biased upwards, with an error set by the noise
         (e.g. one window of six, 0.09 mm with a 0.02 mm noise rms), not by the model. They are
-        not fitted and not scored (decision S3-CALIB2-1), as the failure map already treats
+        not fitted and not scored, as the failure map already treats
         below_noise_floor."""
         if self.n_below_floor is None:
             return np.zeros(len(self.sensors), dtype=bool)
@@ -243,7 +243,7 @@ def row_nanmean(a: FloatArray) -> FloatArray:
     """The mean of each row over its non-NaN entries (``np.nanmean(a, axis=1)``, the same sum
     and count), NaN for a row with none, without the "Mean of empty slice" warning: a sensor
     that no passage reached (outside a crop's passage window, all excluded) is a normal case
-    here, and the warning in a node's log read like a fault (session 8's CI log)."""
+    here, and the warning in a node's log read like a fault (a CI log)."""
     x = np.asarray(a, dtype=float)
     miss = np.isnan(x)
     n = (~miss).sum(axis=1)

@@ -1,4 +1,4 @@
-"""The calibrator's quasi-static surrogate checked against the full dynamic passage (issue 7).
+"""The calibrator's quasi-static surrogate checked against the full dynamic passage.
 
 The calibrator predicts bearer deflections with :class:`~crossover_twin.core.calibration.forward.
 QuasiStaticSurrogate`: the static solver under the moving axle loads, no inertia, no vehicle

@@ -1,7 +1,7 @@
-"""The matched readings as extra data rows of a candidate's score (session 6, S6-JOINT).
+"""The matched readings as extra data rows of a candidate's score.
 
 The calibrator's objective fits the detector's PEAKS of each sensor under its own line's
-trains. The matched readings (:mod:`crossover_twin.core.processing.matched`, decision S5-JOINT)
+trains. The matched readings (:mod:`crossover_twin.core.processing.matched`)
 also read every sensor at the OTHER line's passages, where its motion (0.01-0.05 mm) is below
 the detector's floor. This module turns them into rows (model − measured)/σ for the re-scoring
 of diagnosis candidates (:func:`crossover_twin.core.diagnosis.pipeline.diagnose`), kept out

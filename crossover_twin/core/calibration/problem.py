@@ -22,7 +22,7 @@ measured passages of the processed model peak (like with like, per passage speed
 Each sensor's gain (its logger's residual scale error) is a nuisance parameter with a Gaussian
 prior (``gain_sigma``, default GAIN_SIGMA = 1 %), eliminated in closed form: the data σ carries it
 (:meth:`CalibrationProblem.sigma`), :meth:`CalibrationProblem.gains` gives the estimates and the
-reported errors count them as part of the model (decision S5-FLOOR).
+reported errors count them as part of the model.
 :func:`discrepancy_of` compares a fit with the pooled passage noise (the discrepancy principle).
 
 Every forward evaluation that changes the model is one "full solve" (a factorisation and a
@@ -89,7 +89,7 @@ GAIN_SIGMA = MemsParams().scale_sigma
 [-]: the loggers' stated residual after a ±1 g calibration, ``MemsParams.scale_sigma`` = 0.01
 (an assumption documented in core/sensors/mems.py; the site-bag contract carries no per-sensor
 calibration figure, DESIGN §6). A user option (``CalibrationProblem(gain_sigma=)``,
-``calibrate --gain-sigma``); 0 switches the gains off (decision S5-FLOOR)."""
+``calibrate --gain-sigma``); 0 switches the gains off."""
 GAIN_SIGMA_MAX = MemsParams().scale_max  # -, 0.10: an uncalibrated part's ±10 % is the most allowed
 CHAIN_TOL = 5e-5
 """In a low-rank evaluation, a sensor whose deflection history, normalised by its peak, moved
@@ -173,7 +173,7 @@ SPEED_NODE_M_S = 1.0
 """Step of the passage-speed nodes of a speed-dependent load field [m/s]: passages whose speeds
 round to the same multiple share one sweep, the field evaluated at the node speed (each passage
 still goes through the chain at its own speed). 1 m/s moves a weld dip's P2 rebound by ~1 % of
-its ~1 m distance after the weld (decision S7-WELD)."""
+its ~1 m distance after the weld."""
 
 
 def speed_node(v: float) -> float:
@@ -248,7 +248,7 @@ class CalibrationProblem:
         self._chain_ref: dict[str, tuple[FloatArray, FloatArray]] = {}  # train: (w/peak, ratio)
         self.n_chain_rows = 0  # sensor-passage histories run through the chain (cost counter)
         self._ref: QuasiStaticSurrogate | None = None
-        # evaluations kept for exact reuse (decision S6-LSQ): see evaluate()
+        # evaluations kept for exact reuse: see evaluate()
         self._store: OrderedDict[bytes, _Stored] = OrderedDict()
         self._ref_epoch = 0  # which reference factorisation (and chain ratios) is current
         self._epochs = 0
@@ -556,7 +556,7 @@ class CalibrationProblem:
             # a candidate effect (``extra``) that needs its own factorisation does not become
             # the reference: the next candidates stay low-rank on the base model
             is_ref = pert is None and (extra is None or self._ref is None)
-            # exact reuse (decision S6-LSQ): the same point, decided the same way (a full solve,
+            # exact reuse: the same point, decided the same way (a full solve,
             # a reference solve, or low-rank on the SAME reference), under the same state,
             # measurements, load fields, dynamic factor and model edits, gives the same numbers as
             # recomputing it (the kernels are deterministic), so a kept evaluation is returned;
@@ -1082,7 +1082,7 @@ def lsq_thesis_target(
     max_rounds: int = 6,
 ) -> MethodResult:
     """Bounded least squares with the analytic sensitivities on the THESIS METHOD'S problem (the
-    like-for-like comparison of issue 7; decision S6-LSQ): the same free parameters
+    like-for-like comparison): the same free parameters
     (:func:`thesis_tie_map`: one ln k per measured side, the others tied to their measured
     neighbours), the same residual, each sensor's relative error (p − ȳ)/ȳ, the same 5 kN/mm
     bound, no smoothness, no prior, no gains (the thesis method has none).

@@ -284,7 +284,7 @@ SLOW_CASES: dict[str, HiddenCase] = {
         # variable beds of other draws, and a void with a broken collar on a variable bed
         HiddenCase("variable_bed_control_b", (40, 54), DegradationState(), (), bed_cv=0.35, bed_seed=3),
         HiddenCase("variable_bed_control_c", (40, 54), DegradationState(), (), bed_cv=0.20, bed_seed=4),
-        # several defects at once on both lines' traffic (issue 18): two broken collars away from
+        # several defects at once on both lines' traffic: two broken collars away from
         # the nose, and voids with a degraded collar
         HiddenCase(
             "two_broken_collars",
