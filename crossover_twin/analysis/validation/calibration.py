@@ -10,7 +10,7 @@
   known speed (the crop-end load taper biased it by 19 % on the crop, decision S3-CALIB-1).
 
 All cases run a campaign and the auto loop (~15-100 s each): they are ``slow``; the tests
-(test/core/calibration/test_hidden_effects.py) run the same cases.
+(test/core/diagnosis/test_hidden.py) run the same cases.
 """
 
 from __future__ import annotations
