@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import shutil
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -542,6 +543,84 @@ def bag_cases(lay: SensorLayout, streams: Streams) -> None:
         "calibrate on a truncated bag: no half-written report",
         ["calibrate", "{corpus}/bag_truncated_half/bag", "--site", "default", "--report", "{out}/report"],
         mentions={"file": "bag_truncated_half/bag", "what": "truncated"},
+    )
+
+
+def import_and_site_cases(lay: SensorLayout, streams: Streams) -> None:
+    """``import`` of a logger folder, and bags that belong to another site (io/site_check.py)."""
+    ids = list(lay.ids)
+    layout = layout_to_yaml_text(lay)
+    row = "\n".join(f"{i / 400.0:.4f},0,0,256" for i in range(8))
+    imp = ["import", "{case}/loggers", "--layout", "{case}/loggers/sensors.yaml", "--out", "{out}/bag"]
+    case(
+        "import_relative_times_without_start",
+        "logger CSV times from the logger start, and no --start",
+        imp,
+        mentions={"file": f"{ids[0]}.csv", "field": "time", "allowed": "--start"},
+        files={"loggers/sensors.yaml": layout, f"loggers/{ids[0]}.csv": "Time,Ax,Ay,Az\n" + row + "\n"},
+    )
+    case(
+        "import_file_not_in_layout",
+        "a logger file whose name is no sensor id of sensors.yaml",
+        [*imp, "--start", "1700000000"],
+        mentions={"file": "loggers", "field": "file name", "value": "D999_cess.csv", "allowed": ids[0]},
+        files={"loggers/sensors.yaml": layout, "loggers/D999_cess.csv": row + "\n"},
+    )
+    case(
+        "import_bad_row",
+        "a logger row with a word where a count goes",
+        [*imp, "--start", "1700000000"],
+        mentions={"file": f"{ids[0]}.csv", "field": "line 3", "allowed": "numbers"},
+        files={
+            "loggers/sensors.yaml": layout,
+            f"loggers/{ids[0]}.csv": "0.0,0,0,256\n0.0025,0,0,256\n0.005,0,zero,256\n",
+        },
+    )
+    case(
+        "import_bad_start",
+        "--start that is neither Unix seconds nor an ISO time with a zone",
+        [*imp, "--start", "yesterday"],
+        mentions={"field": "--start", "value": "yesterday", "allowed": "ISO 8601"},
+        files={"loggers/sensors.yaml": layout, f"loggers/{ids[0]}.csv": row + "\n"},
+    )
+    case(
+        "import_layout_not_of_site",
+        "loggers laid out on the example bag's chainages, imported for the default site",
+        [*imp, "--start", "1700000000", "--site", "default"],
+        mentions={"file": "sensors.yaml", "what": "does not fit the site", "value": "x_m",
+                  "allowed": "--force"},
+        files={"loggers/sensors.yaml": layout, f"loggers/{ids[0]}.csv": row + "\n"},
+    )
+    # another site's bag: the example bag's chainages are not the default site's (no fingerprint)
+    case(
+        "calibrate_other_site_chainages",
+        "calibrate a bag whose sensors' chainages are not the site's (no fingerprint recorded)",
+        ["calibrate", "{corpus}/control_bag_ok/bag", "--site", "default", "--report", "{out}/report"],
+        mentions={"file": "control_bag_ok/bag", "what": "does not fit the site", "value": "x_m",
+                  "allowed": "--force"},
+    )
+    # ... and a bag that records the fingerprint of the plain site, calibrated against the default one
+    from crossover_twin.io.site import load_site
+    from crossover_twin.io.site_check import site_fingerprint
+
+    plain = load_site("plain")
+    on_plain = SensorLayout.of(
+        [replace(s, bearer=20 + i, x_m=plain.bearer("down", 20 + i).x) for i, s in enumerate(lay)]
+    )
+    d = case(
+        "calibrate_other_site_fingerprint",
+        "calibrate a bag laid out on the plain site (its sensors.yaml fingerprint) against the default site",
+        ["calibrate", "{case}/bag", "--site", "default", "--report", "{out}/report"],
+        mentions={"file": "{case}/bag", "what": "fingerprint", "value": "plain", "allowed": "--force"},
+    )
+    write_bag(d / "bag", layout_to_yaml_text(on_plain, plain.name, site_fingerprint(plain)), streams)
+    case(
+        "process_other_site_fingerprint",
+        "process --site default on a bag laid out on the plain site",
+        ["process", "{corpus}/calibrate_other_site_fingerprint/bag", "--site", "default",
+         "--json", "{out}/p.json"],
+        mentions={"file": "calibrate_other_site_fingerprint/bag", "what": "fingerprint",
+                  "allowed": "--force"},
     )
 
 
@@ -1107,6 +1186,7 @@ def main() -> int:
     OUT.mkdir(parents=True, exist_ok=True)
     lay, streams = _base()
     bag_cases(lay, streams)
+    import_and_site_cases(lay, streams)
     config_cases()
     cli_cases()
     n = sum(1 for p in OUT.iterdir() if (p / "case.yaml").is_file())

@@ -36,6 +36,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--report", type=Path, required=True, metavar="DIR", help="report directory")
     parser.add_argument(
+        "--force",
+        action="store_true",
+        help="calibrate a bag whose sensors.yaml does not fit --site (another site's fingerprint, "
+        "or sensors on bearers or chainages the site does not have)",
+    )
+    parser.add_argument(
         "--bearers",
         metavar="A:B",
         help="crop the site to Down bearers A..B (as the campaign was run with)",
@@ -252,11 +258,16 @@ def run(args: argparse.Namespace) -> int:
         raise config_error("--gain-sigma", args.gain_sigma, f"0 ... {GAIN_SIGMA_MAX:g} (relative, e.g. 0.01)")
     ev_settings = _evidence_settings(args)
     check_output_dir(args.report, "--report")
-    lay = crop_arg(load_site(args.site), args.bearers)
+    full_site = load_site(args.site)
+    lay = crop_arg(full_site, args.bearers)
     # every --add is checked against the site before the bag is read and processed
     adds = [parse_add(a, lay) for a in args.add]
     init = load_degradation(args.degradation, lay) if args.degradation else None
     bag = read_site_bag(args.bag)
+    if not args.force:
+        from crossover_twin.io.site_check import check_bag_site
+
+        check_bag_site(str(args.bag), bag.layout, bag.site_fingerprint, lay, full_site=full_site)
     train = intercity_train(args.coaches)
     for ev in bag.passages:
         if ev.consist and ev.consist != train.name and ev.consist.endswith("xmk4"):

@@ -111,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.io.degradation import load_degradation
     from crossover_twin.io.site import load_site
     from crossover_twin.io.site_bag import PassageEvent, write_site_bag
+    from crossover_twin.io.site_check import site_fingerprint
 
     check_output_dir(args.out, "--out", new=True)  # before the campaign is simulated
     if not 1 <= args.passages <= 200:
@@ -120,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
     lines = tuple(v.strip() for v in str(args.lines).split(",") if v.strip())
     if not lines or any(v not in ("down", "up") for v in lines) or len(set(lines)) != len(lines):
         raise ConfigError(f"--lines = {args.lines!r} is not allowed (allowed: down, up or down,up)")
-    lay = crop_arg(load_site(args.site), args.bearers)
+    full_site = load_site(args.site)
+    lay = crop_arg(full_site, args.bearers)
     truth_state = load_degradation(args.degradation, lay) if args.degradation else None
     truth = build_track(lay, elements_per_span=4).with_degradation(truth_state)
     places = default_sensor_places(truth)
@@ -163,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
         PassageEvent(int((t + t0) * 1e9), i, train.name, v, line=ln)
         for i, ((t, v, _), ln) in enumerate(zip(camp.passages, camp.lines, strict=True))
     ]
-    write_site_bag(args.out, sl, streams, events, site=lay.name)
+    # the bag records the whole site it was laid out on (a crop is the model's choice)
+    write_site_bag(args.out, sl, streams, events, site=lay.name, site_fingerprint=site_fingerprint(full_site))
     kind = "quasi-static"
     if dynamic is not None:
         kind = f"dynamic ({'with' if dynamic.sandc else 'no'} S&C trajectories)"

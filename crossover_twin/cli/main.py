@@ -19,6 +19,7 @@ one_thread_unless_set()
 
 # Order in --help; commands not listed here follow alphabetically.
 _ORDER = [
+    "import",
     "stiffness",
     "receptance",
     "simulate",

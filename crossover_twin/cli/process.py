@@ -32,6 +32,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "instead of reporting it",
     )
     parser.add_argument(
+        "--site",
+        default=None,
+        help="site file or built-in name: refuse a bag whose sensors.yaml does not fit it (its "
+        "recorded site fingerprint, or the sensors' bearers and chainages)",
+    )
+    parser.add_argument("--force", action="store_true", help="process a bag that does not fit --site")
+    parser.add_argument(
         "--chunk-s",
         type=float,
         default=None,
@@ -158,11 +165,20 @@ def build_report(bag: Any, passages: list[Any], statistic: str | int) -> dict[st
 
 
 def process_bag(
-    path: Path, statistic: str | int = "peak", chunk_s: float | None = None, strict: bool = False
+    path: Path,
+    statistic: str | int = "peak",
+    chunk_s: float | None = None,
+    strict: bool = False,
+    site: Any = None,
 ) -> dict[str, Any]:
+    """The ``process`` document of a bag; with ``site`` (a SiteLayout) the bag must fit it."""
     from crossover_twin.io.site_bag import read_site_bag
 
     bag = read_site_bag(path)  # before the processing imports: a bad bag is refused at once
+    if site is not None:
+        from crossover_twin.io.site_check import check_bag_site
+
+        check_bag_site(str(path), bag.layout, bag.site_fingerprint, site)
     if strict:
         from crossover_twin.io.bag_checks import strict_check
 
@@ -212,7 +228,12 @@ def run(args: argparse.Namespace) -> int:
             raise config_error("--statistic", args.statistic, "peak, axle_mean or an axle index") from None
     if args.chunk_s is not None and not (math.isfinite(args.chunk_s) and args.chunk_s > 0):
         raise config_error("--chunk-s", args.chunk_s, "a positive number of seconds")
-    report = process_bag(args.bag, stat, args.chunk_s, strict=args.strict)
+    site = None
+    if args.site is not None and not args.force:
+        from crossover_twin.io.site import load_site
+
+        site = load_site(args.site)
+    report = process_bag(args.bag, stat, args.chunk_s, strict=args.strict, site=site)
     atomic_write_json(args.json, report)
     n_p = len(report["passages"])
     n_ex = sum(s["deflection_mm"]["n_excluded"] for s in report["sensors"].values())

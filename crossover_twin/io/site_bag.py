@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -120,14 +121,15 @@ def layout_from_yaml_text(text: str, source: str = SENSORS_YAML) -> SensorLayout
     ver = doc.get("version", LAYOUT_VERSION)
     if ver != LAYOUT_VERSION:
         raise config_error("version", ver, str(LAYOUT_VERSION), source)
-    unknown = set(doc) - {"format", "version", "sensors", "site", "notes"}
+    unknown = set(doc) - {"format", "version", "sensors", "site", "site_fingerprint", "notes"}
     if unknown:
         raise config_error(
             str(sorted(unknown, key=str)[0]),
             doc[sorted(unknown, key=str)[0]],
-            "keys format, version, site, notes, sensors",
+            "keys format, version, site, site_fingerprint, notes, sensors",
             source,
         )
+    _check_fingerprint(doc.get("site_fingerprint"), source)
     items = doc.get("sensors")
     if not isinstance(items, list) or not items:
         raise config_error("sensors", items, "a non-empty list of sensors", source)
@@ -191,8 +193,41 @@ def layout_from_yaml_text(text: str, source: str = SENSORS_YAML) -> SensorLayout
         raise ConfigError(f"{source}: {exc}") from None
 
 
-def layout_to_yaml_text(layout: SensorLayout, site: str | None = None) -> str:
-    """The ``sensors.yaml`` text of a layout (stable key order, one sensor per block)."""
+_FINGERPRINT_KEYS = {"name": str, "bearers": int, "sha256": str}
+
+
+def _check_fingerprint(fp: object, source: str) -> None:
+    """``site_fingerprint``: absent, or ``{name, bearers, sha256}`` (io/site_check.py)."""
+    if fp is None:
+        return
+    if not isinstance(fp, dict) or set(fp) != set(_FINGERPRINT_KEYS):
+        raise config_error("site_fingerprint", fp, "a mapping with keys name, bearers, sha256", source)
+    for k, typ in _FINGERPRINT_KEYS.items():
+        v = fp[k]
+        if isinstance(v, bool) or not isinstance(v, typ):
+            raise config_error(f"site_fingerprint.{k}", v, f"a {typ.__name__}", source)
+    if not re.fullmatch(r"[0-9a-f]{16,64}", fp["sha256"]):
+        raise config_error("site_fingerprint.sha256", fp["sha256"], "16 to 64 hex digits", source)
+
+
+def site_record_from_yaml_text(
+    text: str, source: str = SENSORS_YAML
+) -> tuple[str | None, dict[str, Any] | None]:
+    """The site a ``sensors.yaml`` text was laid out for: (``site`` name, ``site_fingerprint``),
+    each ``None`` when absent (bags written before the fingerprint was recorded)."""
+    doc = parse_yaml(text, source)
+    if not isinstance(doc, dict):
+        return None, None
+    _check_fingerprint(doc.get("site_fingerprint"), source)
+    site = doc.get("site")
+    return (str(site) if site is not None else None), doc.get("site_fingerprint")
+
+
+def layout_to_yaml_text(
+    layout: SensorLayout, site: str | None = None, site_fingerprint: Mapping[str, Any] | None = None
+) -> str:
+    """The ``sensors.yaml`` text of a layout (stable key order, one sensor per block); with the
+    site it was laid out for (a name, and the fingerprint of its bearer layout) when given."""
     rows = []
     for s in layout:
         d: dict[str, Any] = {
@@ -211,6 +246,8 @@ def layout_to_yaml_text(layout: SensorLayout, site: str | None = None) -> str:
     doc: dict[str, Any] = {"format": LAYOUT_FORMAT, "version": LAYOUT_VERSION}
     if site:
         doc["site"] = site
+    if site_fingerprint:
+        doc["site_fingerprint"] = dict(site_fingerprint)
     doc["sensors"] = rows
     head = (
         "# Sensor layout of a site bag (crossover_twin, docs/site-bag-format.md).\n"
@@ -344,6 +381,7 @@ class SiteBagWriter:
         layout: SensorLayout,
         *,
         site: str | None = None,
+        site_fingerprint: Mapping[str, Any] | None = None,
         compress: bool = True,
         custom_data: Mapping[str, str] | None = None,
         passage_events: bool = True,
@@ -352,7 +390,7 @@ class SiteBagWriter:
         if self.path.exists():
             raise BagError(f"{self.path}: output bag exists already (choose a new directory)")
         self.layout = layout
-        self.layout_text = layout_to_yaml_text(layout, site)
+        self.layout_text = layout_to_yaml_text(layout, site, site_fingerprint)
         self._tmp_parent = self.path.parent / f".{self.path.name}.partial-{os.getpid()}"
         if self._tmp_parent.exists():
             shutil.rmtree(self._tmp_parent)
@@ -500,11 +538,12 @@ def write_site_bag(
     passages: Iterable[PassageEvent] = (),
     *,
     site: str | None = None,
+    site_fingerprint: Mapping[str, Any] | None = None,
     block_s: float = 5.0,
     compress: bool = True,
 ) -> Path:
     """Write a whole campaign held in memory: ``{sensor_id: (stamp_ns, accel)}``."""
-    with SiteBagWriter(path, layout, site=site, compress=compress) as w:
+    with SiteBagWriter(path, layout, site=site, site_fingerprint=site_fingerprint, compress=compress) as w:
         t_lo = min((int(t[0]) for t, _ in streams.values() if len(t)), default=0)
         t_hi = max((int(t[-1]) for t, _ in streams.values() if len(t)), default=0)
         step = int(block_s * 1e9)
@@ -545,6 +584,10 @@ class SiteBag:
     """What was odd in the bag (never silently ignored): unknown_topics, sensors_not_in_layout,
     sensors_without_data, out_of_order, clock_jumps_backward, clock_jumps_forward (gaps > 1 s),
     duplicate_stamps, frame_id_mismatch, layout_mismatch, nan_samples (NaN or inf), undecodable."""
+    site: str | None = None
+    """The site name the layout was written for (``site`` of sensors.yaml), if recorded."""
+    site_fingerprint: dict[str, Any] | None = None
+    """The fingerprint of that site's bearer layout (io/site_check.py), if recorded."""
 
 
 def _check_metadata(path: Path) -> None:
@@ -792,4 +835,7 @@ def _read(r: Reader, path: Path, only: Iterable[str] | None) -> SiteBag:
 
     t0 = min((int(v[0][0]) for v in streams_ns.values() if v[0].size), default=0)
     streams = {sid: ((t - t0) * 1e-9, a) for sid, (t, a) in streams_ns.items()}
-    return SiteBag(path, layout, source, t0, streams, passages, issues)
+    site, fingerprint = site_record_from_yaml_text(
+        file_text if file_text is not None else str(topic_text), SENSORS_YAML
+    )
+    return SiteBag(path, layout, source, t0, streams, passages, issues, site, fingerprint)

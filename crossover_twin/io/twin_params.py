@@ -91,6 +91,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "vehicles_file": _FILE,
         "match_window_s": _pos(3600.0),
         "idle_close_s": Param("float", 0.0, 3600.0, unit="s"),  # 0 = off
+        "force_site": Param("bool"),  # process a bag whose sensors.yaml does not fit the site
     },
     "recorder": {
         "output": _S,

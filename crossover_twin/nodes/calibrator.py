@@ -34,7 +34,9 @@ site model on them and publishes the DegradationState the twin runs on.
 Parameters: ``bag`` (""), ``poll_period_s`` (0.5), ``site`` ("default"), ``crop_x0_m`` /
 ``crop_x1_m`` (0/0 = whole site), ``calibrate_every`` (1; 0 = never calibrate),
 ``max_passages`` (10), ``auto`` (True), ``initial_degradation`` (""), ``default_consist`` (""),
-``vehicles_file`` (""), ``match_window_s`` (30.0), ``idle_close_s`` (5.0; 0 = off).
+``vehicles_file`` (""), ``match_window_s`` (30.0), ``idle_close_s`` (5.0; 0 = off),
+``force_site`` (False: a ``bag`` whose sensors.yaml does not fit ``site`` is rejected with an
+error, io/site_check.py).
 
 Counters for tests and the launcher: ``n_calibrations``, ``used_passage_ids``, ``revision``.
 
@@ -141,6 +143,7 @@ class Calibrator(Node):
         self.declare_parameter("vehicles_file", "")
         self.declare_parameter("match_window_s", 30.0)
         self.declare_parameter("idle_close_s", 5.0)
+        self.declare_parameter("force_site", False)
         period = float(self.get_parameter("poll_period_s").value)
         if not 0.0 < period <= 60.0:
             raise ConfigError(f"poll_period_s = {period} is not allowed (allowed: 0 to 60 s)")
@@ -210,6 +213,17 @@ class Calibrator(Node):
         except TwinError as exc:
             self.get_logger().error(f"bag {path}: {exc}")
             return
+        if not bool(self.get_parameter("force_site").value):
+            from crossover_twin.io.site import load_site
+            from crossover_twin.io.site_check import check_bag_site
+
+            try:
+                check_bag_site(path, sb.layout, sb.site_fingerprint, self.site,
+                               full_site=load_site(str(self.get_parameter("site").value)),
+                               option="force_site:=true")
+            except TwinError as exc:
+                self.get_logger().error(f"bag rejected: {exc}")
+                return
         if sb.issues:
             self.get_logger().warning(f"bag {path}: issues {sorted(sb.issues)}")
         # the bag's streams are on its own clock (s from t0_ns), its events too
