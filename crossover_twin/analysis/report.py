@@ -187,6 +187,15 @@ def effect_line(rec: dict[str, Any]) -> str:
     return text
 
 
+def diagnosis_entry(c: Any) -> dict[str, Any]:
+    """A diagnosis candidate as report.json lists it: ``Candidate.as_dict()`` and the mean
+    |error| [%] before and after the candidate is added (its local refit)."""
+    d = dict(c.as_dict())
+    d["error_before_pct"] = _num(c.err_before, 1.0, 3)
+    d["error_after_pct"] = _num(c.err_after, 1.0, 3)
+    return d
+
+
 def added_effects(loop: Any) -> list[dict[str, Any]]:
     """Every record of ``effects_added`` over the steps, in the order added."""
     return [e for s in loop.steps for e in s.effects_added]
@@ -221,7 +230,7 @@ def write_report(
         }
     report = {
         "steps": steps,
-        "diagnosis": [c.as_dict() for c in loop.diagnosis[:12]],
+        "diagnosis": [diagnosis_entry(c) for c in loop.diagnosis[:12]],
         "final": final,
         "sensors": comparison(loop, prob),
         "stiffness_prior": stiffness_prior_report(loop, prob),

@@ -370,13 +370,17 @@ def run(args: argparse.Namespace) -> int:
             ],
         },
     )
+    from crossover_twin.analysis.console import candidate_table, cut
+    from crossover_twin.analysis.report import diagnosis_entry
+
     if tty:
         print(loop.failure.table())
-        for i, c in enumerate(loop.diagnosis[:8]):
-            print(f"{i + 1}. ({c.score:.1f}) {c.evidence}")
+    print("top candidates (the evidence of each is in the report):")
+    for line in candidate_table([diagnosis_entry(c) for c in loop.diagnosis]):
+        print(f"  {line}")
     for s in loop.steps:
         print(f"{s.name}: mean |error| {s.mean_abs_error_pct:.2f} %, {s.n_full_solves} full solves")
         for rec in s.effects_added:
-            print(f"  {effect_line(rec)}")
+            print(cut(f"  {effect_line(rec)}"))
     print(f"wrote {args.report / 'report.json'}")
     return 0

@@ -171,16 +171,18 @@ def _summary(report: dict, truth: Path) -> None:
     from crossover_twin.io.yaml_text import parse_yaml
 
     steps = report["steps"]
-    print("\nwhere the calibrated baseline failed (top of the diagnosis):")
-    for d in report.get("diagnosis", [])[:5]:
-        print(f"  {d['effect']:<24} {_where(d):<16} score {d['score']:7.1f}  {d.get('evidence', '')}")
+    from crossover_twin.analysis.console import candidate_table, cut
+
+    print("\nwhere the calibrated baseline failed (top of the diagnosis; the evidence is in the report):")
+    for line in candidate_table(report.get("diagnosis", []), n=5):
+        print(f"  {line}")
     print("\nthe error falling, step by step:")
     for s in steps:
         added = "; ".join(f"{e['effect']} {_where(e)}" for e in s.get("effects_added") or [])
         line = (
             f"  {s['name']:<36} mean |error| {s['mean_abs_error_pct']:6.2f} %  rms {s['rms_error_mm']:.3f} mm"
         )
-        print(line + (f"   (+ {added})" if added else ""))
+        print(cut(line + (f"   (+ {added})" if added else "")))
     if len(steps) > 1 and steps[-1]["mean_abs_error_pct"] > 0:
         ratio = steps[0]["mean_abs_error_pct"] / steps[-1]["mean_abs_error_pct"]
         print(f"  error fell {ratio:.1f}x from the baseline calibration")
