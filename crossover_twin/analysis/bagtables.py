@@ -261,10 +261,32 @@ class TwinBag:
         return [(t, m) for _, t, m in _bags.read_messages(self.path, [topic])]
 
     # ---- tables
+    def _sample_rates(self) -> dict[str, float]:
+        """Sample rate of each sensor topic of a site bag from its sample stamps [Hz]: one over
+        the median step, so idle gaps between triggered records do not lower it."""
+        if not (self.imu_topics and self._has_layout()):
+            return {}
+        import numpy as np
+
+        from crossover_twin.io.site_bag import imu_topic
+
+        sb, _ = self._processed
+        out = {}
+        for sid, (t, _a) in sb.streams.items():
+            dt = np.diff(t)
+            dt = dt[dt > 0]
+            if dt.size:
+                out[imu_topic(sid)] = 1.0 / float(np.median(dt))
+        return out
+
     def topics(self) -> Table:
-        """name, type, count, rate_hz ((count−1)/span; NaN for fewer than 2), first/last stamp
-        (first_s/last_s: from the bag start; first_ns/last_ns: log time since epoch)."""
+        """name, type, count, rate_hz, log_rate_hz, first/last stamp (first_s/last_s: from the
+        bag start; first_ns/last_ns: log time since epoch). ``log_rate_hz`` is (count−1)/span of
+        the log times (NaN for fewer than 2 messages); ``rate_hz`` is the same except for the
+        sensor topics of a site bag, where it is the sample rate from the sample stamps (one
+        over the median step: idle gaps between records do not count)."""
         rows = []
+        samples = self._sample_rates()
         for s in self._stats:
             span = (s.last_ns - s.first_ns) * 1e-9
             rate = (s.count - 1) / span if s.count > 1 and span > 0 else math.nan
@@ -273,7 +295,8 @@ class TwinBag:
                     "name": s.name,
                     "type": s.msgtype,
                     "count": s.count,
-                    "rate_hz": rate,
+                    "rate_hz": samples.get(s.name, rate),
+                    "log_rate_hz": rate,
                     "first_s": self._rel(s.first_ns) if s.count else math.nan,
                     "last_s": self._rel(s.last_ns) if s.count else math.nan,
                     "first_ns": s.first_ns,
@@ -281,7 +304,9 @@ class TwinBag:
                 }
             )
         return Table.from_rows(
-            rows, ["name", "type", "count", "rate_hz", "first_s", "last_s", "first_ns", "last_ns"], "topics"
+            rows,
+            ["name", "type", "count", "rate_hz", "log_rate_hz", "first_s", "last_s", "first_ns", "last_ns"],
+            "topics",
         )
 
     @cached_property

@@ -1,5 +1,7 @@
-"""Calibration report: DIR/report.json and DIR/report.md with PNG plots (measured vs model per
-bearer cess/6ft, the error per step, the failure map). Written atomically."""
+"""Calibration report: DIR/report.json, DIR/report.md with PNG plots (measured vs model per
+bearer cess/6ft, the error per step, the failure map, the stiffness, the plan view of the site)
+and DIR/report.html (the same, one self-contained file, analysis/report_html.py). Written
+atomically."""
 
 from __future__ import annotations
 
@@ -46,6 +48,7 @@ def comparison(loop: Any, prob: Any) -> list[dict[str, Any]]:
                 "line": r.line,
                 "bearer": int(r.bearer),
                 "side": r.side,
+                "lateral_offset_m": m.sensors[i].lateral_offset_m,
                 "measured_mm": _num(r.measured, 1e3),
                 "model_mm": _num(r.model, 1e3),
                 "gain_pct": _num(gains[i], 100.0, 3),
@@ -202,8 +205,10 @@ def added_effects(loop: Any) -> list[dict[str, Any]]:
 
 
 def write_report(
-    out: Path, loop: Any, prob: Any, degradation: dict[str, Any], extra: dict[str, Any]
+    out: Path, loop: Any, prob: Any, degradation: dict[str, Any], extra: dict[str, Any], site: Any = None
 ) -> dict[str, Any]:
+    """Write report.json, report.md, report.html and the plots to ``out``; ``site`` (the
+    SiteLayout that was calibrated) adds the plan view."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -399,5 +404,18 @@ def write_report(
                     else ""
                 )
             )
+    if site is not None:
+        from crossover_twin.analysis.plan_view import plan_view
+
+        fig = plan_view(site, report)
+        _png(fig, out / "plan_view.png")
+        plt.close(fig)
+        lines[2:2] = ["![plan view](plan_view.png)", ""]
     atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
+    from crossover_twin.analysis.report_html import pngs_of, report_html
+
+    names = ["plan_view.png", "error_per_step.png", "measured_vs_model.png", "stiffness.png"]
+    names.append("failure_map.png")
+    page = report_html(report, pngs_of(out, names), failure_tables=(base_map.table(), loop.failure.table()))
+    atomic_write_text(out / "report.html", page)
     return report

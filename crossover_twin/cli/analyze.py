@@ -2,8 +2,10 @@
 
 Prints the topics with their rates, the passages, the bearer deflections (per bearer and side,
 mean over passages), the degradation state over time and the calibration error over time.
-``--plot DIR`` writes ``rates.png``, ``passages.png``, ``calibration_error.png`` and
-``degradation.png``; ``--json FILE`` writes every table as rows. The tables are those of the
+``--plot DIR`` writes ``rates.png`` (sensor topics at their sample rate from the stamps),
+``passages.png``, ``calibration_error.png``, ``degradation.png`` and ``along_track.png`` (the
+peak deflection by bearer, mean and spread over the passages, and the last trackbed stiffness by
+bearer); ``--json FILE`` writes every table as rows. The tables are those of the
 Python API (:func:`crossover_twin.analysis.open_bag`, docs/analysis.md).
 """
 
@@ -178,6 +180,56 @@ def plot_all(bag: Any, out: Path) -> list[Path]:
         empty(ax, "degradation states")
     ax.set_title(f"{name}: degradation state over time")
     save(fig, "degradation.png")
+    # along the track: deflection and stiffness by bearer
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    defl = bag.bearer_deflections()
+    drawn = False
+    if len(defl):
+        for src, mk in (("measured", "o"), ("model", "-")):
+            for line in ("down", "up"):
+                for side in ("cess", "6ft"):
+                    m = ((defl["source"] == src) & (defl["line"] == line) & (defl["side"] == side)
+                         & defl["used"].astype(bool))
+                    if not np.any(m):
+                        continue
+                    b = defl["bearer"][m].astype(int)
+                    v = defl["peak_mm"][m].astype(float)
+                    nums = np.unique(b)
+                    mean = np.array([np.nanmean(v[b == n]) for n in nums])
+                    sd = np.array([np.nanstd(v[b == n]) for n in nums])
+                    label = f"{src} {line} {side}"
+                    if src == "measured":
+                        ax1.errorbar(nums, mean, yerr=sd, fmt=mk, ms=3, capsize=2, label=label)
+                    else:
+                        ax1.plot(nums, mean, mk, lw=1, label=label)
+                    drawn = True
+    if drawn:
+        ax1.set_ylabel("peak deflection [mm]")
+        ax1.legend(fontsize=7, ncol=2)
+        ax1.grid(alpha=0.3)
+    else:
+        empty(ax1, "bearer deflections")
+    ax1.set_title(f"{name}: along the track, mean and spread over the passages")
+    ent = bag.degradation_entries()
+    tb = ent.where(ent["kind"] == "trackbed") if len(ent) else ent
+    if len(tb):
+        last = tb.where(tb["revision"] == tb["revision"].max())
+        for line in ("down", "up"):
+            for side in ("cess", "6ft"):
+                m = (last["line"] == line) & (last["side"] == side)
+                if np.any(m):
+                    o = np.argsort(last["bearer"][m].astype(int))
+                    ax2.plot(last["bearer"][m].astype(int)[o], last["value"][m].astype(float)[o], ".-",
+                             label=f"{line} {side}")
+        ax2.set_yscale("log")
+        ax2.set_ylabel("trackbed k [kN/mm]")
+        ax2.legend(fontsize=7, ncol=2)
+        ax2.grid(alpha=0.3, which="both")
+        ax2.set_title(f"trackbed stiffness by bearer (revision {int(last['revision'].max())})", fontsize=9)
+    else:
+        empty(ax2, "stiffness (no /twin/degradation)")
+    ax2.set_xlabel("bearer")
+    save(fig, "along_track.png")
     return written
 
 

@@ -368,7 +368,14 @@ def run(args: argparse.Namespace) -> int:
                 }
                 for p in meas.passages
             ],
+            "campaign": {
+                "bag": str(args.bag),
+                "t0_unix_s": round(bag.t0_ns * 1e-9, 3),
+                "site": full_site.name,
+                "site_fingerprint": bag.site_fingerprint,
+            },
         },
+        site=lay,
     )
     from crossover_twin.analysis.console import candidate_table, cut
     from crossover_twin.analysis.report import diagnosis_entry
