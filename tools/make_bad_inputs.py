@@ -624,6 +624,49 @@ def import_and_site_cases(lay: SensorLayout, streams: Streams) -> None:
     )
 
 
+def campaigns_over_time_cases() -> None:
+    """``compare`` and ``forecast`` inputs that are not campaigns, or too few."""
+    report = (
+        '{"steps": [{"name": "baseline", "effects_added": [], "mean_abs_error_pct": 2.0}], '
+        '"final": {"stiffness": [], "degradation": {}}}\n'
+    )
+    case(
+        "cli_compare_one_campaign",
+        "compare with a single campaign",
+        ["compare", "{case}/r2019", "--out", "{out}/cmp"],
+        mentions={"field": "inputs", "allowed": "two or more"},
+        files={"r2019/report.json": report},
+    )
+    case(
+        "cli_compare_not_a_campaign",
+        "compare given a JSON file that is no calibration report",
+        ["compare", "{case}/r2019", "{case}/notes.json", "--out", "{out}/cmp"],
+        mentions={"file": "notes.json", "what": "not a calibration report"},
+        files={"r2019/report.json": report, "notes.json": '{"hello": 1}\n'},
+    )
+    case(
+        "cli_forecast_negative_threshold",
+        "forecast with a negative --threshold-mm",
+        ["forecast", "{case}/r2019", "{case}/r2019", "--site", "default", "--threshold-mm", "-3",
+         "--out", "{out}/f"],
+        mentions={"field": "--threshold-mm", "value": "-3", "allowed": "0 to 50 mm"},
+        files={"r2019/report.json": report},
+    )
+    case(
+        "cli_forecast_undated_campaigns",
+        "forecast on reports that record no campaign date",
+        ["forecast", "{case}/a", "{case}/b", "--site", "default", "--threshold-mm", "3", "--out", "{out}/f"],
+        mentions={"field": "inputs", "allowed": "dated campaigns"},
+        files={"a/report.json": report, "b/report.json": report},
+    )
+    case(
+        "cli_campaign_bad_date",
+        "campaign --date without a time zone",
+        ["campaign", "--site", "default", "--date", "2019-06-01T10:00", "--out", "{out}/bag"],
+        mentions={"field": "--date", "value": "2019-06-01T10:00", "allowed": "zone"},
+    )
+
+
 def mini_site() -> str:
     lines = (ROOT / "config" / "site_plain.yaml").read_text(encoding="utf-8").splitlines()
     head, bearers = [], []
@@ -1187,6 +1230,7 @@ def main() -> int:
     lay, streams = _base()
     bag_cases(lay, streams)
     import_and_site_cases(lay, streams)
+    campaigns_over_time_cases()
     config_cases()
     cli_cases()
     n = sum(1 for p in OUT.iterdir() if (p / "case.yaml").is_file())

@@ -20,6 +20,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--passages", type=int, default=10, help="number of passages (default 10)")
     parser.add_argument("--seed", type=int, default=1, help="random seed of the campaign")
+    parser.add_argument(
+        "--date",
+        default=None,
+        metavar="TIME",
+        help="when the campaign starts: Unix seconds or ISO 8601 with a zone (default 2023-11-14T22:13:20Z, "
+        "Unix 1700000000)",
+    )
     parser.add_argument("--speed", type=float, help="fix the speed (m/s); default: 35-55 m/s per passage")
     parser.add_argument(
         "--bearers",
@@ -114,6 +121,9 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.io.site_check import site_fingerprint
 
     check_output_dir(args.out, "--out", new=True)  # before the campaign is simulated
+    from crossover_twin.cli.logger_import import start_ns
+
+    t0_ns = start_ns(args.date, "--date") if args.date is not None else None
     if not 1 <= args.passages <= 200:
         raise ConfigError(f"--passages = {args.passages} is not allowed (allowed: 1 to 200)")
     if args.speed is not None and not (np.isfinite(args.speed) and 1.0 <= args.speed <= 60.0):
@@ -159,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
         )
     except ValueError as e:  # a line without running rails on this (cropped) site
         raise ConfigError(f"--lines = {args.lines!r} is not allowed here ({e})") from None
-    t0 = 1_700_000_000.0
+    t0 = 1_700_000_000.0 if t0_ns is None else t0_ns * 1e-9
     streams = {sid: (np.rint((t + t0) * 1e9).astype(np.int64), a) for sid, (t, a) in camp.streams.items()}
     events = [
         PassageEvent(int((t + t0) * 1e9), i, train.name, v, line=ln)

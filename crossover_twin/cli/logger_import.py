@@ -27,28 +27,54 @@ UNIX_TIME_MIN_S = 1e8
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("logger_dir", type=Path, metavar="LOGGER_DIR", help="folder of <sensor_id>.csv files")
-    parser.add_argument("--layout", type=Path, required=True, metavar="SENSORS_YAML",
-                        help="sensor layout (sensors.yaml: id, line, bearer, side, offset, rate, range)")
+    parser.add_argument(
+        "--layout",
+        type=Path,
+        required=True,
+        metavar="SENSORS_YAML",
+        help="sensor layout (sensors.yaml: id, line, bearer, side, offset, rate, range)",
+    )
     parser.add_argument("--out", type=Path, required=True, metavar="BAG", help="site bag to write (new)")
-    parser.add_argument("--start", default=None, metavar="TIME",
-                        help="logger start when the CSV times are seconds from it: Unix seconds or "
-                        "ISO 8601 with a zone (2019-06-01T10:00:00+00:00); omit for Unix-second times")
-    parser.add_argument("--counts-per-g", type=float, default=256.0,
-                        help="raw counts per g (ADXL345 full resolution: 256, the default)")
-    parser.add_argument("--vertical-axis", default="z", choices=sorted(_AXES),
-                        help="logger axis that is vertical on the bearer (default z)")
-    parser.add_argument("--vertical-sign", type=int, default=1, choices=(1, -1),
-                        help="+1 if that axis points up (default), -1 if down")
-    parser.add_argument("--site", default=None,
-                        help="site file or built-in name the loggers were laid out on: recorded in the "
-                        "bag and the layout checked against it")
-    parser.add_argument("--force", action="store_true",
-                        help="write the bag even if the layout does not fit --site")
+    parser.add_argument(
+        "--start",
+        default=None,
+        metavar="TIME",
+        help="logger start when the CSV times are seconds from it: Unix seconds or "
+        "ISO 8601 with a zone (2019-06-01T10:00:00+00:00); omit for Unix-second times",
+    )
+    parser.add_argument(
+        "--counts-per-g",
+        type=float,
+        default=256.0,
+        help="raw counts per g (ADXL345 full resolution: 256, the default)",
+    )
+    parser.add_argument(
+        "--vertical-axis",
+        default="z",
+        choices=sorted(_AXES),
+        help="logger axis that is vertical on the bearer (default z)",
+    )
+    parser.add_argument(
+        "--vertical-sign",
+        type=int,
+        default=1,
+        choices=(1, -1),
+        help="+1 if that axis points up (default), -1 if down",
+    )
+    parser.add_argument(
+        "--site",
+        default=None,
+        help="site file or built-in name the loggers were laid out on: recorded in the "
+        "bag and the layout checked against it",
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="write the bag even if the layout does not fit --site"
+    )
     parser.add_argument("--json", type=Path, default=None, metavar="OUT", help="write the summary as JSON")
 
 
-def start_ns(text: str | None) -> int | None:
-    """``--start`` as ns since the epoch: Unix seconds, or ISO 8601 with a time zone."""
+def start_ns(text: str | None, option: str = "--start") -> int | None:
+    """``--start`` (or ``option``) as ns since the epoch: Unix seconds, or ISO 8601 with a zone."""
     if text is None:
         return None
     allowed = "Unix seconds (e.g. 1559347200) or ISO 8601 with a zone (2019-06-01T00:00:00+00:00)"
@@ -58,12 +84,12 @@ def start_ns(text: str | None) -> int | None:
         try:
             dt = datetime.fromisoformat(text.replace("Z", "+00:00"))
         except ValueError:
-            raise config_error("--start", text, allowed) from None
+            raise config_error(option, text, allowed) from None
         if dt.tzinfo is None:
-            raise config_error("--start", text, allowed + "; the zone is required") from None
+            raise config_error(option, text, allowed + "; the zone is required") from None
         v = dt.timestamp()
     if not (math.isfinite(v) and 0.0 <= v < 4.1e9):
-        raise config_error("--start", text, allowed)
+        raise config_error(option, text, allowed)
     return int(round(v * 1e9))
 
 
@@ -141,12 +167,20 @@ def run(args: argparse.Namespace) -> int:
     t_span = max((f.t_last_s for f in summary.files), default=0.0) - min(
         (f.t_first_s for f in summary.files), default=0.0
     )
-    print(f"wrote {args.out} ({len(layout)} sensors, {t_span:.1f} s"
-          + (f", site {site_name}" if site_name else "") + ")")
+    print(
+        f"wrote {args.out} ({len(layout)} sensors, {t_span:.1f} s"
+        + (f", site {site_name}" if site_name else "")
+        + ")"
+    )
     if args.json is not None:
         doc = summary.as_dict()
-        doc.update({"bag": str(args.out), "site": site_name, "site_fingerprint": fingerprint,
-                    "duration_s": float(np.round(t_span, 3))})
+        doc.update(
+            {
+                "bag": str(args.out),
+                "site": site_name,
+                "site_fingerprint": fingerprint,
+                "duration_s": float(np.round(t_span, 3)),
+            }
+        )
         atomic_write_json(args.json, doc)
     return 0
-
