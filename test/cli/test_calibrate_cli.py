@@ -80,6 +80,11 @@ def test_campaign_then_calibrate_auto_writes_the_report(bag: Path, tmp_path: Pat
     assert doc["steps"][0]["n_full_solves"] >= 1
     assert (rep / "report.md").is_file()
     assert len(list(rep.glob("*.png"))) >= 3
+    # report.html beside it: self-contained, with the plan view; the campaign it came from
+    page = (rep / "report.html").read_text()
+    assert "Plan view" in page and page.count("data:image/png;base64,") >= 4 and "http" not in page
+    assert (rep / "plan_view.png").is_file() and doc["campaign"]["bag"] == str(bag)
+    assert doc["campaign"]["site_fingerprint"]["name"] == "default"
     # the per-sensor comparison: the final error is the mean of its valid sensors' |error|, and
     # each error is the model with its fitted logger gain against the measured mean
     rows = [r for r in doc["sensors"] if r["valid"]]
