@@ -191,15 +191,15 @@ class ImportSummary:
         """The summary as the command prints it: one line per file, then the totals."""
         out = []
         for f in self.files:
-            gap = f", {f.n_gaps} gaps ({f.gap_s:.3f} s)" if f.n_gaps else ", no gaps"
-            back = f", {f.n_backward} steps back" if f.n_backward else ""
+            gap = f", {_n(f.n_gaps, 'gap')} ({f.gap_s:.3f} s)" if f.n_gaps else ", no gaps"
+            back = f", {_n(f.n_backward, 'step')} back" if f.n_backward else ""
             out.append(
                 f"  {f.sensor_id:<12} {f.n_samples:>8} samples, {f.t_last_s - f.t_first_s:8.1f} s, "
                 f"{f.rate_hz:6.1f} Hz{gap}{back}  ({f.path.name})"
             )
             out += [f"    clock: {n}" for n in f.notes]
         out += [f"  clock: {n}" for n in self.notes]
-        out.append(f"{len(self.files)} files, {self.n_samples} samples, {self.n_gaps} gaps")
+        out.append(f"{_n(len(self.files), 'file')}, {_n(self.n_samples, 'sample')}, {_n(self.n_gaps, 'gap')}")
         return out
 
     def as_dict(self) -> dict[str, Any]:
@@ -221,6 +221,10 @@ class ImportSummary:
             "samples": self.n_samples,
             "gaps": self.n_gaps,
         }
+
+
+def _n(count: int, word: str) -> str:
+    return f"{count} {word}" + ("" if count == 1 else "s")
 
 
 def file_summary(sensor_id: str, path: Path, lg: LoggerCsv, nominal_hz: float) -> FileSummary:

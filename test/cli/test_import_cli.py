@@ -68,8 +68,18 @@ def test_bad_imports_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[
     d = tmp_path / "loggers"
     d.mkdir()
     (d / "D999_cess.csv").write_text("0,0,0,256\n0.0025,0,0,256\n")
-    rc = main(["import", str(d), "--layout", str(LOGGERS / "sensors.yaml"), "--out", str(tmp_path / "b"),
-               "--start", START])
+    rc = main(
+        [
+            "import",
+            str(d),
+            "--layout",
+            str(LOGGERS / "sensors.yaml"),
+            "--out",
+            str(tmp_path / "b"),
+            "--start",
+            START,
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == 2 and "D999_cess.csv" in err and err.count("\n") == 1
     # the layout does not fit the site named
