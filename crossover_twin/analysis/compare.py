@@ -6,9 +6,10 @@ the calibration gives one:
 
 * ``stiffness line bearer side`` — trackbed stiffness [kN/mm per sleeper end] (``final.stiffness``,
   the Laplace interval);
-* ``void line bearer side`` — gap [mm] (an added void's ``params.gap_mm`` and its profile
-  ``interval``; a void of ``final.degradation`` without one; a bearer side with no void: 0 mm
-  in a campaign that calibrated it);
+* ``void line bearer side`` — gap [mm]: the final value (``final.degradation``, after the
+  refits of later steps) with the profile ``interval`` of the step that added it when the final
+  value lies inside it (else none: that interval was conditional on a state since refitted);
+  a bearer side with no void: 0 mm in a campaign that calibrated it;
 * ``collar bearer`` — the collar's stiffness fraction [-] (1 = as built; the ``connection``
   effect), and any other added effect's parameter the same way.
 
@@ -101,7 +102,10 @@ def campaign_of_report(report: Mapping[str, Any], label: str, source: str) -> Ca
                     )
                     key = f"{e.get('effect')} {where} {name}"
                 lo, hi = _iv(iv.get(name))
-                c.state[key] = Estimate(float(val), lo, hi)
+                final_value = c.state[key].value if key in c.state else float(val)
+                if lo is not None and hi is not None and not lo <= final_value <= hi:
+                    lo = hi = None
+                c.state[key] = Estimate(final_value, lo, hi)
                 c.units[key] = (
                     name.rsplit("_", 1)[-1] if name.endswith("_mm") else ("-" if "fraction" in name else "")
                 )

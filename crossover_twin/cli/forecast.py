@@ -20,6 +20,9 @@ NAME = "forecast"
 HELP = "fit a ballast settlement law to the campaigns' void gaps and forecast when each passes --threshold-mm"
 
 YEAR_S = 365.25 * 86400.0
+HORIZON_YEARS = 50.0
+"""Dates further than this after the last campaign are printed as "after <year>" (the JSON keeps
+the number)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -216,12 +219,21 @@ def run(args: argparse.Namespace) -> int:
         "| 90 % interval |",
         "|---|---|---|---|---|---|",
     ]
+    last_year = 1970 + float(camps[-1].t_unix_s) / YEAR_S  # type: ignore[arg-type]
+
+    def said(y: float | None) -> str:
+        """A year as the report says it: beyond HORIZON_YEARS after the last campaign the law
+        is extrapolated too far to name one."""
+        if y is None or y > last_year + HORIZON_YEARS:
+            return f"after {last_year + HORIZON_YEARS:.0f}"
+        return f"{y:.1f}"
+
     for v in voids:
         iv = v["interval_year"]
         lines.append(
             f"| {v['void']} | {v['ballast_force_kN']:.1f} | {', '.join(f'{g:.2f}' for g in v['gaps_mm'])} | "
-            f"{v['growth_mm_per_year']:.3f} | {v['passes_threshold_year'] or 'not within the law'} | "
-            f"{iv[0] or '-'} to {iv[1] or 'later'} |"
+            f"{v['growth_mm_per_year']:.3f} | {said(v['passes_threshold_year'])} | "
+            f"{said(iv[0])} to {said(iv[1])} |"
         )
     lines += ["", "![forecast](forecast.png)"]
     atomic_write_text(args.out / "forecast.md", "\n".join(lines) + "\n")
@@ -234,7 +246,7 @@ def run(args: argparse.Namespace) -> int:
         iv = v["interval_year"]
         print(
             f"  {v['void']:<20} {v['growth_mm_per_year']:6.3f} mm/year, passes {args.threshold_mm:g} mm in "
-            f"{v['passes_threshold_year']} (90 %: {iv[0]} to {iv[1] if iv[1] is not None else 'later'})"
+            f"{said(v['passes_threshold_year'])} (90 %: {said(iv[0])} to {said(iv[1])})"
         )
     print(f"wrote {args.out / 'forecast.md'}")
     return 0
