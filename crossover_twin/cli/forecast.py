@@ -107,12 +107,16 @@ def run(args: argparse.Namespace) -> int:
     keys = sorted({k for c in camps for k in c.state if k.startswith("void ")})
     history: list[VoidHistory] = []
     places = []
+    seen: dict[str, tuple[list[float], list[Any]]] = {}
     for k in keys:
         n, g, s = [], [], []
+        when, band = [], []
         for c in camps:
             e = c.state.get(k)
             if e is None:
                 continue
+            when.append(round(1970 + float(c.t_unix_s) / YEAR_S, 3))  # type: ignore[arg-type]
+            band.append([e.lo, e.hi] if e.lo is not None else None)
             n.append((float(c.t_unix_s) - t_ref) / YEAR_S * args.axles_per_year)  # type: ignore[arg-type]
             g.append(e.value * 1e-3)
             s.append(
@@ -127,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
             _, line, bearer, side = k.split()
             places.append((line, int(bearer), side))
             history.append(VoidHistory(k, math.nan, np.array(n), np.array(g), np.array(s)))
+            seen[k] = (when, band)
     if not history:
         raise ConfigError("inputs: no void is found in two or more campaigns (nothing to forecast)")
     # the ballast force each void's bearer side carries under an axle: the latest campaign's fitted
@@ -168,7 +173,9 @@ def run(args: argparse.Namespace) -> int:
             {
                 "void": h.key,
                 "ballast_force_kN": round(h.force_n / 1e3, 2),
+                "years": seen[h.key][0],
                 "gaps_mm": [round(v * 1e3, 4) for v in h.gap_m],
+                "gap_interval_mm": seen[h.key][1],
                 "gap_sigma_mm": [round(v * 1e3, 4) for v in h.sigma_m],
                 "growth_mm_per_year": round(fit.rate(i) * args.axles_per_year * 1e3, 4),
                 "g0_mm": round(float(fit.params[i]) * 1e3, 4),
@@ -265,17 +272,19 @@ def _plot(doc: dict[str, Any], fit: Any, t_ref: float, args: argparse.Namespace,
     t_c = [(c["t_unix_s"] - t_ref) / YEAR_S for c in doc["campaigns"]]
     ends = [v["interval_year"][1] or v["passes_threshold_year"] for v in doc["voids"]]
     horizon = max([t_c[-1] + 2.0] + [e - (1970 + t_ref / YEAR_S) + 1.0 for e in ends if e is not None])
-    yrs = np.linspace(0.0, min(horizon, 60.0), 200)
+    yrs = np.linspace(0.0, min(horizon, t_c[-1] + HORIZON_YEARS), 200)
     y0 = 1970 + t_ref / YEAR_S
     fig, ax = plt.subplots(figsize=(8, 4))
     for i, v in enumerate(doc["voids"]):
         g = void_gap(fit.params[i], fit.beta_ref, fit.m, fit.forces_n[i], yrs * args.axles_per_year) * 1e3
         (line,) = ax.plot(y0 + yrs, g, "-", lw=1, label=v["void"].split(" ", 1)[1])
-        tt = [y0 + t_c[j] for j in range(len(t_c))][: len(v["gaps_mm"])]
+        gaps = np.array(v["gaps_mm"])
+        band = [b if b is not None else [g - 1.645 * s, g + 1.645 * s]
+                for b, g, s in zip(v["gap_interval_mm"], gaps, v["gap_sigma_mm"], strict=True)]
         ax.errorbar(
-            tt,
-            v["gaps_mm"],
-            yerr=[1.645 * s for s in v["gap_sigma_mm"]],
+            v["years"],
+            gaps,
+            yerr=[gaps - np.array([b[0] for b in band]), np.array([b[1] for b in band]) - gaps],
             fmt="o",
             color=line.get_color(),
             capsize=3,
@@ -283,7 +292,7 @@ def _plot(doc: dict[str, Any], fit: Any, t_ref: float, args: argparse.Namespace,
         iv = v["interval_year"]
         if iv[0] is not None:
             ax.plot(
-                [iv[0], iv[1] if iv[1] is not None else y0 + yrs[-1]],
+                [iv[0], min(iv[1], y0 + yrs[-1]) if iv[1] is not None else y0 + yrs[-1]],
                 [args.threshold_mm] * 2,
                 color=line.get_color(),
                 lw=4,
@@ -291,6 +300,7 @@ def _plot(doc: dict[str, Any], fit: Any, t_ref: float, args: argparse.Namespace,
                 solid_capstyle="butt",
             )
     ax.axhline(args.threshold_mm, color="r", lw=0.8, ls="--")
+    ax.set_ylim(0.0, 2.0 * args.threshold_mm)
     ax.set_xlabel("year")
     ax.set_ylabel("void gap (mm)")
     ax.set_title(
