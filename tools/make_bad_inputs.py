@@ -645,6 +645,13 @@ def campaigns_over_time_cases() -> None:
         files={"r2019/report.json": report, "notes.json": '{"hello": 1}\n'},
     )
     case(
+        "cli_compare_bag_without_site",
+        "compare given a site bag to calibrate, without --site",
+        ["compare", "{case}/r2019", "{corpus}/control_bag_ok/bag", "--out", "{out}/cmp"],
+        mentions={"file": "control_bag_ok/bag", "field": "--site"},
+        files={"r2019/report.json": report},
+    )
+    case(
         "cli_forecast_negative_threshold",
         "forecast with a negative --threshold-mm",
         ["forecast", "{case}/r2019", "{case}/r2019", "--site", "default", "--threshold-mm", "-3",

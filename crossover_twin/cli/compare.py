@@ -10,6 +10,10 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # pragma: no cover
+    from crossover_twin.analysis.compare import Campaign
 
 NAME = "compare"
 HELP = "compare campaigns of one site (reports, site bags, twin MCAP logs): what changed beyond the intervals"
@@ -30,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def campaigns_of(inputs: list[Path], out: Path, site: str | None, bearers: str | None) -> list:  # type: ignore[type-arg]
+def campaigns_of(inputs: list[Path], out: Path, site: str | None, bearers: str | None) -> list[Campaign]:
     """Every input as campaigns, site bags calibrated in turn into ``out/calibrated``."""
     from crossover_twin.analysis.compare import load_campaign_path
     from crossover_twin.errors import ConfigError
