@@ -162,27 +162,19 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _where(e: dict) -> str:
-    bearers = ",".join(map(str, e.get("bearers") or []))
-    return " ".join(str(v) for v in (e.get("line"), bearers, e.get("side")) if v)
-
-
 def _summary(report: dict, truth: Path) -> None:
     from crossover_twin.io.yaml_text import parse_yaml
 
     steps = report["steps"]
-    from crossover_twin.analysis.console import candidate_table, cut
+    from crossover_twin.analysis.console import candidate_table
 
     print("\nwhere the calibrated baseline failed (top of the diagnosis; the evidence is in the report):")
     for line in candidate_table(report.get("diagnosis", []), n=5):
         print(f"  {line}")
-    print("\nthe error falling, step by step:")
+    print("\nthe error falling, step by step (mean |error|, rms, step):")
+    # the numbers first, then the step's name (which says what was added and refitted)
     for s in steps:
-        added = "; ".join(f"{e['effect']} {_where(e)}" for e in s.get("effects_added") or [])
-        line = (
-            f"  {s['name']:<36} mean |error| {s['mean_abs_error_pct']:6.2f} %  rms {s['rms_error_mm']:.3f} mm"
-        )
-        print(cut(line + (f"   (+ {added})" if added else "")))
+        print(f"  {s['mean_abs_error_pct']:6.2f} %  rms {s['rms_error_mm']:.3f} mm  {s['name']}")
     if len(steps) > 1 and steps[-1]["mean_abs_error_pct"] > 0:
         ratio = steps[0]["mean_abs_error_pct"] / steps[-1]["mean_abs_error_pct"]
         print(f"  error fell {ratio:.1f}x from the baseline calibration")
