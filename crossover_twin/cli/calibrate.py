@@ -380,8 +380,9 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.analysis.console import candidate_table, cut
     from crossover_twin.analysis.report import diagnosis_entry
 
-    if tty:
-        print(loop.failure.table())
+    failing = [r.sensor_id for r in loop.failure.rows if r.fails]
+    print(cut(f"failure map after the last step: {len(failing)} of {len(loop.failure.rows)} sensors fail"
+              + (f" ({', '.join(failing)})" if failing else "") + "; the table is in the report"))
     print("top candidates (the evidence of each is in the report):")
     for line in candidate_table([diagnosis_entry(c) for c in loop.diagnosis]):
         print(f"  {line}")
