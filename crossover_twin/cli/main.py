@@ -26,6 +26,8 @@ _ORDER = [
     "campaign",
     "process",
     "calibrate",
+    "compare",
+    "forecast",
     "up",
     "record",
     "play",
