@@ -16,7 +16,8 @@ How it is fast ("factorisation reuse")
 --------------------------------------
 One sparse factorisation per forward solve: the structure plus the supports in contact at
 gravity (``A_g``), reordered by reverse Cuthill–McKee into a band of width ~50 and factorised
-by banded Cholesky. From it, the dense block ``W = [B; S] K_g⁻¹`` (springs and sensor seats
+by the track's banded Cholesky (:class:`~crossover_twin.core.solver.banded.BandedCholesky`, the
+one the static solver uses too). From it, the dense block ``W = [B; S] K_g⁻¹`` (springs and sensor seats
 by DOFs) costs one block back-substitution. Then
 
 * influence lines ``W N(x)ᵀ`` of a unit wheel load at every grid point of each rail are a
@@ -34,11 +35,11 @@ model: one factorisation, one block back-substitution, every position of every t
 Sensitivities reuse the factorisation of the forward solve at the same parameters.
 
 Where the time goes (full default site, 3506 dofs, 936 springs, 290 sensors, 10 passages, one
-BLAS thread; decision S4-CALIBFAST): the block back-substitution for the 1282 right-hand sides
+BLAS thread): the block back-substitution for the 1282 right-hand sides
 (numba block-AXPY kernel, ~0.09 s), the train sums over the influence lines (gather-AXPY
 kernel), the contact fix-ups (:func:`~crossover_twin.core.calibration._kernels.contact_columns_nb`,
 ~1300 of 2195 positions, ~1.5 iterations each, in place and from the gravity contact set's
-solution, so each iteration updates the ~8 springs the position changes; decision S8-FRAME)
+solution, so each iteration updates the ~8 springs the position changes)
 and the like-with-like chain of every sensor-passage record
 (:func:`~crossover_twin.core.calibration._kernels.chain_rows_multi_nb`, ~90 µs per record,
 all passages of a sweep in one parallel call). Every kernel is exact (the same values as the
@@ -53,15 +54,12 @@ from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.linalg.blas import dgemm
 from scipy.signal import sosfilt_zi
-from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from crossover_twin.core.calibration._kernels import (
-    band_cho_solve_nb,
     chain_peaks_nb,
     chain_rows_multi_nb,
     chain_rows_nb,
@@ -69,8 +67,15 @@ from crossover_twin.core.calibration._kernels import (
     contact_columns_nb,
     gather_axpy_nb,
 )
+from crossover_twin.core.laws import (
+    support_in_contact_array,
+    support_in_contact_columns,
+    support_stretch_array,
+    support_stretch_columns,
+)
 from crossover_twin.core.processing.deflection import datum_from_cdf
 from crossover_twin.core.processing.filters import bandpass_sos, bandpass_zero_phase
+from crossover_twin.core.solver.banded import BandedCholesky
 from crossover_twin.core.solver.static import StaticSolver
 from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.errors import SolverError
@@ -80,11 +85,10 @@ IntArray = NDArray[np.int64]
 END_TAPER = 1.5
 """Length [m] over which the wheel loads ramp in and out at the ends of each rail of the model
 (the train comes from and leaves to track outside it: no load steps at a free rail end).
-1.5 m ≈ two bearer spacings, the margin between a cropped site's ends and its first sensors.
-It was 6 m: on a ~11 m cropped site that ramp covered the whole rail, every sensor's history
-became (influence line) × (a load hump centred on the crop), the response peaks were pulled
-up to 0.56 m towards the crop centre, and the sensor-array speed estimate read 19 % high
-(decision S3-CALIB-1); with 1.5 m it reads 2-5 % high there and 0.2 % on the full site."""
+1.5 m ≈ two bearer spacings, the margin between a cropped site's ends and its first sensors;
+a ramp as long as a cropped site (~11 m) would shape every sensor's history into a load hump
+centred on the crop and pull the peaks towards it. The sensor-array speed estimate reads 2-5 %
+high on a cropped site with it, 0.2 % on the full site."""
 BoolArray = NDArray[np.bool_]
 Frame = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
 """A contact fix-up frame: (s_eff, c_eff (n_u,), G_U (n_u, n_u), G_ST (n_u, n_sen)) of one state."""
@@ -227,55 +231,6 @@ def intercity_train(n_coaches: int = 4, loco: bool = True, g: float = 9.81) -> A
 
 
 # --------------------------------------------------------------------------------------------
-# banded factorisation
-# --------------------------------------------------------------------------------------------
-
-
-class BandedSPD:
-    """Banded Cholesky of a sparse SPD matrix after reverse Cuthill–McKee reordering."""
-
-    def __init__(self, A: sp.spmatrix) -> None:
-        A = sp.csr_matrix(A)
-        self.n = int(A.shape[0])
-        self.perm = np.asarray(reverse_cuthill_mckee(A, symmetric_mode=True), dtype=np.int64)
-        Ap = sp.coo_matrix(A[self.perm][:, self.perm])
-        low = Ap.row >= Ap.col
-        r, c, v = Ap.row[low], Ap.col[low], Ap.data[low]
-        self.bandwidth = int(np.max(r - c)) if r.size else 0
-        ab = np.zeros((self.bandwidth + 1, self.n))
-        np.add.at(ab, (r - c, c), v)
-        try:
-            self._c = sla.cholesky_banded(ab, lower=True, check_finite=False)
-        except np.linalg.LinAlgError:
-            raise SolverError(
-                "static stiffness is not positive definite: a bearer or rail has "
-                "lost all support (floating body)"
-            ) from None
-
-    def solve(self, R: FloatArray) -> FloatArray:
-        """K⁻¹ R for R (n,) or (n, m)."""
-        R = np.asarray(R, dtype=np.float64)
-        X = sla.cho_solve_banded((self._c, True), R[self.perm], check_finite=False)
-        out = np.empty_like(X)
-        out[self.perm] = X
-        return np.asarray(out, dtype=np.float64)
-
-    def solve_rows_permuted(self, Rt: sp.spmatrix) -> FloatArray:
-        """``(K⁻¹ Rtᵀ)[perm]`` (n, m) for the sparse right-hand sides given as the ROWS of
-        ``Rt`` (m, n): the solution in the factor's (RCM) dof order, row-major, by the
-        parallel block kernel :func:`~crossover_twin.core.calibration._kernels.band_cho_solve_nb`.
-        Staying in the permuted order saves scattering the (n, m) result back; callers permute
-        their sparse operators instead (``op[:, perm]``)."""
-        iperm = np.empty_like(self.perm)
-        iperm[self.perm] = np.arange(self.n)
-        R = sp.coo_matrix(Rt)
-        Y = np.zeros((self.n, R.shape[0]))
-        np.add.at(Y, (iperm[R.col], R.row), R.data)
-        band_cho_solve_nb(self._c, Y, 64)
-        return Y
-
-
-# --------------------------------------------------------------------------------------------
 # the surrogate
 # --------------------------------------------------------------------------------------------
 
@@ -382,7 +337,7 @@ class QuasiStaticSurrogate:
         # gravity contact set of the factorised model (the track's own exact solver)
         g = StaticSolver(model).solve(model.f_gravity)
         self.active_g = np.asarray(g.active, dtype=bool)
-        self.fact = BandedSPD(model.K_with_supports(self.active_g))
+        self.fact = BandedCholesky(model.K_with_supports(self.active_g))
         U = sp.vstack([B, Cv, Cr]).tocsr()  # update rows: springs, joints (v, r)
         self.n_u = int(U.shape[0])
         # Wp = (K_g⁻¹ [U; S]ᵀ)[perm] (n, n_u + n_sen): the rows · K_g⁻¹ in the factor's dof order
@@ -516,9 +471,11 @@ class QuasiStaticSurrogate:
         return y[: self.n_u] - corr_u, y[self.n_u :] - corr_s
 
     def _contact(self, d: FloatArray, pert: Perturbation) -> BoolArray:
-        gap = pert.gap if d.ndim == 1 else pert.gap[:, None]
-        nl = self.nl if d.ndim == 1 else self.nl[:, None]
-        return np.asarray(~nl | (d > gap), dtype=bool)
+        gap = np.ascontiguousarray(pert.gap, dtype=np.float64)
+        d = np.ascontiguousarray(d, dtype=np.float64)
+        if d.ndim == 1:
+            return support_in_contact_array(d, gap, self.nl)
+        return support_in_contact_columns(d, gap, self.nl)
 
     def _active_set(
         self, base: FloatArray, pert: Perturbation, A: BoolArray, max_iter: int = 60
@@ -808,10 +765,11 @@ class QuasiStaticSurrogate:
                 Dsets[c] = (np.concatenate([nz.astype(np.int64), D_j]), np.concatenate([ds_s[q, nz], s_j]))
         raw = w[np.arange(self.n_sen), pk]
         dpk = d[pk]  # (n_sensor, n_s)
-        act_pk = ~self.nl[None, :] | (dpk > pert.gap[None, :])
-        phi = np.where(act_pk, np.where(self.nl[None, :], dpk - pert.gap[None, :], dpk), 0.0)
+        gap = np.ascontiguousarray(pert.gap, dtype=np.float64)
+        dpk_t = np.ascontiguousarray(dpk.T)
+        phi = support_stretch_columns(dpk_t, gap, self.nl).T
         dg = ug[: self.n_s]
-        phi_g = np.where(Ag, np.where(self.nl, dg - pert.gap, dg), 0.0)
+        phi_g = support_stretch_array(np.ascontiguousarray(dg), gap, self.nl)  # Ag = contact of dg
         default = (Dg, s_g)
         Dp = [Dsets.get(int(c), default) for c in pk]
         lift = np.min(d, axis=0) - dg if keep_lift else np.zeros(0)
