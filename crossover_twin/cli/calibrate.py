@@ -36,6 +36,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--report", type=Path, required=True, metavar="DIR", help="report directory")
     parser.add_argument(
+        "--force",
+        action="store_true",
+        help="calibrate a bag whose sensors.yaml does not fit --site (another site's fingerprint, "
+        "or sensors on bearers or chainages the site does not have)",
+    )
+    parser.add_argument(
         "--bearers",
         metavar="A:B",
         help="crop the site to Down bearers A..B (as the campaign was run with)",
@@ -252,11 +258,16 @@ def run(args: argparse.Namespace) -> int:
         raise config_error("--gain-sigma", args.gain_sigma, f"0 ... {GAIN_SIGMA_MAX:g} (relative, e.g. 0.01)")
     ev_settings = _evidence_settings(args)
     check_output_dir(args.report, "--report")
-    lay = crop_arg(load_site(args.site), args.bearers)
+    full_site = load_site(args.site)
+    lay = crop_arg(full_site, args.bearers)
     # every --add is checked against the site before the bag is read and processed
     adds = [parse_add(a, lay) for a in args.add]
     init = load_degradation(args.degradation, lay) if args.degradation else None
     bag = read_site_bag(args.bag)
+    if not args.force:
+        from crossover_twin.io.site_check import check_bag_site
+
+        check_bag_site(str(args.bag), bag.layout, bag.site_fingerprint, lay, full_site=full_site)
     train = intercity_train(args.coaches)
     for ev in bag.passages:
         if ev.consist and ev.consist != train.name and ev.consist.endswith("xmk4"):
@@ -358,16 +369,28 @@ def run(args: argparse.Namespace) -> int:
                 }
                 for p in meas.passages
             ],
+            "campaign": {
+                "bag": str(args.bag),
+                "t0_unix_s": round(bag.t0_ns * 1e-9, 3),
+                "site": full_site.name,
+                "site_fingerprint": bag.site_fingerprint,
+            },
         },
+        site=lay,
     )
-    if tty:
-        print(loop.failure.table())
-        for i, c in enumerate(loop.diagnosis[:8]):
-            print(f"{i + 1}. ({c.score:.1f}) {c.evidence}")
+    from crossover_twin.analysis.console import candidate_table, cut
+    from crossover_twin.analysis.report import diagnosis_entry
+
+    failing = [r.sensor_id for r in loop.failure.rows if r.fails]
+    print(cut(f"failure map after the last step: {len(failing)} of {len(loop.failure.rows)} sensors fail"
+              + (f" ({', '.join(failing)})" if failing else "") + "; the table is in the report"))
+    print("top candidates (the evidence of each is in the report):")
+    for line in candidate_table([diagnosis_entry(c) for c in loop.diagnosis]):
+        print(f"  {line}")
     for s in loop.steps:
         print(f"{s.name}: mean |error| {s.mean_abs_error_pct:.2f} %, {s.n_full_solves} full solves")
         for rec in s.effects_added:
-            print(f"  {effect_line(rec)}")
+            print(cut(f"  {effect_line(rec)}"))
     for rej in loop.rejected:
         print(f"  taken back: {rej['effect']} {rej.get('line') or ''} {rej.get('bearers') or ''} "
               f"{rej.get('side') or ''} (score {rej['score']:.1f}; mean |error| "

@@ -19,12 +19,15 @@ one_thread_unless_set()
 
 # Order in --help; commands not listed here follow alphabetically.
 _ORDER = [
+    "import",
     "stiffness",
     "receptance",
     "simulate",
     "campaign",
     "process",
     "calibrate",
+    "compare",
+    "forecast",
     "up",
     "record",
     "play",
