@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
-
-import numpy as np
 
 from crossover_twin.errors import ConfigError
 
@@ -91,7 +90,7 @@ def logger_inset_arg(text: str) -> float | None:
         v = float(text)
     except ValueError:
         v = float("nan")
-    if not (np.isfinite(v) and 0.0 <= v <= 2.0):
+    if not (math.isfinite(v) and 0.0 <= v <= 2.0):
         raise ConfigError(f"--logger-inset = {text!r} is not allowed (allowed: 0 to 2 m, or rail)")
     return v
 
@@ -115,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_dir(args.out, "--out", new=True)  # before the campaign is simulated
     if not 1 <= args.passages <= 200:
         raise ConfigError(f"--passages = {args.passages} is not allowed (allowed: 1 to 200)")
-    if args.speed is not None and not (np.isfinite(args.speed) and 1.0 <= args.speed <= 60.0):
+    if args.speed is not None and not (math.isfinite(args.speed) and 1.0 <= args.speed <= 60.0):
         raise ConfigError(f"--speed = {args.speed} is not allowed (allowed: 1 to 60 m/s)")
     lines = tuple(v.strip() for v in str(args.lines).split(",") if v.strip())
     if not lines or any(v not in ("down", "up") for v in lines) or len(set(lines)) != len(lines):
@@ -157,6 +156,8 @@ def run(args: argparse.Namespace) -> int:
         )
     except ValueError as e:  # a line without running rails on this (cropped) site
         raise ConfigError(f"--lines = {args.lines!r} is not allowed here ({e})") from None
+    import numpy as np
+
     t0 = 1_700_000_000.0
     streams = {sid: (np.rint((t + t0) * 1e9).astype(np.int64), a) for sid, (t, a) in camp.streams.items()}
     events = [

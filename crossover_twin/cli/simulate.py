@@ -19,8 +19,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from crossover_twin.errors import ConfigError, config_error
 
 NAME = "simulate"
@@ -123,6 +121,8 @@ def summary_dict(res: Any, extra: dict[str, Any]) -> dict[str, Any]:
 
 def npz_bytes(res: Any) -> bytes:
     """The histories as a compressed npz (float32, SI)."""
+    import numpy as np
+
     buf = io.BytesIO()
     sk = res.seat_keys
     bk = res.side_keys
@@ -190,6 +190,8 @@ def run(args: argparse.Namespace) -> int:
         irr_x, zc, z6 = load_irregularity_csv(args.irregularity)
         irr = (zc, z6)
     elif args.irregularity_seed is not None:
+        import numpy as np
+
         xs = np.arange(min(r.x_min for r in track.rails.values()) - 5,
                        max(r.x_max for r in track.rails.values()) + 5, 0.05)
         irr_x = xs

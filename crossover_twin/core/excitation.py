@@ -37,7 +37,6 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
 
 FloatArray = NDArray[np.float64]
 
@@ -210,6 +209,8 @@ def irregularity_from_samples(x_samples: FloatArray, z_samples: FloatArray, x: F
         raise ValueError("need at least 4 samples of matching shape")
     if np.any(np.diff(xs) <= 0):
         raise ValueError("sample positions must increase strictly")
+    from scipy.interpolate import CubicSpline  # imported here: only measured profiles need it
+
     x = np.asarray(x, float)
     out = np.zeros_like(x)
     inside = (x >= xs[0]) & (x <= xs[-1])

@@ -22,10 +22,14 @@ from __future__ import annotations
 from typing import Any
 
 import yaml
-from yaml.composer import ComposerError
-from yaml.constructor import ConstructorError
+from yaml.composer import Composer, ComposerError
+from yaml.constructor import ConstructorError, SafeConstructor
 from yaml.events import AliasEvent
 from yaml.nodes import MappingNode, Node
+from yaml.parser import Parser
+from yaml.reader import Reader
+from yaml.resolver import Resolver
+from yaml.scanner import Scanner
 
 from crossover_twin.errors import ConfigError, TwinError, shown
 
@@ -46,15 +50,14 @@ class _Refused(yaml.YAMLError):
         self.line = line
 
 
-class StrictSafeLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that refuses duplicate keys, recursive aliases and alias expansion
-    beyond :data:`MAX_NODES` nodes / :data:`MAX_ALIASES` aliases (see the module docstring)."""
+class _Strict(Composer, SafeConstructor):
+    """The refusals, on PyYAML's composer and safe constructor: duplicate keys, recursive aliases
+    and alias expansion beyond :data:`MAX_NODES` nodes / :data:`MAX_ALIASES` aliases (see the
+    module docstring). Mixed with a reader/scanner/parser below."""
 
-    def __init__(self, stream: Any) -> None:
-        super().__init__(stream)
-        self._expanded = 0
-        self._aliases = 0
-        self._sizes: dict[int, int] = {}
+    _expanded = 0
+    _aliases = 0
+    _sizes: dict[int, int]
 
     def compose_document(self) -> Node | None:
         self._expanded = 0
@@ -119,6 +122,37 @@ class StrictSafeLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+class StrictSafeLoader(_Strict, Reader, Scanner, Parser, Resolver):
+    """``yaml.SafeLoader`` (pure Python) with the refusals of :class:`_Strict`."""
+
+    def __init__(self, stream: Any) -> None:
+        Reader.__init__(self, stream)
+        Scanner.__init__(self)
+        Parser.__init__(self)
+        Composer.__init__(self)
+        SafeConstructor.__init__(self)
+        Resolver.__init__(self)
+        self._sizes = {}
+
+
+_StrictCLoader: type[_Strict] | None = None
+if yaml.__with_libyaml__:
+    from yaml.cyaml import CParser
+
+    class _StrictCLoaderImpl(_Strict, CParser, Resolver):
+        """The same loader on libyaml's parser (about 5x faster on the site file): the events
+        come from C; the composer, its refusals and the constructor are the same Python code."""
+
+        def __init__(self, stream: Any) -> None:
+            CParser.__init__(self, stream)
+            Composer.__init__(self)
+            SafeConstructor.__init__(self)
+            Resolver.__init__(self)
+            self._sizes = {}
+
+    _StrictCLoader = _StrictCLoaderImpl
+
+
 def parse_yaml(text: str, source: str, error: type[TwinError] = ConfigError) -> Any:
     """The data of one YAML document ``text`` read from ``source`` (a file name, for messages).
 
@@ -126,6 +160,17 @@ def parse_yaml(text: str, source: str, error: type[TwinError] = ConfigError) -> 
     ``SOURCE: line N: duplicate key 'gap_mm' (first at line 2; allowed: each key once per
     mapping)``, ``SOURCE: not valid YAML at line N (problem)``.
     """
+    if _StrictCLoader is not None and not Reader.NON_PRINTABLE.search(text):
+        c_loader = _StrictCLoader(text)
+        try:
+            return c_loader.get_single_data()
+        except _Refused as exc:
+            where = f"line {exc.line}: " if exc.line else ""
+            raise error(f"{source}: {where}{exc.message}") from None
+        except (yaml.YAMLError, RecursionError):
+            pass  # the pure-Python loader below gives the message (its wording, its marks)
+        finally:
+            c_loader.dispose()
     loader = None
     try:
         loader = StrictSafeLoader(text)  # the reader refuses control characters here already

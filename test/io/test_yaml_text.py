@@ -119,3 +119,39 @@ def test_every_yaml_reader_uses_the_strict_loader() -> None:
             ):
                 found.append(f"{f.relative_to(ROOT)}:{node.lineno}: yaml.{node.func.attr}")
     assert not found, found
+
+
+_EDGE_DOCS = (
+    "a: 1\nb: [1.5, -2e3, .inf, .nan, 0x1f, 0o17, 1_000]\nc: {d: ~, e: yes, f: 2001-12-14}\n",
+    "base: &b {x: 1, y: [1, 2]}\nc:\n  <<: *b\n  x: 3\nd: *b\n",
+    "text: |\n  two\n  lines\nfolded: >\n  one\n  line\nq: 'it''s'\ndq: \"tab\\there\"\n",
+    "- !!str 12\n- !!float 1\n- ? complex key\n  : pair\n- 1:20\n",
+    "\ufeffkey: value with é and \u00e9\r\nother: 2\r\n",
+)
+
+
+def test_libyaml_and_python_loaders_agree() -> None:
+    """The libyaml-parsed path gives the same data and the same refusals as the pure-Python one."""
+    from crossover_twin.io import yaml_text
+
+    if yaml_text._StrictCLoader is None:
+        pytest.skip("PyYAML without libyaml: only the pure-Python loader exists")
+    for text in _EDGE_DOCS + (_bomb(levels=3, width=4),):
+        py = yaml_text.StrictSafeLoader(text).get_single_data()
+        c = yaml_text._StrictCLoader(text).get_single_data()
+        assert c == py and type(c) is type(py), text
+        assert parse_yaml(text, "f.yaml") == yaml.safe_load(text)
+    refused = ("a: 1\na: 2\n", "a: &a [1, *a]\n", _bomb(), "a: [1,\n", "a: *nope\n", "a: \x00\n",
+               "a: b: c\n", "\tkey: 1\n")
+    for text in refused:
+        msgs = []
+        for loader in (yaml_text._StrictCLoader, None):
+            saved = yaml_text._StrictCLoader
+            yaml_text._StrictCLoader = loader
+            try:
+                with pytest.raises(ConfigError) as ei:
+                    parse_yaml(text, "f.yaml")
+            finally:
+                yaml_text._StrictCLoader = saved
+            msgs.append(str(ei.value))
+        assert msgs[0] == msgs[1], text
