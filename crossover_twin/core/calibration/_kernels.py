@@ -22,6 +22,11 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+# the chain's filter and datum have one home, shared with the measured path
+from crossover_twin.core.processing.kernels import LANES
+from crossover_twin.core.processing.kernels import cascade_lanes_nb as _cascade_lanes_nb
+from crossover_twin.core.processing.kernels import datum_cdf_nb as _datum_cdf_nb
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
@@ -242,107 +247,6 @@ def changed_rows_nb(R: FloatArray, nl: BoolArray, gap: FloatArray, A_ref: BoolAr
 
 
 @njit(cache=True)
-def _datum_cdf_nb(act: FloatArray, search_fraction: float, bandwidth: float) -> float:
-    """Same rule as :func:`crossover_twin.core.processing.deflection.datum_from_cdf` (steepest
-    rise of the empirical CDF among the least-downward samples; 400 bins, Gaussian smoothing,
-    parabolic refinement), for one finite record. No full sort (3x faster, the same value bit
-    for bit: the counts, the order statistic and every smoothing sum are the sorted rule's)."""
-    n = act.size
-    if n < 10:
-        return float(np.median(act)) if n else np.nan
-    lo = act[0]
-    hi = act[0]
-    for i in range(1, n):
-        v = act[i]
-        if v < lo:
-            lo = v
-        if v > hi:
-            hi = v
-    span = hi - lo
-    if span <= 0.0:
-        return float(lo)
-    nb = 400
-    h = span / nb
-    edges = lo + h * np.arange(nb + 1)
-    # histogram without sorting: the bin from the division, corrected against the same edges
-    # the searchsorted rule compares with (bin i holds edges[i] <= v < edges[i + 1]; values at
-    # or above edges[nb] go to the last bin) -- the counts are exactly the sorted rule's
-    counts = np.zeros(nb)
-    binof = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        v = act[i]
-        b = min(max(int((v - lo) / h), 0), nb - 1)
-        while b > 0 and v < edges[b]:
-            b -= 1
-        while b < nb - 1 and v >= edges[b + 1]:
-            b += 1
-        binof[i] = b
-        counts[b] += 1.0
-    # the order statistic ws[k] of the sorted samples: sort only the bin that holds rank k
-    k = int(search_fraction * (n - 1))
-    cum = 0
-    bk = nb - 1
-    for b in range(nb):
-        c = int(counts[b])
-        if cum + c > k:
-            bk = b
-            break
-        cum += c
-    sub = np.empty(int(counts[bk]))
-    q = 0
-    for i in range(n):
-        if binof[i] == bk:
-            sub[q] = act[i]
-            q += 1
-    sub.sort()
-    limit = sub[k - cum]
-    sig = bandwidth * nb
-    half = int(np.ceil(4 * sig))
-    ker = np.exp(-0.5 * (np.arange(-half, half + 1) / sig) ** 2)
-    # smoothed counts of the bins whose centre is at most ``limit`` (a prefix of the bins):
-    # four bins at a time, each accumulated in its own order (ascending source bin) from the
-    # zero-padded counts (an out-of-range bin adds exactly +0): four independent sums side by
-    # side instead of one serial chain, same values
-    dens = np.full(nb, -1.0)
-    n_use = 0
-    while n_use < nb and 0.5 * (edges[n_use] + edges[n_use + 1]) <= limit:
-        n_use += 1
-    cp = np.zeros(nb + 2 * half + 4)
-    cp[half : half + nb] = counts
-    for i in range(0, n_use, 4):
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        s3 = 0.0
-        for m in range(2 * half + 1):
-            km = ker[2 * half - m]
-            s0 += cp[i + m] * km
-            s1 += cp[i + 1 + m] * km
-            s2 += cp[i + 2 + m] * km
-            s3 += cp[i + 3 + m] * km
-        dens[i] = s0
-        if i + 1 < n_use:
-            dens[i + 1] = s1
-        if i + 2 < n_use:
-            dens[i + 2] = s2
-        if i + 3 < n_use:
-            dens[i + 3] = s3
-    best = -np.inf
-    j = 0
-    for i in range(nb):
-        if dens[i] > best:
-            best = dens[i]
-            j = i
-    centre_j = 0.5 * (edges[j] + edges[j + 1])
-    if 0 < j < nb - 1 and dens[j - 1] >= 0 and dens[j + 1] >= 0:
-        y0, y1, y2 = dens[j - 1], dens[j], dens[j + 1]
-        den = y0 - 2 * y1 + y2
-        if den < 0:
-            return float(centre_j + 0.5 * (y0 - y2) / den * h)
-    return float(centre_j)
-
-
-@njit(cache=True)
 def chain_peaks_nb(
     raw: FloatArray, filt: FloatArray, active_frac: float, search_fraction: float, bandwidth: float
 ) -> FloatArray:
@@ -375,51 +279,6 @@ def chain_peaks_nb(
                 pk = v
         out[r] = pk
     return out
-
-
-@njit(cache=True)
-def _sos_forward_nb(x: FloatArray, start: int, sos: FloatArray, z0: FloatArray, out: FloatArray) -> None:
-    """``out[start:] = sosfilt(sos, x[start:], zi=z0)`` (direct form II transposed, section by
-    section per sample, the operation order of scipy's sosfilt); ``out[:start] = 0``."""
-    ns = sos.shape[0]
-    z = z0.copy()
-    for i in range(start):
-        out[i] = 0.0
-    for i in range(start, x.size):
-        xn = x[i]
-        for s in range(ns):
-            yc = sos[s, 0] * xn + z[s, 0]
-            z[s, 0] = sos[s, 1] * xn - sos[s, 4] * yc + z[s, 1]
-            z[s, 1] = sos[s, 2] * xn - sos[s, 5] * yc
-            xn = yc
-        out[i] = xn
-
-
-LANES = 4
-"""Rows filtered together by :func:`chain_rows_nb` (independent recursions side by side)."""
-
-
-@njit(cache=True, inline="always")
-def _cascade_lanes_nb(Xe: FloatArray, i: int, xv: FloatArray, z: FloatArray, sos: FloatArray) -> None:
-    """Sample ``i`` of the LANES records ``Xe[:, lane]`` through the biquad cascade ``sos``
-    with the per-lane states ``z`` (n_sections, 2, LANES), in place (direct form II
-    transposed, section by section: scipy's operation order). ``xv``: a LANES scratch row."""
-    for lane in range(LANES):
-        xv[lane] = Xe[i, lane]
-    for s in range(sos.shape[0]):
-        b0 = sos[s, 0]
-        b1 = sos[s, 1]
-        b2 = sos[s, 2]
-        a1c = sos[s, 4]
-        a2c = sos[s, 5]
-        for lane in range(LANES):
-            xs = xv[lane]
-            yc = b0 * xs + z[s, 0, lane]
-            z[s, 0, lane] = b1 * xs - a1c * yc + z[s, 1, lane]
-            z[s, 1, lane] = b2 * xs - a2c * yc
-            xv[lane] = yc
-    for lane in range(LANES):
-        Xe[i, lane] = xv[lane]
 
 
 @njit(cache=True)

@@ -19,11 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal
 
 from crossover_twin.core.processing.deflection import WindowResult, analyse_window
-from crossover_twin.core.processing.filters import bandpass_sos
-from crossover_twin.core.processing.kernels import accept_in_order, hysteresis
+from crossover_twin.core.processing.filters import zero_phase_setup
+from crossover_twin.core.processing.kernels import accept_in_order, detector_envelope_nb, hysteresis
 from crossover_twin.core.processing.params import DEFAULT_PARAMS, ProcessingParams
 
 
@@ -57,7 +56,9 @@ class SensorChannel:
         self.fs = float(fs_hz)
         self.range_g = range_g
         self.p = params
-        self.sos = bandpass_sos(self.fs, params.f_low_hz, params.f_high_hz, params.order)
+        # the band-pass and its unit steady state (the detector starts each segment at rest)
+        self.sos, self._zi_unit, _ = zero_phase_setup(self.fs, params.f_low_hz, params.f_high_hz,
+                                                      params.order)
         self.alpha = 1.0 - float(np.exp(-1.0 / (self.fs * params.detect_tau_s)))
         self.counts = IngestCounts()
         self.last_t = -np.inf
@@ -89,14 +90,17 @@ class SensorChannel:
         c = self.counts
         c.received += t.size
         fin = np.isfinite(t) & np.isfinite(a)
-        c.nan += int(t.size - fin.sum())
-        t, a = t[fin], a[fin]
+        n_fin = int(fin.sum())
+        c.nan += int(t.size - n_fin)
+        if n_fin < t.size:
+            t, a = t[fin], a[fin]
         keep = np.zeros(t.size, dtype=np.bool_)
         prev_last = self.last_t
         self.last_t, n_dup, n_ooo = accept_in_order(t, float(self.last_t), 0.25 / self.fs, keep)
         c.duplicate += n_dup
         c.out_of_order += n_ooo
-        t, a = t[keep], a[keep]
+        if n_dup or n_ooo:
+            t, a = t[keep], a[keep]
         if t.size == 0:
             return []
         if self.range_g is not None:
@@ -122,15 +126,20 @@ class SensorChannel:
 
     def _segment(self, t: NDArray[np.float64], a: NDArray[np.float64]) -> list[WindowResult]:
         if self._zi is None:
-            self._zi = signal.sosfilt_zi(self.sos) * a[0]
+            self._zi = self._zi_unit * a[0]
             self._seg_start = float(t[0])
-        y, self._zi = signal.sosfilt(self.sos, a, zi=self._zi)
-        with np.errstate(over="ignore"):  # |y| > 1e154 (a corrupt stream: counted saturated) -> inf
-            ms, self._env_zi = signal.lfilter([self.alpha], [1.0, self.alpha - 1.0], y * y, zi=self._env_zi)
-        rms = np.sqrt(np.maximum(ms, 0.0))
-        self._buf_t = np.concatenate((self._buf_t, t))
-        self._buf_a = np.concatenate((self._buf_a, a))
-        events = np.zeros((t.size // 2 + 2, 3))
+        # |y| > 1e154 (a corrupt stream: counted saturated) gives an infinite envelope
+        rms = detector_envelope_nb(a, self.sos, self._zi, self.alpha, self._env_zi)
+        if self._buf_t.size:
+            self._buf_t = np.concatenate((self._buf_t, t))
+            self._buf_a = np.concatenate((self._buf_a, a))
+        else:
+            self._buf_t, self._buf_a = t, a
+        # events close more than hold_s apart: at most span / hold_s + 1 of them in this chunk
+        n_max = t.size // 2 + 2
+        if self.p.hold_s > 0.0:
+            n_max = min(n_max, int((float(t[-1]) - float(t[0])) / self.p.hold_s) + 2)
+        events = np.zeros((n_max, 3))
         n_ev = hysteresis(
             t,
             rms,
@@ -144,7 +153,8 @@ class SensorChannel:
         out = [self._window(float(on), float(last), ()) for on, last, _ in events[:n_ev]]
         keep_from = (self._state[1] if self.active else float(t[-1])) - self.p.pre_s
         k = int(np.searchsorted(self._buf_t, keep_from, side="left"))
-        self._buf_t, self._buf_a = self._buf_t[k:], self._buf_a[k:]
+        # a copy: the buffer may be a view of the caller's arrays
+        self._buf_t, self._buf_a = self._buf_t[k:].copy(), self._buf_a[k:].copy()
         return out
 
     def _window(self, onset: float, last: float, flags: tuple[str, ...]) -> WindowResult:

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
+from crossover_twin.core.processing import kernels as kn
 from crossover_twin.core.processing.filters import accel_to_displacement
 from crossover_twin.core.processing.params import EXCLUDING_FLAGS, ProcessingParams
 from crossover_twin.core.sensors.mems import G0
@@ -107,34 +108,9 @@ def datum_from_cdf(w: NDArray[np.float64], search_fraction: float = 0.6, bandwid
     is the CDF's histogram (1/400 of the range per bin) smoothed by a Gaussian of standard
     deviation ``bandwidth`` × range; the same rule on every path keeps like with like.
     """
-    w = np.asarray(w, dtype=np.float64)
-    w = w[np.isfinite(w)]
-    if w.size < 10:
-        return float(np.median(w)) if w.size else float("nan")
-    ws = np.sort(w)
-    lo, span = ws[0], ws[-1] - ws[0]
-    if span <= 0.0:
-        return float(lo)
-    nb = 400
-    h = span / nb
-    edges = lo + h * np.arange(nb + 1)
-    counts = np.diff(np.searchsorted(ws, edges, side="left")).astype(np.float64)
-    counts[-1] += ws.size - counts.sum()
-    sig = bandwidth * nb
-    half = int(np.ceil(4 * sig))
-    k = np.exp(-0.5 * (np.arange(-half, half + 1) / sig) ** 2)
-    dens = np.convolve(np.pad(counts, half, mode="constant"), k, mode="valid")
-    centres = 0.5 * (edges[:-1] + edges[1:])
-    limit = ws[int(search_fraction * (ws.size - 1))]
-    dens = np.where(centres <= limit, dens, -1.0)
-    j = int(np.argmax(dens))
-    # Parabolic refinement of the mode between bins.
-    if 0 < j < nb - 1 and dens[j - 1] >= 0 and dens[j + 1] >= 0:
-        y0, y1, y2 = dens[j - 1], dens[j], dens[j + 1]
-        den = y0 - 2 * y1 + y2
-        if den < 0:
-            return float(centres[j] + 0.5 * (y0 - y2) / den * h)
-    return float(centres[j])
+    w = np.asarray(w, dtype=np.float64).ravel()
+    finite = np.ascontiguousarray(w[np.isfinite(w)])
+    return float(kn.datum_cdf_nb(finite, float(search_fraction), float(bandwidth)))
 
 
 def _clipped(a: NDArray[np.float64]) -> bool:
@@ -192,7 +168,9 @@ def analyse_window(
     n = int(round((float(t[-1]) - t0) * fs)) + 1
     tg = t0 + np.arange(n) / fs
     idx = np.rint((t - t0) * fs).astype(np.int64)
-    n_missing = int(n - np.unique(idx).size)
+    steps = np.diff(idx)
+    distinct = 1 + int(np.count_nonzero(steps)) if np.all(steps >= 0) else int(np.unique(idx).size)
+    n_missing = int(n - distinct)
     longest_gap = float(np.max(np.diff(t)) - 1.0 / fs) if t.size > 1 else 0.0
     ag = np.interp(tg, t, a)
     if n_missing > p.max_missing_fraction * n or longest_gap > p.max_gap_s:

@@ -6,7 +6,8 @@ filters with cut on and cut off frequencies of 2 and 40 Hz" and integrated twice
 2 Hz cascaded with a 4th-order Butterworth low-pass at 40 Hz, run forwards and backwards
 (``sosfiltfilt``: zero phase, magnitude squared), then integrate twice with the trapezoid
 rule, removing the straight-line trend after each integration (no drift, no phase). Every
-path (measured, emulated, model) calls these functions.
+path (measured, emulated, model) calls these functions; the numerics are the kernels of
+:mod:`.kernels` (scipy's filter operations, one pass per record).
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 from scipy import fft as sfft
-from scipy import integrate, signal
+from scipy import signal
+
+from crossover_twin.core.processing import kernels as kn
 
 
 @lru_cache(maxsize=64)
@@ -35,11 +38,60 @@ def bandpass_sos(fs: float, f_lo: float = 2.0, f_hi: float = 40.0, order: int = 
     return _bandpass_sos_cached(float(fs), float(f_lo), float(f_hi), int(order)).copy()
 
 
+@lru_cache(maxsize=64)
+def _zero_phase_cached(
+    fs: float, f_lo: float, f_hi: float, order: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
+    bandpass_sos(fs, f_lo, f_hi, order)  # validates the band (a refusal is not cached)
+    sos = _bandpass_sos_cached(fs, f_lo, f_hi, order)
+    ntaps = 2 * sos.shape[0] + 1 - min(int(np.sum(sos[:, 2] == 0)), int(np.sum(sos[:, 5] == 0)))
+    zi = np.ascontiguousarray(signal.sosfilt_zi(sos), dtype=np.float64)
+    zi.setflags(write=False)
+    return sos, zi, 3 * ntaps
+
+
+def zero_phase_setup(
+    fs: float, f_lo: float = 2.0, f_hi: float = 40.0, order: int = 4
+) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
+    """(sos, steady-state initial state zi (n_sections, 2), odd-padding length) of the zero-phase
+    band-pass, exactly as scipy's ``sosfiltfilt`` builds them (computed once per band; the
+    arrays returned are the caller's)."""
+    sos, zi, padlen = _zero_phase_cached(float(fs), float(f_lo), float(f_hi), int(order))
+    return sos.copy(), zi.copy(), padlen
+
+
+def _as_rows(x: NDArray[np.float64], axis: int) -> tuple[NDArray[np.float64], tuple[int, ...]]:
+    """``x`` as C-contiguous float64 rows (m, n) along ``axis``, and the shape with that axis last."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim == 1:
+        return np.ascontiguousarray(x).reshape(1, -1), x.shape
+    xm = np.moveaxis(x, axis, -1)
+    return np.ascontiguousarray(xm.reshape(-1, xm.shape[-1])), xm.shape
+
+
+def _from_rows(rows: NDArray[np.float64], shape: tuple[int, ...], axis: int) -> NDArray[np.float64]:
+    """The inverse of :func:`_as_rows`."""
+    if len(shape) == 1:
+        return rows[0]
+    return np.moveaxis(rows.reshape(shape), -1, axis)
+
+
+def _filtered(x: NDArray[np.float64], fs: float, f_lo: float, f_hi: float, order: int, axis: int,
+              times: int) -> NDArray[np.float64]:
+    """Zero-phase band-pass of ``x`` along ``axis``, then ``times`` detrended integrations."""
+    sos, zi, padlen = zero_phase_setup(fs, f_lo, f_hi, order)
+    rows, shape = _as_rows(x, axis)
+    if rows.shape[1] <= padlen:
+        raise ValueError(f"The length of the input vector x must be greater than padlen, which is {padlen}.")
+    return _from_rows(kn.bandpass_integrate_rows_nb(rows, sos, zi, padlen, 1.0 / fs, times), shape, axis)
+
+
 def bandpass_zero_phase(
     x: NDArray[np.float64], fs: float, f_lo: float = 2.0, f_hi: float = 40.0, order: int = 4, axis: int = 0
 ) -> NDArray[np.float64]:
-    """Zero-phase band-pass of ``x`` along ``axis`` (forward–backward, gain |H|²)."""
-    return np.asarray(signal.sosfiltfilt(bandpass_sos(fs, f_lo, f_hi, order), x, axis=axis), dtype=np.float64)
+    """Zero-phase band-pass of ``x`` along ``axis`` (forward–backward, gain |H|²): scipy
+    ``sosfiltfilt`` (odd padding, steady-state start) in its operation order, so the same values."""
+    return _filtered(x, fs, f_lo, f_hi, order, axis, 0)
 
 
 def bandpass_gain(
@@ -73,27 +125,22 @@ def integrate_detrended(x: NDArray[np.float64], fs: float, times: int, axis: int
     leaks into the bins just below the high-pass corner, where 1/ω² amplifies it — twice the
     theoretical displacement noise.)
     """
-    y = np.asarray(x, dtype=np.float64)
-    for _ in range(times):
-        y = integrate.cumulative_trapezoid(y, dx=1.0 / fs, axis=axis, initial=0.0)
-        y = signal.detrend(y, axis=axis, type="linear")
-    return np.asarray(y, dtype=np.float64)
+    rows, shape = _as_rows(x, axis)
+    return _from_rows(kn.integrate_rows_nb(rows, 1.0 / fs, int(times)), shape, axis)
 
 
 def accel_to_displacement(
     a_up: NDArray[np.float64], fs: float, f_lo: float = 2.0, f_hi: float = 40.0, order: int = 4, axis: int = 0
 ) -> NDArray[np.float64]:
     """Upward acceleration [m/s²] (gravity may be included) → band-passed upward displacement [m]."""
-    af = bandpass_zero_phase(a_up, fs, f_lo, f_hi, order, axis=axis)
-    return integrate_detrended(af, fs, 2, axis=axis)
+    return _filtered(a_up, fs, f_lo, f_hi, order, axis, 2)
 
 
 def velocity_to_displacement(
     v_up: NDArray[np.float64], fs: float, f_lo: float = 2.0, f_hi: float = 40.0, order: int = 4, axis: int = 0
 ) -> NDArray[np.float64]:
     """Upward velocity [m/s] (geophone, response already corrected) → upward displacement [m]."""
-    vf = bandpass_zero_phase(v_up, fs, f_lo, f_hi, order, axis=axis)
-    return integrate_detrended(vf, fs, 1, axis=axis)
+    return _filtered(v_up, fs, f_lo, f_hi, order, axis, 1)
 
 
 def geophone_response(f: NDArray[np.float64], f_n: float, zeta: float) -> NDArray[np.complex128]:

@@ -37,12 +37,22 @@ class SpeedEstimate:
     flags: tuple[str, ...] = ()
 
 
-def _xcorr_lag(a: NDArray[np.float64], b: NDArray[np.float64], lo: int, hi: int) -> tuple[float, float]:
-    """Lag (samples, fractional) maximising sum a[n] b[n - lag] for lag in [lo, hi]; and the
-    normalised correlation there."""
-    n = a.size + b.size
-    nfft = sfft.next_fast_len(n, real=True)
-    c = sfft.irfft(sfft.rfft(a, nfft) * np.conj(sfft.rfft(b, nfft)), nfft)
+def _xcorr(spec: NDArray[np.complex128], pairs: list[tuple[int, int]], nfft: int) -> NDArray[np.float64]:
+    """Cross-correlations ``c[k, lag] = sum a[n] b[n - lag]`` (lag modulo ``nfft``) of the record
+    pairs (a, b) = ``pairs[k]`` from their real FFTs ``spec`` (rows, length ``nfft``: at least the
+    two lengths summed, so no wrap-around), one inverse transform for all pairs."""
+    ia = np.fromiter((p[0] for p in pairs), dtype=np.int64, count=len(pairs))
+    ib = np.fromiter((p[1] for p in pairs), dtype=np.int64, count=len(pairs))
+    prod = spec[ia]
+    conj_b = spec[ib]
+    np.conjugate(conj_b, out=conj_b)
+    prod *= conj_b  # in place: fresh temporaries of this size cost page faults
+    return np.asarray(sfft.irfft(prod, nfft, axis=1))
+
+
+def _peak_lag(c: NDArray[np.float64], nfft: int, energy: float, lo: int, hi: int) -> tuple[float, float]:
+    """Lag (samples, fractional) maximising the correlation ``c`` for lag in [lo, hi] (parabola
+    through the peak); and the correlation there normalised by √``energy`` ((a·a)(b·b))."""
     lags = np.arange(lo, hi + 1)
     vals = c[lags % nfft]
     k = int(np.argmax(vals))
@@ -52,7 +62,7 @@ def _xcorr_lag(a: NDArray[np.float64], b: NDArray[np.float64], lo: int, hi: int)
         den = y0 - 2.0 * y1 + y2
         if den < 0.0:
             frac = 0.5 * (y0 - y2) / den
-    norm = float(np.sqrt(np.dot(a, a) * np.dot(b, b)))
+    norm = float(np.sqrt(energy))
     return float(lags[k] + frac), float(vals[k] / norm) if norm > 0 else 0.0
 
 
@@ -84,25 +94,35 @@ def estimate_speed(
         row = np.interp(tt, src_t, traces[i], left=0.0, right=0.0)
         grid[r, k0 : k0 + row.size] = row[: max(0, min(row.size, n - k0))]
     grid -= grid.mean(axis=1, keepdims=True)
+    # every row's spectrum once (each row takes part in up to three correlations)
+    nfft = sfft.next_fast_len(2 * n, real=True)
+    spec = sfft.rfft(grid, nfft, axis=1)
+    e = np.einsum("ij,ij->i", grid, grid)
     x = np.asarray([x_m[i] for i in ok])
     order = np.argsort(x, kind="stable")
     max_lag = n - 1
-    pair_v = []
+    pairs: list[tuple[int, int]] = []
     prev = order[0]
     for j in order[1:]:
-        dx = x[j] - x[prev]
-        if dx < 0.1:
+        if x[j] - x[prev] < 0.1:
             continue
-        lim = min(max_lag, int(np.ceil(dx / speed_min_m_s * fs)))
-        lag, _ = _xcorr_lag(grid[j], grid[prev], -lim, lim)
-        if abs(lag) > 0.25:
-            pair_v.append(dx * fs / lag)
+        pairs.append((int(j), int(prev)))
         prev = j
+    pair_v = []
+    if pairs:
+        cc = _xcorr(spec, pairs, nfft)
+        for (j, prev), c in zip(pairs, cc, strict=True):
+            dx = x[j] - x[prev]
+            lim = min(max_lag, int(np.ceil(dx / speed_min_m_s * fs)))
+            lag, _ = _peak_lag(c, nfft, float(e[j] * e[prev]), -lim, lim)
+            if abs(lag) > 0.25:
+                pair_v.append(dx * fs / lag)
     if not pair_v:
         return SpeedEstimate(nan, "unknown", len(ok), nan, ("speed_unavailable",))
     v0 = float(np.median(pair_v))
     ref = int(order[len(order) // 2])
     taus, xs = [], []
+    cr = _xcorr(spec, [(r, ref) for r in range(len(ok))], nfft)
     for r in range(len(ok)):
         dx = x[r] - x[ref]
         pred = dx / v0 * fs
@@ -111,7 +131,7 @@ def estimate_speed(
         lo, hi = max(lo, -max_lag), min(hi, max_lag)
         if lo > hi:
             continue
-        lag, rho = _xcorr_lag(grid[r], grid[ref], lo, hi)
+        lag, rho = _peak_lag(cr[r], nfft, float(e[r] * e[ref]), lo, hi)
         if rho > 0.3:
             taus.append(lag / fs)
             xs.append(dx)
