@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -41,6 +41,7 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlu
 from crossover_twin.core.sensors.layout import KINDS, LINES, SENSOR_ID_RE, SIDES, SensorLayout, SensorSpec
 from crossover_twin.errors import BagError, ConfigError, TwinError, config_error, shown
 from crossover_twin.io.atomic import atomic_write_text
+from crossover_twin.io.imu_bulk import ImuSamples, decode_imu_rows, imu_layout, read_imu_channels
 from crossover_twin.io.yaml_text import parse_yaml
 
 SENSORS_YAML = "sensors.yaml"
@@ -232,15 +233,6 @@ def read_layout_file(path: str | os.PathLike[str]) -> SensorLayout:
 # --- Imu CDR, vectorised -------------------------------------------------------------------------
 
 
-def _imu_layout(frame_id: str) -> tuple[int, int]:
-    """(offset of orientation.x, total length) of a little-endian CDR Imu with this frame_id."""
-    n_str = len(frame_id.encode("utf-8")) + 1
-    body = 8 + 4 + n_str  # stamp (sec, nanosec), string length, string + NUL
-    body += (-body) % 8  # float64 alignment, relative to the data start
-    start = 4 + body  # after the 4-byte encapsulation header
-    return start, start + 37 * 8  # 4 quaternion + 9 + 3 + 9 + 3 + 9 float64
-
-
 def encode_imu(stamp_ns: NDArray[np.int64], frame_id: str, accel: NDArray[np.float64]) -> NDArray[np.uint8]:
     """CDR bytes of Imu messages, one row per sample (shape (n, L)).
 
@@ -254,7 +246,7 @@ def encode_imu(stamp_ns: NDArray[np.int64], frame_id: str, accel: NDArray[np.flo
         acc = np.column_stack((np.zeros(n), np.zeros(n), acc))
     if acc.shape != (n, 3):
         raise BagError(f"{frame_id}: acceleration has shape {acc.shape}, expected ({n},) or ({n}, 3)")
-    start, total = _imu_layout(frame_id)
+    start, total = imu_layout(frame_id)
     fid = frame_id.encode("utf-8")
     row = np.zeros(total, dtype=np.uint8)
     row[:4] = (0, 1, 0, 0)
@@ -273,27 +265,6 @@ def encode_imu(stamp_ns: NDArray[np.int64], frame_id: str, accel: NDArray[np.flo
     out[:, 8:12] = (stamp_ns - sec * 1_000_000_000).astype("<u4").view(np.uint8).reshape(n, 4)
     out[:, start + 200 : start + 224] = acc.astype("<f8").view(np.uint8).reshape(n, 24)
     return out
-
-
-def decode_imu_block(
-    raws: list[bytes], frame_id: str
-) -> tuple[NDArray[np.int64], NDArray[np.float64], int] | None:
-    """Vectorised decode of equally laid-out little-endian Imu messages with this frame_id.
-
-    Returns (stamp_ns, accel (n, 3), n_frame_mismatch) or None when the fast path does not apply.
-    """
-    start, total = _imu_layout(frame_id)
-    if not raws or any(len(r) != total for r in raws):
-        return None
-    a = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), total)
-    if not (np.all(a[:, 1] == 1) and np.all(a[:, 0] == 0)):
-        return None
-    fid = np.frombuffer(frame_id.encode("utf-8"), np.uint8)
-    mism = int(np.count_nonzero(np.any(a[:, 16 : 16 + fid.size] != fid, axis=1)))
-    sec = a[:, 4:8].copy().view("<i4").ravel().astype(np.int64)
-    nsec = a[:, 8:12].copy().view("<u4").ravel().astype(np.int64)
-    acc = a[:, start + 200 : start + 224].copy().view("<f8").reshape(len(raws), 3).astype(np.float64)
-    return sec * 1_000_000_000 + nsec, acc, mism
 
 
 # --- writing ------------------------------------------------------------------------------------
@@ -604,15 +575,107 @@ def _layout_from_topic(r: Reader, path: Path) -> str | None:
     return text
 
 
-def read_site_bag(path: str | os.PathLike[str], *, sensors: Iterable[str] | None = None) -> SiteBag:
+def _read_imu_bulk(path: Path, imu_conns: Mapping[int, tuple[str, Any]],
+                   slow: Callable[[bytes], tuple[int, float, str] | None]) -> dict[str, ImuSamples] | None:
+    """The wanted Imu channels read chunk by chunk (:func:`read_imu_channels`), or None when the
+    bag is not one indexed MCAP file with one Imu channel per sensor (then read per message)."""
+    try:
+        from mcap.reader import make_reader
+        from rosbags.rosbag2.storage_mcap import decompress
+    except ImportError:
+        return None
+    meta = path / "metadata.yaml"
+    doc = parse_yaml(meta.read_text(encoding="utf-8"), str(meta), BagError)
+    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+    if not isinstance(info, dict):
+        return None
+    files = [f for f in info.get("relative_file_paths") or [] if isinstance(f, str)]
+    if len(files) != 1 or not files[0].endswith(".mcap") or not (path / files[0]).is_file():
+        return None
+    want = {c.topic: sid for sid, c in imu_conns.values()}
+    if len(want) != len(imu_conns):
+        return None  # a sensor on two connections: the message reader merges them
+    with open(path / files[0], "rb") as fh:
+        try:
+            summary = make_reader(fh).get_summary()
+        except Exception:
+            return None
+    if summary is None:
+        return None
+    channels: dict[int, str] = {}
+    for cid, ch in summary.channels.items():
+        if ch.topic in want:
+            schema = summary.schemas.get(ch.schema_id)
+            if ch.message_encoding != "cdr" or schema is None or schema.name != IMU_TYPE:
+                return None
+            channels[cid] = want[ch.topic]
+    if len(channels) != len(want):
+        return None
+    return read_imu_channels(path / files[0], channels, slow, decompress)
+
+
+def _read_imu_messages(r: Reader, imu_conns: Mapping[int, tuple[str, Any]],
+                       slow: Callable[[bytes], tuple[int, float, str] | None],
+                       per_message: bool) -> dict[str, ImuSamples]:
+    """The wanted Imu samples through the rosbags reader, message by message; decoded in blocks
+    of equal layout by array reads (:func:`decode_imu_rows`), or each with ``slow`` when
+    ``per_message``."""
+    out = {sid: ImuSamples() for sid, _ in imu_conns.values()}
+    pending: dict[str, list[bytes]] = {sid: [] for sid in out}
+
+    def drain(sid: str) -> None:
+        raws = pending[sid]
+        if not raws:
+            return
+        s = out[sid]
+        total = imu_layout(sid)[1]
+        log = np.zeros(len(raws), dtype=np.int64)
+        if not per_message and all(len(x) == total for x in raws):
+            buf = np.frombuffer(b"".join(raws), dtype=np.uint8)
+            decode_imu_rows(buf, np.arange(len(raws), dtype=np.int64) * total, sid, slow, s, log)
+        else:
+            ts, zs = [], []
+            for raw in raws:
+                m = slow(raw)
+                if m is None:
+                    s.undecodable += 1
+                    continue
+                if m[2] != sid:
+                    s.frame_mismatch += 1
+                ts.append(m[0])
+                zs.append(m[1])
+            s.stamp_ns.append(np.asarray(ts, dtype=np.int64))
+            s.accel_z.append(np.asarray(zs, dtype=np.float64))
+        pending[sid] = []
+
+    conns = [c for _, c in imu_conns.values()]
+    if conns:
+        by_id = {cid: sid for cid, (sid, _) in imu_conns.items()}
+        for c, _, raw in r.messages(connections=conns):
+            sid = by_id[c.id]
+            lst = pending[sid]
+            lst.append(bytes(raw))
+            if len(lst) >= 20000:
+                drain(sid)
+        for sid in pending:
+            drain(sid)
+    return out
+
+
+def read_site_bag(
+    path: str | os.PathLike[str], *, sensors: Iterable[str] | None = None, per_message: bool = False
+) -> SiteBag:
     """Read a site bag (layout, sample streams, passage events), reporting every oddity.
 
     ``sensors``: read only these sensor ids (default: every sensor in the layout).
+    The Imu samples are read chunk by chunk into arrays (:mod:`crossover_twin.io.imu_bulk`);
+    ``per_message`` reads and decodes them one message at a time with the generic CDR decoder
+    instead (the reference the bulk read is tested and timed against; same result).
     """
     path = Path(path)
     r = _open(path)
     try:
-        return _read(r, path, sensors)
+        return _read(r, path, sensors, per_message)
     except TwinError:
         raise
     except Exception as exc:
@@ -623,7 +686,7 @@ def read_site_bag(path: str | os.PathLike[str], *, sensors: Iterable[str] | None
         r.close()
 
 
-def _read(r: Reader, path: Path, only: Iterable[str] | None) -> SiteBag:
+def _read(r: Reader, path: Path, only: Iterable[str] | None, per_message: bool = False) -> SiteBag:
     issues: dict[str, Any] = {}
     file_text = None
     f = path / SENSORS_YAML
@@ -677,52 +740,24 @@ def _read(r: Reader, path: Path, only: Iterable[str] | None) -> SiteBag:
     if not_in_layout:
         issues["sensors_not_in_layout"] = sorted(not_in_layout)
 
-    pending: dict[str, list[bytes]] = {sid: [] for sid, _ in imu_conns.values()}
-    parts: dict[str, list[tuple[NDArray[np.int64], NDArray[np.float64]]]] = {sid: [] for sid in pending}
-    mismatch: dict[str, int] = {}
-    undecodable: dict[str, int] = {}
     from rosbags.typesys import Stores, get_typestore
 
     std = get_typestore(Stores.ROS2_JAZZY)
 
-    def drain(sid: str) -> None:
-        raws = pending[sid]
-        if not raws:
-            return
-        fast = decode_imu_block(raws, sid)
-        if fast is not None:
-            t, acc, mism = fast
-            if mism:
-                mismatch[sid] = mismatch.get(sid, 0) + mism
-        else:
-            ts, accs = [], []
-            for raw in raws:
-                try:
-                    m = std.deserialize_cdr(raw, IMU_TYPE)
-                except Exception:  # one bad message is counted, not fatal
-                    undecodable[sid] = undecodable.get(sid, 0) + 1
-                    continue
-                if m.header.frame_id != sid:
-                    mismatch[sid] = mismatch.get(sid, 0) + 1
-                ts.append(int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec))
-                la = m.linear_acceleration
-                accs.append((la.x, la.y, la.z))
-            t = np.asarray(ts, dtype=np.int64)
-            acc = np.asarray(accs, dtype=np.float64).reshape(-1, 3)
-        parts[sid].append((t, acc))
-        pending[sid] = []
+    def slow(raw: bytes) -> tuple[int, float, str] | None:
+        try:
+            m = std.deserialize_cdr(raw, IMU_TYPE)
+        except Exception:  # one bad message is counted, not fatal
+            return None
+        return (int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec),
+                float(m.linear_acceleration.z), str(m.header.frame_id))
 
-    conns = [c for _, c in imu_conns.values()]
-    if conns:
-        by_id = {cid: sid for cid, (sid, _) in imu_conns.items()}
-        for c, _, raw in r.messages(connections=conns):
-            sid = by_id[c.id]
-            lst = pending[sid]
-            lst.append(bytes(raw))
-            if len(lst) >= 20000:
-                drain(sid)
-        for sid in pending:
-            drain(sid)
+    samples = None if per_message else _read_imu_bulk(path, imu_conns, slow)
+    if samples is None:
+        samples = _read_imu_messages(r, imu_conns, slow, per_message)
+    parts = {sid: list(zip(s.stamp_ns, s.accel_z, strict=True)) for sid, s in samples.items()}
+    mismatch = {sid: s.frame_mismatch for sid, s in samples.items() if s.frame_mismatch}
+    undecodable = {sid: s.undecodable for sid, s in samples.items() if s.undecodable}
 
     streams_ns: dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
     ooo, jumps, nans, dups, fwd = {}, {}, {}, {}, {}
@@ -730,7 +765,7 @@ def _read(r: Reader, path: Path, only: Iterable[str] | None) -> SiteBag:
         if not blocks:
             continue
         t = np.concatenate([b[0] for b in blocks])
-        a = np.concatenate([b[1][:, 2] for b in blocks])
+        a = np.concatenate([b[1] for b in blocks])
         n_nan = int(np.count_nonzero(~np.isfinite(a)))
         if n_nan:
             nans[sid] = n_nan

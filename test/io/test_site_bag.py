@@ -16,6 +16,7 @@ from crossover_twin.core.sensors import MemsParams
 from crossover_twin.core.sensors.synthetic import double_bowl_campaign
 from crossover_twin.errors import BagError, ConfigError
 from crossover_twin.io import site_bag as sb
+from crossover_twin.io.imu_bulk import ImuSamples, decode_imu_rows
 
 EPOCH = 1_559_347_200_000_000_000
 STORE = get_typestore(Stores.ROS2_JAZZY)
@@ -64,8 +65,10 @@ def test_encode_matches_rosbags_serializer() -> None:
         ref = STORE.serialize_cdr(m, "sensor_msgs/msg/Imu")
         ours = sb.encode_imu(np.array([t_ns]), fid, np.array([acc]))[0].tobytes()
         assert ours == bytes(ref)
-        t, a, mism = sb.decode_imu_block([ours], fid)
-        assert t[0] == t_ns and np.allclose(a[0], acc) and mism == 0
+        got = ImuSamples()
+        decode_imu_rows(np.frombuffer(ours, np.uint8), np.array([0]), fid, lambda raw: None, got, np.array([0]))
+        assert got.stamp_ns[0][0] == t_ns and got.accel_z[0][0] == acc[2]
+        assert got.frame_mismatch == 0 and got.undecodable == 0
 
 
 def test_round_trip(bag: Path, campaign) -> None:  # type: ignore[no-untyped-def]
