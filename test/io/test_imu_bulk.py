@@ -69,7 +69,8 @@ def test_edge_cases_read_the_same_in_bulk(tmp_path: Path, compress: bool) -> Non
     message, log times out of order and equal across sensors, a NaN sample, a sensor with no
     data and one not in the layout, several chunks."""
     ids = ["S001", "S002", "S003", "S004"]
-    layout = SensorLayout.of([SensorSpec(s, "down", i + 1, "cess", 0.0, x_m=0.65 * i) for i, s in enumerate(ids)])
+    layout = SensorLayout.of([SensorSpec(s, "down", i + 1, "cess", 0.0, x_m=0.65 * i)
+                              for i, s in enumerate(ids)])
     path = tmp_path / "bag"
     w = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
     if compress:

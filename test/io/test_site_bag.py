@@ -66,7 +66,8 @@ def test_encode_matches_rosbags_serializer() -> None:
         ours = sb.encode_imu(np.array([t_ns]), fid, np.array([acc]))[0].tobytes()
         assert ours == bytes(ref)
         got = ImuSamples()
-        decode_imu_rows(np.frombuffer(ours, np.uint8), np.array([0]), fid, lambda raw: None, got, np.array([0]))
+        buf = np.frombuffer(ours, np.uint8)
+        decode_imu_rows(buf, np.array([0]), fid, lambda raw: None, got, np.array([0]))
         assert got.stamp_ns[0][0] == t_ns and got.accel_z[0][0] == acc[2]
         assert got.frame_mismatch == 0 and got.undecodable == 0
 
