@@ -3,8 +3,9 @@
 Every ``bench/bench_*.py`` module defines ``run(quick: bool) -> list[dict]``; each dict is one
 result with at least ``name``, ``what`` (the case in words), ``ours_s``, ``baseline`` (the
 baseline in words), ``baseline_s`` and ``ratio`` (baseline_s / ours_s, so > 1 means faster),
-and optionally ``dof``, ``steps``, ``notes`` and any other numbers. A baseline is always
-measured in the same run on the same machine.
+and optionally ``dof``, ``steps``, ``notes``, ``extra`` (any other numbers) and ``text`` (a
+preformatted block: a profile, a table). A baseline is always measured in the same run on the
+same machine.
 
 Usage: ``python -m bench.run [--quick [--full NAME ...]] [--only NAME [--merge]] [--out docs/benchmarks.md]``.
 Each section of the document says whether its module ran quick or full, when, and by which
@@ -137,6 +138,9 @@ def render(results: dict[str, list[dict]], cmd: str, keep: dict[str, str] | None
         extra = [r for r in rows if r.get("extra")]
         for r in extra:
             out.append(f"\n*{r['name']}*: " + ", ".join(f"{k} = {_fmt(v)}" for k, v in r["extra"].items()))
+        for r in rows:
+            if r.get("text"):
+                out += [f"\n*{r['name']}*:\n", "```", str(r["text"]).rstrip("\n"), "```"]
         out.append("")
     return "\n".join(out) + "\n"
 

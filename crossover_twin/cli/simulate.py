@@ -120,14 +120,15 @@ def summary_dict(res: Any, extra: dict[str, Any]) -> dict[str, Any]:
 
 
 def npz_bytes(res: Any) -> bytes:
-    """The histories as a compressed npz (float32, SI)."""
+    """The histories as a compressed npz (float32, SI): ``numpy.load`` reads it; deflate level 1
+    (level 6, ``numpy.savez_compressed``'s, takes twice as long for 4 % less)."""
+    import zipfile
+
     import numpy as np
 
-    buf = io.BytesIO()
     sk = res.seat_keys
     bk = res.side_keys
-    np.savez_compressed(
-        buf,
+    arrays = dict(
         t_wheel_s=res.t_wheel, x_front_m=res.x_front, contact_force_N=res.contact_force,
         rail_deflection_m=res.rail_deflection, wheel_label=np.array(res.wheel_labels),
         wheel_offset_m=res.wheel_offset_m, t_track_s=res.t_track,
@@ -139,6 +140,11 @@ def npz_bytes(res: Any) -> bytes:
         ballast_side=np.array([k[2] for k in bk]),
         connection_force_N=res.connection_force, connection_torque_Nm=res.connection_torque,
         joint_bearer=res.joint_bearers)
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+        for name, value in arrays.items():
+            with zf.open(f"{name}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=False)
     return buf.getvalue()
 
 
