@@ -4,8 +4,9 @@
    integration, datum, axles, array speed) over an emulated campaign, in samples per second,
    against raw ``scipy.signal.sosfiltfilt`` of the same 2–40 Hz filter on the same samples.
 2. ``bag read``: 80 sensors × 400 Hz × 10 min (1 min with ``quick``) written to a temporary site
-   bag, then read back into arrays by :func:`read_site_bag`; baseline: iterating the raw
-   messages of the same bag with the rosbags reader (no decoding, no sorting).
+   bag, then read back into arrays by :func:`read_site_bag` (chunks decoded in bulk); baseline:
+   the same call with ``per_message=True`` (the rosbags reader and the generic CDR decoder, one
+   message at a time); iterating the raw messages alone is in ``extra``.
 """
 
 from __future__ import annotations
@@ -78,6 +79,11 @@ def _bag(quick: bool) -> dict:
         bag = read_site_bag(path)
         ours = time.perf_counter() - t0
         n = sum(t.size for t, _ in bag.streams.values())
+        t0 = time.perf_counter()
+        ref = read_site_bag(path, per_message=True)
+        base = time.perf_counter() - t0
+        same = all(np.array_equal(ref.streams[k][0], bag.streams[k][0])
+                   and np.array_equal(ref.streams[k][1], bag.streams[k][1]) for k in ref.streams)
         from rosbags.rosbag2 import Reader
 
         t0 = time.perf_counter()
@@ -85,19 +91,22 @@ def _bag(quick: bool) -> dict:
         with Reader(path) as r:
             for _ in r.messages():
                 cnt += 1
-        base = time.perf_counter() - t0
+        raw = time.perf_counter() - t0
     return {
         "name": "site bag read",
         "what": f"{n_s} sensors x 400 Hz x {minutes:g} min ({n} Imu messages)",
         "ours_s": ours,
-        "baseline": "rosbags Reader: iterate raw messages only",
+        "baseline": "read_site_bag(per_message=True): rosbags reader, each message decoded by the "
+                    "generic CDR decoder",
         "baseline_s": base,
         "ratio": base / ours,
         "dof": None,
         "steps": n,
-        "notes": f"{n / ours:.3g} samples/s into arrays; bag {size / 1e6:.0f} MB (zstd); "
-        f"written in {t_w:.0f} s",
-        "extra": {"samples_per_s": n / ours, "write_s": t_w, "bag_mb": size / 1e6, "raw_messages": cnt},
+        "notes": f"{n / ours:.3g} samples/s into arrays (target 1e6) vs {n / base:.3g} per message; same "
+        f"arrays: {same}; iterating the raw messages alone with rosbags: {raw:.1f} s; "
+        f"bag {size / 1e6:.0f} MB (zstd), written in {t_w:.0f} s",
+        "extra": {"samples_per_s": n / ours, "per_message_samples_per_s": n / base, "same_arrays": same,
+                  "rosbags_raw_iteration_s": raw, "write_s": t_w, "bag_mb": size / 1e6, "raw_messages": cnt},
     }
 
 

@@ -73,7 +73,7 @@ def _help(n: int) -> dict:
 def _first_step(n: int) -> dict:
     import time
 
-    firsts, whole, floor = [], [], []
+    firsts, whole, floor, rss = [], [], [], []
     simulated = float("nan")
     saved = -1
     with tempfile.TemporaryDirectory(prefix="bench_startup_") as d:
@@ -90,6 +90,7 @@ def _first_step(n: int) -> dict:
                 raise RuntimeError(f"simulate failed: {r.stdout[-500:]}")
             firsts.append(float(m.group(1)) - t0)
             whole.append(r.wall_s)
+            rss.append(r.maxrss_mb)
             simulated = json.loads((Path(d) / f"r{i}" / "summary.json").read_text())["simulated_s"]
             floor.append(timed([PY, "-c", "import numpy, scipy.sparse, numba"]).wall_s)
     f, w, b = stats(firsts), stats(whole), stats(floor)
@@ -105,10 +106,10 @@ def _first_step(n: int) -> dict:
         "steps": None,
         "notes": f"target < 1 s: {'met' if f[1] < 1.0 else 'missed'}; whole process {w[1]:.2f} s = "
                  f"{simulated / w[1]:.2f}x real time (target 3x); numba cache entries written by a warm "
-                 f"run: {saved}",
+                 f"run: {saved}; peak RSS {max(rss):.0f} MB",
         "extra": {"first_step_s_min_med_max": list(f), "whole_process_s_min_med_max": list(w),
                   "import_floor_s_min_med_max": list(b), "whole_realtime_factor": simulated / w[1],
-                  "numba_cache_saved_in_warm_run": saved, "loadavg": loadavg()},
+                  "numba_cache_saved_in_warm_run": saved, "peak_rss_mb": max(rss), "loadavg": loadavg()},
     }
 
 

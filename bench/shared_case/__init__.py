@@ -54,3 +54,16 @@ def site_text(length_m: float = 70.0) -> str:
                    "usp: none, rails: {down_cess: -0.753, down_6ft: 0.753}}")
     return "\n".join(out) + "\n"
 
+
+ROSE = {
+    "ms_per_step_min": 1.97,
+    "ms_per_step_median": 2.69,
+    "whole_process_s_min": 32.9,
+    "whole_process_s_median": 44.0,
+    "peak_rss_mb": 1222.0,
+    "dof": 756,
+}
+"""ROSE (PlatypusBytes/ROSE, Python, sparse LU once, Hertz iterated) on this case, timed from
+outside the project on this machine class (2 cores, 3 alternating rounds, load 4-6): the
+figures the team shared with the issue. The bench sets them beside ours; it never runs ROSE
+unless ``CROSSOVER_TWIN_PEER_CMD`` names a command that does."""

@@ -59,13 +59,11 @@ class ImuSamples:
     undecodable: int = 0
 
 
+Decoded = tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]
+"""Decoded messages in file order: stamps [ns], z acceleration [m/s²], log times [ns], sensor slots."""
+
 SlowDecode = Callable[[bytes], tuple[int, float, str] | None]
 """Per-message decoder: raw CDR → (stamp ns, z acceleration, frame_id), or None if undecodable."""
-
-
-def _u64(buf: NDArray[np.uint8], at: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Little-endian uint64 at byte offsets ``at`` of ``buf`` (any alignment), as int64."""
-    return np.ascontiguousarray(buf[at[:, None] + np.arange(8)]).view("<u8").ravel().astype(np.int64)
 
 
 def decode_imu_rows(
@@ -76,7 +74,10 @@ def decode_imu_rows(
     of ``buf`` and have the length :func:`imu_layout` gives (log times ``log_ns``): the ones with
     the expected CDR header and string length by array reads, the others by ``slow``."""
     dl = np.full(ds.size, imu_layout(frame_id)[1], dtype=np.int64)
-    _decode_chunk(buf, ds, dl, log_ns, np.zeros(ds.size, dtype=np.int64), [frame_id], slow, {frame_id: out})
+    res = {frame_id: out}
+    slots = np.zeros(ds.size, dtype=np.int64)
+    decoded = _decode_chunk(buf, ds, dl, log_ns, slots, [frame_id], frame_tables([frame_id]), slow, res)
+    _distribute([decoded], [frame_id], res)
 
 
 def read_imu_channels(
@@ -96,6 +97,7 @@ def read_imu_channels(
     slot = {sid: k for k, sid in enumerate(sids)}
     ch_slot = {cid: slot[sid] for cid, sid in channels.items()}
     res = {sid: ImuSamples() for sid in sids}
+    frames = frame_tables(sids)
     lut = np.full(1 << 16, -1, dtype=np.int64)  # MCAP channel id (uint16) -> sensor slot
     for cid, k in ch_slot.items():
         if not 0 <= cid < lut.size:
@@ -110,6 +112,8 @@ def read_imu_channels(
             return None
         counts = summary.statistics.channel_message_counts
         seen = dict.fromkeys(channels, 0)
+        batch: list[Decoded] = []  # decoded chunks not yet split by sensor
+        n_batch = 0
         for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             mine = [c for c in ci.message_index_offsets if c in channels]
             if not mine:
@@ -127,7 +131,7 @@ def read_imu_channels(
             buf = np.frombuffer(decompress(rec[49 + n_comp : 49 + n_comp + n_data], compression, size, crc),
                                 dtype=np.uint8)
             # every wanted channel's index entries of this chunk: (log time, offset), its slot
-            logs, offs, slots = [], [], []
+            parts, slots, n_pairs = [], [], []
             for cid in mine:
                 at = ci.message_index_offsets[cid] - ci.chunk_start_offset
                 if at < ci.chunk_length or at + 15 > len(rec) or rec[at] != 0x07:
@@ -135,16 +139,16 @@ def read_imu_channels(
                 rcid, n_bytes = struct.unpack_from("<HI", rec, at + 9)
                 if rcid != cid or at + 15 + n_bytes > len(rec) or n_bytes % 16:
                     return None
-                pairs = np.frombuffer(rec, dtype="<u8", count=n_bytes // 8, offset=at + 15).reshape(-1, 2)
-                seen[cid] += pairs.shape[0]
-                logs.append(pairs[:, 0])
-                offs.append(pairs[:, 1])
-                slots.append(np.full(pairs.shape[0], ch_slot[cid], dtype=np.int64))
-            off = np.concatenate(offs).astype(np.int64)
+                parts.append(rec[at + 15 : at + 15 + n_bytes])
+                slots.append(ch_slot[cid])
+                n_pairs.append(n_bytes // 16)
+                seen[cid] += n_bytes // 16
+            pairs = np.frombuffer(b"".join(parts), dtype="<u8").reshape(-1, 2)
+            off = pairs[:, 1].astype(np.int64)
             order = np.argsort(off, kind="stable")  # file order within the chunk
             off = off[order]
-            log = np.concatenate(logs).astype(np.int64)[order]
-            slt = np.concatenate(slots)[order]
+            log = pairs[:, 0].astype(np.int64)[order]
+            slt = np.repeat(np.asarray(slots, dtype=np.int64), n_pairs)[order]
             if off.size == 0:
                 continue
             if off[0] < 0 or off[-1] + 31 > buf.size:
@@ -157,9 +161,14 @@ def read_imu_channels(
             ok &= lut[cids] == slt
             if not np.all(ok):
                 return None
-            _decode_chunk(buf, off + 31, rec_len - 22, log, slt, sids, slow, res)
+            batch.append(_decode_chunk(buf, off + 31, rec_len - 22, log, slt, sids, frames, slow, res))
+            n_batch += off.size
+            if n_batch >= 1 << 20:
+                _distribute(batch, sids, res)
+                n_batch = 0
     if any(seen[c] != counts.get(c, 0) for c in channels):
         return None  # the indexes do not cover every message of the channel
+    _distribute(batch, sids, res)
     for s in res.values():
         if s.stamp_ns:
             # the per-message reader yields log-time order, equal log times in file order (chunks
@@ -172,26 +181,42 @@ def read_imu_channels(
     return res
 
 
+Frames = tuple[NDArray[np.int64], dict[int, tuple[NDArray[np.uint8], int, int]]]
+"""Per sensor slot the frame-id length + 1; per such length the expected frame-id bytes of every
+slot (rows of other lengths zero), the offset of orientation.x and the message length."""
+
+
+def frame_tables(sids: list[str]) -> Frames:
+    """The :data:`Frames` of the sensors ``sids`` (sensors whose frame ids have one length share
+    one layout: one array read per length)."""
+    n_str = np.asarray([len(s.encode("utf-8")) + 1 for s in sids], dtype=np.int64)
+    tables = {}
+    for ns_i in sorted({int(v) for v in n_str}):
+        fid = np.zeros((len(sids), ns_i), dtype=np.uint8)
+        members = [k for k, v in enumerate(n_str) if v == ns_i]
+        for k in members:
+            fid[k, : ns_i - 1] = np.frombuffer(sids[k].encode("utf-8"), np.uint8)
+        start, total = imu_layout(sids[members[0]])
+        tables[ns_i] = (fid, start, total)
+    return n_str, tables
+
+
 def _decode_chunk(
     buf: NDArray[np.uint8], ds: NDArray[np.int64], dl: NDArray[np.int64], log: NDArray[np.int64],
-    slt: NDArray[np.int64], sids: list[str], slow: SlowDecode, res: dict[str, ImuSamples],
-) -> None:
-    """The Imu messages of one chunk (data at ``ds``, length ``dl``, sensor ``sids[slt]``) decoded
-    and appended to ``res`` per sensor, in file order."""
+    slt: NDArray[np.int64], sids: list[str], frames: Frames, slow: SlowDecode, res: dict[str, ImuSamples],
+) -> Decoded:
+    """The Imu messages of one chunk (data at ``ds``, length ``dl``, sensor ``sids[slt]``) decoded:
+    (stamps [ns], z acceleration [m/s²], log times [ns], sensor slots) of the decodable ones in
+    file order; frame-id mismatches and undecodable messages are counted in ``res``."""
     n = ds.size
     t = np.empty(n, dtype=np.int64)
     z = np.empty(n, dtype=np.float64)
     keep = np.ones(n, dtype=bool)
     done = np.zeros(n, dtype=bool)
-    # sensors whose frame ids have one length share one layout: one array read per length
-    n_str = np.asarray([len(s.encode("utf-8")) + 1 for s in sids], dtype=np.int64)
+    n_str, tables = frames
     for ns_val in np.unique(n_str[slt]):
         ns_i = int(ns_val)
-        members = [k for k, v in enumerate(n_str) if v == ns_i]
-        fid = np.zeros((len(sids), ns_i), dtype=np.uint8)
-        for k in members:
-            fid[k, : ns_i - 1] = np.frombuffer(sids[k].encode("utf-8"), np.uint8)
-        start, total = imu_layout(sids[members[0]])
+        fid, start, total = tables[ns_i]
         rows = np.flatnonzero((n_str[slt] == ns_i) & (dl == total))
         if rows.size == 0:
             continue
@@ -222,14 +247,25 @@ def _decode_chunk(
         t[k], z[k] = m[0], m[1]
         if m[2] != sids[int(slt[k])]:
             s.frame_mismatch += 1
+    return t[keep], z[keep], log[keep], slt[keep]
+
+
+def _distribute(batch: list[Decoded], sids: list[str], res: dict[str, ImuSamples]) -> None:
+    """Append the decoded chunks of ``batch`` to their sensors in ``res``, keeping the file order,
+    and empty it."""
+    if not batch:
+        return
+    t = np.concatenate([b[0] for b in batch])
+    z = np.concatenate([b[1] for b in batch])
+    log = np.concatenate([b[2] for b in batch])
+    slt = np.concatenate([b[3] for b in batch])
+    batch.clear()
     order = np.argsort(slt, kind="stable")
     so = slt[order]
     cuts = np.flatnonzero(np.diff(so)) + 1
     for idx in np.split(order, cuts):
-        if idx.size == 0:
-            continue
-        sel = idx[keep[idx]]
-        s = res[sids[int(slt[idx[0]])]]
-        s.stamp_ns.append(t[sel])
-        s.accel_z.append(z[sel])
-        s.log_ns.append(log[sel])
+        if idx.size:
+            s = res[sids[int(slt[idx[0]])]]
+            s.stamp_ns.append(t[idx])
+            s.accel_z.append(z[idx])
+            s.log_ns.append(log[idx])
