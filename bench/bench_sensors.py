@@ -30,26 +30,34 @@ def _processing(quick: bool) -> dict:
     camp = double_bowl_campaign(n_sensors=n_s, n_passages=n_p, spacing_m=3.25, mems=MemsParams(range_g=4.0))
     n = sum(t.size for t, _ in camp.streams.values())
     process_streams(camp.layout, camp.streams)  # warm-up (numba, caches)
-    t0 = time.perf_counter()
-    ps = process_streams(camp.layout, camp.streams)
-    ours = time.perf_counter() - t0
     sos = bandpass_sos(400.0)
-    t0 = time.perf_counter()
-    for _, a in camp.streams.values():
-        signal.sosfiltfilt(sos, a)
-    base = time.perf_counter() - t0
+    # CPU time, the best of 7 alternating rounds: a shared machine inflates single runs unevenly
+    ours_all, base_all = [], []
+    for _ in range(7):
+        t0 = time.process_time()
+        ps = process_streams(camp.layout, camp.streams)
+        ours_all.append(time.process_time() - t0)
+        t0 = time.process_time()
+        for _, a in camp.streams.values():
+            signal.sosfiltfilt(sos, a)
+        base_all.append(time.process_time() - t0)
+    ours, base = min(ours_all), min(base_all)
     return {
         "name": "processing chain",
-        "what": f"{n_s} sensors x {n_p} passages at 400 Hz, {n} samples",
+        "what": f"{n_s} sensors x {n_p} passages at 400 Hz, {n} samples (CPU, best of 7 alternating rounds)",
         "ours_s": ours,
         "baseline": "scipy.signal.sosfiltfilt (2-40 Hz) on the same samples",
         "baseline_s": base,
         "ratio": base / ours,
         "dof": None,
         "steps": n,
-        "notes": f"{n / ours:.3g} samples/s (chain) vs {n / base:.3g} samples/s (filter only); "
+        "notes": f"{n / ours:.3g} samples/s (chain) vs {n / base:.3g} samples/s (filter only): "
+        f"{base / ours:.0%} of the filter's throughput "
+        f"(target 30 %: {'met' if base / ours >= 0.3 else 'missed'}); "
         f"{len(ps)} passages found",
-        "extra": {"samples_per_s": n / ours, "baseline_samples_per_s": n / base},
+        "extra": {"samples_per_s": n / ours, "baseline_samples_per_s": n / base,
+                  "ours_cpu_s_all": [round(x, 4) for x in ours_all],
+                  "baseline_cpu_s_all": [round(x, 4) for x in base_all]},
     }
 
 
@@ -102,7 +110,9 @@ def _bag(quick: bool) -> dict:
         "ratio": base / ours,
         "dof": None,
         "steps": n,
-        "notes": f"{n / ours:.3g} samples/s into arrays (target 1e6) vs {n / base:.3g} per message; same "
+        "notes": f"{n / ours:.3g} samples/s into arrays "
+        f"(target 1e6: {'met' if n / ours >= 1e6 else 'missed'}) "
+        f"vs {n / base:.3g} per message; same "
         f"arrays: {same}; iterating the raw messages alone with rosbags: {raw:.1f} s; "
         f"bag {size / 1e6:.0f} MB (zstd), written in {t_w:.0f} s",
         "extra": {"samples_per_s": n / ours, "per_message_samples_per_s": n / base, "same_arrays": same,

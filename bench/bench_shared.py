@@ -170,6 +170,8 @@ def _scaling(quick: bool) -> list[dict]:
     first = rows[0]["extra"]["cpu_s_per_simulated_s"]
     for r in rows:
         r["extra"]["relative_to_70m"] = r["extra"]["cpu_s_per_simulated_s"] / first
+    per = [r["extra"]["cpu_s_per_simulated_s"] for r in rows]
+    table.append(f"largest / smallest cost per simulated second: {max(per) / min(per):.2f}")
     rows[-1]["text"] = "\n".join(table)
     return rows
 

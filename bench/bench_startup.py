@@ -71,8 +71,6 @@ def _help(n: int) -> dict:
 
 
 def _first_step(n: int) -> dict:
-    import time
-
     firsts, whole, floor, rss = [], [], [], []
     simulated = float("nan")
     saved = -1
@@ -83,12 +81,11 @@ def _first_step(n: int) -> dict:
         r = timed([PY, "-c", _FIRST_STEP, *args, "--out", str(Path(d) / "dbg")], env=env)
         saved = len(re.findall(r"\[cache\] data saved", r.stdout))
         for i in range(n):
-            t0 = time.monotonic()
             r = timed([PY, "-c", _FIRST_STEP, *args, "--out", str(Path(d) / f"r{i}")])
             m = re.search(r"FIRST_STEP_MONOTONIC ([0-9.e+]+)", r.stdout)
             if r.returncode != 0 or m is None:
                 raise RuntimeError(f"simulate failed: {r.stdout[-500:]}")
-            firsts.append(float(m.group(1)) - t0)
+            firsts.append(float(m.group(1)) - r.started)
             whole.append(r.wall_s)
             rss.append(r.maxrss_mb)
             simulated = json.loads((Path(d) / f"r{i}" / "summary.json").read_text())["simulated_s"]

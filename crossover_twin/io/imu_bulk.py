@@ -4,7 +4,8 @@ A site bag holds one small Imu message per sample (tens of millions in a day). R
 message at a time through a generic reader costs microseconds each; here a whole chunk is
 handled at once:
 
-1. the file's summary (chunk indexes, channels, schemas) is read with ``mcap``;
+1. the file's summary section (chunk indexes, channels, schemas, statistics) is read from its
+   footer (:func:`read_summary`);
 2. per chunk, the message index records give each wanted channel's (log time, offset) pairs;
    the chunk is decompressed once and every message record is checked against its index entry
    (opcode, channel id, log time) with array operations;
@@ -26,6 +27,7 @@ import struct
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -80,6 +82,87 @@ def decode_imu_rows(
     _distribute([decoded], [frame_id], res)
 
 
+MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass(frozen=True)
+class ChunkIndex:
+    """One MCAP ChunkIndex record (the fields this reader uses)."""
+
+    chunk_start_offset: int
+    chunk_length: int
+    message_index_offsets: dict[int, int]
+    message_index_length: int
+    compression: str
+
+
+@dataclass(frozen=True)
+class Summary:
+    """An MCAP file's summary section: channels (id → topic, message encoding, schema id),
+    schema names, chunk indexes and the per-channel message counts of its statistics."""
+
+    channels: dict[int, tuple[str, str, int]]
+    schemas: dict[int, str]
+    chunks: list[ChunkIndex]
+    channel_message_counts: dict[int, int] | None
+
+
+def _string(b: bytes, at: int) -> tuple[str, int]:
+    n = struct.unpack_from("<I", b, at)[0]
+    return b[at + 4 : at + 4 + n].decode("utf-8"), at + 4 + n
+
+
+def _map_u16_u64(b: bytes, at: int) -> tuple[dict[int, int], int]:
+    n = struct.unpack_from("<I", b, at)[0]
+    if n % 10:
+        raise ValueError("map<uint16, uint64> of a length not a multiple of 10")
+    return {k: v for k, v in struct.iter_unpack("<HQ", b[at + 4 : at + 4 + n])}, at + 4 + n
+
+
+def read_summary(fh: BinaryIO) -> Summary | None:
+    """The summary section of the MCAP file ``fh`` (from its footer), or None without one."""
+    fh.seek(0, 2)
+    size = fh.tell()
+    if size < 8 + 29 + 8:
+        return None
+    fh.seek(size - 8 - 29)
+    foot = fh.read(29 + 8)
+    if foot[29:] != MAGIC or foot[0] != 0x02:
+        return None
+    summary_start, offset_start = struct.unpack_from("<QQ", foot, 9)
+    end = offset_start or size - 8 - 29
+    if not 0 < summary_start <= end <= size:
+        return None
+    fh.seek(summary_start)
+    b = fh.read(end - summary_start)
+    channels: dict[int, tuple[str, str, int]] = {}
+    schemas: dict[int, str] = {}
+    chunks: list[ChunkIndex] = []
+    counts: dict[int, int] | None = None
+    at = 0
+    while at + 9 <= len(b):
+        op, n = b[at], struct.unpack_from("<Q", b, at + 1)[0]
+        body = at + 9
+        if op == 0x03:  # Schema: id, name, encoding, data
+            sid = struct.unpack_from("<H", b, body)[0]
+            schemas[sid], _ = _string(b, body + 2)
+        elif op == 0x04:  # Channel: id, schema id, topic, message encoding, metadata
+            cid, sch = struct.unpack_from("<HH", b, body)
+            topic, q = _string(b, body + 4)
+            enc, _ = _string(b, q)
+            channels[cid] = (topic, enc, sch)
+        elif op == 0x08:  # ChunkIndex
+            _, _, start, length = struct.unpack_from("<QQQQ", b, body)
+            offsets, q = _map_u16_u64(b, body + 32)
+            mi_len = struct.unpack_from("<Q", b, q)[0]
+            comp, _ = _string(b, q + 8)
+            chunks.append(ChunkIndex(start, length, offsets, mi_len, comp))
+        elif op == 0x0B:  # Statistics: counts and times, then per-channel message counts
+            counts, _ = _map_u16_u64(b, body + 8 + 2 + 4 * 4 + 16)
+        at = body + n
+    return Summary(channels, schemas, chunks, counts)
+
+
 def read_imu_channels(
     mcap_path: Path,
     channels: Mapping[int, str],
@@ -91,8 +174,6 @@ def read_imu_channels(
     ``decompress(data, compression, uncompressed_size, crc)`` returns a chunk's records (and
     refuses a size or checksum mismatch). ``None`` when the file is not an indexed MCAP this
     reader handles (see the module docstring)."""
-    from mcap.reader import make_reader
-
     sids = sorted(set(channels.values()))
     slot = {sid: k for k, sid in enumerate(sids)}
     ch_slot = {cid: slot[sid] for cid, sid in channels.items()}
@@ -105,16 +186,16 @@ def read_imu_channels(
         lut[cid] = k
     with open(mcap_path, "rb") as fh:
         try:
-            summary = make_reader(fh).get_summary()
-        except Exception:  # no summary or a damaged one: the message-by-message reader decides
+            summary = read_summary(fh)
+        except (ValueError, struct.error, UnicodeDecodeError):  # damaged: the message reader decides
             return None
-        if summary is None or not summary.chunk_indexes or summary.statistics is None:
+        if summary is None or not summary.chunks or summary.channel_message_counts is None:
             return None
-        counts = summary.statistics.channel_message_counts
+        counts = summary.channel_message_counts
         seen = dict.fromkeys(channels, 0)
         batch: list[Decoded] = []  # decoded chunks not yet split by sensor
         n_batch = 0
-        for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        for ci in sorted(summary.chunks, key=lambda c: c.chunk_start_offset):
             mine = [c for c in ci.message_index_offsets if c in channels]
             if not mine:
                 continue
@@ -214,10 +295,9 @@ def _decode_chunk(
     keep = np.ones(n, dtype=bool)
     done = np.zeros(n, dtype=bool)
     n_str, tables = frames
-    for ns_val in np.unique(n_str[slt]):
-        ns_i = int(ns_val)
-        fid, start, total = tables[ns_i]
-        rows = np.flatnonzero((n_str[slt] == ns_i) & (dl == total))
+    ns_row = n_str[slt] if len(tables) > 1 else None
+    for ns_i, (fid, start, total) in tables.items():
+        rows = np.flatnonzero((dl == total) if ns_row is None else (ns_row == ns_i) & (dl == total))
         if rows.size == 0:
             continue
         head = np.ascontiguousarray(buf[ds[rows][:, None] + np.arange(16 + ns_i)])

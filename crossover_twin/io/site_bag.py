@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import struct
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,7 +42,13 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlu
 from crossover_twin.core.sensors.layout import KINDS, LINES, SENSOR_ID_RE, SIDES, SensorLayout, SensorSpec
 from crossover_twin.errors import BagError, ConfigError, TwinError, config_error, shown
 from crossover_twin.io.atomic import atomic_write_text
-from crossover_twin.io.imu_bulk import ImuSamples, decode_imu_rows, imu_layout, read_imu_channels
+from crossover_twin.io.imu_bulk import (
+    ImuSamples,
+    decode_imu_rows,
+    imu_layout,
+    read_imu_channels,
+    read_summary,
+)
 from crossover_twin.io.yaml_text import parse_yaml
 
 SENSORS_YAML = "sensors.yaml"
@@ -580,7 +587,6 @@ def _read_imu_bulk(path: Path, imu_conns: Mapping[int, tuple[str, Any]],
     """The wanted Imu channels read chunk by chunk (:func:`read_imu_channels`), or None when the
     bag is not one indexed MCAP file with one Imu channel per sensor (then read per message)."""
     try:
-        from mcap.reader import make_reader
         from rosbags.rosbag2.storage_mcap import decompress
     except ImportError:
         return None
@@ -597,18 +603,17 @@ def _read_imu_bulk(path: Path, imu_conns: Mapping[int, tuple[str, Any]],
         return None  # a sensor on two connections: the message reader merges them
     with open(path / files[0], "rb") as fh:
         try:
-            summary = make_reader(fh).get_summary()
-        except Exception:
+            summary = read_summary(fh)
+        except (ValueError, struct.error, UnicodeDecodeError):
             return None
     if summary is None:
         return None
     channels: dict[int, str] = {}
-    for cid, ch in summary.channels.items():
-        if ch.topic in want:
-            schema = summary.schemas.get(ch.schema_id)
-            if ch.message_encoding != "cdr" or schema is None or schema.name != IMU_TYPE:
+    for cid, (topic, encoding, schema_id) in summary.channels.items():
+        if topic in want:
+            if encoding != "cdr" or summary.schemas.get(schema_id) != IMU_TYPE:
                 return None
-            channels[cid] = want[ch.topic]
+            channels[cid] = want[topic]
     if len(channels) != len(want):
         return None
     return read_imu_channels(path / files[0], channels, slow, decompress)

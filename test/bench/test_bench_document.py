@@ -29,3 +29,13 @@ def test_merge_keeps_other_sections_with_their_own_date_and_command() -> None:
     assert "| 3 |" not in new["bench_b"]
     assert second.index("## bench_a") < second.index("## bench_b")
     assert "the others are kept from earlier runs" in second.splitlines()[2]
+
+
+def test_a_rows_text_is_a_fenced_block_kept_by_merge() -> None:
+    row = {**_row("c1", 1.0), "text": "length | cost\n70 m | 0.03"}
+    doc = render({"bench_c (full)": [row], "bench_d (full)": [_row("d1", 1.0)]}, "make bench")
+    sec = _sections(doc)["bench_c"]
+    assert "*c1*:\n\n```\nlength | cost\n70 m | 0.03\n```" in sec
+    again = render({"bench_d (quick)": [_row("d1", 2.0)]}, "python -m bench.run --only d --merge",
+                   {k: v for k, v in _sections(doc).items() if k != "bench_d"})
+    assert _sections(again)["bench_c"] == sec

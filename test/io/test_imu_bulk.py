@@ -65,10 +65,10 @@ def _imu(t_ns: int, frame_id: str, z: float, big_endian: bool = False) -> bytes:
 
 @pytest.mark.parametrize("compress", [True, False])
 def test_edge_cases_read_the_same_in_bulk(tmp_path: Path, compress: bool) -> None:
-    """Frame-id mismatches (same and different string length), big-endian CDR, a truncated
-    message, log times out of order and equal across sensors, a NaN sample, a sensor with no
-    data and one not in the layout, several chunks."""
-    ids = ["S001", "S002", "S003", "S004"]
+    """Frame-id mismatches (same and different string length), frame ids of two lengths,
+    big-endian CDR, a truncated message, log times out of order and equal across sensors, a NaN
+    sample, a sensor with no data and one not in the layout, several chunks."""
+    ids = ["S001", "S002", "S003", "S004", "D045_6ft"]  # frame ids of two lengths
     layout = SensorLayout.of([SensorSpec(s, "down", i + 1, "cess", 0.0, x_m=0.65 * i)
                               for i, s in enumerate(ids)])
     path = tmp_path / "bag"
@@ -76,12 +76,13 @@ def test_edge_cases_read_the_same_in_bulk(tmp_path: Path, compress: bool) -> Non
     if compress:
         w.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     w.open()
-    conns = {s: w.add_connection(sb.imu_topic(s), sb.IMU_TYPE, typestore=STORE) for s in [*ids[:3], "S099"]}
+    live = [*ids[:3], ids[4]]
+    conns = {s: w.add_connection(sb.imu_topic(s), sb.IMU_TYPE, typestore=STORE) for s in [*live, "S099"]}
     rng = np.random.default_rng(7)
     n = 4000  # about 1.4 MB of messages: more than one chunk
     for k in range(n):
         t = EPOCH + k * 2_500_000
-        for j, s in enumerate(ids[:3]):
+        for j, s in enumerate(live):
             frame, z, be, log = s, G0 + rng.normal(0, 0.1), False, t
             if s == "S001" and k % 97 == 5:
                 frame = "S00X"  # same length, other id
@@ -107,3 +108,4 @@ def test_edge_cases_read_the_same_in_bulk(tmp_path: Path, compress: bool) -> Non
     assert b.issues["sensors_without_data"] == ["S004"] and b.issues["sensors_not_in_layout"] == ["S099"]
     assert b.issues["nan_samples"] == {"S003": 1}
     assert b.streams["S002"][0].size == n - 1 and b.streams["S001"][0].size == n
+    assert b.streams["D045_6ft"][0].size == n
