@@ -39,8 +39,9 @@ class SpeedEstimate:
 
 def _xcorr(spec: NDArray[np.complex128], pairs: list[tuple[int, int]], nfft: int) -> NDArray[np.float64]:
     """Cross-correlations ``c[k, lag] = sum a[n] b[n - lag]`` (lag modulo ``nfft``) of the record
-    pairs (a, b) = ``pairs[k]`` from their real FFTs ``spec`` (rows, length ``nfft``: at least the
-    two lengths summed, so no wrap-around), one inverse transform for all pairs."""
+    pairs (a, b) = ``pairs[k]`` from their real FFTs ``spec`` (rows, length ``nfft``: the record
+    length plus the largest |lag| wanted, so those lags have no wrap-around), one inverse
+    transform for all pairs."""
     ia = np.fromiter((p[0] for p in pairs), dtype=np.int64, count=len(pairs))
     ib = np.fromiter((p[1] for p in pairs), dtype=np.int64, count=len(pairs))
     prod = spec[ia]
@@ -94,47 +95,55 @@ def estimate_speed(
         row = np.interp(tt, src_t, traces[i], left=0.0, right=0.0)
         grid[r, k0 : k0 + row.size] = row[: max(0, min(row.size, n - k0))]
     grid -= grid.mean(axis=1, keepdims=True)
-    # every row's spectrum once (each row takes part in up to three correlations)
-    nfft = sfft.next_fast_len(2 * n, real=True)
-    spec = sfft.rfft(grid, nfft, axis=1)
     e = np.einsum("ij,ij->i", grid, grid)
     x = np.asarray([x_m[i] for i in ok])
     order = np.argsort(x, kind="stable")
     max_lag = n - 1
     pairs: list[tuple[int, int]] = []
+    lims: list[int] = []
     prev = order[0]
     for j in order[1:]:
-        if x[j] - x[prev] < 0.1:
+        dx = x[j] - x[prev]
+        if dx < 0.1:
             continue
         pairs.append((int(j), int(prev)))
+        lims.append(min(max_lag, int(np.ceil(dx / speed_min_m_s * fs))))
         prev = j
     pair_v = []
     if pairs:
+        # the FFT just long enough for the largest lag searched (no wrap-around into it); every
+        # row's spectrum once, each row taking part in up to two correlations
+        nfft = sfft.next_fast_len(n + max(lims), real=True)
+        spec = sfft.rfft(grid, nfft, axis=1)
         cc = _xcorr(spec, pairs, nfft)
-        for (j, prev), c in zip(pairs, cc, strict=True):
-            dx = x[j] - x[prev]
-            lim = min(max_lag, int(np.ceil(dx / speed_min_m_s * fs)))
+        for (j, prev), lim, c in zip(pairs, lims, cc, strict=True):
             lag, _ = _peak_lag(c, nfft, float(e[j] * e[prev]), -lim, lim)
             if abs(lag) > 0.25:
-                pair_v.append(dx * fs / lag)
+                pair_v.append(float(x[j] - x[prev]) * fs / lag)
     if not pair_v:
         return SpeedEstimate(nan, "unknown", len(ok), nan, ("speed_unavailable",))
     v0 = float(np.median(pair_v))
     ref = int(order[len(order) // 2])
     taus, xs = [], []
-    cr = _xcorr(spec, [(r, ref) for r in range(len(ok))], nfft)
+    windows: list[tuple[int, int, int]] = []
     for r in range(len(ok)):
-        dx = x[r] - x[ref]
-        pred = dx / v0 * fs
+        pred = (x[r] - x[ref]) / v0 * fs
         half = 0.2 * abs(pred) + 0.05 * fs
         lo, hi = int(np.floor(pred - half)), int(np.ceil(pred + half))
         lo, hi = max(lo, -max_lag), min(hi, max_lag)
-        if lo > hi:
-            continue
-        lag, rho = _peak_lag(cr[r], nfft, float(e[r] * e[ref]), lo, hi)
-        if rho > 0.3:
-            taus.append(lag / fs)
-            xs.append(dx)
+        if lo <= hi:
+            windows.append((r, lo, hi))
+    if windows:
+        need = n + max(max(-lo, hi, 0) for _, lo, hi in windows)
+        if need > nfft:  # the first spectra are long enough for these lags (the usual case)
+            nfft = sfft.next_fast_len(need, real=True)
+            spec = sfft.rfft(grid, nfft, axis=1)
+        cr = _xcorr(spec, [(r, ref) for r, _, _ in windows], nfft)
+        for (r, lo, hi), c in zip(windows, cr, strict=True):
+            lag, rho = _peak_lag(c, nfft, float(e[r] * e[ref]), lo, hi)
+            if rho > 0.3:
+                taus.append(lag / fs)
+                xs.append(x[r] - x[ref])
     tau_a, x_a = np.asarray(taus), np.asarray(xs)
     flags: list[str] = []
     for it in range(3):
