@@ -1,7 +1,8 @@
 """Sensor processing and site-bag reading throughput (issue 5).
 
 1. ``processing``: the whole chain (detection, windows, 2–40 Hz zero-phase band-pass, double
-   integration, datum, axles, array speed) over an emulated campaign, in samples per second,
+   integration, datum, axles, array speed) over an emulated campaign (20 sensors, 6 passages, also
+   with ``quick``), in samples per second,
    against raw ``scipy.signal.sosfiltfilt`` of the same 2–40 Hz filter on the same samples.
 2. ``bag read``: 80 sensors × 400 Hz × 10 min (1 min with ``quick``) written to a temporary site
    bag, then read back into arrays by :func:`read_site_bag` (chunks decoded in bulk); baseline:
@@ -26,7 +27,8 @@ from crossover_twin.io.site_bag import SiteBagWriter, read_site_bag
 
 
 def _processing(quick: bool) -> dict:
-    n_s, n_p = (8, 3) if quick else (20, 6)
+    del quick  # the chain's case is small at full size (the issue's reference case); only the bag is cut
+    n_s, n_p = 20, 6
     camp = double_bowl_campaign(n_sensors=n_s, n_passages=n_p, spacing_m=3.25, mems=MemsParams(range_g=4.0))
     n = sum(t.size for t, _ in camp.streams.values())
     process_streams(camp.layout, camp.streams)  # warm-up (numba, caches)
