@@ -187,48 +187,49 @@ def analyse_window(
         flags.append("clipped")
 
     w = -accel_to_displacement(ag, fs, p.f_low_hz, p.f_high_hz, p.order)
-    act = (tg >= onset_s) & (tg <= end_s)
-    if act.sum() < 4:
-        act = np.ones(n, dtype=bool)
+    # the active part [onset, end] and the quiet lead-in are index ranges of the (increasing) grid
+    i0 = int(np.searchsorted(tg, onset_s, side="left"))
+    i1 = int(np.searchsorted(tg, end_s, side="right"))
+    if i1 - i0 < 4:
+        i0, i1 = 0, n
     # The datum is searched between the first and the last axle: outside the train the filtered
     # record sits at another level (the high-pass shifts the in-train rest level), and mixing
     # both makes the density bimodal. Axles for this first pass: prominence only (no datum).
-    ia0 = np.flatnonzero(act)
-    span = float(np.ptp(w[ia0]))
+    wa = w[i0:i1]
+    span = float(np.ptp(wa))
     pk0, _ = signal.find_peaks(
-        w[ia0], prominence=p.axle_min_prominence * span, distance=max(1, int(p.axle_min_separation_s * fs))
+        wa, prominence=p.axle_min_prominence * span, distance=max(1, int(p.axle_min_separation_s * fs))
     )
-    inner = act
+    j0, j1 = i0, i1
     if pk0.size >= 2 and pk0[-1] - pk0[0] >= 20:
-        inner = np.zeros(n, dtype=bool)
-        inner[ia0[pk0[0]] : ia0[pk0[-1]] + 1] = True
-    datum = datum_from_cdf(w[inner], p.datum_search_fraction)
+        j0, j1 = i0 + int(pk0[0]), i0 + int(pk0[-1]) + 1
+    datum = datum_from_cdf(w[j0:j1], p.datum_search_fraction)
     rel = w - datum
-    peak = float(np.max(rel[act]))
-    trough = float(-np.min(rel[act]))
+    ra = rel[i0:i1]
+    peak = float(np.max(ra))
+    trough = float(-np.min(ra))
 
     # Noise floor: the quiet lead-in processed on its own (inside the window the zero-phase
     # filter spreads the passage backwards in time and would inflate it).
-    quiet = tg < onset_s - 0.5
+    n_quiet = int(np.searchsorted(tg, onset_s - 0.5, side="left"))
     noise = nan
-    if quiet.sum() >= int(1.5 * fs):
-        wq = accel_to_displacement(ag[quiet], fs, p.f_low_hz, p.f_high_hz, p.order)
+    if n_quiet >= int(1.5 * fs):
+        wq = accel_to_displacement(ag[:n_quiet], fs, p.f_low_hz, p.f_high_hz, p.order)
         e = int(0.25 * fs)
         noise = float(np.std(wq[e:-e]))
     if np.isfinite(noise) and peak < p.noise_floor_factor * noise:
         flags.append("below_noise_floor")
 
-    seg = ag[act] - np.mean(ag[act])
+    seg = ag[i0:i1] - np.mean(ag[i0:i1])
     spec = np.abs(np.fft.rfft(seg)) ** 2
-    f = np.fft.rfftfreq(seg.size, 1.0 / fs)
-    band = spec[f >= p.f_low_hz].sum()
-    hf = float(spec[f > p.f_high_hz].sum() / band) if band > 0 else 0.0
+    f = np.fft.rfftfreq(seg.size, 1.0 / fs)  # increasing: the bands are index ranges
+    band = spec[int(np.searchsorted(f, p.f_low_hz, side="left")):].sum()
+    hf = float(spec[int(np.searchsorted(f, p.f_high_hz, side="right")):].sum() / band) if band > 0 else 0.0
     if hf > p.hf_limit_fraction:
         flags.append("frequency_limit")
 
-    ia = np.flatnonzero(act)
     pk, _ = signal.find_peaks(
-        rel[ia],
+        ra,
         height=p.axle_min_height * peak,
         prominence=p.axle_min_prominence * peak,
         distance=max(1, int(p.axle_min_separation_s * fs)),
@@ -242,8 +243,8 @@ def analyse_window(
         peak_m=peak,
         trough_m=trough,
         datum_m=datum,
-        axle_times_s=tuple(float(x) for x in tg[ia[pk]]),
-        axle_peaks_m=tuple(float(x) for x in rel[ia[pk]]),
+        axle_times_s=tuple(tg[i0 + pk].tolist()),
+        axle_peaks_m=tuple(ra[pk].tolist()),
         noise_rms_m=noise,
         hf_fraction=hf,
         n_samples=int(t.size),
