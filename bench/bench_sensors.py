@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
+from bench._proc import loadavg as _loadavg
 from crossover_twin.core.processing import process_streams
 from crossover_twin.core.processing.filters import bandpass_sos
 from crossover_twin.core.sensors import G0, MemsParams, SensorLayout, SensorSpec
@@ -57,7 +58,7 @@ def _processing(quick: bool) -> dict:
         f"{base / ours:.0%} of the filter's throughput "
         f"(target 30 %: {'met' if base / ours >= 0.3 else 'missed'}); "
         f"{len(ps)} passages found",
-        "extra": {"samples_per_s": n / ours, "baseline_samples_per_s": n / base,
+        "extra": {"samples_per_s": n / ours, "baseline_samples_per_s": n / base, "loadavg": _loadavg(),
                   "ours_cpu_s_all": [round(x, 4) for x in ours_all],
                   "baseline_cpu_s_all": [round(x, 4) for x in base_all]},
     }
@@ -85,13 +86,14 @@ def _bag(quick: bool) -> dict:
                 w.write_interleaved({s: (ns, G0 + rng.normal(0, 0.06, k.size)) for s in layout.ids})
         t_w = time.perf_counter() - t_w
         size = sum(f.stat().st_size for f in path.iterdir())
-        t0 = time.perf_counter()
+        # CPU time (the reads are single-threaded; a loaded machine inflates wall time unevenly)
+        w0, t0 = time.perf_counter(), time.process_time()
         bag = read_site_bag(path)
-        ours = time.perf_counter() - t0
+        ours, ours_wall = time.process_time() - t0, time.perf_counter() - w0
         n = sum(t.size for t, _ in bag.streams.values())
-        t0 = time.perf_counter()
+        w0, t0 = time.perf_counter(), time.process_time()
         ref = read_site_bag(path, per_message=True)
-        base = time.perf_counter() - t0
+        base, base_wall = time.process_time() - t0, time.perf_counter() - w0
         same = all(np.array_equal(ref.streams[k][0], bag.streams[k][0])
                    and np.array_equal(ref.streams[k][1], bag.streams[k][1]) for k in ref.streams)
         from rosbags.rosbag2 import Reader
@@ -104,7 +106,7 @@ def _bag(quick: bool) -> dict:
         raw = time.perf_counter() - t0
     return {
         "name": "site bag read",
-        "what": f"{n_s} sensors x 400 Hz x {minutes:g} min ({n} Imu messages)",
+        "what": f"{n_s} sensors x 400 Hz x {minutes:g} min ({n} Imu messages), CPU time",
         "ours_s": ours,
         "baseline": "read_site_bag(per_message=True): rosbags reader, each message decoded by the "
                     "generic CDR decoder",
@@ -118,6 +120,7 @@ def _bag(quick: bool) -> dict:
         f"arrays: {same}; iterating the raw messages alone with rosbags: {raw:.1f} s; "
         f"bag {size / 1e6:.0f} MB (zstd), written in {t_w:.0f} s",
         "extra": {"samples_per_s": n / ours, "per_message_samples_per_s": n / base, "same_arrays": same,
+                  "ours_wall_s": ours_wall, "per_message_wall_s": base_wall, "loadavg": _loadavg(),
                   "rosbags_raw_iteration_s": raw, "write_s": t_w, "bag_mb": size / 1e6, "raw_messages": cnt},
     }
 
