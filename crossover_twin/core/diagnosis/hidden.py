@@ -9,7 +9,7 @@ it does not apply). :func:`run_case` returns the loop result and the named place
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -21,11 +21,12 @@ from crossover_twin.core.calibration.data import (
     lines_by_time,
     speeds_by_time,
 )
-from crossover_twin.core.calibration.diagnosis import LoopResult, run_loop
 from crossover_twin.core.calibration.forward import AxleTrain, intercity_train
-from crossover_twin.core.calibration.hypotheses import auto_loop
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.degradation import ConnectionState, DegradationState, TrackbedStiffness, Void
+from crossover_twin.core.diagnosis.hypotheses import auto_loop
+from crossover_twin.core.diagnosis.loop import LoopResult, run_loop
+from crossover_twin.core.diagnosis.settings import DEFAULT
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.processing.matched import matched_readings
 from crossover_twin.core.processing.pipeline import PassageResult, process_streams
@@ -49,7 +50,7 @@ class HiddenCase:
     """``bearers`` (first, last) Down bearers of the crop; sensors on both sides of the Down
     bearers two inside the crop ends (plus the jointed Up bearers); ``truth`` the hidden state;
     ``faults`` data faults; ``expect`` what must be named (empty: the control); ``lines``
-    the lines the campaign's trains run on, alternating (decision C16)."""
+    the lines the campaign's trains run on, alternating."""
 
     name: str
     bearers: tuple[int, int]
@@ -88,8 +89,11 @@ def variable_bed(layout: SiteLayout, cv: float, seed: int, median: float = 40e6)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xBED]))
     s = float(np.sqrt(np.log1p(cv * cv)))
     k = np.clip(median * np.exp(s * rng.standard_normal(len(keys))), *BED_RANGE)
-    return DegradationState(trackbed=tuple(TrackbedStiffness(ln, b, sd, float(kk))
-                                           for (ln, b, sd), kk in zip(keys, k, strict=True)))
+    return DegradationState(
+        trackbed=tuple(
+            TrackbedStiffness(ln, b, sd, float(kk)) for (ln, b, sd), kk in zip(keys, k, strict=True)
+        )
+    )
 
 
 CASES: dict[str, HiddenCase] = {
@@ -108,7 +112,7 @@ CASES: dict[str, HiddenCase] = {
             DegradationState(connections=(ConnectionState(47, "broken"),)),
             (("connection", "down", 47, None),),
             lines=("down", "up"),
-            # 14 passages (7 Down + 7 Up), not 4 (decision S6-JOINT): the broken collar's
+            # 14 passages (7 Down + 7 Up), not 4: the broken collar's
             # own-line change is absorbed by a local softening, and its cross-line signature is
             # ~0.01 mm per passage (D047 cess under Up trains -0.025 -> -0.011 mm, Up 46-48 under
             # Down trains +-0.006-0.008 mm) against the matched readings' sigma 0.011-0.019 mm,
@@ -136,7 +140,7 @@ CASES: dict[str, HiddenCase] = {
             ),
             (("adjacent_track_support", "up", 47, None),),
             lines=("down", "up"),
-            # 14 passages (7 Down + 7 Up) like the broken-joint case, not 4 (decision S7-SOFT):
+            # 14 passages (7 Down + 7 Up) like the broken-joint case, not 4:
             # trains alternate between the lines, so 4 passages gave each sensor 2 and the Down
             # sensors, which the soft Up bed does not move, kept a 1.67 % floor (0.94 % at 7, the
             # one-line crop's 0.91 % at 4). Measured (seed 3): x2.14 at 4, x2.64 at 8, x3.33 at
@@ -244,7 +248,9 @@ class CaseResult:
             a
             for a in self.added()
             if not any(
-                a[0] == e[0] and a[1] == e[1] and any(abs(b - e[2]) <= PLACE_TOLERANCE for b in a[2])
+                a[0] == e[0]
+                and a[1] == e[1]
+                and any(abs(b - e[2]) <= PLACE_TOLERANCE for b in a[2])
                 and (e[3] is None or a[3] is None or a[3] == e[3])
                 for e in self.case.expect
             )
@@ -254,8 +260,12 @@ class CaseResult:
         """The auto loop added effect ``e``: same class and line, one of its bearers within
         ±1 (PLACE_TOLERANCE) of the expected one, the same side when the expectation gives one."""
         for f in self.found:
-            if (f[0] == e[0] and f[1] == e[1] and abs(f[2] - e[2]) <= PLACE_TOLERANCE
-                    and (e[3] is None or f[3] == e[3])):
+            if (
+                f[0] == e[0]
+                and f[1] == e[1]
+                and abs(f[2] - e[2]) <= PLACE_TOLERANCE
+                and (e[3] is None or f[3] == e[3])
+            ):
                 return True
         return False
 
@@ -274,6 +284,29 @@ SLOW_CASES: dict[str, HiddenCase] = {
         # variable beds of other draws, and a void with a broken collar on a variable bed
         HiddenCase("variable_bed_control_b", (40, 54), DegradationState(), (), bed_cv=0.35, bed_seed=3),
         HiddenCase("variable_bed_control_c", (40, 54), DegradationState(), (), bed_cv=0.20, bed_seed=4),
+        # several defects at once on both lines' traffic: two broken collars away from
+        # the nose, and voids with a degraded collar
+        HiddenCase(
+            "two_broken_collars",
+            (40, 54),
+            DegradationState(connections=(ConnectionState(43, "broken"), ConnectionState(51, "broken"))),
+            (("connection", "down", 43, None), ("connection", "down", 51, None)),
+            lines=("down", "up"),
+            n_passages=14,
+            max_effects=2,
+        ),
+        HiddenCase(
+            "voids_and_degraded_collar",
+            (40, 54),
+            DegradationState(
+                voids=(Void("down", 45, "6ft", 2.5e-3),),
+                connections=(ConnectionState(50, "degraded"),),
+            ),
+            (("void", "down", 45, "6ft"), ("connection", "down", 50, None)),
+            lines=("down", "up"),
+            n_passages=14,
+            max_effects=2,
+        ),
     )
 }
 """Hidden cases too slow for the test suite (one to two minutes each): ``validate`` runs them."""
@@ -358,7 +391,7 @@ def case_problem(
 ) -> CalibrationProblem:
     """The calibrator's problem of a case: :func:`case_campaign` (or ``cc``), and the
     calibrator's model of the crop (never the truth); ``matched``: with every sensor's matched
-    reading at every passage (``Measurements.matched``, decision S5-JOINT), as a site bag with
+    reading at every passage (``Measurements.matched``), as a site bag with
     passage events allows."""
     cc = cc or case_campaign(case, site)
     if not matched:
@@ -397,9 +430,9 @@ def oracle_error(case: HiddenCase, prob: CalibrationProblem) -> float:
 def run_case(case: HiddenCase, site: SiteLayout, matched: bool = True) -> CaseResult:
     """Campaign from the hidden truth, then the calibrator's auto loop (never sees the truth).
     ``matched``: the measurements carry the matched readings and the diagnosis re-scores its
-    leading candidates with the cross-line ones (decision S6-JOINT; they are only usable when
+    leading candidates with the cross-line ones (they are only usable when
     both lines' trains were measured: a one-line campaign's other-line loggers have no clear
-    passage to measure their clocks on, so those cases are unchanged)."""
+    passage to measure their clocks on)."""
     t0 = time.perf_counter()
     cc = case_campaign(case, site)
     prob = case_problem(case, site, matched=matched, cc=cc)
@@ -407,7 +440,7 @@ def run_case(case: HiddenCase, site: SiteLayout, matched: bool = True) -> CaseRe
     t1 = time.perf_counter()
     oracle = oracle_error(case, cc.problem(case))
     t1o = time.perf_counter()
-    loop = auto_loop(prob, max_effects=case.max_effects, matched=matched)
+    loop = auto_loop(prob, settings=replace(DEFAULT, max_effects=case.max_effects, matched=matched))
     t2 = time.perf_counter()
     found: list[Expect] = []
     for rec in loop.applied.records:
