@@ -1,4 +1,4 @@
-"""Sensor processing and site-bag reading throughput (issue 5).
+"""Sensor processing and site-bag reading throughput.
 
 1. ``processing``: the whole chain (detection, windows, 2–40 Hz zero-phase band-pass, double
    integration, datum, axles, array speed) over an emulated campaign (20 sensors, 6 passages, also

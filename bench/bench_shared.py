@@ -1,5 +1,5 @@
 """The peers' shared case, scaling with track length, memory, a profile of ``simulate`` and the
-banded-solve limit (issue 22).
+banded-solve limit.
 
 1. ``shared_per_step`` — the shared case (bench/shared_case: 70 m plain UIC60 track, one
    wheelset at 60.95 kN per wheel, 50 m/s, dt 0.1 ms, the default mesh and moving window), the

@@ -1,4 +1,4 @@
-"""Start-up of the ``crossover-twin`` command (issue 22), whole processes timed from outside.
+"""Start-up of the ``crossover-twin`` command, whole processes timed from outside.
 
 1. ``cli_help`` — ``crossover-twin --help`` (every command's parser); baseline: the bare
    interpreter (``python -c pass``), timed alternately. Target: under 0.3 s.
