@@ -19,8 +19,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from crossover_twin.errors import ConfigError, config_error
 
 NAME = "simulate"
@@ -122,12 +120,15 @@ def summary_dict(res: Any, extra: dict[str, Any]) -> dict[str, Any]:
 
 
 def npz_bytes(res: Any) -> bytes:
-    """The histories as a compressed npz (float32, SI)."""
-    buf = io.BytesIO()
+    """The histories as a compressed npz (float32, SI): ``numpy.load`` reads it; deflate level 1
+    (level 6, ``numpy.savez_compressed``'s, takes twice as long for 4 % less)."""
+    import zipfile
+
+    import numpy as np
+
     sk = res.seat_keys
     bk = res.side_keys
-    np.savez_compressed(
-        buf,
+    arrays = dict(
         t_wheel_s=res.t_wheel, x_front_m=res.x_front, contact_force_N=res.contact_force,
         rail_deflection_m=res.rail_deflection, wheel_label=np.array(res.wheel_labels),
         wheel_offset_m=res.wheel_offset_m, t_track_s=res.t_track,
@@ -139,6 +140,11 @@ def npz_bytes(res: Any) -> bytes:
         ballast_side=np.array([k[2] for k in bk]),
         connection_force_N=res.connection_force, connection_torque_Nm=res.connection_torque,
         joint_bearer=res.joint_bearers)
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+        for name, value in arrays.items():
+            with zf.open(f"{name}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=False)
     return buf.getvalue()
 
 
@@ -190,6 +196,8 @@ def run(args: argparse.Namespace) -> int:
         irr_x, zc, z6 = load_irregularity_csv(args.irregularity)
         irr = (zc, z6)
     elif args.irregularity_seed is not None:
+        import numpy as np
+
         xs = np.arange(min(r.x_min for r in track.rails.values()) - 5,
                        max(r.x_max for r in track.rails.values()) + 5, 0.05)
         irr_x = xs

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
+from crossover_twin.core.processing import kernels as kn
 from crossover_twin.core.processing.aliasing import folded_displacement_rms
 from crossover_twin.core.processing.filters import accel_to_displacement
 from crossover_twin.core.processing.params import EXCLUDING_FLAGS, ProcessingParams
@@ -111,34 +112,9 @@ def datum_from_cdf(w: NDArray[np.float64], search_fraction: float = 0.6, bandwid
     is the CDF's histogram (1/400 of the range per bin) smoothed by a Gaussian of standard
     deviation ``bandwidth`` × range; the same rule on every path keeps like with like.
     """
-    w = np.asarray(w, dtype=np.float64)
-    w = w[np.isfinite(w)]
-    if w.size < 10:
-        return float(np.median(w)) if w.size else float("nan")
-    ws = np.sort(w)
-    lo, span = ws[0], ws[-1] - ws[0]
-    if span <= 0.0:
-        return float(lo)
-    nb = 400
-    h = span / nb
-    edges = lo + h * np.arange(nb + 1)
-    counts = np.diff(np.searchsorted(ws, edges, side="left")).astype(np.float64)
-    counts[-1] += ws.size - counts.sum()
-    sig = bandwidth * nb
-    half = int(np.ceil(4 * sig))
-    k = np.exp(-0.5 * (np.arange(-half, half + 1) / sig) ** 2)
-    dens = np.convolve(np.pad(counts, half, mode="constant"), k, mode="valid")
-    centres = 0.5 * (edges[:-1] + edges[1:])
-    limit = ws[int(search_fraction * (ws.size - 1))]
-    dens = np.where(centres <= limit, dens, -1.0)
-    j = int(np.argmax(dens))
-    # Parabolic refinement of the mode between bins.
-    if 0 < j < nb - 1 and dens[j - 1] >= 0 and dens[j + 1] >= 0:
-        y0, y1, y2 = dens[j - 1], dens[j], dens[j + 1]
-        den = y0 - 2 * y1 + y2
-        if den < 0:
-            return float(centres[j] + 0.5 * (y0 - y2) / den * h)
-    return float(centres[j])
+    w = np.asarray(w, dtype=np.float64).ravel()
+    finite = np.ascontiguousarray(w[np.isfinite(w)])
+    return float(kn.datum_cdf_nb(finite, float(search_fraction), float(bandwidth)))
 
 
 def _clipped(a: NDArray[np.float64]) -> bool:
@@ -196,7 +172,9 @@ def analyse_window(
     n = int(round((float(t[-1]) - t0) * fs)) + 1
     tg = t0 + np.arange(n) / fs
     idx = np.rint((t - t0) * fs).astype(np.int64)
-    n_missing = int(n - np.unique(idx).size)
+    steps = np.diff(idx)
+    distinct = 1 + int(np.count_nonzero(steps)) if np.all(steps >= 0) else int(np.unique(idx).size)
+    n_missing = int(n - distinct)
     longest_gap = float(np.max(np.diff(t)) - 1.0 / fs) if t.size > 1 else 0.0
     ag = np.interp(tg, t, a)
     if n_missing > p.max_missing_fraction * n or longest_gap > p.max_gap_s:
@@ -213,54 +191,55 @@ def analyse_window(
         flags.append("clipped")
 
     w = -accel_to_displacement(ag, fs, p.f_low_hz, p.f_high_hz, p.order)
-    act = (tg >= onset_s) & (tg <= end_s)
-    if act.sum() < 4:
-        act = np.ones(n, dtype=bool)
+    # the active part [onset, end] and the quiet lead-in are index ranges of the (increasing) grid
+    i0 = int(np.searchsorted(tg, onset_s, side="left"))
+    i1 = int(np.searchsorted(tg, end_s, side="right"))
+    if i1 - i0 < 4:
+        i0, i1 = 0, n
     # The datum is searched between the first and the last axle: outside the train the filtered
     # record sits at another level (the high-pass shifts the in-train rest level), and mixing
     # both makes the density bimodal. Axles for this first pass: prominence only (no datum).
-    ia0 = np.flatnonzero(act)
-    span = float(np.ptp(w[ia0]))
+    wa = w[i0:i1]
+    span = float(np.ptp(wa))
     pk0, _ = signal.find_peaks(
-        w[ia0], prominence=p.axle_min_prominence * span, distance=max(1, int(p.axle_min_separation_s * fs))
+        wa, prominence=p.axle_min_prominence * span, distance=max(1, int(p.axle_min_separation_s * fs))
     )
-    inner = act
+    j0, j1 = i0, i1
     if pk0.size >= 2 and pk0[-1] - pk0[0] >= 20:
-        inner = np.zeros(n, dtype=bool)
-        inner[ia0[pk0[0]] : ia0[pk0[-1]] + 1] = True
-    datum = datum_from_cdf(w[inner], p.datum_search_fraction)
+        j0, j1 = i0 + int(pk0[0]), i0 + int(pk0[-1]) + 1
+    datum = datum_from_cdf(w[j0:j1], p.datum_search_fraction)
     rel = w - datum
-    peak = float(np.max(rel[act]))
-    trough = float(-np.min(rel[act]))
+    ra = rel[i0:i1]
+    peak = float(np.max(ra))
+    trough = float(-np.min(ra))
 
     # Noise floor: the quiet lead-in processed on its own (inside the window the zero-phase
     # filter spreads the passage backwards in time and would inflate it).
-    quiet = tg < onset_s - 0.5
+    n_quiet = int(np.searchsorted(tg, onset_s - 0.5, side="left"))
     noise = nan
-    if quiet.sum() >= int(1.5 * fs):
-        wq = accel_to_displacement(ag[quiet], fs, p.f_low_hz, p.f_high_hz, p.order)
+    if n_quiet >= int(1.5 * fs):
+        wq = accel_to_displacement(ag[:n_quiet], fs, p.f_low_hz, p.f_high_hz, p.order)
         e = int(0.25 * fs)
         noise = float(np.std(wq[e:-e]))
     if np.isfinite(noise) and peak < p.noise_floor_factor * noise:
         flags.append("below_noise_floor")
     alias = folded_displacement_rms(
-        ag[act], ag[quiet] if quiet.sum() >= int(1.5 * fs) else ag[:0], fs, p.f_low_hz, p.f_high_hz,
+        ag[i0:i1], ag[:n_quiet] if n_quiet >= int(1.5 * fs) else ag[:0], fs, p.f_low_hz, p.f_high_hz,
         p.antialias_order, p.order,
     )
     if np.isfinite(alias) and alias > p.alias_limit * peak:
         flags.append("aliasing")
 
-    seg = ag[act] - np.mean(ag[act])
+    seg = ag[i0:i1] - np.mean(ag[i0:i1])
     spec = np.abs(np.fft.rfft(seg)) ** 2
-    f = np.fft.rfftfreq(seg.size, 1.0 / fs)
-    band = spec[f >= p.f_low_hz].sum()
-    hf = float(spec[f > p.f_high_hz].sum() / band) if band > 0 else 0.0
+    f = np.fft.rfftfreq(seg.size, 1.0 / fs)  # increasing: the bands are index ranges
+    band = spec[int(np.searchsorted(f, p.f_low_hz, side="left")):].sum()
+    hf = float(spec[int(np.searchsorted(f, p.f_high_hz, side="right")):].sum() / band) if band > 0 else 0.0
     if hf > p.hf_limit_fraction:
         flags.append("frequency_limit")
 
-    ia = np.flatnonzero(act)
     pk, _ = signal.find_peaks(
-        rel[ia],
+        ra,
         height=p.axle_min_height * peak,
         prominence=p.axle_min_prominence * peak,
         distance=max(1, int(p.axle_min_separation_s * fs)),
@@ -274,8 +253,8 @@ def analyse_window(
         peak_m=peak,
         trough_m=trough,
         datum_m=datum,
-        axle_times_s=tuple(float(x) for x in tg[ia[pk]]),
-        axle_peaks_m=tuple(float(x) for x in rel[ia[pk]]),
+        axle_times_s=tuple(tg[i0 + pk].tolist()),
+        axle_peaks_m=tuple(ra[pk].tolist()),
         noise_rms_m=noise,
         hf_fraction=hf,
         n_samples=int(t.size),
