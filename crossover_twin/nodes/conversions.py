@@ -273,12 +273,15 @@ def passage_t0(x0_m: FloatArray, speed_m_s: float) -> float:
     return float(np.max(x0_m)) / float(speed_m_s)
 
 
-def forces_to_msg(f: MovingForces, passage_id: int, final: bool,
+def forces_to_msg(f: MovingForces, passage_id: int, final: bool, revision: int,
                   stamp_ns: int | None = None) -> WheelRailForces:
+    """The forces of one iteration of passage ``passage_id``, computed on the equivalent of the
+    track at degradation ``revision``."""
     m = WheelRailForces()
     m.header.stamp = _now(stamp_ns)
     m.header.frame_id = FRAME_ID
     m.passage_id = int(passage_id)
+    m.degradation_revision = int(revision)
     m.t0_s = float(f.t0_s)
     m.dt_s = float(f.dt_s)
     m.n_steps = f.n_samples
@@ -295,7 +298,7 @@ def forces_to_msg(f: MovingForces, passage_id: int, final: bool,
 
 
 def forces_from_msg(m: Any) -> tuple[MovingForces, int, bool]:
-    """(MovingForces, passage_id, final)."""
+    """(MovingForces, passage_id, final); the revision is ``m.degradation_revision``."""
     ns, nw = int(m.n_steps), int(m.n_wheels)
     for name in ("wheel_line", "wheel_rail", "wheel_x0_m"):
         _check_len(f"WheelRailForces.{name}", len(getattr(m, name)), nw)
@@ -317,8 +320,10 @@ def forces_from_msg(m: Any) -> tuple[MovingForces, int, bool]:
 
 
 def deflection_to_msg(resp: TrackResponse, forces: MovingForces, passage_id: int, final: bool,
-                      residual: float = math.nan, stamp_ns: int | None = None) -> RailDeflection:
-    """The detailed track's rail deflection under the wheels of ``forces`` (same time base)."""
+                      revision: int, residual: float = math.nan,
+                      stamp_ns: int | None = None) -> RailDeflection:
+    """The detailed track's rail deflection under the wheels of ``forces`` (same time base), on
+    the track at degradation ``revision``."""
     w = np.asarray(resp.rail_deflection_m, dtype=np.float64)
     if w.shape != forces.force_n.shape:
         raise MessageError(f"rail deflection shape {w.shape} differs from the forces' {forces.force_n.shape}")
@@ -326,6 +331,7 @@ def deflection_to_msg(resp: TrackResponse, forces: MovingForces, passage_id: int
     m.header.stamp = _now(stamp_ns)
     m.header.frame_id = FRAME_ID
     m.passage_id = int(passage_id)
+    m.degradation_revision = int(revision)
     m.t0_s = float(forces.t0_s)
     m.dt_s = float(forces.dt_s)
     m.n_steps, m.n_wheels = int(w.shape[0]), int(w.shape[1])
@@ -339,11 +345,12 @@ def deflection_to_msg(resp: TrackResponse, forces: MovingForces, passage_id: int
 
 
 def deflection_from_msg(m: Any) -> dict[str, Any]:
-    """{passage_id, iteration, final, residual, dt_s, t0_s, deflection_m (n_steps, n_wheels)}."""
+    """{passage_id, revision, iteration, final, residual, dt_s, t0_s, deflection_m (n_steps, n_wheels)}."""
     ns, nw = int(m.n_steps), int(m.n_wheels)
     _check_len("RailDeflection.deflection_m", len(m.deflection_m), ns * nw)
     it, final = decode_iteration(m.iteration)
-    return {"passage_id": int(m.passage_id), "iteration": it, "final": final,
+    return {"passage_id": int(m.passage_id), "revision": int(m.degradation_revision),
+            "iteration": it, "final": final,
             "residual": float(m.residual), "dt_s": float(m.dt_s), "t0_s": float(m.t0_s),
             "wheel_x0_m": _np(m.wheel_x0_m), "wheel_rail": list(m.wheel_rail),
             "deflection_m": _np(m.deflection_m).reshape(ns, nw)}

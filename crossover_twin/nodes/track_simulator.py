@@ -15,6 +15,14 @@ the wheel–rail forces of each coupling iteration.
   :mod:`.conversions`) the bearer displacement under every rail seat goes out on
   ``/twin/bearer_motion``, stamped with the passage's stamp.
 
+Revisions change only between passages: the forces carry the degradation revision whose
+TrackState vehicle_contact started the passage on, and every iteration of that passage is
+integrated on the track of that revision, even when a newer one was applied meanwhile (the
+last :data:`KEPT_REVISIONS` revisions' models are kept). The deflection and the bearer motion
+carry the same revision. Forces of a revision no longer held (e.g. after a restart) are
+answered on the current one, and the deflection says so: vehicle_contact then runs the passage
+again from its first guess on that revision.
+
 Idempotency (passage ids): a repeated (passage, iteration, final) is not integrated again —
 the cached answer is re-published (vehicle_contact re-sends forces it got no answer to, e.g.
 after this node was restarted), and ``/twin/bearer_motion`` goes out at most ONCE per passage
@@ -85,6 +93,9 @@ def site_layout(site: str, crop_x0_m: float = 0.0, crop_x1_m: float = 0.0) -> Si
                 f"crop_x0_m..crop_x1_m = {crop_x0_m}..{crop_x1_m} m keeps no bearer of {site!r}")
     return layout
 
+
+KEPT_REVISIONS = 3
+"""Degradation revisions whose track model is kept for the passages still running on them."""
 
 RUN_DIR_ENV = "CROSSOVER_TWIN_RUN_DIR"
 """Environment variable naming the run directory; default home of the nodes' state files."""
@@ -186,10 +197,12 @@ class TrackSimulator(Node):
         self.revision = rev
         self.state = state
         self.model = self.base.with_degradation(state if self._nonempty(state) else None)
-        self._sides: dict[tuple[float, int], TrackSide] = {}
+        self._models: OrderedDict[int, TrackModel] = OrderedDict([(rev, self.model)])
+        """revision -> its track model (the last KEPT_REVISIONS)."""
+        self._sides: dict[tuple[int, float, int], TrackSide] = {}
         self._stamps: OrderedDict[int, int] = OrderedDict()
-        self._answered: OrderedDict[tuple[int, int, bool], Any] = OrderedDict()
-        """(passage, iteration, final) -> the RailDeflection message sent (last 8 kept)."""
+        self._answered: OrderedDict[tuple[int, int, bool, int], Any] = OrderedDict()
+        """(passage, iteration, final, revision) -> the RailDeflection message sent (last 8 kept)."""
 
         self.pub_state = self.create_publisher(TrackState, topics.TRACK_STATE, qos.STATE)
         self.pub_defl = self.create_publisher(RailDeflection, topics.RAIL_DEFLECTION, qos.BULK)
@@ -205,11 +218,16 @@ class TrackSimulator(Node):
     def _nonempty(s: dg.DegradationState) -> bool:
         return bool(s.voids or s.connections or s.trackbed or s.usp or s.welds)
 
-    def track_side(self, dt_s: float) -> TrackSide:
+    def track_side(self, dt_s: float, revision: int | None = None) -> TrackSide:
+        """The track side of ``revision`` (default: the current one) for step ``dt_s``; the
+        revision must be one of ``self._models``."""
+        rev = self.revision if revision is None else revision
         rec = max(1, int(round(self.record_interval_s / dt_s)))
-        key = (float(dt_s), rec)
+        key = (rev, float(dt_s), rec)
         if key not in self._sides:
-            self._sides = {key: TrackSide(self.model, CosimOptions(dt_s=dt_s, record_every=rec))}
+            # one track side per revision held (a revision's step and interval do not change)
+            self._sides = {k: v for k, v in self._sides.items() if k[0] != rev and k[0] in self._models}
+            self._sides[key] = TrackSide(self._models[rev], CosimOptions(dt_s=dt_s, record_every=rec))
         return self._sides[key]
 
     def persist(self) -> None:
@@ -248,7 +266,9 @@ class TrackSimulator(Node):
             self.get_logger().error(f"degradation revision {msg.revision} rejected: {exc}")
             return
         self.state, self.revision, self.model = state, rev, model
-        self._sides = {}
+        self._models[rev] = model
+        while len(self._models) > KEPT_REVISIONS:
+            self._models.popitem(last=False)
         self.persist()
         self.get_logger().info(f"degradation revision {rev} applied ({len(state.voids)} voids, "
                                f"{len(state.connections)} connections, {len(state.trackbed)} trackbed)")
@@ -260,20 +280,28 @@ class TrackSimulator(Node):
         except TwinError as exc:
             self.get_logger().error(f"wheel_rail_forces dropped: {exc}")
             return
-        key = (pid, forces.iteration, final)
+        rev = int(msg.degradation_revision)
+        key = (pid, forces.iteration, final, rev)
         if key in self._answered:
             self.get_logger().info(f"passage {pid} iteration {forces.iteration} already answered: "
                                    "answer re-sent")
             self.pub_defl.publish(self._answered[key])
             return
+        if rev not in self._models:
+            self.get_logger().warning(
+                f"passage {pid} iteration {forces.iteration}: forces on degradation revision {rev}, "
+                f"which this node no longer holds (it holds {list(self._models)}): answered on revision "
+                f"{self.revision}, the passage is run again on it")
+            rev = self.revision
+            final = False  # not the passage's result: its iterations ran on another revision
         t0 = time.perf_counter()
         try:
-            ts = self.track_side(forces.dt_s)
+            ts = self.track_side(forces.dt_s, rev)
             resp = ts.respond(forces)
         except TwinError as exc:
             self.get_logger().error(f"passage {pid} iteration {forces.iteration}: {exc}")
             return
-        answer = cv.deflection_to_msg(resp, forces, pid, final, forces.residual)
+        answer = cv.deflection_to_msg(resp, forces, pid, final, rev, forces.residual)
         self._answered[key] = answer
         while len(self._answered) > 8:
             self._answered.popitem(last=False)
@@ -281,7 +309,7 @@ class TrackSimulator(Node):
         wall = time.perf_counter() - t0
         peak = float(resp.seat_displacement_m.max()) if resp.seat_displacement_m.size else float("nan")
         self.get_logger().info(
-            f"passage {pid} iteration {forces.iteration}{' (final)' if final else ''}: "
+            f"passage {pid} iteration {forces.iteration}{' (final)' if final else ''} on revision {rev}: "
             f"{forces.n_samples} steps in {wall:.2f} s, residual {forces.residual:.4g}, "
             f"peak bearer displacement {peak * 1e3:.4f} mm")
         if final and pid in self.motion_published:
@@ -291,7 +319,7 @@ class TrackSimulator(Node):
             if stamp is None:
                 self.get_logger().warning(f"passage {pid}: no TrainPassage seen, stamping bearer motion now")
                 stamp = time.time_ns()
-            self.pub_motion.publish(cv.bearer_motion_to_msg(resp, self.model.seat_info, pid, self.revision,
+            self.pub_motion.publish(cv.bearer_motion_to_msg(resp, self._models[rev].seat_info, pid, rev,
                                                             forces.t0_s, stamp))
             self.motion_published = [*self.motion_published, pid][-1000:]
             self.persist()

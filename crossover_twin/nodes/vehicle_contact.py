@@ -14,6 +14,12 @@
   reached, the forces go out marked FINAL (bit 31 of ``iteration``, :mod:`.conversions`) and
   the deflection answering them closes the passage.
 
+Revisions change only between passages: a passage runs every iteration on the TrackState it
+started on (a TrackState arriving meanwhile waits for the next passage), and its forces carry
+that degradation revision, on which track_simulator integrates the detailed track. A deflection
+answered on another revision (track_simulator no longer holds the passage's) is not used: the
+passage is run again from its first guess once the TrackState of that revision is here.
+
 Only forward passages on the Down line are computed (as the core solvers); others are logged
 and skipped. A failing solve is logged and the passage dropped; the node keeps running.
 
@@ -231,7 +237,7 @@ class VehicleContact(Node):
         self.get_logger().warning(f"passage {a.passage_id} iteration {a.forces.iteration}: no answer in "
                                   f"{self.answer_timeout_s} s: forces re-sent")
         a.sent = time.monotonic()
-        self.pub_forces.publish(cv.forces_to_msg(a.forces, a.passage_id, a.final))
+        self.pub_forces.publish(cv.forces_to_msg(a.forces, a.passage_id, a.final, a.revision))
 
     # --- callbacks ----------------------------------------------------------------------------
 
@@ -282,12 +288,26 @@ class VehicleContact(Node):
         except TwinError as exc:
             self.get_logger().error(f"rail_deflection dropped: {exc}")
             return
-        if d["iteration"] != a.forces.iteration or d["final"] != a.final:
+        if d["iteration"] != a.forces.iteration:
             return  # an answer to an earlier iteration (or a duplicate)
+        if d["revision"] != a.revision:
+            self.get_logger().warning(
+                f"passage {a.passage_id} iteration {a.forces.iteration}: answered on degradation revision "
+                f"{d['revision']}, the passage runs on {a.revision}: run again from its first guess")
+            self._queue.appendleft(a.passage)
+            self.active = None
+            if d["revision"] > self.revision:
+                self.equivalent = None  # wait for that revision's TrackState
+            self.persist()
+            self._next()
+            return
+        if d["final"] != a.final:
+            return
         if a.final:
             v = a.vehicle
             self.get_logger().info(
-                f"passage {a.passage_id} done: {v.iteration} iterations, converged {v.converged}, "
+                f"passage {a.passage_id} done on revision {a.revision}: {v.iteration} iterations, "
+                f"converged {v.converged}, "
                 f"residuals {[round(r, 5) for r in a.residuals]}, "
                 f"peak contact force {float(a.forces.force_n.max()) / 1e3:.2f} kN, "
                 f"{time.monotonic() - a.started:.1f} s")
@@ -339,7 +359,7 @@ class VehicleContact(Node):
             a.residuals.append(forces.residual)
             self.get_logger().info(f"passage {a.passage_id} iteration {forces.iteration}: "
                                    f"residual {forces.residual:.5f} (tolerance {self.options.tolerance})")
-        self.pub_forces.publish(cv.forces_to_msg(forces, a.passage_id, a.final))
+        self.pub_forces.publish(cv.forces_to_msg(forces, a.passage_id, a.final, a.revision))
 
     def _next(self) -> None:
         while self.active is None and self._queue and self.equivalent is not None:

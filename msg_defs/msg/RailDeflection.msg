@@ -3,6 +3,8 @@
 
 std_msgs/Header header     # stamp: wall/sim time of publication; frame_id: "site"
 uint64 passage_id          # the TrainPassage this belongs to (e.g. 17)
+uint64 degradation_revision # DegradationState.revision of the track this passage runs on: one
+                           # revision for every iteration of a passage (e.g. 3; 0 = as built)
 float64 t0_s               # time of sample 0 [s] after the passage's header stamp (e.g. 0.0)
 float64 dt_s               # sample interval [s] (e.g. 1.0e-4)
 uint32 n_steps             # samples per wheel (e.g. 14000)

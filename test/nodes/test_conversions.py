@@ -55,7 +55,8 @@ def _forces(ns: int = 50, nw: int = 4) -> MovingForces:
 
 def test_forces_round_trip_row_major_and_final_flag() -> None:
     f = _forces()
-    m = cv.forces_to_msg(f, passage_id=17, final=True)
+    m = cv.forces_to_msg(f, passage_id=17, final=True, revision=3)
+    assert m.degradation_revision == 3
     # row-major [n_steps][n_wheels]
     assert m.force_n[3 * 4 + 2] == f.force_n[3, 2]
     assert m.iteration == 2 | cv.FINAL_BIT
@@ -74,9 +75,9 @@ def test_rail_deflection_and_bearer_motion_round_trip() -> None:
     w = np.random.default_rng(2).uniform(0, 2e-3, f.force_n.shape)
     seat = np.random.default_rng(3).uniform(0, 1e-3, (5, 6))
     resp = TrackResponse(w, seat, 1e-3, iteration=2)
-    m = cv.deflection_to_msg(resp, f, 17, final=False, residual=0.01)
+    m = cv.deflection_to_msg(resp, f, 17, final=False, revision=5, residual=0.01)
     d = cv.deflection_from_msg(m)
-    assert d["passage_id"] == 17 and d["iteration"] == 2 and not d["final"]
+    assert d["passage_id"] == 17 and d["iteration"] == 2 and not d["final"] and d["revision"] == 5
     np.testing.assert_array_equal(d["deflection_m"], w)
 
     class Info:

@@ -5,6 +5,8 @@ track_simulator and vehicle_contact run as separate processes on the plain site 
 site: it publishes the TrainPassage events and a DegradationState, and listens on the graph.
 Checked: the node-graph passage against ``simulate_passage`` (peak bearer displacement within
 2 %, peak contact force within 5 %); a degradation update (a void) changes the next passage;
+a revision published during a passage's coupling iterations waits for the next passage (every
+forces, deflection and bearer-motion message of each passage carries its one revision);
 a repeated passage id is ignored; track_simulator killed with SIGKILL comes back with the
 latest DegradationState from its state file. Plus ``crossover-twin up --passages 1 --record
 DIR`` producing a bag that rosbags and mcap both read. And the same agreement over the
@@ -69,6 +71,7 @@ class _Site(GraphProbe):
         from crossover_twin_msgs.msg import (
             BearerMotion,
             DegradationState,
+            RailDeflection,
             TrackState,
             TrainPassage,
             WheelRailForces,
@@ -82,6 +85,12 @@ class _Site(GraphProbe):
         self.states: list[int] = []
         self.node.create_subscription(BearerMotion, topics.BEARER_MOTION, self._on_motion, qos.BULK)
         self.node.create_subscription(WheelRailForces, topics.WHEEL_RAIL_FORCES, self._on_forces, qos.BULK)
+        self.node.create_subscription(RailDeflection, topics.RAIL_DEFLECTION, self._on_deflection, qos.BULK)
+        # passage id -> degradation revision of every forces / deflection message, in order
+        self.forces_rev: dict[int, list[int]] = {}
+        self.defl_rev: dict[int, list[int]] = {}
+        self.on_first_forces: dict[int, Any] = {}  # passage id -> called at its iteration 0
+        self.states_before_motion: dict[int, list[int]] = {}  # TrackState revisions seen before it
         self.node.create_subscription(TrackState, topics.TRACK_STATE,
                                       lambda m: self.states.append(int(m.degradation_revision)), qos.STATE)
         self.pub_passage = self.node.create_publisher(TrainPassage, topics.TRAIN_PASSAGE, qos.EVENTS)
@@ -90,11 +99,23 @@ class _Site(GraphProbe):
     def _on_motion(self, m: object) -> None:
         d = self.cv.bearer_motion_from_msg(m)
         self.motion[d["passage_id"]] = d
+        self.states_before_motion[d["passage_id"]] = list(self.states)
 
-    def _on_forces(self, m: object) -> None:
+    def _on_forces(self, m: Any) -> None:
         f, pid, final = self.cv.forces_from_msg(m)
+        self.forces_rev.setdefault(pid, []).append(int(m.degradation_revision))
+        if f.iteration == 0 and pid in self.on_first_forces:
+            self.on_first_forces.pop(pid)()
         if final:
             self.final_forces[pid] = f
+
+    def _on_deflection(self, m: Any) -> None:
+        d = self.cv.deflection_from_msg(m)
+        self.defl_rev.setdefault(d["passage_id"], []).append(d["revision"])
+
+    def revisions(self, pid: int) -> set[int]:
+        """Every revision passage ``pid``'s forces, deflections and bearer motion carried."""
+        return {*self.forces_rev.get(pid, []), *self.defl_rev.get(pid, []), self.motion[pid]["revision"]}
 
 
 
@@ -138,10 +159,19 @@ def test_live_loop_agrees_with_fused_and_degradation_changes_next_passage(
             state = dg.DegradationState(voids=(dg.Void(*VOID),), source="test")
             site.pub_deg.publish(site.cv.degradation_to_msg(state, revision=1))
             site.spin_until(lambda: 1 in site.states, 60, "track_state revision 1", procs)
+            # revision 2 (a deeper void) arrives while passage 2 iterates: it waits for passage 3
+            deeper = dg.DegradationState(voids=(dg.Void(*VOID[:3], 2 * VOID[3]),), source="test")
+            site.on_first_forces[2] = lambda: site.pub_deg.publish(site.cv.degradation_to_msg(deeper, 2))
             site.pub_passage.publish(site.cv.passage_to_msg(2, "manchester", SPEED))
             site.spin_until(lambda: 2 in site.motion, 120, "passage 2", procs)
             w2 = site.motion[2]
             assert w2["revision"] == 1
+            assert len(site.forces_rev[2]) >= 2 and len(site.defl_rev[2]) == len(site.forces_rev[2])
+            assert site.revisions(2) == {1}, (site.forces_rev[2], site.defl_rev[2])
+            assert 2 in site.states_before_motion[2]  # revision 2 was applied during passage 2
+            site.pub_passage.publish(site.cv.passage_to_msg(3, "manchester", SPEED))
+            site.spin_until(lambda: 3 in site.motion, 120, "passage 3", procs)
+            assert site.revisions(1) == {0} and site.revisions(3) == {2}
             col = np.nonzero((w1["bearer"] == VOID[1]) & (w1["side"] == VOID[2]))[0][0]
             p1 = float(w1["displacement_m"][:, col].max() - w1["displacement_m"][0, col])
             p2 = float(w2["displacement_m"][:, col].max() - w2["displacement_m"][0, col])
@@ -154,14 +184,14 @@ def test_live_loop_agrees_with_fused_and_degradation_changes_next_passage(
 
             # the state file holds revision 1; a SIGKILLed track_simulator comes back with it
             text = (tmp_path / "state.yaml").read_text(encoding="utf-8")
-            assert "revision: 1" in text and "gap_mm: 1.5" in text
+            assert "revision: 2" in text and "gap_mm: 3.0" in text
             ts.kill()
             n_before = len(site.states)
             ts2 = node_proc("track_simulator", params, env)
             procs.append(ts2)
             site.spin_until(lambda: len(site.states) > n_before, 90, "restarted track_state",
                             [vc, ts2])
-            assert site.states[-1] == 1
+            assert site.states[-1] == 2
         finally:
             site.close()
 
