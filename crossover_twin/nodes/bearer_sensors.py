@@ -15,8 +15,9 @@
   at once), so 400 Hz streams reach subscribers as they would from site.
 
 When the last sample of a passage has been published and every reader has acknowledged the
-sensor streams (reliable QoS; at most :data:`ACK_WAIT_S`), one ``std_msgs/String``
-``passage_id=<id> samples=<n>`` goes out on :data:`EMITTED_TOPIC` (events QoS): the launcher
+sensor streams (reliable QoS; at most :data:`ACK_WAIT_S`), one ``std_msgs/String`` (JSON,
+:class:`Emitted`: the passage id, its samples in all and per sensor, the stamps of its first and
+last sample) goes out on :data:`EMITTED_TOPIC` (events QoS): the launcher
 waits for it before the next passage or shutdown, so nothing is cut off while still queued or
 in flight (on a CPU-starved machine the recorder's last samples can arrive seconds after they
 were published; stopped before, its bag lost them). It is a control topic, outside ``/site``
@@ -32,9 +33,9 @@ Parameters: ``site``, ``crop_x0_m``, ``crop_x1_m`` (as track_simulator), ``senso
 from __future__ import annotations
 
 import heapq
+import json
 import time
-from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from crossover_twin_msgs.msg import BearerMotion
@@ -56,6 +57,7 @@ from crossover_twin.io.site_bag import encode_imu, layout_to_yaml_text, read_lay
 from crossover_twin.nodes import conversions as cv
 from crossover_twin.nodes import qos, topics
 from crossover_twin.nodes.graph import spin_node
+from crossover_twin.nodes.params import declare_spec
 from crossover_twin.nodes.track_simulator import site_layout
 
 #: bearer_sensors reports here that every sample of a passage has been published
@@ -67,18 +69,33 @@ EMITTED_TOPIC = "/crossover_twin/bearer_sensors/emitted"
 ACK_WAIT_S = 5.0
 
 
-def emitted_text(passage_id: int, samples: int) -> str:
-    return f"passage_id={int(passage_id)} samples={int(samples)}"
+class Emitted(NamedTuple):
+    """What bearer_sensors published of one passage (an :data:`EMITTED_TOPIC` note)."""
+
+    passage_id: int
+    samples: int
+    """Imu samples published for the passage, its rest before and after included."""
+    first_ns: int
+    """Stamp of its earliest sample [ns] (the passages' stamps never overlap)."""
+    last_ns: int
+    """Stamp of its latest sample [ns]."""
+    per_sensor: dict[str, int]
+    """Samples published per sensor id."""
 
 
-def parse_emitted(text: str) -> tuple[int, int] | None:
-    """``(passage_id, samples)`` of an :data:`EMITTED_TOPIC` message, None if malformed."""
+def emitted_text(e: Emitted) -> str:
+    return json.dumps({"passage_id": int(e.passage_id), "samples": int(e.samples),
+                       "first_ns": int(e.first_ns), "last_ns": int(e.last_ns),
+                       "per_sensor": {str(k): int(v) for k, v in e.per_sensor.items()}}, sort_keys=True)
+
+
+def parse_emitted(text: str) -> Emitted | None:
+    """The :class:`Emitted` of an :data:`EMITTED_TOPIC` message, None if malformed."""
     try:
-        a, b = text.split()
-        if not (a.startswith("passage_id=") and b.startswith("samples=")):
-            return None
-        return int(a.removeprefix("passage_id=")), int(b.removeprefix("samples="))
-    except ValueError:
+        d = json.loads(text)
+        return Emitted(int(d["passage_id"]), int(d["samples"]), int(d["first_ns"]), int(d["last_ns"]),
+                       {str(k): int(v) for k, v in dict(d["per_sensor"]).items()})
+    except (ValueError, TypeError, KeyError, AttributeError):
         return None
 
 
@@ -107,31 +124,16 @@ class BearerSensors(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("bearer_sensors", **kwargs)
-        self.declare_parameter("site", "default")
-        self.declare_parameter("crop_x0_m", 0.0)
-        self.declare_parameter("crop_x1_m", 0.0)
-        self.declare_parameter("sensors_file", "")
-        self.declare_parameter("default_every_n", 5)
-        self.declare_parameter("seed", 1)
-        self.declare_parameter("range_g", 4.0)
-        self.declare_parameter("rest_s", 1.0)
-        self.declare_parameter("rate", 1.0)
-        site_name = str(self.get_parameter("site").value)
-        self.site = site_layout(site_name, float(self.get_parameter("crop_x0_m").value),
-                                float(self.get_parameter("crop_x1_m").value))
-        range_g = float(self.get_parameter("range_g").value)
-        sf = str(self.get_parameter("sensors_file").value or "")
+        par = declare_spec(self, "bearer_sensors")
+        self.site = site_layout(par["site"], par["crop_x0_m"], par["crop_x1_m"])
+        sf = par["sensors_file"]
         if sf:
-            if not Path(sf).is_file():
-                raise ConfigError(f"{sf}: sensors file not found (parameter sensors_file)")
             self.layout = read_layout_file(sf)
         else:
-            self.layout = default_layout(self.site, int(self.get_parameter("default_every_n").value), range_g)
-        self.rest_s = float(self.get_parameter("rest_s").value)
-        self.rate = float(self.get_parameter("rate").value)
-        if not 0.0 <= self.rest_s <= 60.0:
-            raise ConfigError(f"rest_s = {self.rest_s} is not allowed (allowed: 0 to 60 s)")
-        seed = int(self.get_parameter("seed").value)
+            self.layout = default_layout(self.site, par["default_every_n"], par["range_g"])
+        self.rest_s = par["rest_s"]
+        self.rate = par["rate"]
+        seed = par["seed"]
         self.flexible = {(b.line, b.number): b.kind == "long" and self.site.params.flexible_long_bearers
                          for b in self.site.bearers}
         self.loggers: list[MemsLogger] = []
@@ -144,8 +146,8 @@ class BearerSensors(Node):
         self._seen: set[int] = set()
         self._queue: list[tuple[int, int, str, bytes, int]] = []  # (due wall ns, seq, sensor id, CDR, pid)
         self._left: dict[int, int] = {}  # samples of each passage still queued
-        self._total: dict[int, int] = {}  # samples of each passage queued in all
-        self._acking: dict[int, tuple[int, float]] = {}  # published passages: (samples, deadline)
+        self._total: dict[int, Emitted] = {}  # what each passage queued
+        self._acking: dict[int, tuple[Emitted, float]] = {}  # published passages: (note, deadline)
         self._seq = 0
         self.n_published = 0
 
@@ -197,8 +199,13 @@ class BearerSensors(Node):
         now = time.time_ns()
         t_ref = t_first - self.rest_s
         n = 0
+        per_sensor: dict[str, int] = {}
+        first, last = 2**63 - 1, -(2**63)
         for sid, t, a in blocks:
             stamps = self.origin_ns + np.rint(t * 1e9).astype(np.int64)
+            per_sensor[sid] = int(t.size)
+            if t.size:
+                first, last = min(first, int(stamps.min())), max(last, int(stamps.max()))
             rows = encode_imu(stamps, sid, a)
             due = now + (np.rint((t - t_ref) / self.rate * 1e9).astype(np.int64) if self.rate > 0
                          else np.zeros(t.size, dtype=np.int64))
@@ -207,7 +214,7 @@ class BearerSensors(Node):
                 heapq.heappush(self._queue, (int(due[i]), self._seq, sid, rows[i].tobytes(), pid))
             n += t.size
         self._left[pid] = n
-        self._total[pid] = n
+        self._total[pid] = Emitted(pid, n, first if n else 0, last if n else 0, per_sensor)
         if n == 0:
             self._done(pid)
         peak = float(w_all.max()) if w_all.size else float("nan")
@@ -228,9 +235,9 @@ class BearerSensors(Node):
             self._announce()
 
     def _done(self, pid: int) -> None:
-        n = self._total.pop(pid, 0)
+        note = self._total.pop(pid, Emitted(pid, 0, 0, 0, {}))
         self._left.pop(pid, None)
-        self._acking[pid] = (n, time.monotonic() + ACK_WAIT_S)
+        self._acking[pid] = (note, time.monotonic() + ACK_WAIT_S)
         self._announce()
 
     def _announce(self) -> None:
@@ -238,12 +245,13 @@ class BearerSensors(Node):
         sensor streams (checked without waiting), or when more samples are due (the streams
         cannot settle then) or :data:`ACK_WAIT_S` has passed (said in the log)."""
         acked = all(p.wait_for_all_acked(Duration(seconds=0)) for p in self.pub_imu.values())
-        for pid, (n, deadline) in list(self._acking.items()):
+        for pid, (note, deadline) in list(self._acking.items()):
             late = time.monotonic() > deadline
             if not (acked or self._queue or late):
                 continue
             del self._acking[pid]
-            self.pub_emitted.publish(String(data=emitted_text(pid, n)))
+            n = note.samples
+            self.pub_emitted.publish(String(data=emitted_text(note)))
             if acked:
                 self.get_logger().info(f"passage {pid}: all {n} samples published and acknowledged")
             elif self._queue:

@@ -29,8 +29,9 @@ from rclpy.qos import DurabilityPolicy
 
 from crossover_twin.errors import ConfigError
 from crossover_twin.io import bags
-from crossover_twin.nodes import qos, topics
+from crossover_twin.nodes import qos
 from crossover_twin.nodes.graph import message_class, spin_node
+from crossover_twin.nodes.params import declare_spec
 
 
 def _is_loopback(host: str) -> bool:
@@ -79,27 +80,16 @@ class FoxgloveBridge(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("foxglove_bridge", **kwargs)
-        self.declare_parameter("host", "127.0.0.1")
-        self.declare_parameter("port", 8765)
-        self.declare_parameter("prefixes", [topics.SITE_PREFIX, topics.TWIN_PREFIX])
-        self.declare_parameter("discovery_period_s", 0.5)
-        self.declare_parameter("allow_remote", False)
-        self.declare_parameter("max_backlog", 1024)
-        self.host = str(self.get_parameter("host").value)
-        port = int(self.get_parameter("port").value)
-        self.prefixes = [str(p) for p in self.get_parameter("prefixes").value]
-        discovery = float(self.get_parameter("discovery_period_s").value)
-        allow_remote = bool(self.get_parameter("allow_remote").value)
-        backlog = int(self.get_parameter("max_backlog").value)
+        par = declare_spec(self, "foxglove_bridge")
+        self.host = par["host"]
+        port = par["port"]
+        self.prefixes = [str(p) for p in par["prefixes"]]
+        discovery = par["discovery_period_s"]
+        allow_remote = bool(par["allow_remote"])
+        backlog = par["max_backlog"]
         if not _is_loopback(self.host) and not allow_remote:
             raise ConfigError(f"host = {self.host!r} is not allowed (allowed: a loopback address such as "
                               "127.0.0.1; set allow_remote:=true to serve other machines)")
-        if not 0 <= port <= 65535:
-            raise ConfigError(f"port = {port} is not allowed (allowed: 0..65535, 0 = any free port)")
-        if not 0 < discovery <= 60:
-            raise ConfigError(f"discovery_period_s = {discovery} is not allowed (allowed: 0 < s <= 60)")
-        if not 1 <= backlog <= 1_000_000:
-            raise ConfigError(f"max_backlog = {backlog} is not allowed (allowed: 1..1000000)")
 
         import foxglove
 

@@ -30,6 +30,7 @@ from crossover_twin.errors import BagError, ConfigError, TwinError
 from crossover_twin.io import bags
 from crossover_twin.nodes import qos
 from crossover_twin.nodes.graph import message_class, use_twin_dds_profile
+from crossover_twin.nodes.params import declare_spec
 
 _MIN_LOOP_PERIOD_NS = 100_000_000
 
@@ -39,29 +40,15 @@ class Player(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("player", **kwargs)
-        self.declare_parameter("bag", "")
-        self.declare_parameter("rate", 1.0)
-        self.declare_parameter("loop", False)
-        self.declare_parameter("wait_for_subscribers", 0)
-        self.declare_parameter("wait_timeout_s", 10.0)
-        self.declare_parameter("tick_s", 0.002)
-
-        self.bag = Path(str(self.get_parameter("bag").value or ""))
-        self.rate = float(self.get_parameter("rate").value)
-        self.loop = bool(self.get_parameter("loop").value)
-        self.wait_for = int(self.get_parameter("wait_for_subscribers").value)
-        self.wait_timeout_s = float(self.get_parameter("wait_timeout_s").value)
-        tick = float(self.get_parameter("tick_s").value)
-        if not str(self.bag) or str(self.bag) == ".":
+        par = declare_spec(self, "player")
+        self.bag = Path(par["bag"])
+        self.rate = par["rate"]
+        self.loop = bool(par["loop"])
+        self.wait_for = par["wait_for_subscribers"]
+        self.wait_timeout_s = par["wait_timeout_s"]
+        tick = par["tick_s"]
+        if not par["bag"] or str(self.bag) == ".":
             raise ConfigError("bag = '' is not allowed (allowed: a rosbag2 directory)")
-        if not self.rate > 0 or self.rate > 1000:
-            raise ConfigError(f"rate = {self.rate!r} is not allowed (allowed: 0 < rate <= 1000)")
-        if not 0 < tick <= 1.0:
-            raise ConfigError(f"tick_s = {tick!r} is not allowed (allowed: 0 < tick_s <= 1)")
-        if self.wait_for < 0 or self.wait_timeout_s < 0:
-            raise ConfigError(
-                f"wait_for_subscribers = {self.wait_for}, wait_timeout_s = {self.wait_timeout_s} "
-                "are not allowed (allowed: >= 0)")
 
         self._pubs: dict[str, Any] = {}
         for info in bags.bag_topics(self.bag):

@@ -45,11 +45,12 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from crossover_twin.errors import ConfigError, TwinError
+from crossover_twin.errors import TwinError
 from crossover_twin.io import bags
 from crossover_twin.io.atomic import atomic_write_text
 from crossover_twin.nodes import qos, topics
 from crossover_twin.nodes.graph import message_class, report_matches, use_twin_dds_profile
+from crossover_twin.nodes.params import declare_spec
 
 #: the recorder's default ``prefixes``
 DEFAULT_PREFIXES = (topics.SITE_PREFIX, topics.TWIN_PREFIX)
@@ -85,29 +86,15 @@ class Recorder(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
-        self.declare_parameter("output", "")
-        self.declare_parameter("prefixes", list(DEFAULT_PREFIXES))
-        self.declare_parameter("discovery_period_s", 0.5)
-        self.declare_parameter("flush_period_s", 1.0)
-        self.declare_parameter("max_duration_s", 0.0)
-        self.declare_parameter("poll_period_s", 0.005)
-        self.declare_parameter("queue_depth", 4000)
-
-        out = str(self.get_parameter("output").value or "")
+        par = declare_spec(self, "recorder")
+        out = par["output"]
         self.output = Path(out) if out else default_output()
-        self.prefixes = tuple(str(p) for p in self.get_parameter("prefixes").value)
-        discovery = float(self.get_parameter("discovery_period_s").value)
-        flush = float(self.get_parameter("flush_period_s").value)
-        self.max_duration_s = float(self.get_parameter("max_duration_s").value)
-        self.poll_period_s = float(self.get_parameter("poll_period_s").value)
-        self.queue_depth = int(self.get_parameter("queue_depth").value)
-        if not 10 <= self.queue_depth <= 100_000:
-            raise ConfigError(f"queue_depth = {self.queue_depth} is not allowed (allowed: 10..100000)")
-        if discovery <= 0 or flush <= 0 or self.max_duration_s < 0 or not 0 < self.poll_period_s <= 0.1:
-            raise ConfigError(
-                f"discovery_period_s = {discovery}, flush_period_s = {flush}, max_duration_s = "
-                f"{self.max_duration_s}, poll_period_s = {self.poll_period_s} are not allowed (allowed: "
-                "periods > 0, max_duration_s >= 0, poll_period_s <= 0.1 s)")
+        self.prefixes = tuple(str(p) for p in par["prefixes"])
+        discovery = par["discovery_period_s"]
+        flush = par["flush_period_s"]
+        self.max_duration_s = par["max_duration_s"]
+        self.poll_period_s = par["poll_period_s"]
+        self.queue_depth = par["queue_depth"]
 
         # Receive time stamps the messages. On the system clock time.time_ns() is the same clock
         # as Node.get_clock() at a fiftieth of the cost (0.2 against 9 us per message here).

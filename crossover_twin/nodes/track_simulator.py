@@ -81,6 +81,7 @@ from crossover_twin.io.yaml_text import parse_yaml
 from crossover_twin.nodes import conversions as cv
 from crossover_twin.nodes import qos, topics
 from crossover_twin.nodes.graph import LaunchGate, spin_node
+from crossover_twin.nodes.params import declare_spec
 
 
 def site_layout(site: str, crop_x0_m: float = 0.0, crop_x1_m: float = 0.0) -> SiteLayout:
@@ -165,27 +166,16 @@ class TrackSimulator(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("track_simulator", **kwargs)
-        self.declare_parameter("site", "default")
-        self.declare_parameter("crop_x0_m", 0.0)
-        self.declare_parameter("crop_x1_m", 0.0)
-        self.declare_parameter("state_file", "")
-        self.declare_parameter("initial_degradation", "")
-        self.declare_parameter("record_interval_s", 1e-3)
-        site = str(self.get_parameter("site").value)
-        self.layout = site_layout(site, float(self.get_parameter("crop_x0_m").value),
-                                  float(self.get_parameter("crop_x1_m").value))
-        sf = str(self.get_parameter("state_file").value or "")
-        self.state_file = default_state_file(sf, "track_simulator")
+        par = declare_spec(self, "track_simulator")
+        self.layout = site_layout(par["site"], par["crop_x0_m"], par["crop_x1_m"])
+        self.state_file = default_state_file(par["state_file"], "track_simulator")
         if self.state_file is None:
             self.get_logger().info("no state file (parameter state_file, or $CROSSOVER_TWIN_RUN_DIR): "
                                    "a restart starts from initial_degradation")
-        self.record_interval_s = float(self.get_parameter("record_interval_s").value)
-        if not 0.0 < self.record_interval_s <= 1.25e-3:
-            raise ConfigError(f"record_interval_s = {self.record_interval_s} is not allowed "
-                              "(allowed: 0 < s <= 1.25e-3, the MEMS emulator needs >= 800 Hz)")
+        self.record_interval_s = par["record_interval_s"]
         self.base: TrackModel = build_track(self.layout)
         state, rev = dg.DegradationState(), 0
-        init = str(self.get_parameter("initial_degradation").value or "")
+        init = par["initial_degradation"]
         self.motion_published: list[int] = []
         if self.state_file is not None and self.state_file.exists():
             state, rev = read_state_file(self.state_file, self.layout)
@@ -309,7 +299,7 @@ class TrackSimulator(Node):
         wall = time.perf_counter() - t0
         peak = float(resp.seat_displacement_m.max()) if resp.seat_displacement_m.size else float("nan")
         self.get_logger().info(
-            f"passage {pid} iteration {forces.iteration}{' (final)' if final else ''} on revision {rev}: "
+            f"passage {pid} iteration {forces.iteration}{' (final)' if final else ''}: revision {rev}, "
             f"{forces.n_samples} steps in {wall:.2f} s, residual {forces.residual:.4g}, "
             f"peak bearer displacement {peak * 1e3:.4f} mm")
         if final and pid in self.motion_published:

@@ -60,7 +60,6 @@ the whole site), ``sandc_excitation`` (true), ``equivalent_detail`` ("line"; "jo
 
 from __future__ import annotations
 
-import math
 import time
 from collections import deque
 from dataclasses import dataclass, field, replace
@@ -75,7 +74,6 @@ from crossover_twin.core import degradation as dg
 from crossover_twin.core.excitation import Excitation
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.solver.cosim import (
-    SITE_DETAILS,
     CosimOptions,
     EquivalentTrack,
     MovingForces,
@@ -91,7 +89,8 @@ from crossover_twin.io.vehicles import get_consist
 from crossover_twin.nodes import conversions as cv
 from crossover_twin.nodes import qos, topics
 from crossover_twin.nodes.graph import LaunchGate, spin_node
-from crossover_twin.nodes.track_simulator import default_state_file, read_state_doc
+from crossover_twin.nodes.params import declare_spec
+from crossover_twin.nodes.track_simulator import default_state_file, read_state_doc, site_layout
 
 
 def site_inputs(site: str, crop: tuple[float, float] = (0.0, 0.0), sandc: bool = True,
@@ -140,43 +139,25 @@ class VehicleContact(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("vehicle_contact", **kwargs)
-        self.declare_parameter("vehicles_file", "")
-        self.declare_parameter("dt_s", 1e-4)
-        self.declare_parameter("tolerance", 1e-2)
-        self.declare_parameter("max_iterations", 6)
-        self.declare_parameter("record_interval_s", 1e-3)
-        self.declare_parameter("state_file", "")
-        self.declare_parameter("answer_timeout_s", 60.0)
-        self.declare_parameter("site", "")
-        self.declare_parameter("crop_x0_m", 0.0)
-        self.declare_parameter("crop_x1_m", 0.0)
-        self.declare_parameter("sandc_excitation", True)
-        self.declare_parameter("equivalent_detail", "line")
-        self.site = str(self.get_parameter("site").value or "")
-        self.crop = (float(self.get_parameter("crop_x0_m").value),
-                     float(self.get_parameter("crop_x1_m").value))
-        self.sandc = bool(self.get_parameter("sandc_excitation").value)
-        self.detail = str(self.get_parameter("equivalent_detail").value)
-        if self.detail not in SITE_DETAILS:
-            raise ConfigError(f"equivalent_detail = {self.detail!r} is not allowed "
-                              f"(allowed: {', '.join(SITE_DETAILS)})")
+        par = declare_spec(self, "vehicle_contact")
+        self.site = par["site"]
+        self.crop = (par["crop_x0_m"], par["crop_x1_m"])
+        if self.site:  # a crop that keeps no bearer is one line now, not at the first passage
+            site_layout(self.site, *self.crop)
+        self.sandc = bool(par["sandc_excitation"])
+        self.detail = par["equivalent_detail"]
         self.layout: SiteLayout | None = None
         self.excitation: Excitation | None = None
         self._site_loaded = False
         self.welds: tuple[dg.WeldDip, ...] = ()  # of the latest TrackState (its degradation)
         self._x_range = (0.0, 0.0)  # seats of the latest TrackState [m]
-        self.vehicles_file = str(self.get_parameter("vehicles_file").value or "") or None
-        self.answer_timeout_s = float(self.get_parameter("answer_timeout_s").value)
-        if not (math.isfinite(self.answer_timeout_s) and 0.0 <= self.answer_timeout_s <= 3600.0):
-            raise ConfigError(f"answer_timeout_s = {self.answer_timeout_s} is not allowed "
-                              "(allowed: 0 to 3600 s)")
-        self.state_file = default_state_file(str(self.get_parameter("state_file").value or ""),
-                                             "vehicle_contact")
-        dt = float(self.get_parameter("dt_s").value)
-        rec = max(1, int(round(float(self.get_parameter("record_interval_s").value) / dt))) if dt > 0 else 1
-        self.options = CosimOptions(dt_s=dt, record_every=rec,
-                                    tolerance=float(self.get_parameter("tolerance").value),
-                                    max_iterations=int(self.get_parameter("max_iterations").value))
+        self.vehicles_file = par["vehicles_file"] or None
+        self.answer_timeout_s = par["answer_timeout_s"]
+        self.state_file = default_state_file(par["state_file"], "vehicle_contact")
+        dt = par["dt_s"]
+        rec = max(1, int(round(par["record_interval_s"] / dt)))
+        self.options = CosimOptions(dt_s=dt, record_every=rec, tolerance=par["tolerance"],
+                                    max_iterations=par["max_iterations"])
         self.equivalent: EquivalentTrack | None = None
         self.eq_model: TrackModel | None = None
         self.revision = -1

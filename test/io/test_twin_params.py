@@ -16,23 +16,36 @@ ROOT = Path(__file__).resolve().parents[2]
 DOC = yaml.safe_load((ROOT / "config" / "twin.yaml").read_text(encoding="utf-8"))
 
 
-def _declared(node: str) -> set[str]:
+def _calls(node: str, attr: str) -> list[ast.Call]:
     tree = ast.parse((ROOT / "crossover_twin" / "nodes" / f"{node}.py").read_text(encoding="utf-8"))
-    return {
-        n.args[0].value
-        for n in ast.walk(tree)
-        if isinstance(n, ast.Call)
-        and isinstance(n.func, ast.Attribute)
-        and n.func.attr == "declare_parameter"
-        and n.args
-        and isinstance(n.args[0], ast.Constant)
-    }
+    return [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+            and getattr(n.func, "attr", getattr(n.func, "id", None)) == attr]
 
 
 @pytest.mark.parametrize("node", sorted(SCHEMA))
-def test_schema_lists_exactly_what_the_node_declares(node: str) -> None:
-    """A parameter added to a node must be added to the schema (else `up` refuses it)."""
-    assert set(SCHEMA[node]) == _declared(node)
+def test_the_spec_is_the_only_source_of_the_node_declarations(node: str) -> None:
+    """Each node declares its parameters from its spec alone (so the launcher's check and the
+    node's own cannot disagree): one declare_spec(self, "<node>") and no declare_parameter."""
+    spec_calls = _calls(node, "declare_spec")
+    assert [c.args[1].value for c in spec_calls if isinstance(c.args[1], ast.Constant)] == [node]
+    assert not _calls(node, "declare_parameter")
+
+
+def test_spec_defaults_are_allowed_values() -> None:
+    from crossover_twin.io.twin_params import check_value
+
+    for node, spec in SCHEMA.items():
+        for name, p in spec.items():
+            check_value(node, name, p.default, p, "spec")
+
+
+def test_spec_matches_the_code_it_names() -> None:
+    from crossover_twin.core.solver.cosim import SITE_DETAILS
+    from crossover_twin.nodes.recorder import DEFAULT_PREFIXES
+
+    assert SCHEMA["vehicle_contact"]["equivalent_detail"].choices == SITE_DETAILS
+    assert tuple(SCHEMA["recorder"]["prefixes"].default) == DEFAULT_PREFIXES
+    assert tuple(SCHEMA["foxglove_bridge"]["prefixes"].default) == DEFAULT_PREFIXES
 
 
 def test_shipped_twin_yaml_passes() -> None:
@@ -51,6 +64,10 @@ def test_shipped_twin_yaml_passes() -> None:
         ("/track_simulator", "site", "atlantis", "site name"),
         ("/recorder", "prefixes", "/site", "a list of strings"),
         ("/vehicle_contact", "dt", 1e-4, "parameters"),
+        # the node's own range (the MEMS emulator needs >= 800 Hz), not a looser one
+        ("/track_simulator", "record_interval_s", 2e-3, "≤ 0.00125 s"),
+        ("/vehicle_contact", "equivalent_detail", "full", "one of rails, joints, line"),
+        ("/calibrator", "max_passages", 5000, "≤ 1000"),
     ],
 )
 def test_bad_values_are_one_line_errors(node: str, name: str, value: object, needle: str) -> None:
