@@ -21,8 +21,10 @@ site model on them and publishes the DegradationState the twin runs on.
 * Calibration: after every ``calibrate_every`` new passages,
   :func:`crossover_twin.core.calibration.api.calibrate_campaign` runs on the last
   ``max_passages`` of them (``auto`` adds effects, ``initial_degradation`` is its starting
-  state; the model is ``site`` cropped as track_simulator's) in a worker thread, so the Imu
-  callbacks keep being served. Its ``final_state`` goes out on ``/twin/degradation``
+  state; the model is ``site`` cropped as track_simulator's) in a worker process
+  (:class:`CalibrationWorker`), so the Imu callbacks keep being served and a shutdown
+  (SIGINT / SIGTERM) ends a calibration in progress at once: the worker is terminated, the
+  node exits within a second. Its ``final_state`` goes out on ``/twin/degradation``
   (transient_local, reliable, latest wins) with ``revision`` = 1 + the highest revision seen
   on ``/twin/degradation`` or ``/twin/track_state`` (a restarted calibrator never goes back),
   ``source`` = ``calibrator: passages <ids>``; the report (steps with error per step, ranked
@@ -50,8 +52,10 @@ samples are out, for a ``/twin/calibration_report`` with a new ``degradation_rev
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
+import signal
+import sys
 import time
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -66,12 +70,13 @@ from crossover_twin.core.calibration.forward import AxleTrain, intercity_train
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.processing import PassageResult, SiteProcessor, process_streams
 from crossover_twin.core.sensors.layout import SensorLayout
-from crossover_twin.errors import ConfigError, TwinError
+from crossover_twin.errors import TwinError
 from crossover_twin.io.degradation import load_degradation
 from crossover_twin.io.site_bag import layout_from_yaml_text, read_site_bag
 from crossover_twin.nodes import conversions as cv
 from crossover_twin.nodes import qos, topics
 from crossover_twin.nodes.graph import spin_node
+from crossover_twin.nodes.params import declare_spec
 from crossover_twin.nodes.track_simulator import site_layout
 
 
@@ -112,6 +117,102 @@ def axle_train(consist: str, vehicles_file: str | None = None) -> AxleTrain:
                      tuple(float(loads[i]) for i in order))
 
 
+def _calibrate(meas: Any, site: SiteLayout, init: dg.DegradationState | None, auto: bool,
+               trains: dict[str, AxleTrain]) -> dict[str, Any]:
+    """One calibration, as the picklable summary the node publishes."""
+    from crossover_twin.core.calibration.api import calibrate_campaign
+
+    t0 = time.perf_counter()
+    loop = calibrate_campaign(meas, site, init, auto=auto, trains=trains)
+    state = loop.final_state
+    state.validate(site)
+    return {"state": state, "steps": [s.as_dict() for s in loop.steps],
+            "diagnosis": [c.as_dict() for c in loop.diagnosis[:12]],
+            "added": [(e.get("effect"), e.get("bearers"), e.get("side"))
+                      for s in loop.steps for e in s.effects_added],
+            "wall_s": time.perf_counter() - t0}
+
+
+def _worker_main(conn: Any) -> None:
+    """The worker process: calibrations in, summaries (or one-line errors) out, until the pipe
+    closes. SIGINT is the node's to handle: the node terminates this process."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:  # die with the node, even when it is SIGKILLed (PR_SET_PDEATHSIG)
+            ctypes.CDLL(None).prctl(1, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        try:
+            out: tuple[bool, Any] = (True, _calibrate(*job))
+        except (TwinError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            out = (False, f"{type(exc).__name__}: {exc}")
+        try:
+            conn.send(out)
+        except (BrokenPipeError, OSError):
+            return
+
+
+class CalibrationWorker:
+    """One persistent worker process (spawned, so no DDS state is forked) that runs the
+    calibrations; :meth:`stop` terminates it, mid-calibration too."""
+
+    def __init__(self) -> None:
+        self._proc: Any = None
+        self._conn: Any = None
+        self.busy = False
+        self.started_pid = 0
+        """pid of the worker process started last (0: none yet)."""
+
+    def submit(self, job: tuple[Any, ...]) -> None:
+        if self._proc is None or not self._proc.is_alive():
+            ctx = mp.get_context("spawn")
+            self._conn, child = ctx.Pipe()
+            self._proc = ctx.Process(target=_worker_main, args=(child,), name="calibrate", daemon=True)
+            self._proc.start()
+            child.close()
+            self.started_pid = int(self._proc.pid)
+        self._conn.send(job)
+        self.busy = True
+
+    def result(self) -> tuple[bool, Any] | None:
+        """(ok, summary or error text) once the calibration is done; None while it runs."""
+        if not self.busy:
+            return None
+        try:
+            if self._conn.poll():
+                self.busy = False
+                out: tuple[bool, Any] = self._conn.recv()
+                return out
+        except (EOFError, OSError):
+            pass
+        else:
+            if self._proc.is_alive():
+                return None
+        self.busy = False
+        code = self._proc.exitcode
+        self._proc = None
+        return False, f"the calibration worker process died (exit code {code})"
+
+    def stop(self) -> None:
+        if self._proc is not None and self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(1.0)
+            if self._proc.is_alive():
+                self._proc.kill()
+                self._proc.join(1.0)
+        if self._conn is not None:
+            self._conn.close()
+        self._proc = self._conn = None
+        self.busy = False
+
+
 @dataclass(frozen=True)
 class _Event:
     passage_id: int
@@ -128,41 +229,17 @@ class Calibrator(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("calibrator", **kwargs)
-        self.declare_parameter("bag", "")
-        self.declare_parameter("poll_period_s", 0.5)
-        self.declare_parameter("site", "default")
-        self.declare_parameter("crop_x0_m", 0.0)
-        self.declare_parameter("crop_x1_m", 0.0)
-        self.declare_parameter("calibrate_every", 1)
-        self.declare_parameter("max_passages", 10)
-        self.declare_parameter("auto", True)
-        self.declare_parameter("initial_degradation", "")
-        self.declare_parameter("default_consist", "")
-        self.declare_parameter("vehicles_file", "")
-        self.declare_parameter("match_window_s", 30.0)
-        self.declare_parameter("idle_close_s", 5.0)
-        period = float(self.get_parameter("poll_period_s").value)
-        if not 0.0 < period <= 60.0:
-            raise ConfigError(f"poll_period_s = {period} is not allowed (allowed: 0 to 60 s)")
-        self.calibrate_every = int(self.get_parameter("calibrate_every").value)
-        if not 0 <= self.calibrate_every <= 1000:
-            raise ConfigError(f"calibrate_every = {self.calibrate_every} is not allowed (allowed: 0 to 1000)")
-        self.max_passages = int(self.get_parameter("max_passages").value)
-        if not 1 <= self.max_passages <= 1000:
-            raise ConfigError(f"max_passages = {self.max_passages} is not allowed (allowed: 1 to 1000)")
-        self.match_window_s = float(self.get_parameter("match_window_s").value)
-        if not (math.isfinite(self.match_window_s) and self.match_window_s > 0.0):
-            raise ConfigError(f"match_window_s = {self.match_window_s} is not allowed (allowed: > 0 s)")
-        self.idle_close_s = float(self.get_parameter("idle_close_s").value)
-        if not (math.isfinite(self.idle_close_s) and 0.0 <= self.idle_close_s <= 3600.0):
-            raise ConfigError(f"idle_close_s = {self.idle_close_s} is not allowed (allowed: 0 to 3600 s)")
-        self.auto = bool(self.get_parameter("auto").value)
-        self.default_consist = str(self.get_parameter("default_consist").value or "")
-        self.vehicles_file = str(self.get_parameter("vehicles_file").value or "") or None
-        self.site: SiteLayout = site_layout(str(self.get_parameter("site").value),
-                                            float(self.get_parameter("crop_x0_m").value),
-                                            float(self.get_parameter("crop_x1_m").value))
-        init = str(self.get_parameter("initial_degradation").value or "")
+        par = declare_spec(self, "calibrator")
+        period = par["poll_period_s"]
+        self.calibrate_every = par["calibrate_every"]
+        self.max_passages = par["max_passages"]
+        self.match_window_s = par["match_window_s"]
+        self.idle_close_s = par["idle_close_s"]
+        self.auto = bool(par["auto"])
+        self.default_consist = par["default_consist"]
+        self.vehicles_file = par["vehicles_file"] or None
+        self.site: SiteLayout = site_layout(par["site"], par["crop_x0_m"], par["crop_x1_m"])
+        init = par["initial_degradation"]
         self.init_state: dg.DegradationState | None = load_degradation(init, self.site) if init else None
 
         self.layout: SensorLayout | None = None
@@ -187,8 +264,7 @@ class Calibrator(Node):
         self._last_sample_wall = math.inf
         self._open_data = False
         self._trains: dict[str, AxleTrain] = {}
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="calibrate")
-        self._job: Future[Any] | None = None
+        self._worker = CalibrationWorker()
         self._job_ids: list[int | None] = []
 
         self.pub_deg = self.create_publisher(DegradationState, topics.DEGRADATION, qos.STATE)
@@ -198,7 +274,7 @@ class Calibrator(Node):
         self.create_subscription(DegradationState, topics.DEGRADATION, self.on_degradation, qos.STATE)
         self.create_subscription(TrackState, topics.TRACK_STATE, self.on_track_state, qos.STATE)
         self.create_timer(period, self.poll)
-        bag = str(self.get_parameter("bag").value or "")
+        bag = par["bag"]
         if bag:
             self.process_bag(bag)
 
@@ -332,7 +408,7 @@ class Calibrator(Node):
                 self.get_logger().info(describe(p) + f" ({self.n_samples} samples so far, "
                                        f"{self.n_out_of_order} out of order)")
                 self._accept(p)
-        if (self._job is None and self.calibrate_every > 0 and self.n_new >= self.calibrate_every
+        if (not self._worker.busy and self.calibrate_every > 0 and self.n_new >= self.calibrate_every
                 and self.calib_set):
             self._start()
 
@@ -344,7 +420,6 @@ class Calibrator(Node):
         return self._trains[consist]
 
     def _start(self) -> None:
-        from crossover_twin.core.calibration.api import calibrate_campaign
         from crossover_twin.core.calibration.data import from_passages
 
         if self.calib_layout is None:
@@ -367,51 +442,42 @@ class Calibrator(Node):
                                       "usable value (all windows flagged)")
             return
         self._job_ids = [c[2] for c in self.calib_set]
-        site, init, auto = self.site, self.init_state, self.auto
-
-        def work() -> Any:
-            t0 = time.perf_counter()
-            loop = calibrate_campaign(meas, site, init, auto=auto, trains=trains)
-            return loop, time.perf_counter() - t0
-
         n_event = sum(1 for q in meas.passages if q.speed_source == "event")
         self.get_logger().info(f"calibrating on {len(passages)} passages (ids {self._job_ids}; speeds: "
                                f"{n_event} from the passage events, {len(meas.passages) - n_event} "
                                "from the sensor array)")
-        self._job = self._pool.submit(work)
+        pid = self._worker.started_pid
+        self._worker.submit((meas, self.site, self.init_state, self.auto, trains))
+        if self._worker.started_pid != pid:
+            self.get_logger().info(f"calibration worker process pid {self._worker.started_pid}")
 
     def _collect(self) -> None:
-        job = self._job
-        if job is None or not job.done():
+        out = self._worker.result()
+        if out is None:
             return
-        self._job = None
-        try:
-            loop, wall = job.result()
-            state = loop.final_state
-            state.validate(self.site)
-        except (TwinError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-            self.get_logger().error(f"calibration failed: {exc}")
+        ok, res = out
+        if not ok:
+            self.get_logger().error(f"calibration failed: {res}")
             return
+        state, steps, wall = res["state"], res["steps"], res["wall_s"]
         self.n_calibrations += 1
         self.revision += 1
         ids = ",".join("?" if i is None else str(i) for i in self._job_ids)
         source = f"calibrator: passages {ids}"
-        steps = [s.as_dict() for s in loop.steps]
-        report = {"steps": steps, "diagnosis": [c.as_dict() for c in loop.diagnosis[:12]],
+        report = {"steps": steps, "diagnosis": res["diagnosis"],
                   "final": {"mean_abs_error_pct": steps[-1]["mean_abs_error_pct"] if steps else math.nan}}
         self.pub_deg.publish(cv.degradation_to_msg(state, self.revision, source))
         self.pub_report.publish(cv.calibration_report_to_msg(report, self.revision))
         errs = " -> ".join(f"{s['mean_abs_error_pct']:.2f}" for s in steps)
-        added = [e for s in loop.steps for e in s.effects_added]
         self.get_logger().info(
             f"calibration {self.n_calibrations}: degradation revision {self.revision} published "
             f"({len(state.trackbed)} trackbed, {len(state.voids)} voids, "
             f"{len(state.connections)} connections; "
-            f"effects {[(e.get('effect'), e.get('bearers'), e.get('side')) for e in added]}), "
+            f"effects {res['added']}), "
             f"mean |error| % {errs}, {wall:.1f} s")
 
     def destroy_node(self) -> None:
-        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._worker.stop()
         super().destroy_node()
 
 
