@@ -28,6 +28,19 @@ config/twin.yaml; ``--restart`` overrides the policy of every node): when a node
   shuts the graph down (exit code 1: every node is needed);
 * ``always``: restarted whatever the exit.
 
+A node that exits with code 2 (:data:`CONFIG_EXIT`: an error in its parameters or inputs,
+spin_node) is never restarted: its one-line reason is printed from its log and ``up`` exits 2.
+Before any node starts, ``--consist``, ``--site``, ``--crop`` and every value of the params file
+are checked against the nodes' parameter spec (io/twin_params.py), one line and exit 2.
+
+Exit code: 0 when the passages ran (or the open-ended run was stopped with Ctrl-C) and every
+node stopped on SIGINT; 1 when a node crashed or was killed during the run (even if it was
+restarted and the passages finished) or had to be sent SIGTERM / SIGKILL at shutdown, with a
+last line ``up: failed: ...`` naming each; 2 for a configuration error; 128 + the signal when
+``--passages N`` is interrupted. Node logs: ``RUN_DIR/logs/<node>.log`` (``$CROSSOVER_TWIN_LOG_DIR``
+instead when set); the run directory is ``--run-dir``, ``$CROSSOVER_TWIN_RUN_DIR``, or a new
+``bags/runs/up-<UTC time>``.
+
 Restarts wait ``backoff_s``, doubling per restart of the same node up to ``backoff_max_s``; after
 ``max_restarts`` restarts of one node the graph is shut down (exit code 1). A restarted
 recorder writes a new bag directory ``DIR.1``, ``DIR.2``, ... (never over an existing one); the
@@ -41,8 +54,12 @@ ignore a passage they have already computed).
 BearerMotion of that passage id (the end of its coupling loop) and for bearer_sensors'
 report that every sample of that passage has been published (:data:`EMITTED_TOPIC` of
 nodes/bearer_sensors.py); with ``--record DIR`` everything is recorded to DIR and the command
-exits 0 once the bag is finalised. Its last line says how many of the sensor samples
-bearer_sensors published the recording holds (all its segments; :func:`recorded_samples_note`).
+exits once the bag is finalised. With the calibrator's ``calibrate_every`` k > 0, after every
+k-th passage it waits for the calibrator's result on that passage to be applied (a TrackState of
+the calibrator's revision naming the passage), at most ``--calibration-timeout`` s. Its closing
+lines say, per passage, the degradation revision it ran on and the calibration after it, and
+(with ``--record``) the sensor samples published, recorded and lost, counted per sensor from the
+bag's header stamps in all its segments (:func:`passage_sample_lines`).
 """
 
 from __future__ import annotations
@@ -59,18 +76,23 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from crossover_twin.errors import ConfigError, TwinError, config_error, shown
 from crossover_twin.io.atomic import check_output_dir, make_output_dir
 from crossover_twin.io.paths import config_dir
 from crossover_twin.io.yaml_text import parse_yaml
 
+if TYPE_CHECKING:
+    from crossover_twin.nodes.bearer_sensors import Emitted
+
 NAME = "up"
 HELP = "start the twin's node graph (one process per node) from one params file"
 NODES = ("track_simulator", "vehicle_contact", "bearer_sensors", "calibrator")
 ALL_NODES = (*NODES, "recorder", "foxglove_bridge")
 POLICIES = ("never", "on-failure", "always")
+#: a node's exit code for an error in its parameters or inputs (spin_node): never retried
+CONFIG_EXIT = 2
 LAUNCHER_KEY = "/launcher"
 #: nodes whose restart during a passage interrupts its coupling loop (the passage is re-sent)
 CHAIN = ("track_simulator", "vehicle_contact")
@@ -184,6 +206,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed", type=float, default=40.0, help="speed of the passages [m/s] (default 40)")
     parser.add_argument("--timeout", type=float, default=300.0,
                         help="seconds allowed for start-up and for each passage (default 300)")
+    parser.add_argument("--calibration-timeout", type=float, default=300.0, metavar="S",
+                        help="with the calibrator's calibrate_every k, seconds the passage after every "
+                             "k-th waits for the calibrator's result to be applied (default 300); on "
+                             "timeout it runs on the revision it has, and the closing lines say so")
     parser.add_argument("--stop-timeout", type=float, default=10.0,
                         help="seconds a node gets after SIGINT before SIGTERM, then SIGKILL (default 10)")
     parser.add_argument("--restart", choices=POLICIES, default=None,
@@ -213,6 +239,48 @@ def _crop_arg(text: str) -> tuple[float, float]:
         raise ConfigError(f"--crop = {text!r} is not allowed "
                           "(allowed: X0:X1 in m, -10000 <= X0 < X1 <= 10000)")
     return x0, x1
+
+
+def node_value(doc: dict[str, Any], node: str, name: str) -> Any:
+    """Parameter ``name`` of ``node`` as the node will see it: its block, else ``/**``, else the
+    spec's default (io/twin_params.py)."""
+    from crossover_twin.io.twin_params import SCHEMA
+
+    for key in (f"/{node}", "/**"):
+        params = (doc.get(key) or {}).get("ros__parameters") or {}
+        if name in params:
+            return params[name]
+    return SCHEMA[node][name].default
+
+
+def check_graph_inputs(doc: dict[str, Any], site: str | None, crop: tuple[float, float] | None,
+                       consist: str, source: str) -> None:
+    """What the nodes would otherwise find only after the graph has started: every site node's
+    site and crop keep bearers, and the passages' consist is in vehicle_contact's vehicles file.
+    A ConfigError naming the option or parameter otherwise."""
+    from crossover_twin.io.vehicles import get_consist
+    from crossover_twin.nodes.track_simulator import site_layout
+
+    seen: set[tuple[str, float, float]] = set()
+    for n in SITE_NODES:
+        s = site if site is not None else str(node_value(doc, n, "site"))
+        if not s:  # vehicle_contact without a site: plain rails
+            continue
+        x0, x1 = crop if crop is not None else (float(node_value(doc, n, "crop_x0_m")),
+                                                float(node_value(doc, n, "crop_x1_m")))
+        if (s, x0, x1) in seen:
+            continue
+        seen.add((s, x0, x1))
+        try:
+            site_layout(s, x0, x1)
+        except ConfigError as exc:
+            where = "--crop" if crop is not None else f"{source}: /{n}"
+            raise ConfigError(f"{where}: {exc}") from None
+    vehicles = str(node_value(doc, "vehicle_contact", "vehicles_file")) or None
+    try:
+        get_consist(consist, vehicles)
+    except ConfigError as exc:
+        raise ConfigError(f"--consist: {exc}") from None
 
 
 def describe_exit(code: int | None) -> str:
@@ -252,6 +320,17 @@ class _Child:
             if self.log is not None:
                 out.close()  # type: ignore[union-attr]
 
+    def reason(self) -> str:
+        """The node's one-line error (``<node>: error: ...``, spin_node) from its log, "" if none."""
+        if self.log is None or not self.log.is_file():
+            return ""
+        try:
+            text = self.log.read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            return ""
+        lines = [ln for ln in text.splitlines() if ln.startswith(f"{self.name}: error: ")]
+        return lines[-1].removeprefix(f"{self.name}: ") if lines else ""
+
     def respawn(self, argv: list[str] | None = None) -> None:
         if argv is not None:
             self.argv = argv
@@ -288,20 +367,26 @@ def _params_doc(path: Path) -> dict[str, Any]:
     return doc
 
 
-def stop_all(children: list[_Child], timeout_s: float) -> None:
+def stop_all(children: list[_Child], timeout_s: float) -> list[str]:
     """Stop the recorder first (it drains while the publishers can still re-send), then the
-    rest: SIGINT, then SIGTERM, then SIGKILL, each after ``timeout_s`` (5 s for the last two)."""
+    rest: SIGINT, then SIGTERM, then SIGKILL, each after ``timeout_s`` (5 s for the last two).
+    Returns one text per node that did not stop on SIGINT (it had to be sent SIGTERM or killed)."""
     first = [c for c in children if c.name == "recorder"]
     rest = [c for c in children if c.name != "recorder"]
+    forced: list[str] = []
     for group in (first, rest):
         for sig, wait in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
             for c in group:
+                if sig != signal.SIGINT and c.alive():
+                    forced.append(f"node {c.name} (pid {c.p.pid}) did not stop within {timeout_s:g} s of "
+                                  f"SIGINT: sent {signal.Signals(sig).name}")
                 c.signal(sig)
             end = time.monotonic() + wait
             while time.monotonic() < end and any(c.alive() for c in group):
                 time.sleep(0.05)
             if not any(c.alive() for c in group):
                 break
+    return forced
 
 
 def segment_dir(record: Path, k: int) -> Path:
@@ -342,6 +427,7 @@ def run(args: argparse.Namespace) -> int:
     if args.site is not None:
         check_value("--site", "site", args.site, SCHEMA["track_simulator"]["site"], "command line")
     crop = _crop_arg(args.crop) if args.crop is not None else None
+    check_graph_inputs(doc, args.site, crop, args.consist, str(params))
     policies = restart_policies(doc, str(params))
     if args.restart is not None:
         policies = {n: replace(p, restart=args.restart) for n, p in policies.items()}
@@ -349,8 +435,10 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--passages = {args.passages} is not allowed (allowed: >= 0)")
     if not (0.0 < args.speed <= 100.0):
         raise ConfigError(f"--speed = {args.speed} is not allowed (allowed: 0 < v <= 100 m/s)")
-    if args.timeout <= 0 or args.stop_timeout <= 0:
-        raise ConfigError("--timeout and --stop-timeout must be > 0 s")
+    for opt, v in (("--timeout", args.timeout), ("--stop-timeout", args.stop_timeout),
+                   ("--calibration-timeout", args.calibration_timeout)):
+        if not (math.isfinite(v) and 0.0 < v <= 1e6):
+            raise ConfigError(f"{opt} = {v} is not allowed (allowed: 0 < s <= 1e6)")
     if args.record is not None:
         check_output_dir(args.record, "--record", new=True)
     if args.run_dir is not None:
@@ -360,10 +448,13 @@ def run(args: argparse.Namespace) -> int:
     nodes = list(NODES) + (["recorder"] if args.record is not None else []) \
         + (["foxglove_bridge"] if args.foxglove is not None else [])
     env, range_note = discovery_env(dict(os.environ))
-    from crossover_twin.nodes.graph import DDS_PROFILE_VARS, use_twin_dds_profile
+    from crossover_twin.nodes.graph import DDS_PROFILE_VARS, LOCALHOST_PROFILE, use_twin_dds_profile
 
+    discovery_range = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
     profile = use_twin_dds_profile(env)  # the children's environment
-    profile_note = (f"Fast DDS profile {profile} (100 ms heartbeat)" if profile is not None else
+    loopback = " (transports on 127.0.0.1 only," if profile is not None and \
+        Path(profile).name == LOCALHOST_PROFILE else " ("
+    profile_note = (f"Fast DDS profile {profile}{loopback} 100 ms heartbeat)" if profile is not None else
                     "Fast DDS profile from the environment: "
                     + ", ".join(f"{v}={env[v]}" for v in DDS_PROFILE_VARS if env.get(v)))
     ros_args: list[str] = []
@@ -372,29 +463,30 @@ def run(args: argparse.Namespace) -> int:
         os.environ.update({k: env[k] for k in ("ROS_SECURITY_KEYSTORE", "ROS_SECURITY_ENABLE",
                                                 "ROS_SECURITY_STRATEGY")})  # the launcher's own node
         ros_args = ["--ros-args", "--enclave", "/crossover_twin/launcher"]
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery_range  # the launcher's own profile follows it
     run_dir = args.run_dir
     if run_dir is None and env.get("CROSSOVER_TWIN_RUN_DIR"):
         run_dir = Path(env["CROSSOVER_TWIN_RUN_DIR"])
-    if run_dir is not None:
-        make_output_dir(run_dir)
-        env["CROSSOVER_TWIN_RUN_DIR"] = str(run_dir)
-        state_note = f"state files in {run_dir}"
-    else:
-        state_note = ("no run directory (--run-dir, $CROSSOVER_TWIN_RUN_DIR): a restarted node keeps only "
-                      "the state files its parameters name")
+    if run_dir is None:
+        run_dir = default_run_dir()
+    make_output_dir(run_dir)
+    env["CROSSOVER_TWIN_RUN_DIR"] = str(run_dir)
     env["PYTHONUNBUFFERED"] = "1"
     from crossover_twin.nodes.graph import LAUNCHER_ENV
 
     env[LAUNCHER_ENV] = str(os.getpid())  # the nodes hold their work until our go-ahead
-    logdir = Path(env.get("CROSSOVER_TWIN_LOG_DIR", "")) if env.get("CROSSOVER_TWIN_LOG_DIR") else None
-    if logdir is not None:
+    logdir = Path(env["CROSSOVER_TWIN_LOG_DIR"]) if env.get("CROSSOVER_TWIN_LOG_DIR") else run_dir / "logs"
+    try:
         logdir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{logdir}: cannot create the node log directory ({exc.strerror})") from None
+    state_note = f"state files in {run_dir}, node logs in {logdir}"
     children: list[_Child] = []
     stop = {"sig": 0}
     segments: list[Path] = []
     sup: Supervisor | None = None
-    emitted: dict[int, int] = {}  # passage id -> sensor samples bearer_sensors published
+    emitted: dict[int, Emitted] = {}  # passage id -> what bearer_sensors published of it
+    runs: list[PassageRun] = []  # the passages run, in order
 
     def _on_signal(signum: int, frame: object) -> None:
         stop["sig"] = signum
@@ -425,13 +517,13 @@ def run(args: argparse.Namespace) -> int:
     previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         for n in nodes:
-            children.append(_Child(n, argv_of(n), env, logdir / f"{n}.log" if logdir else None))
+            children.append(_Child(n, argv_of(n), env, logdir / f"{n}.log"))
         pids = ", ".join(f"{c.name} (pid {c.p.pid})" for c in children)
         print(f"up: started {pids} (params {params})", flush=True)
         sup = Supervisor(children, policies, argv_of, segments)
-        return _drive(args, sup, stop, doc, ros_args, emitted)
+        rc = _drive(args, sup, stop, doc, ros_args, emitted, runs)
     finally:
-        stop_all(children, args.stop_timeout)
+        forced = stop_all(children, args.stop_timeout)
         if sup is not None:
             for t in sup.recoveries:
                 t.join()
@@ -440,40 +532,120 @@ def run(args: argparse.Namespace) -> int:
         for c in children:
             if c.p.returncode not in (0, None, -signal.SIGINT, -signal.SIGTERM):
                 print(f"up: {c.name} exited with {describe_exit(c.p.returncode)}", flush=True)
+        for run in runs:
+            if run.revision is None:
+                print(f"up: passage {run.passage_id} did not finish", flush=True)
+                continue
+            cal = "" if math.isnan(run.calibration_wait_s) else "; " + run.calibration_text(
+                args.calibration_timeout).split(": ", 1)[1]
+            print(f"up: passage {run.passage_id} ran on degradation revision {run.revision}{cal}", flush=True)
         written = [seg for seg in segments if (seg / "metadata.yaml").exists()]
         for seg in written:
             print(f"up: recorded {seg}", flush=True)
         # a killed recorder's segment counts in its recovered copy
         written += [r for seg in segments if (r := seg.with_name(seg.name + ".recovered")).is_dir()
                     and (r / "metadata.yaml").exists() and not (seg / "metadata.yaml").exists()]
-        if written and emitted:
-            print(f"up: {recorded_samples_note(written, sum(emitted.values()), len(segments))}", flush=True)
+        if written:
+            for line in passage_sample_lines(written, [r.passage_id for r in runs], emitted, len(segments)):
+                print(f"up: {line}", flush=True)
+        print(f"up: node logs in {logdir}", flush=True)
+    failures = (sup.failures if sup is not None else []) + forced
+    if failures:
+        print(f"up: failed: {'; '.join(failures)}", flush=True)
+        return rc if rc else 1
+    return rc
 
 
-def recorded_samples_note(written: list[Path], published: int, n_segments: int) -> str:
-    """How many of the sensor samples bearer_sensors published the finalised bag segments hold.
+def default_run_dir() -> Path:
+    """A new run directory under bags/runs/ (ignored by git): ``up-<UTC time>`` (``-2``, ... when
+    that exists already)."""
+    from datetime import UTC, datetime
 
-    The recorder counts gaps in each stream's sequence numbers (its log's "lost before the
-    recorder"), not samples that had not reached it when it stopped: this compares the totals.
-    Rest samples are part of each passage's count, so a complete recording holds all."""
-    from crossover_twin.errors import TwinError
-    from crossover_twin.io.bags import bag_topics
+    base = Path("bags") / "runs" / datetime.now(UTC).strftime("up-%Y%m%dT%H%M%SZ")
+    path, k = base, 1
+    while path.exists():
+        k += 1
+        path = base.with_name(f"{base.name}-{k}")
+    return path
+
+
+def recorded_per_passage(written: list[Path], notes: dict[int, Emitted]
+                         ) -> tuple[dict[int, dict[str, int]], int]:
+    """Sensor samples the finalised bag segments hold, per passage and sensor, by their header
+    stamps (each passage's samples lie in its note's [first_ns, last_ns]; passages never overlap),
+    and the number that fall in no announced passage (e.g. one a bearer_sensors restart cut off).
+    A BagError when a segment cannot be read."""
+    import numpy as np
+
+    from crossover_twin.io.bags import bag_topics, read_raw
     from crossover_twin.nodes import topics
 
-    got = 0
+    order = sorted(notes.values(), key=lambda e: e.first_ns)
+    lo = np.array([e.first_ns for e in order], dtype=np.int64)
+    hi = np.array([e.last_ns for e in order], dtype=np.int64)
+    got: dict[int, dict[str, int]] = {e.passage_id: {} for e in order}
+    outside = 0
     for seg in written:
-        try:
-            got += sum(t.count for t in bag_topics(seg) if topics.sensor_id_of(t.name))
-        except TwinError as exc:
-            return f"could not count the recorded sensor samples: {exc}"
-    if got > published:
-        return (f"the recording holds {got} sensor samples, {got - published} more than the passages "
-                f"announced as published ({published}): the rest are from a passage a restart cut off")
-    what = f"the recording holds {got} of the {published} sensor samples published"
-    if got == published:
-        return f"{what} (all)"
-    why = " (the recorder restarted: what it missed while down is in no segment)" if n_segments > 1 else ""
-    return f"{what}: {published - got} missing{why}"
+        imu = [t.name for t in bag_topics(seg) if topics.sensor_id_of(t.name)]
+        stamps: dict[str, list[int]] = {}
+        for topic, _, _, raw in read_raw(seg, imu):
+            # std_msgs/Header first: int32 sec, uint32 nanosec after the 4-byte CDR header
+            sec = int.from_bytes(raw[4:8], "little", signed=True)
+            stamps.setdefault(topic, []).append(sec * 1_000_000_000 + int.from_bytes(raw[8:12], "little"))
+        for topic, ts in stamps.items():
+            sid = topics.sensor_id_of(topic) or topic
+            t = np.asarray(ts, dtype=np.int64)
+            if not order:
+                outside += t.size
+                continue
+            k = np.searchsorted(lo, t, side="right") - 1
+            inside = (k >= 0) & (t <= hi[np.maximum(k, 0)])
+            outside += int((~inside).sum())
+            for i, n in zip(*np.unique(k[inside], return_counts=True), strict=True):
+                per = got[order[int(i)].passage_id]
+                per[sid] = per.get(sid, 0) + int(n)
+    return got, outside
+
+
+def passage_sample_lines(written: list[Path], passages: list[int], notes: dict[int, Emitted],
+                         n_segments: int) -> list[str]:
+    """The closing lines on the recording: for each passage, the sensor samples published,
+    recorded and lost, counted per sensor (a sensor's surplus never hides another's loss, nor one
+    passage's surplus another's), the sensors that lost samples, and the samples in no passage."""
+    from crossover_twin.errors import TwinError
+
+    try:
+        got, outside = recorded_per_passage(written, notes)
+    except TwinError as exc:
+        return [f"could not count the recorded sensor samples: {exc}"]
+    lines = []
+    for pid in passages:
+        e = notes.get(pid)
+        if e is None:
+            lines.append(f"passage {pid}: sensor samples not all published (bearer_sensors restarted "
+                         "during its emission): loss not counted")
+            continue
+        rec = got.get(pid, {})
+        lost = {sid: n - rec.get(sid, 0) for sid, n in e.per_sensor.items() if rec.get(sid, 0) < n}
+        extra = sum(max(0, n - e.per_sensor.get(sid, 0)) for sid, n in rec.items())
+        n_rec = sum(min(n, e.per_sensor.get(sid, 0)) for sid, n in rec.items())
+        n_lost = sum(lost.values())
+        text = f"passage {pid}: {e.samples} sensor samples published, {n_rec} recorded, {n_lost} lost"
+        if n_lost:
+            worst = sorted(lost.items(), key=lambda kv: (-kv[1], kv[0]))
+            shown_ = ", ".join(f"{sid} {n} of {e.per_sensor[sid]}" for sid, n in worst[:5])
+            more = f" and {len(worst) - 5} more" if len(worst) > 5 else ""
+            why = " (the recorder restarted: what it missed while down is in no segment)" \
+                if n_segments > 1 else ""
+            text += f" ({100.0 * n_lost / max(e.samples, 1):.1f} %; {len(worst)} sensors lost samples: " \
+                    f"{shown_}{more}){why}"
+        if extra:
+            text += f"; {extra} recorded more than once or not published"
+        lines.append(text)
+    if outside:
+        lines.append(f"{outside} recorded sensor samples belong to no announced passage (a passage a "
+                     "restart cut off)")
+    return lines
 
 
 class Supervisor:
@@ -488,6 +660,7 @@ class Supervisor:
         self.restarted: list[str] = []  # names restarted since the caller last looked
         self.on_death: Callable[[str], None] | None = None  # called when a death is seen
         self.recoveries: list[threading.Thread] = []  # bag recoveries of killed recorders
+        self.failures: list[str] = []  # one text per node death seen (the run fails with them)
 
     def poll(self) -> int | None:
         """None while the graph can go on (maybe after restarts); else the launcher's exit code."""
@@ -506,8 +679,14 @@ class Supervisor:
             if code is None:
                 continue
             print(f"up: node {c.name} (pid {c.p.pid}) died: {describe_exit(code)}", flush=True)
+            self.failures.append(f"node {c.name} (pid {c.p.pid}) {describe_exit(code)}")
             if self.on_death is not None:
                 self.on_death(c.name)
+            if code == CONFIG_EXIT:
+                # a deterministic error in its parameters or inputs: a restart would fail again
+                print(f"up: {c.name}: {c.reason() or 'exit code 2 (a configuration error)'}", flush=True)
+                print(f"up: {c.name}: a configuration error is not retried: shutting down", flush=True)
+                return CONFIG_EXIT
             pol = self.policies[c.name]
             if pol.restart == "never" or (pol.restart == "on-failure" and code == 0):
                 print(f"up: {c.name}: restart policy {pol.restart}: shutting down", flush=True)
@@ -546,10 +725,46 @@ class Supervisor:
         return any(c.restart_at is not None for c in self.children)
 
 
+@dataclass
+class PassageRun:
+    """What the launcher saw of one passage: for the closing lines."""
+
+    passage_id: int
+    revision: int | None = None
+    """Degradation revision the passage ran on (its BearerMotion's); None: it did not finish."""
+    calibration: int | None = None
+    """Revision of the calibrator's result on this passage, once applied; None: none (yet)."""
+    calibration_wait_s: float = math.nan
+    """How long the launcher waited for that result [s]; NaN: it did not wait."""
+
+    def calibration_text(self, timeout_s: float) -> str:
+        if self.calibration is not None:
+            return (f"passage {self.passage_id}: calibrator's degradation revision {self.calibration} "
+                    f"applied {self.calibration_wait_s:.1f} s after its samples")
+        return (f"passage {self.passage_id}: no calibrator result applied within the calibration "
+                f"timeout ({timeout_s:.0f} s): the run goes on with the revision it has")
+
+
+def calibrate_every(doc: dict[str, Any]) -> int:
+    """The calibrator's ``calibrate_every`` in a params document (its default when not set)."""
+    from crossover_twin.io.twin_params import SCHEMA
+
+    params = (doc.get("/calibrator") or {}).get("ros__parameters") or {}
+    return int(params.get("calibrate_every", SCHEMA["calibrator"]["calibrate_every"].default))
+
+
+def calibrator_passages(source: str) -> set[int]:
+    """Passage ids named by a calibrator DegradationState's source (``calibrator: passages 3,4``)."""
+    head, _, ids = source.partition("passages ")
+    if not head.startswith("calibrator"):
+        return set()
+    return {int(i) for i in ids.split(",") if i.strip().isdigit()}
+
+
 def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc: dict[str, Any],
-           ros_args: list[str], emitted: dict[int, int]) -> int:
+           ros_args: list[str], emitted: dict[int, Emitted], runs: list[PassageRun]) -> int:
     import rclpy
-    from crossover_twin_msgs.msg import BearerMotion, TrackState, TrainPassage
+    from crossover_twin_msgs.msg import BearerMotion, DegradationState, TrackState, TrainPassage
     from rclpy.node import Node
     from rclpy.qos import QoSCompatibility, qos_check_compatible
     from rclpy.signals import SignalHandlerOptions
@@ -571,7 +786,7 @@ def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc:
     )
     from crossover_twin.nodes.recorder import DEFAULT_PREFIXES, recordable
 
-    use_twin_dds_profile()  # config/fastdds.xml: 100 ms heartbeat
+    use_twin_dds_profile()  # the nodes' profile: loopback transports on LOCALHOST, 100 ms heartbeat
     rclpy.init(args=ros_args or None, signal_handler_options=SignalHandlerOptions.NO)
     node = Node("twin_launcher")
     try:
@@ -581,11 +796,14 @@ def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc:
                                  lambda m: done.__setitem__(int(m.passage_id), m), qos.BULK)
         node.create_subscription(TrackState, topics.TRACK_STATE,
                                  lambda m: states.append(int(m.degradation_revision)), qos.STATE)
+        calibrated: dict[int, str] = {}  # revision -> source of the DegradationStates seen
+        node.create_subscription(DegradationState, topics.DEGRADATION,
+                                 lambda m: calibrated.__setitem__(int(m.revision), str(m.source)), qos.STATE)
 
         def on_emitted(m: Any) -> None:
             r = parse_emitted(m.data)
             if r is not None:
-                emitted[r[0]] = r[1]
+                emitted[r.passage_id] = r
 
         node.create_subscription(String, EMITTED_TOPIC, on_emitted, qos.EVENTS)
         # the latest match report of each node: (pid, pub, sub, monotonic time received)
@@ -647,7 +865,8 @@ def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc:
         def failed() -> int | None:
             if stop["sig"]:
                 print(f"up: signal {stop['sig']}: shutting down", flush=True)
-                return 0
+                # the normal end of an open-ended run; an interrupted --passages N is not done
+                return 0 if args.passages == 0 else 128 + stop["sig"]
             return sup.poll()
 
         def compatible(pub_qos: Any, sub_qos: Any) -> bool:
@@ -696,7 +915,9 @@ def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc:
             return not last_gaps
 
         def wait(cond: Callable[[], bool], what: str, timeout: float,
-                 on_restart: Callable[[list[str]], None] | None = None) -> int | None:
+                 on_restart: Callable[[list[str]], None] | None = None, fatal: bool = True) -> int | None:
+            """None once ``cond()``; the exit code when the graph fails, or ``timeout`` passes
+            (``fatal``; else None then too: the caller looks at ``cond()``)."""
             end = time.monotonic() + timeout
             while True:
                 r = failed()
@@ -717,6 +938,8 @@ def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc:
                 if cond():
                     return None
                 if time.monotonic() > end:
+                    if not fatal:
+                        return None
                     print(f"up: timeout after {timeout:.0f} s waiting for {what}", flush=True)
                     if "graph" in what and last_gaps:
                         print(f"up: not matched: {'; '.join(last_gaps[:10])}", flush=True)
@@ -734,6 +957,15 @@ def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc:
                 r = wait(lambda: False, "Ctrl-C", float("inf"))
                 if r is not None:
                     return r
+        every = calibrate_every(doc)
+
+        def calibration_applied(pid: int, revision: int) -> int | None:
+            """The revision of a calibrator DegradationState made with passage ``pid``, newer
+            than ``revision``, that track_simulator has applied (its TrackState); else None."""
+            mine = [r for r, src in calibrated.items() if r > revision and pid in calibrator_passages(src)]
+            applied = [r for r in mine if states and max(states) >= r]
+            return max(applied) if applied else None
+
         base = int(time.time())  # passage ids unique across runs of the launcher
         for i in range(args.passages):
             pid = base * 1000 + i
@@ -746,11 +978,15 @@ def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc:
 
             pub.publish(msg)
             print(f"up: passage {pid} published", flush=True)
+            run = PassageRun(pid)
+            runs.append(run)
             t0 = time.monotonic()
             r = wait(lambda pid=pid: pid in done, f"passage {pid}", args.timeout, resend)
             if r is not None:
                 return r
-            print(f"up: passage {pid} done in {time.monotonic() - t0:.1f} s", flush=True)
+            run.revision = int(done[pid].degradation_revision)
+            print(f"up: passage {pid} done in {time.monotonic() - t0:.1f} s on degradation revision "
+                  f"{run.revision}", flush=True)
             # every sample of the passage published by bearer_sensors before the next one
             m = done[pid]
             bs = doc.get("/bearer_sensors", {}).get("ros__parameters", {})
@@ -762,10 +998,22 @@ def _drive(args: argparse.Namespace, sup: Supervisor, stop: dict[str, int], doc:
             if r is not None:
                 return r
             if pid in emitted:
-                print(f"up: passage {pid}: {emitted[pid]} sensor samples published", flush=True)
+                print(f"up: passage {pid}: {emitted[pid].samples} sensor samples published", flush=True)
             else:
                 print(f"up: passage {pid}: bearer_sensors restarted during its emission: the rest "
                       "of its samples are lost", flush=True)
+            if every > 0 and (i + 1) % every == 0:
+                # the loop closes: the next passage (or the end of the run) waits for the
+                # calibrator's result on this passage to be applied by track_simulator
+                t1 = time.monotonic()
+                rev = run.revision
+                r = wait(lambda pid=pid, rev=rev: calibration_applied(pid, rev) is not None,
+                         f"the calibration after passage {pid}", args.calibration_timeout, fatal=False)
+                if r is not None:
+                    return r
+                run.calibration = calibration_applied(pid, rev)
+                run.calibration_wait_s = time.monotonic() - t1
+                print(f"up: {run.calibration_text(args.calibration_timeout)}", flush=True)
         return 0
     finally:
         node.destroy_node()

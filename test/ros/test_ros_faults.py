@@ -9,7 +9,10 @@ process group and is killed with it when the test ends, pass or fail.
 
 What is checked, per node killed:
 * the launcher prints ``up: node NAME (pid P) died: signal 9 (SIGKILL)`` and ``up: restarted
-  NAME (pid Q, ...)`` with Q != P, and exits 0 after both passages;
+  NAME (pid Q, ...)`` with Q != P, finishes both passages, and exits 1 with a last line
+  ``up: failed: node NAME (pid P) signal 9 (SIGKILL)`` (a run in which a node died failed);
+* the closing lines count each passage's sensor samples: published = recorded + lost, none lost
+  where nothing could lose them, the recorded counts adding up to the bag's;
 * the bag is readable (rosbags and the MCAP summary); every passage has exactly one
   BearerMotion (no passage result lost or counted twice) and no Imu sample is in it twice;
 * recorder: the killed recorder's bag directory is left as it was (not clobbered), is recovered
@@ -48,7 +51,8 @@ def _params(tmp: Path, restart: str = "on-failure") -> Path:
         "    max_iterations: 4\n    record_interval_s: 0.001\n    answer_timeout_s: 3.0\n"
         "/bearer_sensors:\n  ros__parameters:\n" + site
         + "    default_every_n: 1\n    rest_s: 0.3\n    rate: 1.0\n"
-        "/calibrator:\n  ros__parameters:\n    poll_period_s: 0.5\n"
+        # calibrate_every 0: no passage waits for a calibration (test_ros_up_loop.py checks that)
+        "/calibrator:\n  ros__parameters:\n    poll_period_s: 0.5\n    calibrate_every: 0\n"
         "/recorder:\n  ros__parameters:\n    flush_period_s: 0.2\n"
         f"/launcher:\n  ros__parameters:\n    restart: {restart}\n    max_restarts: 3\n    backoff_s: 0.2\n",
         encoding="utf-8")
@@ -139,8 +143,9 @@ def test_kill_node_mid_passage_is_restarted(tmp_path: Path, victim: str) -> None
         assert died.endswith("signal 9 (SIGKILL)"), died
         restarted = up.wait_line(f"up: restarted {victim} (pid", timeout=20)
         assert _pids(restarted)[victim] != pids[victim]
-        assert up.wait(timeout=120) == 0, up.log()
+        assert up.wait(timeout=120) == 1, up.log()
     out = "\n".join(up.lines)
+    assert up.lines[-1] == f"up: failed: node {victim} (pid {pids[victim]}) signal 9 (SIGKILL)", out
     done = re.findall(r"up: passage (\d+) done", out)
     assert len(done) == 2 and len(set(done)) == 2, out
 
@@ -185,6 +190,58 @@ def test_kill_node_mid_passage_is_restarted(tmp_path: Path, victim: str) -> None
         n2 = int(re.search(rf"up: passage {done[1]}: (\d+) sensor samples published", out).group(1))
         n_imu = sum(t.count for t in bags.bag_topics(bag) if t.name.endswith("/imu"))
         assert n_imu >= n2 > 1000
+        assert f"up: passage {done[0]}: sensor samples not all published" in out
+
+    # the loss per passage: the recorded counts are the bag's own (no sample twice, none invented)
+    segs = [bag.with_name("bag.recovered"), segment_dir(bag, 1)] if victim == "recorder" else [bag]
+    n_bag = sum(t.count for b in segs for t in bags.bag_topics(b) if t.name.endswith("/imu"))
+    counted = _passage_counts(out)
+    assert set(counted) >= ({int(done[1])} if victim == "bearer_sensors" else {int(d) for d in done}), out
+    outside = re.search(r"up: (\d+) recorded sensor samples belong to no announced passage", out)
+    assert sum(rec for _, rec, _ in counted.values()) + (int(outside.group(1)) if outside else 0) == n_bag
+    for pid, (pub, rec, lost) in counted.items():
+        assert pub == rec + lost, (pid, pub, rec, lost)
+        if victim != "recorder" or pid == int(done[1]):
+            # nothing could lose these: the recorder was up and matched all along
+            assert lost == 0, (victim, pid, pub, rec, lost)
+
+
+def _passage_counts(out: str) -> dict[int, tuple[int, int, int]]:
+    """passage id -> (published, recorded, lost) from the launcher's closing lines."""
+    return {int(m.group(1)): (int(m.group(2)), int(m.group(3)), int(m.group(4))) for m in re.finditer(
+        r"up: passage (\d+): (\d+) sensor samples published, (\d+) recorded, (\d+) lost", out)}
+
+
+def test_ctrl_c_mid_passage_counts_what_was_recorded(tmp_path: Path) -> None:
+    """SIGINT to the launcher while passage 1's samples stream: every node stops on SIGINT, the
+    bag is finalised, the closing lines say passage 2 never ran, and the exit code says the
+    run was interrupted (128 + 2)."""
+    params = _params(tmp_path)
+    bag = tmp_path / "bag"
+    env = ros_env(pick_domain())
+    with processes() as procs:
+        up = Proc([PY, "-m", "crossover_twin.cli.main", "up", "--params", str(params), "--passages", "2",
+                   "--record", str(bag), "--timeout", "60", "--stop-timeout", "5",
+                   "--run-dir", str(tmp_path / "run")], env)
+        procs.append(up)
+        first = int(up.wait_line("up: passage", timeout=90).split()[2])
+        up.wait_line(f"up: passage {first} done", timeout=60)
+        up.signal(signal.SIGINT)
+        assert up.wait(timeout=60) == 128 + signal.SIGINT, up.log()
+    out = "\n".join(up.lines)
+    assert not any(line.startswith("up: failed") for line in up.lines), out  # every node stopped on SIGINT
+    assert (bag / "metadata.yaml").exists()
+    assert f"up: passage {first} ran on degradation revision 0" in out, out
+    assert len([line for line in up.lines if re.fullmatch(r"up: passage \d+ published", line)]) == 1, out
+    from crossover_twin.io import bags
+
+    n_bag = sum(t.count for t in bags.bag_topics(bag) if t.name.endswith("/imu"))
+    counted = _passage_counts(out)
+    if first in counted:  # its emitted note came before the signal: counted per sensor
+        pub, rec, lost = counted[first]
+        assert pub == rec + lost and rec <= n_bag
+    else:
+        assert f"up: passage {first}: sensor samples not all published" in out, out
 
 
 def test_policy_never_stops_the_graph(tmp_path: Path) -> None:

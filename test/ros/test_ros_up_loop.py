@@ -1,0 +1,67 @@
+"""``crossover-twin up --passages 3 --record DIR`` closes the twin's loop.
+
+The graph of test_ros_twin_calib.py (plain site cropped to 30 sleepers, one Manchester car at
+40 m/s, six loggers, a 1.5 mm void under bearer 15 6ft as track_simulator's hidden truth, the
+calibrator's model as built, ``calibrate_every: 1``), started by the launcher. Checked: every
+passage after the first starts only once the calibrator's result on the passage before has been
+applied, so passage k+1 runs on the revision calibrated from passage k; the bag holds those
+calibrator DegradationStates and passage 3's BearerMotion carries the latest of them; the
+closing lines count each passage's sensor samples (published = recorded, none lost, as the bag
+itself says), and the node logs are in the run directory.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+import pytest
+from ros_testutil import PY, pick_domain, ros_env
+from test_ros_twin_calib import _params
+
+pytestmark = pytest.mark.ros
+
+
+def test_up_three_passages_closes_the_loop(tmp_path: Path) -> None:
+    params = _params(tmp_path)
+    bag, run_dir = tmp_path / "bag", tmp_path / "run"
+    env = ros_env(pick_domain())
+    r = subprocess.run([PY, "-m", "crossover_twin.cli.main", "up", "--params", str(params), "--passages", "3",
+                        "--record", str(bag), "--run-dir", str(run_dir), "--timeout", "300",
+                        "--calibration-timeout", "300"],
+                       env=env, capture_output=True, text=True, timeout=1200, start_new_session=True)
+    logs = "\n".join(f"--- {p.name}\n{p.read_text()[-3000:]}"
+                     for p in sorted((run_dir / "logs").glob("*.log")))
+    assert r.returncode == 0, r.stdout + r.stderr + logs
+    out = r.stdout
+    assert {p.name for p in (run_dir / "logs").glob("*.log")} >= {
+        "track_simulator.log", "vehicle_contact.log", "bearer_sensors.log", "calibrator.log", "recorder.log"}
+    assert f"up: node logs in {run_dir / 'logs'}" in out
+
+    from crossover_twin.io import bags
+    from crossover_twin.nodes import topics
+
+    motion = {int(m.passage_id): int(m.degradation_revision)
+              for _, _, m in bags.read_messages(bag, [topics.BEARER_MOTION])}
+    degs = {int(m.revision): str(m.source) for _, _, m in bags.read_messages(bag, [topics.DEGRADATION])}
+    ids = sorted(motion)
+    assert len(ids) == 3, motion
+    # passage k+1 ran on the calibrator's revision made with passage k
+    for k in (0, 1):
+        rev = motion[ids[k + 1]]
+        assert rev > motion[ids[k]], motion
+        assert degs.get(rev, "").startswith("calibrator: passages") and str(ids[k]) in degs[rev], degs
+        assert re.search(rf"up: passage {ids[k]}: calibrator's degradation revision {rev} applied", out), out
+    assert motion[ids[0]] == 0
+
+    # per passage: published, recorded and lost, and the bag agrees with the recorded counts
+    counts = []
+    for pid in ids:
+        m = re.search(rf"up: passage {pid}: (\d+) sensor samples published, (\d+) recorded, (\d+) lost", out)
+        assert m, out
+        pub, rec, lost = (int(g) for g in m.groups())
+        assert pub == rec > 0 and lost == 0, m.group(0)
+        counts.append(rec)
+    n_imu = sum(t.count for t in bags.bag_topics(bag) if topics.sensor_id_of(t.name))
+    assert sum(counts) == n_imu
