@@ -67,9 +67,18 @@ def wait_for_publishers(node: Node, subscription: Any, count: int = 1, timeout_s
 DDS_PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
+#: the profile for DDS on this machine only (loopback transports), and the others' heartbeat one
+LOCALHOST_PROFILE, PROFILE = "fastdds_localhost.xml", "fastdds.xml"
+
+
 def use_twin_dds_profile(env: dict[str, str] | None = None) -> str | None:
     """Point Fast DDS at config/fastdds.xml (a 100 ms heartbeat: see the file) unless ``env``
     (default: this process's environment, before ``rclpy.init``) names a profiles file already.
+
+    When ``ROS_AUTOMATIC_DISCOVERY_RANGE`` is LOCALHOST the profile is config/fastdds_localhost.xml
+    instead: transports restricted to 127.0.0.1 (interface allowlist) and shared memory, and the
+    range rmw sees becomes SUBNET, which that profile keeps on the loopback interface (rmw's own
+    LOCALHOST handling adds sockets on every interface; see the file).
     Returns the file used, or None when the environment's own choice stands or none is found."""
     from crossover_twin.errors import ConfigError
     from crossover_twin.io.paths import config_dir
@@ -77,13 +86,16 @@ def use_twin_dds_profile(env: dict[str, str] | None = None) -> str | None:
     target = os.environ if env is None else env
     if any(target.get(v) for v in DDS_PROFILE_VARS):
         return None
+    localhost = target.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").upper() == "LOCALHOST"
     try:
-        path = config_dir() / "fastdds.xml"
+        path = config_dir() / (LOCALHOST_PROFILE if localhost else PROFILE)
     except ConfigError:
         return None
     if not path.is_file():
         return None
     target["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
+    if localhost:
+        target["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
     return str(path)
 
 
@@ -172,6 +184,11 @@ def spin_node(name: str, factory: Callable[[], Node], args: list[str] | None = N
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # a callback interrupted by the shutdown itself (e.g. take_message on a context a
+        # SIGTERM has just invalidated) is the end of the node, not an error
+        if rclpy.ok():
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
