@@ -6,9 +6,12 @@
   emulated ADXL345 logger (:class:`~crossover_twin.core.sensors.mems.MemsLogger`) drawn from
   ``seed`` and its index, kept for the life of the node (bias, scale, tilt and clock stay).
 * ``/twin/bearer_motion`` (published by track_simulator for the FINAL coupling iteration only,
-  so once per passage; a repeated passage id is ignored): the displacement at each sensor's
-  lateral offset (rigid bearers: the line through the seats; semi-flexible long bearers: the
-  spline) is recorded by its logger with ``rest_s`` of rest before and after, and the samples
+  so once per passage; a repeated passage id is ignored): each sensor's logger records the
+  bearer displacement where it is glued — the BearerMotion's ``sensor_displacement_m`` column
+  of its id, which track_simulator reads through the track model (:func:`sensor_reading`);
+  only a sensor the BearerMotion has no reading of is read from the rail seats (the line
+  through them, a spline on a long bearer: off by up to ×4 near a long bearer's end), with a
+  warning — with ``rest_s`` of rest before and after, and the samples
   go out as ``sensor_msgs/Imu`` on ``/site/sensors/<id>/imu`` (the site-bag contract: stamp =
   sample time on the logger clock, frame_id = sensor id, linear_acceleration.z in m/s², z up,
   gravity included). Samples are published paced at ``rate`` × real time (``rate`` <= 0: all
@@ -39,6 +42,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 from crossover_twin_msgs.msg import BearerMotion
+from numpy.typing import NDArray
 from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
@@ -97,6 +101,20 @@ def parse_emitted(text: str) -> Emitted | None:
                        {str(k): int(v) for k, v in dict(d["per_sensor"]).items()})
     except (ValueError, TypeError, KeyError, AttributeError):
         return None
+
+
+def sensor_reading(bm: dict[str, Any], s: SensorSpec, flexible: bool) -> tuple[NDArray[np.float64], str]:
+    """(displacement history [m, down], how) of sensor ``s`` in a decoded BearerMotion ``bm``:
+    its own reading where it is glued ("glued") when the message has one, else from the rail
+    seats of its bearer at its lateral offset ("seats"), else rest ("none": no seat of its
+    bearer in the message)."""
+    if s.sensor_id in bm["sensor_id"]:
+        return np.asarray(bm["sensor_displacement_m"][:, bm["sensor_id"].index(s.sensor_id)]), "glued"
+    m = (bm["line"] == s.line) & (bm["bearer"] == s.bearer)
+    if not np.any(m):
+        return np.zeros(bm["displacement_m"].shape[0]), "none"
+    w = displacement_at_offset(bm["displacement_m"][:, m], bm["y"][m], s.lateral_offset_m, flexible)
+    return w, "seats"
 
 
 def default_layout(site: SiteLayout, every_n: int, range_g: float) -> SensorLayout:
@@ -178,15 +196,13 @@ class BearerSensors(Node):
         t_end = t_first + w_all.shape[0] * dt
         blocks = []
         n_missing = 0
+        from_seats = []
         for k, s in enumerate(self.layout):
-            m = (bm["line"] == s.line) & (bm["bearer"] == s.bearer)
             lg = self.loggers[k]
-            if not np.any(m):
-                n_missing += 1
-                w = np.zeros(w_all.shape[0])
-            else:
-                w = displacement_at_offset(w_all[:, m], bm["y"][m], s.lateral_offset_m,
-                                           self.flexible.get((s.line, s.bearer), False))
+            w, how = sensor_reading(bm, s, self.flexible.get((s.line, s.bearer), False))
+            n_missing += how == "none"
+            if how == "seats":
+                from_seats.append(s.sensor_id)
             parts = [lg.rest(max(self.cursor_s, t_first - self.rest_s), t_first), lg.record(t_first, dt, w),
                      lg.rest(t_end, t_end + self.rest_s)]
             t = np.concatenate([p.stamp_s for p in parts])
@@ -196,6 +212,11 @@ class BearerSensors(Node):
         if n_missing:
             self.get_logger().warning(f"passage {pid}: {n_missing} sensors on bearers without seats in the "
                                       "bearer motion (they record rest)")
+        if from_seats:
+            self.get_logger().warning(
+                f"passage {pid}: {len(from_seats)} sensors have no reading where they are glued in the "
+                f"bearer motion (track_simulator has not got the sensor layout?): read from the rail "
+                f"seats ({', '.join(from_seats[:5])}{' ...' if len(from_seats) > 5 else ''})")
         now = time.time_ns()
         t_ref = t_first - self.rest_s
         n = 0

@@ -362,9 +362,12 @@ def deflection_from_msg(m: Any) -> dict[str, Any]:
 
 
 def bearer_motion_to_msg(resp: TrackResponse, seat_info: Any, passage_id: int, revision: int,
-                         t0_s: float, stamp_ns: int | None = None) -> BearerMotion:
+                         t0_s: float, stamp_ns: int | None = None,
+                         sensor_ids: tuple[str, ...] = ()) -> BearerMotion:
     """Seat displacement histories of a response; ``seat_info`` labels its columns
-    (``TrackModel.seat_info``); ``stamp_ns`` is the passage's stamp."""
+    (``TrackModel.seat_info``); ``stamp_ns`` is the passage's stamp. ``sensor_ids`` label the
+    columns of ``resp.point_displacement_m`` (the track side's read points), sent as the
+    sensors' readings."""
     w = np.asarray(resp.seat_displacement_m, dtype=np.float64)
     n_seat = len(seat_info.line)
     _check_len("BearerMotion seats", int(w.shape[1]), n_seat)
@@ -381,21 +384,31 @@ def bearer_motion_to_msg(resp: TrackResponse, seat_info: Any, passage_id: int, r
     m.side = [str(s) for s in seat_info.side]
     m.lateral_offset_m = _f64(seat_info.y)
     m.displacement_m = _f64(w.ravel())
+    if sensor_ids:
+        p = resp.point_displacement_m
+        if p is None or p.shape != (w.shape[0], len(sensor_ids)):
+            raise MessageError(f"sensor readings {None if p is None else p.shape} do not match "
+                               f"{len(sensor_ids)} sensors over {w.shape[0]} steps")
+        m.sensor_id = [str(i) for i in sensor_ids]
+        m.sensor_displacement_m = _f64(np.asarray(p, dtype=np.float64).ravel())
     return m
 
 
 def bearer_motion_from_msg(m: Any) -> dict[str, Any]:
     """{passage_id, revision, stamp_ns, t0_s, dt_s, line, bearer, side, y, displacement_m
-    (n_steps, n_seats)}."""
+    (n_steps, n_seats), sensor_id (list), sensor_displacement_m (n_steps, n_sensors)}."""
     ns, nseat = int(m.n_steps), int(m.n_seats)
     for name in ("line", "bearer", "side", "lateral_offset_m"):
         _check_len(f"BearerMotion.{name}", len(getattr(m, name)), nseat)
     _check_len("BearerMotion.displacement_m", len(m.displacement_m), ns * nseat)
+    sids = [str(i) for i in m.sensor_id]
+    _check_len("BearerMotion.sensor_displacement_m", len(m.sensor_displacement_m), ns * len(sids))
     return {"passage_id": int(m.passage_id), "revision": int(m.degradation_revision),
             "stamp_ns": stamp_to_ns(m.header.stamp), "t0_s": float(m.t0_s), "dt_s": float(m.dt_s),
             "line": np.array(list(m.line), dtype=str), "bearer": np.asarray(list(m.bearer), dtype=np.int64),
             "side": np.array(list(m.side), dtype=str), "y": _np(m.lateral_offset_m),
-            "displacement_m": _np(m.displacement_m).reshape(ns, nseat)}
+            "displacement_m": _np(m.displacement_m).reshape(ns, nseat),
+            "sensor_id": sids, "sensor_displacement_m": _np(m.sensor_displacement_m).reshape(ns, len(sids))}
 
 
 # ----------------------------------------------------------------------------------------------

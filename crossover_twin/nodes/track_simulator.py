@@ -15,6 +15,14 @@ the wheel–rail forces of each coupling iteration.
   :mod:`.conversions`) the bearer displacement under every rail seat goes out on
   ``/twin/bearer_motion``, stamped with the passage's stamp.
 
+Sensors read where they are glued: ``/site/sensor_layout`` (latched, from bearer_sensors or a
+site) gives the sensors; every passage then also records the bearer displacement at each
+sensor's point (:meth:`~crossover_twin.core.track.model.TrackModel.sensor_points`: its bearer at
+its lateral offset, a long bearer through its element's Timoshenko interpolation), sent with the
+BearerMotion as ``sensor_id`` / ``sensor_displacement_m``: the reading
+``simulate_passage(read_points=)`` gives. A layout with a sensor off its bearer is logged and
+ignored (the bearer motion then carries the rail seats only).
+
 Revisions change only between passages: the forces carry the degradation revision whose
 TrackState vehicle_contact started the passage on, and every iteration of that passage is
 integrated on the track of that revision, even when a newer one was applied meanwhile (the
@@ -66,17 +74,19 @@ from crossover_twin_msgs.msg import (
     WheelRailForces,
 )
 from rclpy.node import Node
+from std_msgs.msg import String
 
 from crossover_twin.core import degradation as dg
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.scenario import crop_layout
 from crossover_twin.core.solver.cosim import CosimOptions, TrackSide
 from crossover_twin.core.track.assembly import build_track
-from crossover_twin.core.track.model import TrackModel
+from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.errors import ConfigError, TwinError
 from crossover_twin.io.atomic import atomic_write_text
 from crossover_twin.io.degradation import degradation_to_dict, load_degradation, parse_degradation
 from crossover_twin.io.site import load_site
+from crossover_twin.io.site_bag import layout_from_yaml_text
 from crossover_twin.io.yaml_text import parse_yaml
 from crossover_twin.nodes import conversions as cv
 from crossover_twin.nodes import qos, topics
@@ -190,6 +200,8 @@ class TrackSimulator(Node):
         self._models: OrderedDict[int, TrackModel] = OrderedDict([(rev, self.model)])
         """revision -> its track model (the last KEPT_REVISIONS)."""
         self._sides: dict[tuple[int, float, int], TrackSide] = {}
+        self.sensor_ids: tuple[str, ...] = ()
+        self._points: ReadPoints | None = None  # where the sensors of the layout read
         self._stamps: OrderedDict[int, int] = OrderedDict()
         self._answered: OrderedDict[tuple[int, int, bool, int], Any] = OrderedDict()
         """(passage, iteration, final, revision) -> the RailDeflection message sent (last 8 kept)."""
@@ -202,6 +214,7 @@ class TrackSimulator(Node):
         self.create_subscription(WheelRailForces, topics.WHEEL_RAIL_FORCES,
                                  LaunchGate(self, self.on_forces), qos.BULK)
         self.create_subscription(TrainPassage, topics.TRAIN_PASSAGE, self.on_passage, qos.EVENTS)
+        self.create_subscription(String, topics.SENSOR_LAYOUT, self.on_layout, qos.STATE)
         self.publish_track_state()
 
     @staticmethod
@@ -217,7 +230,8 @@ class TrackSimulator(Node):
         if key not in self._sides:
             # one track side per revision held (a revision's step and interval do not change)
             self._sides = {k: v for k, v in self._sides.items() if k[0] != rev and k[0] in self._models}
-            self._sides[key] = TrackSide(self._models[rev], CosimOptions(dt_s=dt_s, record_every=rec))
+            self._sides[key] = TrackSide(self._models[rev], CosimOptions(dt_s=dt_s, record_every=rec),
+                                         read_points=self._points)
         return self._sides[key]
 
     def persist(self) -> None:
@@ -243,6 +257,19 @@ class TrackSimulator(Node):
         self._stamps[int(msg.passage_id)] = cv.stamp_to_ns(msg.header.stamp)
         while len(self._stamps) > 1000:
             self._stamps.popitem(last=False)
+
+    def on_layout(self, msg: Any) -> None:
+        try:
+            layout = layout_from_yaml_text(msg.data, topics.SENSOR_LAYOUT)
+            points = self.base.sensor_points(layout)  # the mesh is the same for every revision
+        except TwinError as exc:
+            self.get_logger().error(f"sensor_layout not used (bearer motion at the rail seats only): {exc}")
+            return
+        ids = tuple(s.sensor_id for s in layout)
+        if ids == self.sensor_ids:
+            return
+        self.sensor_ids, self._points, self._sides = ids, points, {}
+        self.get_logger().info(f"sensor layout: {len(ids)} sensors read where they are glued")
 
     def on_degradation(self, msg: Any) -> None:
         try:
@@ -309,8 +336,9 @@ class TrackSimulator(Node):
             if stamp is None:
                 self.get_logger().warning(f"passage {pid}: no TrainPassage seen, stamping bearer motion now")
                 stamp = time.time_ns()
+            ids = self.sensor_ids if resp.point_displacement_m is not None else ()
             self.pub_motion.publish(cv.bearer_motion_to_msg(resp, self._models[rev].seat_info, pid, rev,
-                                                            forces.t0_s, stamp))
+                                                            forces.t0_s, stamp, sensor_ids=ids))
             self.motion_published = [*self.motion_published, pid][-1000:]
             self.persist()
 

@@ -16,3 +16,9 @@ float64[] lateral_offset_m       # per seat: lateral offset y [m], + towards the
 
 float64[] displacement_m         # bearer vertical displacement [m] at the seat, positive DOWNWARDS,
                                  # row-major [n_steps][n_seats] (e.g. 1.0e-3)
+
+# The bearer displacement where each sensor of /site/sensor_layout is glued (its bearer at its
+# lateral offset: TrackModel.sensor_points), the reading the emulated loggers take; empty
+# until track_simulator has the sensor layout.
+string[] sensor_id                # per sensor: its id (e.g. "D045_6ft")
+float64[] sensor_displacement_m   # [m], positive DOWNWARDS, row-major [n_steps][len(sensor_id)]

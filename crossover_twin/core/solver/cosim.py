@@ -84,7 +84,7 @@ from crossover_twin.core.layout import Bearer, RailSection, RailSpec, SiteLayout
 from crossover_twin.core.solver.static import FactorCache, StaticSolver, solve_gravity
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.core.track.beam import clamped_compliance_nb
-from crossover_twin.core.track.model import TrackModel, rail_element_at_nb, rail_interp_nb
+from crossover_twin.core.track.model import ReadPoints, TrackModel, rail_element_at_nb, rail_interp_nb
 from crossover_twin.core.vehicle.model import TrainModel
 from crossover_twin.errors import SolverError
 
@@ -307,6 +307,10 @@ class TrackResponse:
     n_active_set_changes: int = 0
     """Steps on which a trackbed spring left (or joined) the static contact set."""
     wall_s: float = 0.0
+    point_displacement_m: FloatArray | None = None
+    """(n_rec, n_points) bearer displacement at the track side's ``read_points`` [m, down]
+    (e.g. where each logger is glued: ``TrackModel.sensor_points``), same rows as the seats';
+    None when it has none."""
 
 
 @dataclass(frozen=True)
@@ -392,8 +396,13 @@ class TrackSide:
     the static contact set holds and a step is one back-substitution.
     """
 
-    def __init__(self, track: TrackModel, options: CosimOptions | None = None, max_cache: int = 64) -> None:
+    def __init__(self, track: TrackModel, options: CosimOptions | None = None, max_cache: int = 64,
+                 read_points: ReadPoints | None = None) -> None:
+        """``read_points``: also record the bearer displacement at these points (their rows
+        over the track's DOFs, e.g. ``track.sensor_points(layout)``), as ``simulate_passage``
+        does with its ``read_points``."""
         self.track = track
+        self.read_points = read_points
         self.opt = options or CosimOptions()
         c = self.opt.scheme()
         self._coef = c
@@ -427,8 +436,10 @@ class TrackSide:
         self._F_s = np.where(self._ref, self._k * (self._d_s - self._gap), 0.0)  # static spring forces
         self._factors = FactorCache(max_cache)
         self.n_factorisations = 0
-        self._seatP = (track.seat @ P.T).tocsr()
-        self._seat_static = np.asarray(track.seat @ self.u_static, dtype=np.float64)
+        S = track.seat if read_points is None else sp.vstack([track.seat, read_points.rows]).tocsr()
+        self._n_seat = int(track.seat.shape[0])
+        self._seatP = (S @ P.T).tocsr()
+        self._seat_static = np.asarray(S @ self.u_static, dtype=np.float64)
         self.lev_ends = np.array(
             [[float(self.u_static[r.w_dof[0]]), float(self.u_static[r.w_dof[-1]])] for r in rails]
         )
@@ -656,7 +667,10 @@ class TrackSide:
         if not (np.all(np.isfinite(defl)) and np.all(np.isfinite(seat_out))):
             raise SolverError("track integration produced non-finite values")
         self.n_contact_cycles = n_cycles
-        return TrackResponse(defl, seat_out, rec * dt, forces.iteration, n_changes, time.perf_counter() - T0)
+        ns = self._n_seat
+        points = None if self.read_points is None else np.ascontiguousarray(seat_out[:, ns:])
+        return TrackResponse(defl, np.ascontiguousarray(seat_out[:, :ns]), rec * dt, forces.iteration,
+                             n_changes, time.perf_counter() - T0, points)
 
 
 # ----------------------------------------------------------------------------------------------
