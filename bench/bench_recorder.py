@@ -4,7 +4,10 @@ ours = the recorder as shipped (data subscriptions polled with take, no executor
 message); baseline = the same recorder with one rclpy EventsExecutor callback per message
 (``CROSSOVER_TWIN_RECORDER_TAKE=callback``, the session-1 recorder), in the same run. Time is the
 recorder process's CPU (user + sys, from wait4) for the whole recording, start-up included.
-Lost samples = published - recorded. Full: 80 sensors x 400 Hz x 20 s (32 000 msg/s, the site's
+Lost samples = published - recorded. The publisher's CPU (user + sys of its process, from the
+children's rusage) is measured in the same run: ``recorder_vs_publisher`` is the recorder's CPU
+over the publisher's for the same stream (the ratio issue 20 asks for; 1 = the recorder costs
+what producing the stream costs). Full: 80 sensors x 400 Hz x 20 s (32 000 msg/s, the site's
 sensor count); quick: 20 sensors x 400 Hz x 4 s.
 
 The publisher side is ``python -m bench.bench_recorder publish N RATE SECONDS``.
@@ -15,6 +18,7 @@ from __future__ import annotations
 import os
 import random
 import re
+import resource
 import signal
 import subprocess
 import sys
@@ -87,9 +91,12 @@ def _one(take: str, n_sensors: int, rate: float, duration: float) -> dict[str, f
                     flushed[0] = int(m.group(1))
 
         threading.Thread(target=pump, daemon=True).start()
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)  # the recorder is not reaped yet
         pub = subprocess.run([sys.executable, "-m", "bench.bench_recorder", "publish", str(n_sensors),
                               str(rate), str(duration)], env=env, cwd=ROOT, capture_output=True, text=True,
                              timeout=duration + 120)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        pub_cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
         m = re.search(r"PUBLISHED (\d+)", pub.stdout)
         published = int(m.group(1)) if m else 0
         deadline = time.monotonic() + 15
@@ -99,7 +106,7 @@ def _one(take: str, n_sensors: int, rate: float, duration: float) -> dict[str, f
         _, status, usage = os.wait4(rec.pid, 0)
         recorded = sum(t.count for t in bags.bag_topics(out)) if (out / "metadata.yaml").exists() else 0
     return {"cpu_s": usage.ru_utime + usage.ru_stime, "published": published, "recorded": recorded,
-            "exit": os.waitstatus_to_exitcode(status)}
+            "exit": os.waitstatus_to_exitcode(status), "publisher_cpu_s": pub_cpu}
 
 
 def run(quick: bool) -> list[dict]:
@@ -117,7 +124,11 @@ def run(quick: bool) -> list[dict]:
         "ratio": base["cpu_s"] / ours["cpu_s"] if ours["cpu_s"] > 0 else None,
         "dof": None,
         "steps": ours["published"],
-        "notes": (f"recorder CPU s; lost samples: ours {ours['published'] - ours['recorded']}, "
+        "recorder_vs_publisher": (ours["cpu_s"] / ours["publisher_cpu_s"]
+                                  if ours["publisher_cpu_s"] > 0 else None),
+        "notes": (f"recorder CPU s; recorder / publisher CPU {ours['cpu_s']:.2f} / "
+                  f"{ours['publisher_cpu_s']:.2f} s; lost samples: "
+                  f"ours {ours['published'] - ours['recorded']}, "
                   f"baseline {base['published'] - base['recorded']}; ours used "
                   f"{ours['cpu_s'] / duration:.2f} core-s per s of stream (start-up included)"),
         "extra": {"ours": ours, "baseline": base},

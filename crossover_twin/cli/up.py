@@ -7,6 +7,8 @@ Every node (track_simulator, vehicle_contact, bearer_sensors, calibrator, the re
 
 DDS stays on this machine: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the environment
 sets ``ROS_AUTOMATIC_DISCOVERY_RANGE`` itself (the start line says which range is used and why).
+On LOCALHOST every process of the graph binds its DDS sockets to 127.0.0.1 only
+(config/fastdds_localhost.xml, chosen by ``nodes/graph.use_twin_dds_profile``).
 With ``--enclaves DIR`` (an SROS2 keystore) every node runs in its own enclave
 ``/crossover_twin/<node>``; see docs/security.md.
 

@@ -225,7 +225,8 @@ def test_up_passage_records_readable_bag(tmp_path: Path) -> None:
     # and the launcher's closing line says the bag holds all it published
     assert min(imu.values()) > 1000 and max(imu.values()) - min(imu.values()) <= 2
     n_imu = sum(imu.values())
-    note = f"up: the recording holds {n_imu} of the {n_imu} sensor samples published (all)"
+    pid = int(bm[0].passage_id)
+    note = f"up: passage {pid}: {n_imu} sensor samples published, {n_imu} recorded, 0 lost"
     assert note in r.stdout, r.stdout
     assert bm[0].n_seats == 60 and max(bm[0].displacement_m) > 1e-4
     assert (bag / "sensors.yaml").exists()
