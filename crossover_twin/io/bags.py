@@ -31,7 +31,7 @@ from typing import Any
 
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Reader, Writer
-from rosbags.rosbag2.enums import StoragePlugin
+from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
@@ -167,6 +167,8 @@ class BagWriter:
     """Bag directory to create (e.g. bags/runs/2024-05-01T10-00-00)."""
     custom_data: dict[str, str] = field(default_factory=dict)
     """Free key/value strings stored in metadata.yaml (e.g. {"producer": "recorder"})."""
+    compress: bool = False
+    """zstd-compress every MCAP chunk (as site bags are: docs/site-bag-format.md)."""
 
     def __post_init__(self) -> None:
         self.path = Path(self.path)
@@ -179,6 +181,8 @@ class BagWriter:
             raise BagError(f"{self.path}: output bag exists already (choose a new directory)")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         w = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        if self.compress:
+            w.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         for k, v in self.custom_data.items():
             w.set_custom_data(k, v)
         try:
@@ -202,6 +206,7 @@ class BagWriter:
         """Finalise: MCAP summary + footer and metadata.yaml. Safe to call twice."""
         w, self._writer = self._writer, None
         if w is not None:
+            _zero_empty_chunk_times(getattr(w, "storage", None))
             w.close()
 
     # topics
@@ -269,6 +274,7 @@ class BagWriter:
         if storage is None or chunk is None:
             return
         if chunk.bio.tell():
+            _zero_empty_chunk_times(storage)
             storage.close_chunk()
         storage.bio.flush()
         os.fsync(storage.bio.fileno())
@@ -277,6 +283,16 @@ class BagWriter:
         if self._writer is None:
             raise BagError(f"{self.path}: bag is not open for writing")
         return self._writer
+
+
+def _zero_empty_chunk_times(storage: Any) -> None:
+    """A pending MCAP chunk without messages (only schema and channel records: a topic added
+    after the last message) gets message start and end time 0, as the MCAP specification wants
+    of a chunk with no messages; rosbags 0.11 (pinned) would write its initial 2**63 - 1 and 0."""
+    chunk = getattr(storage, "chunk", None)
+    if chunk is not None and not any(chunk.msgs.values()):
+        chunk.message_start_time = 0
+        chunk.message_end_time = 0
 
 
 # --- reading --------------------------------------------------------------------------------
@@ -476,7 +492,8 @@ def recover(src: str | os.PathLike[str], dst: str | os.PathLike[str] | None = No
     per_topic: dict[str, int] = {}
     damaged = False
     total = 0
-    with mcap_path.open("rb") as fh, BagWriter(out, custom_data={"recovered_from": str(mcap_path)}) as bag:
+    with mcap_path.open("rb") as fh, BagWriter(out, custom_data={"recovered_from": str(mcap_path)},
+                                               compress=True) as bag:
         records = StreamReader(fh, skip_magic=False, emit_chunks=False, validate_crcs=True).records
         while True:
             try:

@@ -117,7 +117,9 @@ class Recorder(Node):
         self._skipped: set[str] = set()
         self._layout_raw: bytes | None = None
         self._last_logged = 0
-        self._bag = bags.BagWriter(self.output, custom_data={"producer": "crossover_twin recorder"}).open()
+        # zstd chunks: a recording with the sensor layout is a site bag (docs/site-bag-format.md)
+        self._bag = bags.BagWriter(self.output, custom_data={"producer": "crossover_twin recorder"},
+                                   compress=True).open()
         self.get_logger().info(f"recording {', '.join(self.prefixes)} into {self.output}")
         self.create_timer(discovery, self._discover)
         self.create_timer(flush, self._flush)
