@@ -19,7 +19,7 @@ site model on them and publishes the DegradationState the twin runs on.
   run is processed and calibrated without waiting for another train. A window closed this way
   while still active is flagged ``truncated_window`` (as at the end of a bag).
 * Calibration: after every ``calibrate_every`` new passages,
-  :func:`crossover_twin.core.calibration.api.calibrate_campaign` runs on the last
+  :func:`crossover_twin.core.diagnosis.api.calibrate_campaign` runs on the last
   ``max_passages`` of them (``auto`` adds effects, ``initial_degradation`` is its starting
   state; the model is ``site`` cropped as track_simulator's) in a worker process
   (:class:`CalibrationWorker`), so the Imu callbacks keep being served and a shutdown
@@ -120,7 +120,7 @@ def axle_train(consist: str, vehicles_file: str | None = None) -> AxleTrain:
 def _calibrate(meas: Any, site: SiteLayout, init: dg.DegradationState | None, auto: bool,
                trains: dict[str, AxleTrain]) -> dict[str, Any]:
     """One calibration, as the picklable summary the node publishes."""
-    from crossover_twin.core.calibration.api import calibrate_campaign
+    from crossover_twin.core.diagnosis.api import calibrate_campaign
 
     t0 = time.perf_counter()
     loop = calibrate_campaign(meas, site, init, auto=auto, trains=trains)

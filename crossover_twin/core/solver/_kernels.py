@@ -1,39 +1,35 @@
-"""numba kernels of the passage solver: banded LDLᵀ, selected inversion, the time step.
+"""numba kernels of the passage solver: sparse LDLᵀ of the window, compliance columns, the time step.
 
 Arrays and scalars only; the driver (:mod:`crossover_twin.core.solver.passage`) builds them.
+The reference algorithms they are tested against (SuperLU's LU, an envelope LDLᵀ, the
+paired-column LU solve) are in ``test/core/solver/passage_reference.py``.
 
 Factor of the window's effective stiffness: a sparse ``L D Lᵀ`` in the DOF-along-x ordering
-(:func:`window_ldl`, numba, since session 4; SuperLU's LU in the same ordering,
-:func:`sparse_lu`, gives the same arrays up to rounding and is kept as the tested reference),
-solved by :func:`lu_solve` / :func:`lu_solve_pairs`: ~7 entries per row and triangle on the
-crossover window against 16.2 in its envelope (minimum degree: 5.8, not worth a permutation
-per solve). The envelope (skyline) LDLᵀ
-(:func:`env_ldl`, :func:`env_solve`: row i keeps its entries from its first nonzero column to
-the diagonal, ~3.5× smaller than a uniform band) is kept as a tested reference.
+(:func:`window_ldl`), solved by :func:`lu_solve` / :func:`ldl_solve_pairs`: ~7 entries per row
+and triangle on the crossover window against 16.2 in its envelope (minimum degree: 5.8, not
+worth a permutation per solve).
 
 Compliance columns: ``K_eff⁻¹ e_j`` for the DOFs a wheel can load (the running rails) decay
 by ~1e-13 within 5 m, so they are stored truncated (entries above 1e-13 of the largest) as
 dense slices of the ordering: ``col_lo[j]``, ``col_ptr[j]``, ``col_end[j]``, ``col_val``.
 They give the exact mutual compliance of the active elements for the Newton step and apply the
 converged contact forces as a few short axpys instead of a second solve. A support spring that
-changes state gets one column per spring row, ``K_eff⁻¹ Bᵀ_q`` (session 4), cached in a slot.
+changes state gets one column per spring row, ``K_eff⁻¹ Bᵀ_q``, cached in a slot.
 
-Speed notes (session 3, measured): inside the step loop, do not call other njit functions
-with array arguments in inner loops and do not make array views per step — numba increfs and
-decrefs every array argument and view with an atomic instruction (this was ~28 % of the
-passage). Index arrays of the hot loops are uint32: numba adds a negative-index wraparound to
-every access with a signed index loaded from memory (``b[Li[q]]``), which blocks
-vectorisation (the triangular solves ran 2× faster unsigned).
+Speed notes (measured): inside the step loop, do not call other njit functions with array
+arguments in inner loops and do not make array views per step — numba increfs and decrefs
+every array argument and view with an atomic instruction (this was ~28 % of the passage).
+Index arrays of the hot loops are uint32: numba adds a negative-index wraparound to every
+access with a signed index loaded from memory (``b[Li[q]]``), which blocks vectorisation (the
+triangular solves ran 2× faster unsigned).
 """
-
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from numba import njit
 from numpy.typing import NDArray
 
+from crossover_twin.core.laws import hertz, support_in_contact, support_stretch
 from crossover_twin.core.track.beam import clamped_compliance_nb, shape_w_nb
 
 FloatArray = NDArray[np.float64]
@@ -41,62 +37,6 @@ IntArray = NDArray[np.int64]
 F32Array = NDArray[np.float32]
 U32Array = NDArray[np.uint32]
 IdxArray = NDArray[np.int64] | NDArray[np.uint32]
-
-
-@njit(cache=True)
-def env_ldl(first: IntArray, ptr: IntArray, vals: FloatArray,
-            diag: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """LDLᵀ factor of a symmetric positive definite matrix in envelope (skyline) storage.
-
-    Row i holds columns ``first[i] .. i-1`` in ``vals[ptr[i] : ptr[i+1]]`` and its diagonal in
-    ``diag[i]``. Returns (L values in the same layout, D). Fill stays inside the envelope.
-    """
-    n = diag.shape[0]
-    L = vals.copy()
-    D = np.empty(n)
-    for i in range(n):
-        fi = first[i]
-        pi = ptr[i]
-        # c_j = A_ij - sum_k c_k L_jk ; stored in L[pi + j - fi] until scaled
-        for j in range(fi, i):
-            fj = first[j]
-            pj = ptr[j]
-            k0 = fi if fi > fj else fj
-            acc = L[pi + j - fi]
-            for k in range(k0, j):
-                acc -= L[pi + k - fi] * L[pj + k - fj]
-            L[pi + j - fi] = acc
-        acc = diag[i]
-        for j in range(fi, i):
-            c = L[pi + j - fi]
-            lij = c / D[j]
-            acc -= c * lij
-            L[pi + j - fi] = lij
-        if not acc > 0.0:
-            raise ArithmeticError("matrix is not positive definite")
-        D[i] = acc
-    return L, D
-
-
-@njit(cache=True, fastmath=True)
-def env_solve(first: IntArray, ptr: IntArray, L: FloatArray, D: FloatArray, b: FloatArray) -> None:
-    """Solve ``A x = b`` in place with the factor of :func:`env_ldl`."""
-    n = D.shape[0]
-    for i in range(n):
-        fi = first[i]
-        pi = ptr[i] - fi
-        acc = b[i]
-        for k in range(fi, i):
-            acc -= L[pi + k] * b[k]
-        b[i] = acc
-    for i in range(n):
-        b[i] /= D[i]
-    for i in range(n - 1, -1, -1):
-        xi = b[i]
-        fi = first[i]
-        pi = ptr[i] - fi
-        for k in range(fi, i):
-            b[k] -= L[pi + k] * xi
 
 
 @njit(cache=True, fastmath=True)
@@ -125,8 +65,8 @@ def lu_solve(Lp: IdxArray, Li: IdxArray, Lx: FloatArray, Up: IdxArray, Ui: IdxAr
 def compliance_columns_lu(Lp: IntArray, Li: IntArray, Lx: FloatArray, Up: IntArray, Ui: IntArray,
                           Ux: FloatArray, cols: IntArray, rtol: float, xpos: FloatArray,
                           reach: float) -> tuple[IntArray, IntArray, FloatArray]:
-    """As :func:`compliance_columns`, with the sparse LU factor of :func:`lu_solve`, solved only
-    over the DOFs within ``reach`` [m] of the column's own DOF (``xpos`` (n,) sorted
+    """``K_eff⁻¹ e_j`` for the columns ``cols``, with the sparse LU factor of :func:`lu_solve`,
+    solved only over the DOFs within ``reach`` [m] of the column's own DOF (``xpos`` (n,) sorted
     positions): the forward sweep stops at ``x_j + reach``, the backward one at ``x_j − reach``.
     The dropped part of the forward solution is below ``rtol`` of the peak where the columns
     are used (reach ≥ 4.5 m on the default site, ``test_passage_solver``), so the result
@@ -205,8 +145,8 @@ def compliance_columns_lu(Lp: IntArray, Li: IntArray, Lx: FloatArray, Up: IntArr
 def build_pairs(Lp: IntArray, Li: IntArray, Lx: FloatArray, Up: IntArray, Ui: IntArray,
                 Ux: FloatArray) -> tuple[U32Array, U32Array, FloatArray, FloatArray, U32Array,
                                          U32Array, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Column pairs (2p, 2p+1) of the sparse factor of :func:`sparse_lu` for
-    :func:`lu_solve_pairs`: the two columns of a pair (w and θ of a rail node, w and r of a
+    """Column pairs (2p, 2p+1) of the sparse factor of :func:`window_ldl` for the paired
+    solves (:func:`ldl_solve_pairs`): the two columns of a pair (w and θ of a rail node, w and r of a
     bearer node in the along-x ordering) have almost the same rows, so one sweep updates each
     row once for both (half the scatter chain). Returns (L pointers, rows, values (nnz, 2),
     L_{2p+1,2p}; U pointers, rows, values (nnz, 2), U_{2p,2p+1}, 1/U_{2p,2p}, 1/U_{2p+1,2p+1})."""
@@ -307,50 +247,15 @@ def build_pairs(Lp: IntArray, Li: IntArray, Lx: FloatArray, Up: IntArray, Ui: In
             1.0 / d0, 1.0 / d1)
 
 @njit(cache=True, fastmath=True)
-def lu_solve_pairs(lptr: U32Array, lrow: U32Array, lval: FloatArray, l10: FloatArray,
-                   uptr: U32Array, urow: U32Array, uval: FloatArray, u01: FloatArray,
-                   id0: FloatArray, id1: FloatArray, Up: IdxArray, Ui: IdxArray, Ux: FloatArray,
-                   b: FloatArray) -> None:
-    """:func:`lu_solve` on the column pairs of :func:`build_pairs` (``Up, Ui, Ux``: the U
-    factor, for the last column when n is odd). Equal to :func:`lu_solve` up to rounding."""
-    n = b.shape[0]
-    npair = n // 2
-    for p in range(npair):
-        c0 = 2 * p
-        x0 = b[c0]
-        x1 = b[c0 + 1] - l10[p] * x0
-        b[c0 + 1] = x1
-        for q in range(lptr[p], lptr[p + 1]):
-            r = lrow[q]
-            b[r] -= lval[q, 0] * x0 + lval[q, 1] * x1
-    if n % 2 == 1:  # the last column alone (L has nothing below it)
-        j = n - 1
-        q1 = Up[j + 1] - 1
-        xj = b[j] / Ux[q1]
-        b[j] = xj
-        for q in range(Up[j], q1):
-            b[Ui[q]] -= Ux[q] * xj
-    for p in range(npair - 1, -1, -1):
-        c0 = 2 * p
-        x1 = b[c0 + 1] * id1[p]
-        x0 = (b[c0] - u01[p] * x1) * id0[p]
-        b[c0] = x0
-        b[c0 + 1] = x1
-        for q in range(uptr[p], uptr[p + 1]):
-            r = urow[q]
-            b[r] -= uval[q, 0] * x0 + uval[q, 1] * x1
-
-
-@njit(cache=True, fastmath=True)
 def ldl_solve_pairs(lptr: U32Array, lrow: U32Array, lval: FloatArray, l10: FloatArray,
                     id0: FloatArray, id1: FloatArray, idl: float, b: FloatArray) -> None:
     """``A x = b`` in place for a symmetric factor ``A = L D Lᵀ`` (:func:`window_ldl`) from the
-    L column pairs of :func:`build_pairs` alone (S6-PERF2): the forward sweep as
-    :func:`lu_solve_pairs`, the backward sweep ``x_c = b_c / D_c − Σ_{r>c} L_rc x_r`` as a
+    L column pairs of :func:`build_pairs` alone: the forward sweep as the paired LU solve of
+    the test reference, the backward sweep ``x_c = b_c / D_c − Σ_{r>c} L_rc x_r`` as a
     gather over the same pairs' rows (the rows below a pair merge better than the rows above
     it: 24 % fewer entries than the U pairs on a crossover window). ``id0, id1``: 1/D of the
-    pairs' columns, ``idl``: 1/D of the last column when n is odd. Equal to
-    :func:`lu_solve_pairs` up to rounding."""
+    pairs' columns, ``idl``: 1/D of the last column when n is odd. Equal to the paired LU
+    solve up to rounding."""
     n = b.shape[0]
     npair = n // 2
     for p in range(npair):
@@ -420,7 +325,7 @@ def window_ldl(ptr: IdxArray, idx: IdxArray, val: FloatArray) -> tuple[IntArray,
                                                                        IntArray, IntArray, FloatArray]:
     """Sparse ``A = L D Lᵀ`` of a symmetric positive definite matrix in its given ordering, as
     the six CSC arrays of :func:`lu_solve` (``U = D Lᵀ``, diagonal last in each column; equal
-    to :func:`sparse_lu` up to rounding). ``ptr, idx, val``: CSR with sorted columns, full
+    to SuperLU's LU in the same order up to rounding). ``ptr, idx, val``: CSR with sorted columns, full
     pattern (both triangles). Up-looking factorisation over the elimination tree (symbolic,
     then numeric; the LDL algorithm of T. A. Davis). Raises ArithmeticError on a pivot ≤ 0."""
     n = ptr.shape[0] - 1
@@ -544,42 +449,12 @@ def padded_rows(ptr: IntArray, idx: IntArray, val: FloatArray) -> tuple[U32Array
 
 
 @njit(cache=True)
-def window_csr(ptr: IdxArray, idx: IdxArray, i0: int, i1: int) -> tuple[IntArray, IntArray, IntArray, int]:
-    """Rows and columns ``i0:i1`` of a CSR pattern with sorted columns: (local row pointers,
-    local column indices, positions of the kept entries in the full arrays, bandwidth)."""
-    n = i1 - i0
-    cnt = 0
-    for i in range(i0, i1):
-        for q in range(ptr[i], ptr[i + 1]):
-            c = idx[q]
-            if c >= i0 and c < i1:
-                cnt += 1
-    wp = np.zeros(n + 1, np.int64)
-    wi = np.empty(cnt, np.int64)
-    wq = np.empty(cnt, np.int64)
-    z = 0
-    bw = 0
-    for i in range(i0, i1):
-        for q in range(ptr[i], ptr[i + 1]):
-            c = int(idx[q])
-            if c >= i0 and c < i1:
-                wi[z] = c - i0
-                wq[z] = q
-                dd = int(c - i if c > i else i - c)
-                if dd > bw:
-                    bw = dd
-                z += 1
-        wp[i - i0 + 1] = z
-    return wp, wi, wq, bw
-
-
-@njit(cache=True)
 def window_csr_sel(ptr: IdxArray, idx: IdxArray, sel: IntArray,
                    g2l: IntArray) -> tuple[IntArray, IntArray, IntArray, int]:
-    """:func:`window_csr` for a window of one or more index ranges (session 6, sub-windows):
+    """The CSR rows of a window of one or more index ranges (sub-windows):
     rows ``sel`` (sorted global indices, the local DOFs in order) and the columns with
-    ``g2l[c] >= 0`` (``g2l``: global → local index, −1 outside the window). Equal to
-    :func:`window_csr` when ``sel`` is one range (the bandwidth is in local indices)."""
+    ``g2l[c] >= 0`` (``g2l``: global → local index, −1 outside the window). Returns (row
+    pointers, local columns, positions in ``idx``, bandwidth in local indices)."""
     n = sel.shape[0]
     cnt = 0
     for k in range(n):
@@ -673,119 +548,6 @@ def local_rows_map(ptr: IdxArray, idx: IdxArray, val: FloatArray, rows: IntArray
     return lp, li, lv
 
 
-def sparse_lu(A: sp.csr_matrix) -> tuple[IntArray, IntArray, FloatArray, IntArray, IntArray, FloatArray]:
-    """Sparse ``A = L U`` of a symmetric positive definite matrix in its given ordering (SuperLU,
-    natural column order, no pivoting) as the six CSC arrays of :func:`lu_solve`.
-
-    The DOFs along the track are already a good ordering: on the crossover window the factor
-    holds ~7.6 entries per row and triangle against ~16 in the envelope of the same ordering
-    (minimum degree: ~6, at the price of a permutation per solve). Raises ArithmeticError when
-    a pivot is not positive (the matrix is not positive definite)."""
-    n = A.shape[0]
-    if n == 0:
-        z = np.zeros(1, np.int64)
-        return z, np.zeros(0, np.int64), np.zeros(0), z, np.zeros(0, np.int64), np.zeros(0)
-    lu = spla.splu(sp.csc_matrix(A), permc_spec="NATURAL", diag_pivot_thresh=0.0,
-                   options={"SymmetricMode": True})
-    ident = np.arange(n)
-    if not (np.array_equal(lu.perm_r, ident) and np.array_equal(lu.perm_c, ident)):
-        raise ArithmeticError("sparse LU pivoted (matrix not positive definite?)")
-    L = sp.tril(lu.L, -1).tocsc()
-    L.sort_indices()
-    U = sp.csc_matrix(lu.U)
-    U.sort_indices()
-    d = U.diagonal()
-    if not np.all(d > 0.0):
-        raise ArithmeticError("matrix is not positive definite")
-    last = U.indices[U.indptr[1:] - 1]
-    if not np.array_equal(last, ident):
-        raise ArithmeticError("sparse LU: diagonal missing from U")
-    return (L.indptr.astype(np.int64), L.indices.astype(np.int64), L.data.astype(np.float64),
-            U.indptr.astype(np.int64), U.indices.astype(np.int64), U.data.astype(np.float64))
-
-
-def csr_to_envelope(A: sp.csr_matrix) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
-    """Envelope storage (first, ptr, vals, diag) of the lower triangle of symmetric CSR ``A``."""
-    A = A.tocsr()
-    A.sort_indices()
-    n = A.shape[0]
-    if n == 0:
-        return (np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros(0), np.zeros(0))
-    if np.any(np.diff(A.indptr) == 0):
-        raise ValueError("envelope storage needs a nonzero diagonal in every row")
-    first = np.minimum(np.minimum.reduceat(A.indices, A.indptr[:-1]), np.arange(n)).astype(np.int64)
-    lens = np.arange(n) - first
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(lens, out=ptr[1:])
-    vals = np.zeros(int(ptr[-1]))
-    diag = np.zeros(n)
-    _fill_env(A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.astype(np.float64),
-              first, ptr, vals, diag)
-    return first, ptr, vals, diag
-
-
-@njit(cache=True)
-def _fill_env(indptr: IntArray, indices: IntArray, data: FloatArray, first: IntArray, ptr: IntArray,
-              vals: FloatArray, diag: FloatArray) -> None:
-    n = diag.shape[0]
-    for i in range(n):
-        for q in range(indptr[i], indptr[i + 1]):
-            j = indices[q]
-            if j < i:
-                vals[ptr[i] + j - first[i]] += data[q]
-            elif j == i:
-                diag[i] += data[q]
-
-
-@njit(cache=True)
-def csr_matvec_add(indptr: IntArray, indices: IntArray, data: FloatArray, x: FloatArray,
-                   scale: float, out: FloatArray) -> None:
-    """out += scale · (A x) for CSR A."""
-    n = indptr.shape[0] - 1
-    for i in range(n):
-        s = 0.0
-        for q in range(indptr[i], indptr[i + 1]):
-            s += data[q] * x[indices[q]]
-        out[i] += scale * s
-
-
-@njit(cache=True)
-def _colval(gcol_lo: IntArray, gcol_ptr: IntArray, gcol_val: FloatArray, i0: int, n: int,
-            dof_slot: IntArray, slots: FloatArray, j: int, i: int) -> float:
-    """(K_eff⁻¹)_{ij} for local DOFs i, j (column j must be available)."""
-    gj = j + i0
-    lo = gcol_lo[gj]
-    if lo >= 0:
-        gi = i + i0
-        if gi < lo:
-            return 0.0
-        q = gcol_ptr[gj] + gi - lo
-        if q >= gcol_ptr[gj + 1]:
-            return 0.0
-        return gcol_val[q]
-    return slots[dof_slot[j], i]
-
-
-@njit(cache=True, fastmath=True)
-def _colaxpy(gcol_lo: IntArray, gcol_ptr: IntArray, gcol_val: FloatArray, i0: int, n: int,
-             dof_slot: IntArray, slots: FloatArray, j: int, f: float, out: FloatArray) -> None:
-    """out -= f · K_eff⁻¹ e_j (local DOF j)."""
-    gj = j + i0
-    lo = gcol_lo[gj]
-    if lo >= 0:
-        q0 = gcol_ptr[gj]
-        ln = gcol_ptr[gj + 1] - q0
-        a = lo - i0
-        z0 = -a if a < 0 else 0
-        z1 = n - a if n - a < ln else ln
-        for z in range(z0, z1):
-            out[a + z] -= f * gcol_val[q0 + z]
-    else:
-        sl = dof_slot[j]
-        for ii in range(n):
-            out[ii] -= f * slots[sl, ii]
-
-
 @njit(inline="always")
 def _clip_column(
     k: int, lj: int, fa: float, l2g: IdxArray, gcol_lo: IntArray, gcol_ptr: IntArray, gcol_end: IntArray,
@@ -795,7 +557,7 @@ def _clip_column(
     (global ``l2g[lj]``) clipped to the index range of that DOF's sub-window (local = global −
     shift), as rows ``[ap_lo, ap_hi)`` of ``gcol_val[ap_base + row]``, with its force factor
     ``fa``. Inlined at Numba IR level: a call with array arguments would cost an NRT
-    incref/decref pair per array (session 3)."""
+    incref/decref pair per array."""
     gj = l2g[lj]
     ca = gcol_lo[gj] - (gj - lj)
     rlo = l_rlo[lj]
@@ -815,7 +577,7 @@ def _axpy_outside(
 ) -> None:
     """``r −= f_a · column_a`` for the ``na`` clipped columns of a fused pass, over the rows
     OUTSIDE ``[ilo, ihi)`` (the rows all of them cover, which the caller does in one pass).
-    Unsigned offsets instead of views (session 5): no wraparound test and no NRT
+    Unsigned offsets instead of views: no wraparound test and no NRT
     incref/decref pair per view."""
     for a in range(na):
         fa = ap_f[a]
@@ -832,49 +594,36 @@ def _axpy_outside(
 
 @njit(cache=True, fastmath=True)
 def run_window(
-    # time and scheme ------------------------------------------------------------------
-    step0: int, step_end: int, dt: float, speed: float, x_front0: float, x_switch: float,
-    coef: FloatArray,
-    # track window (local DOF q = sorted DOF l2g[q]; one or more index ranges, session 6) -
-    l2g: IntArray, l_rlo: IntArray, l_rhi: IntArray,
-    fLp: U32Array, fLi: U32Array, fLx: FloatArray, fUp: U32Array, fUi: U32Array, fUx: FloatArray,
-    Up: U32Array, Ui: U32Array, UV: FloatArray, MCp: U32Array, MCi: U32Array, MCv: FloatArray,
-    pLp: U32Array, pLi: U32Array, pLv: FloatArray, pL10: FloatArray, pUp: U32Array, pUi: U32Array,
-    pUv: FloatArray, pU01: FloatArray, pD0: FloatArray, pD1: FloatArray,
-    gcol_lo: IntArray, gcol_ptr: IntArray, gcol_end: IntArray, gcol_val: FloatArray, dof_slot: IntArray,
-    slots: FloatArray,
-    du: FloatArray, dv: FloatArray, da: FloatArray, fnl_prev: FloatArray,
-    gmap: IntArray, u_static: FloatArray,
-    # running rails (global DOF numbering; gmap → local) --------------------------------
-    rail_x: FloatArray, rail_w: IntArray, rail_t: IntArray, rail_L: FloatArray, rail_phi: FloatArray,
-    rail_EI: FloatArray, rail_kGA: FloatArray,
-    rail_ptr: IntArray, rail_ept: IntArray, rail_end_level: FloatArray,
-    # vehicle ---------------------------------------------------------------------------
-    Pcat: FloatArray, KWg: FloatArray, wv_lo: IntArray, wv_hi: IntArray, qv: FloatArray,
-    uv: FloatArray, vv: FloatArray, av: FloatArray, fnlv_prev: FloatArray,
-    Wg: FloatArray, Gvv: FloatArray, wheel_off: FloatArray, wheel_side: IntArray, wheel_ch: FloatArray,
-    vb_lo: IntArray, vb_hi: IntArray, wheel_veh: IntArray, wheel_mate: IntArray, col_rtol: float,
-    # excitation --------------------------------------------------------------------------
-    ex_x0: float, ex_dx: float, ex_eta: FloatArray,
-    # supports in the window (local B rows) -----------------------------------------------
-    sp_ptr: IntArray, sp_idx: IntArray, sp_val: FloatArray, sp_k: FloatArray, sp_c: FloatArray,
-    sp_gap: FloatArray, sp_nl: IntArray, sp_ds: FloatArray, sp_ref: IntArray, sp_side: IntArray,
-    sp_w: FloatArray, sp4_idx: U32Array, sp4_val: FloatArray, side_ptr: IntArray, side_q: IntArray,
-    # outputs -----------------------------------------------------------------------------
-    seat_p: IntArray, seat_i: IntArray, seat_x: FloatArray, seat_row: IntArray, seat_s: FloatArray,
-    cv_p: IntArray, cv_i: IntArray, cv_x: FloatArray, cr_p: IntArray, cr_i: IntArray, cr_x: FloatArray,
-    conn_row: IntArray, conn_kv: FloatArray, conn_kr: FloatArray, conn_sv: FloatArray, conn_sr: FloatArray,
-    rec_every: int,
-    out_P: F32Array, out_wr: F32Array, out_seat: F32Array, out_bal: F32Array,
-    out_cf: F32Array, out_ct: F32Array,
-    pk_seat_max: FloatArray, pk_seat_min: FloatArray, pk_bal: FloatArray, pk_cf: FloatArray,
-    pk_ct: FloatArray, pk_P: FloatArray, bal_rows: IntArray, bal_work: FloatArray, stats: IntArray,
+    steps: tuple[int, int, float, float, float, float, FloatArray, int],
+    window: tuple[IntArray, IntArray, IntArray, U32Array, U32Array, FloatArray, U32Array, U32Array,
+                  FloatArray, U32Array, U32Array, FloatArray, U32Array, U32Array, FloatArray, U32Array,
+                  U32Array, FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray, IntArray,
+                  FloatArray, IntArray, FloatArray, float, IntArray, FloatArray],
+    state: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    rails: tuple[FloatArray, IntArray, IntArray, FloatArray, FloatArray, FloatArray, FloatArray, IntArray,
+                 IntArray, FloatArray],
+    vehicle: tuple[FloatArray, FloatArray, IntArray, IntArray, FloatArray, FloatArray, FloatArray, FloatArray,
+                   FloatArray, FloatArray, FloatArray, FloatArray, IntArray, FloatArray, IntArray, IntArray,
+                   IntArray, IntArray],
+    excitation: tuple[float, float, FloatArray],
+    supports: tuple[IntArray, IntArray, FloatArray, FloatArray, FloatArray, FloatArray, IntArray, FloatArray,
+                    IntArray, FloatArray, U32Array, FloatArray, IntArray, IntArray],
+    readers: tuple[IntArray, IntArray, FloatArray, IntArray, FloatArray, IntArray, IntArray, FloatArray,
+                   IntArray, IntArray, FloatArray, IntArray, FloatArray, FloatArray, FloatArray, FloatArray],
+    outputs: tuple[F32Array, F32Array, F32Array, F32Array, F32Array, F32Array, FloatArray, FloatArray,
+                   FloatArray, FloatArray, FloatArray, FloatArray, IntArray, FloatArray, IntArray],
 ) -> int:
     """Advance the coupled system from ``step0`` until the front wheel passes ``x_switch`` or
     ``step_end`` is reached; returns the next step index.
 
+    The inputs come in bundles (tuples, unpacked below in this order): ``steps`` the time and
+    the scheme; ``window`` the window's DOFs, factor, structure products and compliance
+    columns; ``state`` the track state; ``rails`` the running rails; ``vehicle`` the train;
+    ``excitation`` the wheel trajectories; ``supports`` the trackbed springs in the window;
+    ``readers`` the seat and connection rows; ``outputs`` the histories and peaks written.
+
     The window: ``l2g`` (n,) the sorted (global) index of each local DOF — one or more index
-    ranges numbered consecutively (sub-windows, session 6), ``l_rlo`` / ``l_rhi`` the local
+    ranges numbered consecutively (sub-windows), ``l_rlo`` / ``l_rhi`` the local
     bounds of each DOF's range (a stored rail column, contiguous in the global ordering, is
     mapped by its DOF's shift ``l2g[j] − j`` and clipped to that range); ``wheel_mate`` the
     other wheel of each wheel's axle (−1: none; both apply their columns in one pass);
@@ -884,19 +633,38 @@ def run_window(
     images M·u, M·v, M·a, C·u, C·v, C·a, K·u of the state); ``MCv`` (nnz, 2) holds [M, C] on
     the row pairs ``MCp, MCi`` of :func:`pair_rows` as (nnz, 4) [M, C of row 2p, M, C of row
     2p+1] (one product per step: the predictor needs no K product).
-    Vehicle: ``Kvinv`` = K_v,eff⁻¹ and the vehicle predictor u*_v = qv + Pv1 u_v + Pv2 v_v +
-    Pv3 a_v + α Kvinv f_nl,v (qv = K_v,eff⁻¹ f_g; Pv1 = K_v,eff⁻¹ (a0 M + (1+α) a1 C + α K),
-    Pv2 = K_v,eff⁻¹ (a2 M + ((1+α) a4 + α) C), Pv3 = K_v,eff⁻¹ (a3 M + (1+α) a5 C)), all
-    block diagonal (one block per vehicle), given as ``Pcat`` (nv, 4 b_max): row i holds
-    [Pv1, Pv2, Pv3, α Kvinv] over the b columns of its block side by side (S6-PERF2).
+    Vehicle: the predictor u*_v = ``qv`` + P1 u_v + P2 v_v + P3 a_v + α K_v,eff⁻¹ f_nl,v with
+    ``qv`` = K_v,eff⁻¹ f_g, P1 = K_v,eff⁻¹ (a0 M + (1+α) a1 C + α K), P2 = K_v,eff⁻¹ (a2 M +
+    ((1+α) a4 + α) C), P3 = K_v,eff⁻¹ (a3 M + (1+α) a5 C), all block diagonal (one block per
+    vehicle), comes as ``Pcat`` (nv, 4 b_max): row i holds [P1, P2, P3, α K_v,eff⁻¹] over the
+    b columns of its block side by side, so u*_v,i is one dot product with the stacked state.
     The accept: u_v = u*_v − (1+α) KWg ψ, ``KWg`` (nv, nw) = K_v,eff⁻¹ W_gᵀ within each
-    vehicle's block, over the wheels ``[wv_lo[i], wv_hi[i])`` of DOF i's vehicle (S6-PERF2).
+    vehicle's block, over the wheels ``[wv_lo[i], wv_hi[i])`` of DOF i's vehicle.
     ``du, dv, da`` (track perturbation from the static state, window DOFs) and ``uv, vv, av``
     (vehicle, total) are updated in place. Per step: one envelope solve (linear predictor),
     a Newton iteration on the compressions of the active elements (wheels and the supports
     whose contact state differs from the static one) with their exact mutual compliance, and
     the converged forces applied through the compliance columns.
     """
+    # time and scheme
+    step0, step_end, dt, speed, x_front0, x_switch, coef, rec_every = steps
+    # track window (local DOF q = sorted DOF l2g[q]; one or more index ranges)
+    (l2g, l_rlo, l_rhi, fLp, fLi, fLx, fUp, fUi, fUx, Up, Ui, UV, MCp, MCi, MCv,
+     pLp, pLi, pLv, pL10, pD0, pD1, gcol_lo, gcol_ptr, gcol_end, gcol_val, dof_slot, slots,
+     col_rtol, gmap, u_static) = window
+    du, dv, da, fnl_prev = state
+    # running rails (global DOF numbering; gmap → local)
+    rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr, rail_ept, rail_end_level = rails
+    (Pcat, KWg, wv_lo, wv_hi, qv, uv, vv, av, fnlv_prev, Wg, Gvv, wheel_off, wheel_side, wheel_ch,
+     vb_lo, vb_hi, wheel_veh, wheel_mate) = vehicle
+    ex_x0, ex_dx, ex_eta = excitation
+    # supports in the window (local B rows)
+    (sp_ptr, sp_idx, sp_val, sp_k, sp_c, sp_gap, sp_nl, sp_ds, sp_ref, sp_w, sp4_idx, sp4_val,
+     side_ptr, side_q) = supports
+    (seat_p, seat_i, seat_x, seat_row, seat_s, cv_p, cv_i, cv_x, cr_p, cr_i, cr_x,
+     conn_row, conn_kv, conn_kr, conn_sv, conn_sr) = readers
+    (out_P, out_wr, out_seat, out_bal, out_cf, out_ct, pk_seat_max, pk_seat_min, pk_bal, pk_cf,
+     pk_ct, pk_P, bal_rows, bal_work, stats) = outputs
     a0, a1, a2, a3, a4, a5 = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
     alpha = coef[6]
     gam = coef[7]
@@ -958,14 +726,14 @@ def run_window(
     dofs = np.empty(4, np.int64)
     Nw = np.empty(4)
     wheel_level = np.zeros(nw)
-    # contact force of each wheel at the last step (the Newton start of the next; session 5):
+    # contact force of each wheel at the last step (the Newton start of the next):
     # from the recorded (float32) history at the window start — only a starting point
     psi_w = np.empty(nw)
     for w in range(nw):
         psi_w[w] = out_P[step0, w]
     wheel_node = np.full(nw, -1, np.int64)
     # the vehicle state stacked per block as [u_v, v_v, a_v, f_nl,v] (the right operand of
-    # Pcat's rows; S6-PERF2), kept in step with uv, vv, av, fnlv_prev
+    # Pcat's rows), kept in step with uv, vv, av, fnlv_prev
     zv = np.empty(4 * nv)
     for i in range(nv):
         lo = vb_lo[i]
@@ -978,18 +746,18 @@ def run_window(
     fnl_cnt = 0
     seat_val = np.empty(seat_row.shape[0])
     # in_set: the nonlinear springs whose state differs from the reference (set at the end of
-    # each step in the support-force loop, session 6; none at the window start: the state
+    # each step in the support-force loop; none at the window start: the state
     # carried over is re-tested in the step)
     n_used = 0
     for q in range(n):
         if dof_slot[q] >= 0:
             n_used += 1
-    # compliance columns of lifted springs: one per spring ROW, K_eff⁻¹ Bᵀ_q (session 4; was
-    # one per DOF: 4 slot columns per Gauss spring), applied over their range above col_rtol
+    # compliance columns of lifted springs: one per spring ROW, K_eff⁻¹ Bᵀ_q (not one per
+    # DOF: that would be 4 slot columns per Gauss spring), applied over their range above col_rtol
     sp_slot = np.full(ns, -1, np.int64)
     slot_lo = np.zeros(nslot, np.int64)
     slot_hi = np.full(nslot, n, np.int64)
-    # support compressions d = d_static + B du and their rates B dv, B da (session 4): set up
+    # support compressions d = d_static + B du and their rates B dv, B da: set up
     # here, then one gather per spring and step (d from the corrected state) and the Newmark
     # recursion for the rates, exact up to rounding as B is constant
     sd = np.empty(ns)
@@ -1031,12 +799,11 @@ def run_window(
                        + alpha * (tCv[i] + tKu[i] + fnl_prev[i]))
                 rhs[i] = acc
                 ustar[i] = acc
-        # (S6-PERF2: the symmetric solve from the L pairs alone; pUp.. pU01 are unused)
+        # the symmetric solve from the L pairs alone
         ldl_solve_pairs(pLp, pLi, pLv, pL10, pD0, pD1, idl, ustar)
         # vehicle: the matrices are block diagonal (one block per vehicle, no couplers)
-        # (session 5: one pass with K_v,eff⁻¹ premultiplied, Pv1..3 and qv from passage.py;
-        # was the right-hand side M_v(..) + C_v(..) + α K_v u_v, then a K_v,eff⁻¹ product)
-        # (S6-PERF2: one dot product of length 4b per row, Pcat with the stacked state zv)
+        # with K_v,eff⁻¹ premultiplied (Pcat, qv from passage.py): one dot product of length
+        # 4b per row with the stacked state zv
         for i in range(nv):
             acc = qv[i]
             zb = np.uint64(4 * vb_lo[i])
@@ -1052,7 +819,7 @@ def run_window(
             p1 = rail_ptr[rl + 1]
             e0 = rail_ept[rl]
             # the wheel's rail node: from last step's by a forward walk (the wheels only move
-            # forward; session 5), a binary search at the window start — the same node as
+            # forward), a binary search at the window start — the same node as
             # the element search (largest node ≤ x, at most the last element's start)
             on = xw >= rail_x[p0] and xw <= rail_x[p1 - 1]
             lo = wheel_node[w]
@@ -1137,7 +904,7 @@ def run_window(
             # DOF gets a window solve, cached in a slot). When the slots run out they are all
             # freed and the gathering restarts, so that every DOF of THIS step has a valid slot
             # (freeing them mid-gathering left earlier DOFs of the step at slot -1, which numba
-            # wraps to the last slot: a wrong compliance and a spurious spike, S3-PERF2).
+            # wraps to the last slot: a wrong compliance and a spurious spike).
             n_reset = 0
             while True:
                 full = False
@@ -1206,7 +973,7 @@ def run_window(
                         # the track part of two wheels' mutual compliance is zero when one is off
                         # the rails or they are more than 8 m apart (the compliance columns are
                         # zero, < 1e-13, beyond ~5 m); wheels of one vehicle keep the vehicle's
-                        # (the other bogie; session 5: skips the zero track reads, exact)
+                        # (the other bogie: skips the zero track reads, exact)
                         far = abs(wheel_off[el_id[i]] - wheel_off[el_id[j]]) > 8.0
                         if el_nt[i] == 0 or el_nt[j] == 0 or far:
                             acc = 0.0
@@ -1252,7 +1019,7 @@ def run_window(
             # independent groups of elements (mutual compliance below 1e-10 of the geometric
             # mean of the own ones counts as none): long consists solve per bogie, not m³
             ncomp = _components(S, m, comp, 1e-10)
-            # Newton start (session 5): the wheels' compressions under last step's contact
+            # Newton start: the wheels' compressions under last step's contact
             # forces, s = s0 − (S + g_ff) ψ_prev (the forces change little in one step; 3.9 →
             # ~2 iterations per step on the fast mesh); the springs from their predictor value.
             # The iteration converges to the same root (monotone ψ, S ≥ 0) to its tolerance.
@@ -1266,17 +1033,10 @@ def run_window(
             for _it in range(40):
                 for i in range(m):
                     if el_type[i] == 0:
-                        d = s[i]
-                        if d > 0.0:
-                            rt = np.sqrt(d)
-                            psi[i] = wheel_ch[el_id[i]] * d * rt
-                            dpsi[i] = 1.5 * wheel_ch[el_id[i]] * rt
-                        else:
-                            psi[i] = 0.0
-                            dpsi[i] = 0.0
+                        psi[i], dpsi[i] = hertz(s[i], wheel_ch[el_id[i]])
                     else:
                         q = el_id[i]
-                        contact = s[i] > sp_gap[q]
+                        contact = support_in_contact(s[i], sp_gap[q], True)
                         kq = sp_k[q]
                         cq = sp_c[q]
                         f_act = kq * (s[i] - sp_gap[q]) + cq * (a1 * s[i] + el_e[i])
@@ -1319,7 +1079,7 @@ def run_window(
             for i in range(n):
                 r[i] = ustar[i]
             # the two wheels of an axle (``wheel_mate``; wheel w is element w) in one pass over
-            # the rows their 8 stored columns cover (session 6: one load/store of r for 8
+            # the rows their 8 stored columns cover (one load/store of r for 8
             # columns instead of 2 × 4), the rest column by column, as for one wheel below
             for i in range(m_w):
                 axle_done[i] = 0
@@ -1387,7 +1147,7 @@ def run_window(
                 elif psi[i] != 0.0 and el_nt[i] == 4 and gcol_lo[l2g[el_li[i, 0]]] >= 0 \
                         and gcol_lo[l2g[el_li[i, 1]]] >= 0 and gcol_lo[l2g[el_li[i, 2]]] >= 0 \
                         and gcol_lo[l2g[el_li[i, 3]]] >= 0:
-                    # a wheel on its element (4 DOFs with stored columns; session 4): one pass
+                    # a wheel on its element (4 DOFs with stored columns): one pass
                     # over the rows all four columns cover (one load/store of r for four
                     # columns), the rest column by column
                     # (each column clipped to the index range of its DOF: local = global − shift)
@@ -1432,7 +1192,7 @@ def run_window(
                             z0 = rlo - ca if ca < rlo else 0
                             z1 = rhi - ca if rhi - ca < ln else ln
                             if z1 > z0:
-                                # unsigned offsets (no wraparound test, no view; session 5)
+                                # unsigned offsets (no wraparound test, no view)
                                 ur = np.uint64(ca + z0)
                                 ug = np.uint64(cq0 + z0)
                                 for z in range(np.uint64(z1 - z0)):
@@ -1451,7 +1211,7 @@ def run_window(
             for q in range(ns):
                 d = dnew[q]
                 if sp_nl[q] == 1 and in_set[q] == 0:
-                    st = 1 if d > sp_gap[q] else 0
+                    st = 1 if support_in_contact(d, sp_gap[q], True) else 0
                     if st != sp_ref[q]:
                         in_set[q] = 1
                         added += 1
@@ -1460,7 +1220,7 @@ def run_window(
                 break
             stats[2] += 1
         # ---- accept ---------------------------------------------------------------------
-        # (the track state: in the image recursion's loop below, session 6; r is the new du)
+        # (the track state: in the image recursion's loop below; r is the new du)
         for j in range(nv):
             rv[j] = 0.0
         for i in range(m_w):
@@ -1534,14 +1294,14 @@ def run_window(
             tCa[i] = ca
             tCu[i] = pc
             # the next step's predictor right-hand side (as at the top of the loop), with
-            # K·u + f_nl = (rhs − a0 M·u)/(1+α) − a1 C·u (session 6: K·u itself is not stored,
+            # K·u + f_nl = (rhs − a0 M·u)/(1+α) − a1 C·u (K·u itself is not stored,
             # its f_nl cancels)
             acc = (a0 * pm + a2 * tMv[i] + a3 * ma + opa * (a1 * pc + a4 * tCv[i] + a5 * ca)
                    + alpha * (tCv[i] + (rhs[i] - a0 * pm) * iopa - a1 * pc))
             rhs[i] = acc
             ustar[i] = acc
-        # support forces (branch-free; the gap is 0 for linear springs), then the ballast
-        # force per side as a gather over its springs (side_ptr / side_q), not a scatter
+        # support forces, then the ballast force per side as a gather over its springs
+        # (side_ptr / side_q), not a scatter
         for q in range(ns):
             d = dnew[q]
             an = a0 * (d - sd[q]) - a2 * svd[q] - a3 * sad[q]
@@ -1549,11 +1309,11 @@ def run_window(
             sad[q] = an
             svd[q] = vq
             sd[q] = d
-            g = d - sp_gap[q]
-            c_on = g > 0.0
-            in_set[q] = 1 if (sp_nl[q] == 1 and (1 if c_on else 0) != sp_ref[q]) else 0
-            f = sp_k[q] * g + sp_c[q] * vq
-            fq[q] = sp_w[q] * f if (c_on or sp_nl[q] == 0) else 0.0
+            nlq = sp_nl[q] == 1
+            c_on = support_in_contact(d, sp_gap[q], nlq)
+            in_set[q] = 1 if (nlq and (1 if c_on else 0) != sp_ref[q]) else 0
+            f = sp_k[q] * support_stretch(d, sp_gap[q], nlq) + sp_c[q] * vq
+            fq[q] = sp_w[q] * f if c_on else 0.0
         for z in range(bal_rows.shape[0]):
             acc = 0.0
             for t in range(side_ptr[z], side_ptr[z + 1]):
@@ -1646,61 +1406,6 @@ def _gauss(A: FloatArray, b: FloatArray, m: int) -> None:
         for j in range(i + 1, m):
             acc -= A[i, j] * b[j]
         b[i] = acc / A[i, i]
-
-
-@njit(cache=True)
-def compliance_columns(first: IntArray, ptr: IntArray, L: FloatArray, D: FloatArray, cols: IntArray,
-                       rtol: float) -> tuple[IntArray, IntArray, FloatArray]:
-    """Columns ``A⁻¹ e_j`` (j in ``cols``) of the factorised matrix, truncated to the index
-    range where |value| > rtol · max|value|. Returns (lo (n,), ptr (n+1,), values): column j
-    occupies rows ``lo[j] ..`` in ``values[ptr[j]:ptr[j+1]]``; ``lo[j] = -1`` if not stored."""
-    n = D.shape[0]
-    lo = np.full(n, -1, np.int64)
-    length = np.zeros(n, np.int64)
-    cap = max(16, cols.shape[0] * 64)
-    buf = np.empty(cap)
-    start = np.zeros(n, np.int64)
-    used = 0
-    x = np.zeros(n)
-    for c in range(cols.shape[0]):
-        j = cols[c]
-        for i in range(n):
-            x[i] = 0.0
-        x[j] = 1.0
-        env_solve(first, ptr, L, D, x)
-        big = 0.0
-        for i in range(n):
-            if abs(x[i]) > big:
-                big = abs(x[i])
-        thr = rtol * big
-        a = 0
-        while a < n and abs(x[a]) <= thr:
-            a += 1
-        b = n - 1
-        while b > a and abs(x[b]) <= thr:
-            b -= 1
-        ln = b - a + 1
-        if used + ln > cap:
-            cap2 = max(2 * cap, used + ln)
-            nb = np.empty(cap2)
-            nb[:used] = buf[:used]
-            buf = nb
-            cap = cap2
-        buf[used:used + ln] = x[a:b + 1]
-        lo[j] = a
-        length[j] = ln
-        start[j] = used
-        used += ln
-    # compact into ptr order (by DOF index) so that ptr[j+1] - ptr[j] is the length
-    outp = np.zeros(n + 1, np.int64)
-    for j in range(n):
-        outp[j + 1] = outp[j] + length[j]
-    vals = np.empty(outp[n])
-    for j in range(n):
-        if length[j] > 0:
-            vals[outp[j]:outp[j + 1]] = buf[start[j]:start[j] + length[j]]
-    return lo, outp, vals
-
 
 
 @njit(cache=True)
