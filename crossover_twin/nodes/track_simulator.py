@@ -15,6 +15,22 @@ the wheel–rail forces of each coupling iteration.
   :mod:`.conversions`) the bearer displacement under every rail seat goes out on
   ``/twin/bearer_motion``, stamped with the passage's stamp.
 
+Sensors read where they are glued: ``/site/sensor_layout`` (latched, from bearer_sensors or a
+site) gives the sensors; every passage then also records the bearer displacement at each
+sensor's point (:meth:`~crossover_twin.core.track.model.TrackModel.sensor_points`: its bearer at
+its lateral offset, a long bearer through its element's Timoshenko interpolation), sent with the
+BearerMotion as ``sensor_id`` / ``sensor_displacement_m``: the reading
+``simulate_passage(read_points=)`` gives. A layout with a sensor off its bearer is logged and
+ignored (the bearer motion then carries the rail seats only).
+
+Revisions change only between passages: the forces carry the degradation revision whose
+TrackState vehicle_contact started the passage on, and every iteration of that passage is
+integrated on the track of that revision, even when a newer one was applied meanwhile (the
+last :data:`KEPT_REVISIONS` revisions' models are kept). The deflection and the bearer motion
+carry the same revision. Forces of a revision no longer held (e.g. after a restart) are
+answered on the current one, and the deflection says so: vehicle_contact then runs the passage
+again from its first guess on that revision.
+
 Idempotency (passage ids): a repeated (passage, iteration, final) is not integrated again —
 the cached answer is re-published (vehicle_contact re-sends forces it got no answer to, e.g.
 after this node was restarted), and ``/twin/bearer_motion`` goes out at most ONCE per passage
@@ -58,21 +74,24 @@ from crossover_twin_msgs.msg import (
     WheelRailForces,
 )
 from rclpy.node import Node
+from std_msgs.msg import String
 
 from crossover_twin.core import degradation as dg
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.scenario import crop_layout
 from crossover_twin.core.solver.cosim import CosimOptions, TrackSide
 from crossover_twin.core.track.assembly import build_track
-from crossover_twin.core.track.model import TrackModel
+from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.errors import ConfigError, TwinError
 from crossover_twin.io.atomic import atomic_write_text
 from crossover_twin.io.degradation import degradation_to_dict, load_degradation, parse_degradation
 from crossover_twin.io.site import load_site
+from crossover_twin.io.site_bag import layout_from_yaml_text
 from crossover_twin.io.yaml_text import parse_yaml
 from crossover_twin.nodes import conversions as cv
 from crossover_twin.nodes import qos, topics
 from crossover_twin.nodes.graph import LaunchGate, spin_node
+from crossover_twin.nodes.params import declare_spec
 
 
 def site_layout(site: str, crop_x0_m: float = 0.0, crop_x1_m: float = 0.0) -> SiteLayout:
@@ -85,6 +104,9 @@ def site_layout(site: str, crop_x0_m: float = 0.0, crop_x1_m: float = 0.0) -> Si
                 f"crop_x0_m..crop_x1_m = {crop_x0_m}..{crop_x1_m} m keeps no bearer of {site!r}")
     return layout
 
+
+KEPT_REVISIONS = 3
+"""Degradation revisions whose track model is kept for the passages still running on them."""
 
 RUN_DIR_ENV = "CROSSOVER_TWIN_RUN_DIR"
 """Environment variable naming the run directory; default home of the nodes' state files."""
@@ -154,27 +176,16 @@ class TrackSimulator(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("track_simulator", **kwargs)
-        self.declare_parameter("site", "default")
-        self.declare_parameter("crop_x0_m", 0.0)
-        self.declare_parameter("crop_x1_m", 0.0)
-        self.declare_parameter("state_file", "")
-        self.declare_parameter("initial_degradation", "")
-        self.declare_parameter("record_interval_s", 1e-3)
-        site = str(self.get_parameter("site").value)
-        self.layout = site_layout(site, float(self.get_parameter("crop_x0_m").value),
-                                  float(self.get_parameter("crop_x1_m").value))
-        sf = str(self.get_parameter("state_file").value or "")
-        self.state_file = default_state_file(sf, "track_simulator")
+        par = declare_spec(self, "track_simulator")
+        self.layout = site_layout(par["site"], par["crop_x0_m"], par["crop_x1_m"])
+        self.state_file = default_state_file(par["state_file"], "track_simulator")
         if self.state_file is None:
             self.get_logger().info("no state file (parameter state_file, or $CROSSOVER_TWIN_RUN_DIR): "
                                    "a restart starts from initial_degradation")
-        self.record_interval_s = float(self.get_parameter("record_interval_s").value)
-        if not 0.0 < self.record_interval_s <= 1.25e-3:
-            raise ConfigError(f"record_interval_s = {self.record_interval_s} is not allowed "
-                              "(allowed: 0 < s <= 1.25e-3, the MEMS emulator needs >= 800 Hz)")
+        self.record_interval_s = par["record_interval_s"]
         self.base: TrackModel = build_track(self.layout)
         state, rev = dg.DegradationState(), 0
-        init = str(self.get_parameter("initial_degradation").value or "")
+        init = par["initial_degradation"]
         self.motion_published: list[int] = []
         if self.state_file is not None and self.state_file.exists():
             state, rev = read_state_file(self.state_file, self.layout)
@@ -186,10 +197,14 @@ class TrackSimulator(Node):
         self.revision = rev
         self.state = state
         self.model = self.base.with_degradation(state if self._nonempty(state) else None)
-        self._sides: dict[tuple[float, int], TrackSide] = {}
+        self._models: OrderedDict[int, TrackModel] = OrderedDict([(rev, self.model)])
+        """revision -> its track model (the last KEPT_REVISIONS)."""
+        self._sides: dict[tuple[int, float, int], TrackSide] = {}
+        self.sensor_ids: tuple[str, ...] = ()
+        self._points: ReadPoints | None = None  # where the sensors of the layout read
         self._stamps: OrderedDict[int, int] = OrderedDict()
-        self._answered: OrderedDict[tuple[int, int, bool], Any] = OrderedDict()
-        """(passage, iteration, final) -> the RailDeflection message sent (last 8 kept)."""
+        self._answered: OrderedDict[tuple[int, int, bool, int], Any] = OrderedDict()
+        """(passage, iteration, final, revision) -> the RailDeflection message sent (last 8 kept)."""
 
         self.pub_state = self.create_publisher(TrackState, topics.TRACK_STATE, qos.STATE)
         self.pub_defl = self.create_publisher(RailDeflection, topics.RAIL_DEFLECTION, qos.BULK)
@@ -199,17 +214,24 @@ class TrackSimulator(Node):
         self.create_subscription(WheelRailForces, topics.WHEEL_RAIL_FORCES,
                                  LaunchGate(self, self.on_forces), qos.BULK)
         self.create_subscription(TrainPassage, topics.TRAIN_PASSAGE, self.on_passage, qos.EVENTS)
+        self.create_subscription(String, topics.SENSOR_LAYOUT, self.on_layout, qos.STATE)
         self.publish_track_state()
 
     @staticmethod
     def _nonempty(s: dg.DegradationState) -> bool:
         return bool(s.voids or s.connections or s.trackbed or s.usp or s.welds)
 
-    def track_side(self, dt_s: float) -> TrackSide:
+    def track_side(self, dt_s: float, revision: int | None = None) -> TrackSide:
+        """The track side of ``revision`` (default: the current one) for step ``dt_s``; the
+        revision must be one of ``self._models``."""
+        rev = self.revision if revision is None else revision
         rec = max(1, int(round(self.record_interval_s / dt_s)))
-        key = (float(dt_s), rec)
+        key = (rev, float(dt_s), rec)
         if key not in self._sides:
-            self._sides = {key: TrackSide(self.model, CosimOptions(dt_s=dt_s, record_every=rec))}
+            # one track side per revision held (a revision's step and interval do not change)
+            self._sides = {k: v for k, v in self._sides.items() if k[0] != rev and k[0] in self._models}
+            self._sides[key] = TrackSide(self._models[rev], CosimOptions(dt_s=dt_s, record_every=rec),
+                                         read_points=self._points)
         return self._sides[key]
 
     def persist(self) -> None:
@@ -236,6 +258,19 @@ class TrackSimulator(Node):
         while len(self._stamps) > 1000:
             self._stamps.popitem(last=False)
 
+    def on_layout(self, msg: Any) -> None:
+        try:
+            layout = layout_from_yaml_text(msg.data, topics.SENSOR_LAYOUT)
+            points = self.base.sensor_points(layout)  # the mesh is the same for every revision
+        except TwinError as exc:
+            self.get_logger().error(f"sensor_layout not used (bearer motion at the rail seats only): {exc}")
+            return
+        ids = tuple(s.sensor_id for s in layout)
+        if ids == self.sensor_ids:
+            return
+        self.sensor_ids, self._points, self._sides = ids, points, {}
+        self.get_logger().info(f"sensor layout: {len(ids)} sensors read where they are glued")
+
     def on_degradation(self, msg: Any) -> None:
         try:
             state, rev = cv.degradation_from_msg(msg)
@@ -248,7 +283,9 @@ class TrackSimulator(Node):
             self.get_logger().error(f"degradation revision {msg.revision} rejected: {exc}")
             return
         self.state, self.revision, self.model = state, rev, model
-        self._sides = {}
+        self._models[rev] = model
+        while len(self._models) > KEPT_REVISIONS:
+            self._models.popitem(last=False)
         self.persist()
         self.get_logger().info(f"degradation revision {rev} applied ({len(state.voids)} voids, "
                                f"{len(state.connections)} connections, {len(state.trackbed)} trackbed)")
@@ -260,20 +297,28 @@ class TrackSimulator(Node):
         except TwinError as exc:
             self.get_logger().error(f"wheel_rail_forces dropped: {exc}")
             return
-        key = (pid, forces.iteration, final)
+        rev = int(msg.degradation_revision)
+        key = (pid, forces.iteration, final, rev)
         if key in self._answered:
             self.get_logger().info(f"passage {pid} iteration {forces.iteration} already answered: "
                                    "answer re-sent")
             self.pub_defl.publish(self._answered[key])
             return
+        if rev not in self._models:
+            self.get_logger().warning(
+                f"passage {pid} iteration {forces.iteration}: forces on degradation revision {rev}, "
+                f"which this node no longer holds (it holds {list(self._models)}): answered on revision "
+                f"{self.revision}, the passage is run again on it")
+            rev = self.revision
+            final = False  # not the passage's result: its iterations ran on another revision
         t0 = time.perf_counter()
         try:
-            ts = self.track_side(forces.dt_s)
+            ts = self.track_side(forces.dt_s, rev)
             resp = ts.respond(forces)
         except TwinError as exc:
             self.get_logger().error(f"passage {pid} iteration {forces.iteration}: {exc}")
             return
-        answer = cv.deflection_to_msg(resp, forces, pid, final, forces.residual)
+        answer = cv.deflection_to_msg(resp, forces, pid, final, rev, forces.residual)
         self._answered[key] = answer
         while len(self._answered) > 8:
             self._answered.popitem(last=False)
@@ -281,7 +326,7 @@ class TrackSimulator(Node):
         wall = time.perf_counter() - t0
         peak = float(resp.seat_displacement_m.max()) if resp.seat_displacement_m.size else float("nan")
         self.get_logger().info(
-            f"passage {pid} iteration {forces.iteration}{' (final)' if final else ''}: "
+            f"passage {pid} iteration {forces.iteration}{' (final)' if final else ''}: revision {rev}, "
             f"{forces.n_samples} steps in {wall:.2f} s, residual {forces.residual:.4g}, "
             f"peak bearer displacement {peak * 1e3:.4f} mm")
         if final and pid in self.motion_published:
@@ -291,8 +336,9 @@ class TrackSimulator(Node):
             if stamp is None:
                 self.get_logger().warning(f"passage {pid}: no TrainPassage seen, stamping bearer motion now")
                 stamp = time.time_ns()
-            self.pub_motion.publish(cv.bearer_motion_to_msg(resp, self.model.seat_info, pid, self.revision,
-                                                            forces.t0_s, stamp))
+            ids = self.sensor_ids if resp.point_displacement_m is not None else ()
+            self.pub_motion.publish(cv.bearer_motion_to_msg(resp, self._models[rev].seat_info, pid, rev,
+                                                            forces.t0_s, stamp, sensor_ids=ids))
             self.motion_published = [*self.motion_published, pid][-1000:]
             self.persist()
 

@@ -14,6 +14,12 @@
   reached, the forces go out marked FINAL (bit 31 of ``iteration``, :mod:`.conversions`) and
   the deflection answering them closes the passage.
 
+Revisions change only between passages: a passage runs every iteration on the TrackState it
+started on (a TrackState arriving meanwhile waits for the next passage), and its forces carry
+that degradation revision, on which track_simulator integrates the detailed track. A deflection
+answered on another revision (track_simulator no longer holds the passage's) is not used: the
+passage is run again from its first guess once the TrackState of that revision is here.
+
 Only forward passages on the Down line are computed (as the core solvers); others are logged
 and skipped. A failing solve is logged and the passage dropped; the node keeps running.
 
@@ -54,7 +60,6 @@ the whole site), ``sandc_excitation`` (true), ``equivalent_detail`` ("line"; "jo
 
 from __future__ import annotations
 
-import math
 import time
 from collections import deque
 from dataclasses import dataclass, field, replace
@@ -69,7 +74,6 @@ from crossover_twin.core import degradation as dg
 from crossover_twin.core.excitation import Excitation
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.solver.cosim import (
-    SITE_DETAILS,
     CosimOptions,
     EquivalentTrack,
     MovingForces,
@@ -85,7 +89,8 @@ from crossover_twin.io.vehicles import get_consist
 from crossover_twin.nodes import conversions as cv
 from crossover_twin.nodes import qos, topics
 from crossover_twin.nodes.graph import LaunchGate, spin_node
-from crossover_twin.nodes.track_simulator import default_state_file, read_state_doc
+from crossover_twin.nodes.params import declare_spec
+from crossover_twin.nodes.track_simulator import default_state_file, read_state_doc, site_layout
 
 
 def site_inputs(site: str, crop: tuple[float, float] = (0.0, 0.0), sandc: bool = True,
@@ -134,43 +139,25 @@ class VehicleContact(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("vehicle_contact", **kwargs)
-        self.declare_parameter("vehicles_file", "")
-        self.declare_parameter("dt_s", 1e-4)
-        self.declare_parameter("tolerance", 1e-2)
-        self.declare_parameter("max_iterations", 6)
-        self.declare_parameter("record_interval_s", 1e-3)
-        self.declare_parameter("state_file", "")
-        self.declare_parameter("answer_timeout_s", 60.0)
-        self.declare_parameter("site", "")
-        self.declare_parameter("crop_x0_m", 0.0)
-        self.declare_parameter("crop_x1_m", 0.0)
-        self.declare_parameter("sandc_excitation", True)
-        self.declare_parameter("equivalent_detail", "line")
-        self.site = str(self.get_parameter("site").value or "")
-        self.crop = (float(self.get_parameter("crop_x0_m").value),
-                     float(self.get_parameter("crop_x1_m").value))
-        self.sandc = bool(self.get_parameter("sandc_excitation").value)
-        self.detail = str(self.get_parameter("equivalent_detail").value)
-        if self.detail not in SITE_DETAILS:
-            raise ConfigError(f"equivalent_detail = {self.detail!r} is not allowed "
-                              f"(allowed: {', '.join(SITE_DETAILS)})")
+        par = declare_spec(self, "vehicle_contact")
+        self.site = par["site"]
+        self.crop = (par["crop_x0_m"], par["crop_x1_m"])
+        if self.site:  # a crop that keeps no bearer is one line now, not at the first passage
+            site_layout(self.site, *self.crop)
+        self.sandc = bool(par["sandc_excitation"])
+        self.detail = par["equivalent_detail"]
         self.layout: SiteLayout | None = None
         self.excitation: Excitation | None = None
         self._site_loaded = False
         self.welds: tuple[dg.WeldDip, ...] = ()  # of the latest TrackState (its degradation)
         self._x_range = (0.0, 0.0)  # seats of the latest TrackState [m]
-        self.vehicles_file = str(self.get_parameter("vehicles_file").value or "") or None
-        self.answer_timeout_s = float(self.get_parameter("answer_timeout_s").value)
-        if not (math.isfinite(self.answer_timeout_s) and 0.0 <= self.answer_timeout_s <= 3600.0):
-            raise ConfigError(f"answer_timeout_s = {self.answer_timeout_s} is not allowed "
-                              "(allowed: 0 to 3600 s)")
-        self.state_file = default_state_file(str(self.get_parameter("state_file").value or ""),
-                                             "vehicle_contact")
-        dt = float(self.get_parameter("dt_s").value)
-        rec = max(1, int(round(float(self.get_parameter("record_interval_s").value) / dt))) if dt > 0 else 1
-        self.options = CosimOptions(dt_s=dt, record_every=rec,
-                                    tolerance=float(self.get_parameter("tolerance").value),
-                                    max_iterations=int(self.get_parameter("max_iterations").value))
+        self.vehicles_file = par["vehicles_file"] or None
+        self.answer_timeout_s = par["answer_timeout_s"]
+        self.state_file = default_state_file(par["state_file"], "vehicle_contact")
+        dt = par["dt_s"]
+        rec = max(1, int(round(par["record_interval_s"] / dt)))
+        self.options = CosimOptions(dt_s=dt, record_every=rec, tolerance=par["tolerance"],
+                                    max_iterations=par["max_iterations"])
         self.equivalent: EquivalentTrack | None = None
         self.eq_model: TrackModel | None = None
         self.revision = -1
@@ -231,7 +218,7 @@ class VehicleContact(Node):
         self.get_logger().warning(f"passage {a.passage_id} iteration {a.forces.iteration}: no answer in "
                                   f"{self.answer_timeout_s} s: forces re-sent")
         a.sent = time.monotonic()
-        self.pub_forces.publish(cv.forces_to_msg(a.forces, a.passage_id, a.final))
+        self.pub_forces.publish(cv.forces_to_msg(a.forces, a.passage_id, a.final, a.revision))
 
     # --- callbacks ----------------------------------------------------------------------------
 
@@ -282,12 +269,26 @@ class VehicleContact(Node):
         except TwinError as exc:
             self.get_logger().error(f"rail_deflection dropped: {exc}")
             return
-        if d["iteration"] != a.forces.iteration or d["final"] != a.final:
+        if d["iteration"] != a.forces.iteration:
             return  # an answer to an earlier iteration (or a duplicate)
+        if d["revision"] != a.revision:
+            self.get_logger().warning(
+                f"passage {a.passage_id} iteration {a.forces.iteration}: answered on degradation revision "
+                f"{d['revision']}, the passage runs on {a.revision}: run again from its first guess")
+            self._queue.appendleft(a.passage)
+            self.active = None
+            if d["revision"] > self.revision:
+                self.equivalent = None  # wait for that revision's TrackState
+            self.persist()
+            self._next()
+            return
+        if d["final"] != a.final:
+            return
         if a.final:
             v = a.vehicle
             self.get_logger().info(
-                f"passage {a.passage_id} done: {v.iteration} iterations, converged {v.converged}, "
+                f"passage {a.passage_id} done on revision {a.revision}: {v.iteration} iterations, "
+                f"converged {v.converged}, "
                 f"residuals {[round(r, 5) for r in a.residuals]}, "
                 f"peak contact force {float(a.forces.force_n.max()) / 1e3:.2f} kN, "
                 f"{time.monotonic() - a.started:.1f} s")
@@ -339,7 +340,7 @@ class VehicleContact(Node):
             a.residuals.append(forces.residual)
             self.get_logger().info(f"passage {a.passage_id} iteration {forces.iteration}: "
                                    f"residual {forces.residual:.5f} (tolerance {self.options.tolerance})")
-        self.pub_forces.publish(cv.forces_to_msg(forces, a.passage_id, a.final))
+        self.pub_forces.publish(cv.forces_to_msg(forces, a.passage_id, a.final, a.revision))
 
     def _next(self) -> None:
         while self.active is None and self._queue and self.equivalent is not None:
