@@ -60,7 +60,8 @@ def write_twin_bag(path: Path, n_passages: int = 2) -> Path:
                 header=_stamp(t), passage_id=p + 1, degradation_revision=0, t0_s=0.0, dt_s=5e-4,
                 n_steps=ns, n_seats=len(keys), line=[k[0] for k in keys],
                 bearer=np.array([k[1] for k in keys], dtype=np.int32), side=[k[2] for k in keys],
-                lateral_offset_m=np.zeros(len(keys)), displacement_m=disp.ravel()))
+                lateral_offset_m=np.zeros(len(keys)), displacement_m=disp.ravel(),
+                sensor_id=[], sensor_displacement_m=np.zeros(0)))
         t = T0 + 40 * 10**9
         w.write(T.DEGRADATION, t, degradation_message(REPORT["steps"][1]["degradation"], 1, t))
         for i in range(len(REPORT["steps"])):

@@ -28,6 +28,10 @@ def ros_env(domain: int) -> dict[str, str]:
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain),
                PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0")
     env.pop("ROS_LOCALHOST_ONLY", None)
+    # a profiles file an in-process test of this session pointed Fast DDS at (use_twin_dds_profile
+    # writes os.environ) is not the child's choice: each child makes its own, as a user's would
+    for var in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
+        env.pop(var, None)
     return env
 
 
