@@ -30,6 +30,7 @@ from scipy.special import ellipe, ellipk
 
 from crossover_twin.core.laws import hertz
 from crossover_twin.core.laws import hertz_compression as law_hertz_compression
+from crossover_twin.errors import config_error
 
 STEEL_E_PA = 210e9
 """Young's modulus of wheel and rail steel [Pa]; 210 GPa (thesis Table 3.1)."""
@@ -70,7 +71,8 @@ def hertz_constant(wheel_radius_m: float, rail_crown_radius_m: float,
                    E_Pa: float = STEEL_E_PA, nu: float = STEEL_NU) -> float:
     """C_H [N/m^1.5] of ``P = C_H δ^1.5`` for two elastic bodies (elliptical Hertz contact)."""
     if wheel_radius_m <= 0 or rail_crown_radius_m <= 0:
-        raise ValueError("radii must be positive")
+        bad = "wheel_radius_m" if wheel_radius_m <= 0 else "rail_crown_radius_m"
+        raise config_error(bad, wheel_radius_m if wheel_radius_m <= 0 else rail_crown_radius_m, "> 0 m")
     Estar = E_Pa / (2.0 * (1.0 - nu * nu))
     c1 = 0.5 / wheel_radius_m
     c2 = 0.5 / rail_crown_radius_m + (0.0 if np.isinf(wheel_transverse_radius_m)

@@ -39,6 +39,8 @@ from numba import njit
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
+from crossover_twin.errors import config_error
+
 FloatArray = NDArray[np.float64]
 
 GERMAN_LOW = (4.032e-7, 0.8246, 0.0206)
@@ -94,10 +96,12 @@ def make_excitation(x: FloatArray, eta_cess: FloatArray, eta_6ft: FloatArray) ->
     x = np.asarray(x, dtype=float)
     dx = float(x[1] - x[0])
     if not np.allclose(np.diff(x), dx, rtol=1e-9, atol=1e-12):
-        raise ValueError("excitation grid must be uniform")
+        raise config_error("excitation x", f"steps {np.diff(x).min():g} to {np.diff(x).max():g} m",
+                           "a uniform grid")
     eta = np.vstack([np.asarray(eta_cess, float), np.asarray(eta_6ft, float)])
     if not np.all(np.isfinite(eta)):
-        raise ValueError("excitation contains non-finite values")
+        raise config_error("excitation eta", f"{int(np.sum(~np.isfinite(eta)))} non-finite values",
+                           "finite values")
     return Excitation(float(x[0]), dx, eta)
 
 
@@ -207,9 +211,10 @@ def irregularity_from_samples(x_samples: FloatArray, z_samples: FloatArray, x: F
     xs = np.asarray(x_samples, float)
     zs = np.asarray(z_samples, float)
     if xs.ndim != 1 or xs.shape != zs.shape or xs.size < 4:
-        raise ValueError("need at least 4 samples of matching shape")
+        raise config_error("irregularity samples", f"x {xs.shape}, z {zs.shape}",
+                           "at least 4 samples, x and z of one shape")
     if np.any(np.diff(xs) <= 0):
-        raise ValueError("sample positions must increase strictly")
+        raise config_error("irregularity sample positions", "not increasing", "strictly increasing x")
     x = np.asarray(x, float)
     out = np.zeros_like(x)
     inside = (x >= xs[0]) & (x <= xs[-1])

@@ -69,9 +69,9 @@ class DynamicTruth:
 
     def __post_init__(self) -> None:
         if not self.consist.vehicles or any(v.kind != "car" for v in self.consist.vehicles):
-            raise ValueError(f"DynamicTruth.consist {self.consist.name!r}: needs cars (4 axles each)")
+            raise config_error("DynamicTruth.consist", self.consist.name, "a consist of cars (4 axles each)")
         if not (np.isfinite(self.dt_s) and 1e-6 <= self.dt_s <= 5e-4):
-            raise ValueError(f"DynamicTruth.dt_s = {self.dt_s}: allowed 1e-6 to 5e-4 s")
+            raise config_error("DynamicTruth.dt_s", self.dt_s, "1e-6 to 5e-4 s")
 
 
 @dataclass(frozen=True)
@@ -95,12 +95,12 @@ class CampaignSpec:
 
     def __post_init__(self) -> None:
         if self.dynamic is not None and self.lines != ("down",):
-            raise ValueError(f"CampaignSpec.lines = {self.lines!r} with a dynamic truth: allowed down "
-                             "(the dynamic passage solver runs forward on the Down line)")
+            raise config_error("CampaignSpec.lines", self.lines, "down with a dynamic truth "
+                               "(the dynamic passage solver runs forward on the Down line)")
         if not self.lines or any(ln not in ("down", "up") for ln in self.lines):
-            raise ValueError(f"CampaignSpec.lines = {self.lines!r}: allowed down, up (at least one)")
+            raise config_error("CampaignSpec.lines", self.lines, "down, up (at least one)")
         if self.line_choice not in ("alternate", "random"):
-            raise ValueError(f"CampaignSpec.line_choice = {self.line_choice!r}: allowed alternate, random")
+            raise config_error("CampaignSpec.line_choice", self.line_choice, "alternate, random")
 
     def line_of(self, i: int, rng: np.random.Generator | None = None) -> str:
         """The line of passage ``i`` (``rng`` is drawn from only for ``random`` with 2 lines)."""
@@ -201,7 +201,7 @@ def run_campaign(truth: TrackModel, layout: SensorLayout, train: AxleTrain, spec
     order = np.arange(len(sensors))
     for f in spec.faults:
         if f.kind not in FAULT_KINDS:
-            raise ValueError(f"unknown sensor fault {f.kind!r}")
+            raise config_error("SensorFault.kind", f.kind, f"one of {', '.join(FAULT_KINDS)}")
         if f.kind == "swap":
             i = [k for k, s in enumerate(sensors) if (s.line, s.bearer, s.side) == (f.line, f.bearer, "cess")]
             j = [k for k, s in enumerate(sensors) if (s.line, s.bearer, s.side) == (f.line, f.bearer, "6ft")]

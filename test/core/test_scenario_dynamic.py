@@ -16,6 +16,7 @@ from crossover_twin.core.scenario import (
 )
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.core.vehicle import GRAVITY, Consist, build_train, static_on_rigid_rails
+from crossover_twin.errors import ConfigError
 from crossover_twin.io.site import load_site
 from crossover_twin.io.vehicles import get_consist
 
@@ -36,12 +37,12 @@ def test_consist_for_carries_the_axle_loads_of_the_nominal_train_times_the_load_
     for i, v in enumerate(c.vehicles):  # the payload is on the body: bogies, wheelsets as given
         total = v.body_mass_kg + 2 * v.bogie_mass_kg + 4 * v.wheelset_mass_kg
         assert total * GRAVITY == pytest.approx(1.05 * sum(train.axle_loads[4 * i : 4 * i + 4]), rel=1e-12)
-    with pytest.raises(ValueError, match="4 axles each"):
+    with pytest.raises(ConfigError, match=r"^train .* axles = 16 .*4 axles each"):
         consist_for(intercity_train(3), _consist(2))
 
 
 def test_dynamic_truth_is_down_only() -> None:
-    with pytest.raises(ValueError, match="dynamic truth"):
+    with pytest.raises(ConfigError, match="^CampaignSpec.lines = .*dynamic truth"):
         CampaignSpec(lines=("down", "up"), dynamic=DynamicTruth(_consist(0)))
 
 

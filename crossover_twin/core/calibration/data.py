@@ -22,6 +22,7 @@ from crossover_twin.core.processing.matched import (
 )
 from crossover_twin.core.processing.pipeline import PassageResult
 from crossover_twin.core.sensors.layout import SensorLayout
+from crossover_twin.errors import config_error
 
 FloatArray = NDArray[np.float64]
 
@@ -291,13 +292,16 @@ def from_passages(
     names = [trains] * len(passages) if isinstance(trains, str) else list(trains)
     lns = [lines] * len(passages) if isinstance(lines, str) else list(lines)
     if len(names) != len(passages) or len(lns) != len(passages):
-        raise ValueError("from_passages needs one train name and one line per passage")
+        raise config_error("trains, lines",
+                           f"{len(names)} trains and {len(lns)} lines for {len(passages)} passages",
+                           "one train name and one line per passage")
     for ln in lns:
         if ln not in ("down", "up"):
-            raise ValueError(f"passage line {ln!r} is not down or up")
+            raise config_error("passage line", ln, "down, up")
     known = [float("nan")] * len(passages) if speeds is None else [float(v) for v in speeds]
     if len(known) != len(passages):
-        raise ValueError("from_passages needs one speed (NaN = unknown) per passage")
+        raise config_error("speeds", f"{len(known)} speeds for {len(passages)} passages",
+                           "one speed (NaN = unknown) per passage")
 
     def _ok(v: float) -> bool:
         return bool(np.isfinite(v) and v > 0)
@@ -317,7 +321,9 @@ def from_passages(
     )
     ev_kept = None if events is None else [int(events[i]) for i in keep]
     if matched is not None and (events is None or len(events) != len(known)):
-        raise ValueError("from_passages(matched=...) needs the event index of each passage")
+        raise config_error("events",
+                           None if events is None else f"{len(events)} events for {len(known)} passages",
+                           "the event index of each passage when matched is given")
     passages = [passages[i] for i in keep]
     lns = [lns[i] for i in keep]
     n, m = len(sensors), len(passages)

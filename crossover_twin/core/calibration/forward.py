@@ -78,7 +78,7 @@ from crossover_twin.core.processing.filters import bandpass_sos, bandpass_zero_p
 from crossover_twin.core.solver.banded import BandedCholesky
 from crossover_twin.core.solver.static import StaticSolver
 from crossover_twin.core.track.model import ReadPoints, TrackModel
-from crossover_twin.errors import SolverError
+from crossover_twin.errors import SolverError, config_error
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -157,14 +157,20 @@ class AxleTrain:
 
     def __post_init__(self) -> None:
         if len(self.offsets) != len(self.axle_loads) or not self.offsets:
-            raise ValueError("AxleTrain needs one load per axle and at least one axle")
+            raise config_error(f"AxleTrain {self.name!r} axle_loads",
+                               f"{len(self.axle_loads)} loads for {len(self.offsets)} offsets",
+                               "one load per axle, at least one axle")
         if min(self.offsets) < 0 or min(self.axle_loads) <= 0:
-            raise ValueError("axle offsets must be ≥ 0 and loads > 0")
+            bad_offset = min(self.offsets) < 0
+            raise config_error(f"AxleTrain {self.name!r} " + ("offsets" if bad_offset else "axle_loads"),
+                               min(self.offsets) if bad_offset else min(self.axle_loads),
+                               "offsets >= 0 m, loads > 0 N")
         if self.wheelsets and (
             len(self.wheelsets) != len(self.offsets) or min(min(w) for w in self.wheelsets) < 0
             or min(w[0] for w in self.wheelsets) <= 0
         ):
-            raise ValueError("AxleTrain.wheelsets needs one (mass > 0, k ≥ 0, c ≥ 0) per axle (or none)")
+            raise config_error(f"AxleTrain {self.name!r} wheelsets", self.wheelsets,
+                               "one (mass > 0, k >= 0, c >= 0) per axle, or none")
 
     def wheelset(self, i: int) -> tuple[float, float, float]:
         """(unsprung mass kg, primary k N/m, primary c N·s/m per axlebox) of axle ``i``."""
@@ -313,7 +319,7 @@ class QuasiStaticSurrogate:
     def __init__(self, model: TrackModel, points: ReadPoints | IntArray, line: str = "down",
                  dx: float = 0.1) -> None:
         if dx <= 0:
-            raise ValueError("dx must be > 0")
+            raise config_error("dx", dx, "> 0 m")
         self.model = model
         self.points = points if isinstance(points, ReadPoints) else model.seat_points(points)
         self.x_sen = self.points.x
@@ -386,7 +392,7 @@ class QuasiStaticSurrogate:
             if r.line == line and n in (f"{line}_cess", f"{line}_6ft")
         ]
         if len(names) != 2:
-            raise ValueError(f"line {line!r} needs two running rails, found {names}")
+            raise config_error(f"line {line!r} running rails", names, f"two ({line}_cess, {line}_6ft)")
         return names
 
     def _grid_of(self, rail: str) -> tuple[float, int, FloatArray]:

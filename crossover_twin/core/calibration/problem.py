@@ -256,7 +256,8 @@ class CalibrationProblem:
         self._theta0_memo: tuple[DegradationState, FloatArray] | None = None
         for p in meas.passages:
             if p.train not in trains:
-                raise ValueError(f"passage {p.passage_id}: unknown train {p.train!r}")
+                raise config_error(f"passage {p.passage_id} train", p.train,
+                                   f"one of {', '.join(sorted(trains))}")
 
     def fresh(
         self, meas: Measurements | None = None, state: DegradationState | None = None

@@ -30,6 +30,7 @@ from crossover_twin.core.diagnosis.loop import LoopResult, run_loop
 from crossover_twin.core.diagnosis.settings import DEFAULT, DiagnosisSettings
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.track.assembly import build_track
+from crossover_twin.errors import config_error
 
 
 def calibrate_campaign(
@@ -52,7 +53,8 @@ def calibrate_campaign(
         for n in names:
             t = intercity_train(int(n.split("+")[-1].split("x")[0])) if n.endswith("xmk4") else None
             if t is None or t.name != n:
-                raise ValueError(f"unknown consist {n!r}: pass trains={{name: AxleTrain}}")
+                raise config_error("passage train", n,
+                                   "an intercity '<n>xmk4' consist, or pass trains={name: AxleTrain}")
             trains[n] = t
     prob = CalibrationProblem(build_track(layout), meas, trains, state=init_state, gain_sigma=gain_sigma)
     if auto and not adds:

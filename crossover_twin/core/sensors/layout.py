@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
-from crossover_twin.errors import ConfigError, shown
+from crossover_twin.errors import ConfigError, config_error, shown
 
 LINES = ("down", "up")
 SIDES = ("cess", "6ft")
@@ -155,7 +155,7 @@ def displacement_at_offset(
     order = np.argsort(seat_y)
     ys, ws = seat_y[order], seat_w[:, order]
     if ys.size > 1 and np.any(np.diff(ys) <= 0.0):
-        raise ValueError("seat offsets must be distinct")
+        raise config_error("seat offsets", seat_y, "distinct lateral offsets")
     if ys.size == 1:
         return ws[:, 0].copy()
     if not flexible or ys.size == 2:

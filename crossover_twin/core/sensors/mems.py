@@ -47,6 +47,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
+from crossover_twin.errors import config_error
+
 G0 = 9.80665
 """Standard gravity [m/s²]; the loggers report in g, the bags in m/s²."""
 
@@ -86,9 +88,12 @@ class MemsParams:
 
     def __post_init__(self) -> None:
         if self.range_g not in (2.0, 4.0, 8.0, 16.0):
-            raise ValueError(f"range_g = {self.range_g!r} is not an ADXL345 range (2, 4, 8, 16 g)")
+            raise config_error("MemsParams.range_g", self.range_g, "an ADXL345 range: 2, 4, 8 or 16 g")
         if not (self.odr_hz > 0 and self.lsb_g > 0 and self.noise_density_g >= 0):
-            raise ValueError("odr_hz, lsb_g must be > 0 and noise_density_g >= 0")
+            bad = next(f for f, ok in (("odr_hz", self.odr_hz > 0), ("lsb_g", self.lsb_g > 0),
+                                       ("noise_density_g", self.noise_density_g >= 0)) if not ok)
+            raise config_error(f"MemsParams.{bad}", getattr(self, bad),
+                               ">= 0" if bad == "noise_density_g" else "> 0")
 
     @property
     def bandwidth_hz(self) -> float:
@@ -222,9 +227,9 @@ def first_derivative(w: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
 def antialias_sos(fs_in: float, f_c: float, order: int) -> NDArray[np.float64]:
     """Causal Butterworth low-pass at ``f_c`` [Hz] for an input sampled at ``fs_in`` [Hz]."""
     if fs_in < 4.0 * f_c:
-        raise ValueError(
-            f"input rate {fs_in:.0f} Hz is too low to emulate a {f_c:.0f} Hz sensor bandwidth "
-            f"(need at least {4 * f_c:.0f} Hz: use a smaller solver step)"
+        raise config_error(
+            "input rate", f"{fs_in:.0f} Hz",
+            f"at least {4 * f_c:.0f} Hz to emulate a {f_c:.0f} Hz sensor bandwidth: use a smaller solver step"
         )
     return _butter_sos(float(fs_in), float(f_c), int(order)).copy()  # sosfilt wants a writable buffer
 
@@ -333,7 +338,7 @@ class MemsLogger(_Logger):
         w = np.asarray(w_down, dtype=np.float64)
         n = w.size
         if n < 3:
-            raise ValueError("need at least 3 displacement values")
+            raise config_error("displacement samples", n, "at least 3")
         fs_in = 1.0 / dt
         a_down = second_derivative(w, dt)
         # Specific force along the tilted sensing axis, dynamic part filtered from rest.

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from crossover_twin.core.sensors.layout import SensorLayout, SensorSpec
 from crossover_twin.core.sensors.mems import IDEAL, MemsLogger, MemsParams, draw_mems_device, logger_rng
+from crossover_twin.errors import config_error
 
 
 @dataclass(frozen=True)
@@ -154,7 +155,8 @@ def double_bowl_campaign(
     mp = mems or MemsParams()
     speeds = (speed_m_s,) * n_passages if isinstance(speed_m_s, int | float) else tuple(speed_m_s)
     if len(speeds) != n_passages:
-        raise ValueError("one speed per passage")
+        raise config_error("speed_m_s", f"{len(speeds)} speeds for {n_passages} passages",
+                           "one speed per passage")
     specs = [
         SensorSpec(
             f"D{first_bearer + j:03d}_cess",

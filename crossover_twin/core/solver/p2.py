@@ -47,6 +47,7 @@ from crossover_twin.core.excitation import weld_dip
 from crossover_twin.core.laws import hertz, hertz_compression
 from crossover_twin.core.solver.static import StaticSolver
 from crossover_twin.core.track.model import TrackModel
+from crossover_twin.errors import config_error
 
 FloatArray = NDArray[np.float64]
 
@@ -229,7 +230,8 @@ def dip_force(
     ``depth`` (m, + down) and ``length`` (m) at ``speed`` (m/s). 0 before the dip and beyond
     the record (RECORD_S − LEAD_S after the dip's start)."""
     if speed <= 0.0 or length <= 0.0:
-        raise ValueError("speed and dip length must be > 0")
+        raise config_error("speed" if speed <= 0.0 else "dip length", speed if speed <= 0.0 else length,
+                           "> 0 (m/s, m)")
     n = int(round(RECORD_S / DT_S))
     t = DT_S * np.arange(n)
     # wheel position relative to the dip centre

@@ -59,7 +59,7 @@ from crossover_twin.core.laws import hertz_array
 from crossover_twin.core.solver import _kernels as kn
 from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.core.vehicle.model import TrainModel, static_on_rigid_rails
-from crossover_twin.errors import SolverError
+from crossover_twin.errors import SolverError, config_error
 
 if TYPE_CHECKING:  # pragma: no cover
     from crossover_twin.core.degradation import WeldDip
@@ -148,7 +148,7 @@ class PassageOptions:
         one window range per bogie);
         other fields from ``kw`` (which override the preset)."""
         if mesh not in MESH_PRESETS:
-            raise ValueError(f"mesh {mesh!r} is not known (allowed: {', '.join(MESH_PRESETS)})")
+            raise config_error("mesh", mesh, f"one of {', '.join(MESH_PRESETS)}")
         return cls(**{**MESH_PRESETS[mesh], **kw})
 
     @classmethod
@@ -574,11 +574,11 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     """
     opt = options or PassageOptions()
     if not (np.isfinite(speed_m_s) and speed_m_s > 0):
-        raise ValueError(f"speed must be positive, got {speed_m_s}")
+        raise config_error("speed_m_s", speed_m_s, "finite and > 0 m/s")
     if not (np.isfinite(opt.dt_s) and opt.dt_s > 0):
-        raise ValueError(f"dt must be positive, got {opt.dt_s}")
+        raise config_error("PassageOptions.dt_s", opt.dt_s, "finite and > 0 s")
     if not -1.0 / 3.0 <= opt.alpha <= 0.0:
-        raise ValueError(f"HHT alpha must be in [-1/3, 0], got {opt.alpha}")
+        raise config_error("PassageOptions.alpha", opt.alpha, "-1/3 to 0 (HHT)")
     T0 = time.perf_counter()
     timings: dict[str, float] = {}
     coef = opt.scheme()
@@ -709,7 +709,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     x_front_end = xe_rear + float(off.max())
     n_steps = int(np.ceil((x_front_end - xs0) / (speed_m_s * opt.dt_s)))
     if n_steps < 1:
-        raise ValueError("nothing to simulate: the run ends before it starts")
+        raise config_error("PassageOptions.x_end_m", xe_rear, f"beyond the start of the run ({xs0:g} m)")
     rec = max(1, int(opt.record_every))
     n_rec = n_steps // rec + 1
     nw = train.n_wheels

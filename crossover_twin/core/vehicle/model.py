@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from crossover_twin.core.laws import hertz_array, hertz_compression_array
 from crossover_twin.core.vehicle.params import GRAVITY, Consist
-from crossover_twin.errors import SolverError
+from crossover_twin.errors import SolverError, config_error
 
 SIDE_CESS = 0
 """Wheel on the cess-side rail (y < 0)."""
@@ -95,7 +95,7 @@ def _point(n: int, w: int, th: int | None, ph: int | None, s: float, y: float) -
 def build_train(consist: Consist) -> TrainModel:
     """Assemble M, K, C, gravity and wheel gradients of ``consist`` (front vehicle first)."""
     if not consist.vehicles:
-        raise ValueError("consist has no vehicles")
+        raise config_error(f"consist {consist.name!r} vehicles", (), "at least one vehicle")
     sizes = [2 if v.kind == "wheelset" else 17 for v in consist.vehicles]
     n = int(sum(sizes))
     M = np.zeros((n, n))

@@ -18,6 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
+from crossover_twin.errors import config_error
+
 GRAVITY = 9.81
 """Gravitational acceleration used throughout the vehicle model [m/s²] (thesis value)."""
 
@@ -125,14 +127,15 @@ def consist_for(train: AxleLoads, consist: Consist, load_factor: float = 1.0,
     of ``train``'s matching 4 axles times ``load_factor`` (the payload rides on the body)."""
     n = len(consist.vehicles)
     if len(train.axle_loads) != 4 * n:
-        raise ValueError(f"consist {consist.name!r} has {n} vehicles (4 axles each) but train "
-                         f"{train.name!r} has {len(train.axle_loads)} axles")
+        raise config_error(f"train {train.name!r} axles", len(train.axle_loads),
+                           f"{4 * n}, 4 axles each for the {n} vehicles of consist {consist.name!r}")
     out = []
     for i, v in enumerate(consist.vehicles):
         total = load_factor * sum(train.axle_loads[4 * i : 4 * i + 4]) / g
         body = total - 2.0 * v.bogie_mass_kg - 4.0 * v.wheelset_mass_kg
         if body <= 0.0:
-            raise ValueError(f"vehicle {i} ({v.name}): axle loads of {train.name!r} are below its "
-                             "bogie and wheelset weight")
+            raise config_error(f"train {train.name!r} axle loads of vehicle {i} ({v.name})",
+                               f"{load_factor * sum(train.axle_loads[4 * i : 4 * i + 4]):.0f} N",
+                               "more than the vehicle's bogie and wheelset weight")
         out.append(replace(v, body_mass_kg=body))
     return Consist(consist.name, tuple(out))

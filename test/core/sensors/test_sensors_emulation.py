@@ -154,6 +154,6 @@ def test_layout_validation() -> None:
 
 def test_input_rate_too_low_is_refused() -> None:
     lg = MemsLogger(MemsParams(), IDEAL, np.random.default_rng(0))
-    with pytest.raises(ValueError, match="input rate"):
+    with pytest.raises(ConfigError, match="^input rate = '500 Hz' is not allowed"):
         lg.record(0.0, 1 / 500, np.zeros(100))
     assert signal is not None

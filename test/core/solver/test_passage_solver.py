@@ -11,6 +11,7 @@ import scipy.sparse as sp
 from crossover_twin.analysis.validation import passage as V
 from crossover_twin.core.solver import _kernels as kn
 from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
+from crossover_twin.errors import ConfigError
 
 
 def _spd(n: int, seed: int) -> sp.csr_matrix:
@@ -167,11 +168,11 @@ def test_outputs_shapes_time_bases_and_static_start() -> None:
 def test_bad_options_raise() -> None:
     track = V._track("plain", 1)
     train = V._train("wheelset")
-    with pytest.raises(ValueError):
+    with pytest.raises(ConfigError, match=r"^speed_m_s = -1.0 is not allowed"):
         simulate_passage(track, train, -1.0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ConfigError, match=r"^PassageOptions.dt_s = 0.0 is not allowed"):
         simulate_passage(track, train, 10.0, options=PassageOptions(dt_s=0.0))
-    with pytest.raises(ValueError):
+    with pytest.raises(ConfigError, match=r"^PassageOptions.alpha = 0.2 is not allowed"):
         simulate_passage(track, train, 10.0, options=PassageOptions(alpha=0.2))
 
 
