@@ -27,18 +27,18 @@ Why not a single-DOF equivalent track under each wheel: the contact (≈1.2e9 N/
 is far stiffer than the track, so a displacement-driven vehicle amplifies any mismatch of
 the track receptance by ``k_H (H_detailed − H_eq) / (1 + k_H (Y_vehicle + H_eq))``; for a
 mass–spring–damper this exceeds 1 at the P2 and high frequencies for every mass and damping
-tried (docs/decisions.md, "ROS twin"), and the iteration diverged. A beam on discrete
+tried (docs/journal/decisions-2026.md, "ROS twin"), and the iteration diverged. A beam on discrete
 supports shares the high-frequency receptance of the detailed track (same rails and pads),
 so the mismatch — and the gain — stay small; what is left of it at the sleeper-passing
 frequency (next to the wheel-on-track resonance) is what the smoothing keeps out of the loop.
 
-Measured (docs/decisions.md "ROS twin"; tests test_cosim.py and
+Measured (docs/journal/decisions-2026.md "ROS twin"; tests test_cosim.py and
 test_cosim_crossover.py): plain test track and the crossover part of the default site
 (x 30–60 m: long bearers, nose, Up line) both converge in 2–3 iterations (residual < 0.2 %)
 and agree with the fused solver within the issue's 2 % (bearer displacement) and 5 %
 (contact force).
 
-With the S&C wheel trajectories (test_cosim_sandc.py, docs/decisions.md "Split
+With the S&C wheel trajectories (test_cosim_sandc.py, docs/journal/decisions-2026.md "Split
 coupling with S&C"): the equivalent track takes the SITE (``site`` / ``site_detail`` of
 :func:`equivalent_track_model`; ``cosimulate`` passes the track's layout by default,
 vehicle_contact its ``site`` parameter): the running-rail sections with their zone factors,
@@ -107,7 +107,7 @@ RAIL_SIDES = ("cess", "6ft")
 
 @dataclass(frozen=True)
 class CosimOptions:
-    """Numerical options of the split passage (defaults: see docs/decisions.md, "ROS twin")."""
+    """Numerical options of the split passage (defaults: see docs/journal/decisions-2026.md, "ROS twin")."""
 
     dt_s: float = 1.0e-4
     """Time step [s] of both halves; e.g. 1e-4 s (as the fused solver)."""
@@ -132,7 +132,7 @@ class CosimOptions:
     removes the sleeper-passing part (≤ 1 % at 0.75 m). The equivalent beam on discrete
     supports already carries the sleeper-passing dynamics; correcting them through the stiff
     contact next to the wheel-on-track resonance is what made the iteration diverge on the
-    crossover (docs/decisions.md, "ROS twin")."""
+    crossover (docs/journal/decisions-2026.md, "ROS twin")."""
     relaxation: float = 0.5
     """Relaxation factor ω of the first correction update (every update for "fixed"),
     0 < ω ≤ 1 [-]; e.g. 0.5."""
@@ -703,7 +703,7 @@ def equivalent_track_model(
     against 129.3 kN fused (−26 %), with the crossing sections 130.7 kN (+1.0 %).
 
     ``site_detail`` (with ``site``), measured against the fused solver with the S&C
-    trajectories (docs/decisions.md, "Split coupling with S&C"; Manchester, 40 m/s, dt 0.2 ms):
+    trajectories (docs/journal/decisions-2026.md, "Split coupling with S&C"; Manchester, 40 m/s, dt 0.2 ms):
 
     * ``"rails"``: only the rail sections above; rigid G44 sleepers with one trackbed spring
       under each rail seat. Such a sleeper has NO cess–6ft cross-compliance (a 6ft load does not
@@ -1057,7 +1057,7 @@ class VehicleSide:
         crossover (measured, fixed ω = 1 and 0.5, Aitken, IQN-ILS): the mismatch of the
         plain-beam equivalent there lies largely at the sleeper-passing frequency, next to the
         wheel-on-track (P2) resonance, where the stiff contact's gain on it is above one
-        (docs/decisions.md, "ROS twin").
+        (docs/journal/decisions-2026.md, "ROS twin").
         """
         target = self.target_correction(rail_deflection_m)
         r = target - self._corr
