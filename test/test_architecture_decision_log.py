@@ -13,6 +13,8 @@ JOURNAL = ROOT / "docs" / "journal"
 LINK = re.compile(r"\]\((journal/[^)#\s]+)#([^)\s]+)\)")
 ANCHOR = re.compile(r'<a id="([^"]+)"></a>')
 ENTRY = re.compile(r'^(?:[A-Z]{0,2}[0-9]+[a-z]?\. |[*-] )?<a id="(d\d{3})"></a>\*\*')
+DECISION = re.compile(r"^- .* · \[d\d{3}\]\(journal/[^)]+\)$")
+"""A decision line: its summary, its status, then the link to its journal entry."""
 STATUS = re.compile(r" — (current|superseded by \[d\d{3}\]\([^)]+\))")
 
 
@@ -43,7 +45,7 @@ def test_journal_anchors_are_unique_and_every_entry_is_indexed() -> None:
 
 def test_every_decision_line_has_a_status() -> None:
     text = INDEX.read_text(encoding="utf-8").splitlines()
-    lines = [ln for ln in text if ln.startswith("- ") and "#d" in ln]
+    lines = [ln for ln in text if DECISION.search(ln)]
     assert len(lines) > 100
     bad = [ln[:80] for ln in lines if not STATUS.search(ln)]
     assert not bad, f"decision lines without a status (current / superseded by ...): {bad}"
