@@ -755,14 +755,41 @@ def equivalent_track_model(
             return spec if src is None else replace(spec, section=src.section, factors=src.factors)
 
         rails = (sited(rails[0]), sited(rails[1]))
-    # seat position index -> (this line's part, the other line's part) of a jointed site bearer
-    joints: dict[int, tuple[Bearer, Bearer]] = {}
     if site_detail not in SITE_DETAILS:
         raise SolverError(
             f"site_detail = {site_detail!r} is not allowed (allowed: {', '.join(SITE_DETAILS)})"
         )
+    joints, plain_b, extra_rails = _site_bearers(site, equivalent.line, xs, site_detail)
+    line_y = site.line_y if (joints or plain_b) and site is not None else (("down", 0.0),)
+    seats = (("down_cess", -h), ("down_6ft", h))
+    extra_names = {r.name for r in extra_rails}
+
+    opts = CosimOptions()
+    model: TrackModel | None = None
+    prev: list[tuple[FloatArray, FloatArray] | None] = [None, None]
+    for _ in range(max(1, fit_iterations)):
+        parts = _equivalent_bearers(xs, kb_c, kb_6, joints, plain_b, seats, extra_names, p)
+        lay = SiteLayout(
+            "equivalent", rails + extra_rails, tuple(parts), replace(p, tensionless=False), line_y
+        )
+        model = build_track(lay)
+        st = TrackSide(model, opts).composite_stiffness()
+        err = _refit_trackbed(st, ((kb_c, tc), (kb_6, t6)), prev)
+        if err < fit_tolerance:
+            break
+    assert model is not None
+    return model
+
+
+def _site_bearers(
+    site: SiteLayout | None, line: str, xs: FloatArray, site_detail: str
+) -> tuple[dict[int, tuple[Bearer, Bearer]], dict[int, Bearer], tuple[RailSpec, ...]]:
+    """The site's bearers the equivalent track copies, by seat position index: the jointed long
+    bearers as (this line's part, the other line's part) (``"joints"``, ``"line"``), every other
+    bearer of the line (``"line"``), and the site's other rails seated on them (``"line"``)."""
+    joints: dict[int, tuple[Bearer, Bearer]] = {}
     if site is not None and site_detail in ("joints", "line"):
-        own = [b for b in site.bearers if b.line == equivalent.line]
+        own = [b for b in site.bearers if b.line == line]
         bx = np.array([b.x for b in own])
         for i, x in enumerate(xs):
             j = int(np.argmin(np.abs(bx - x))) if bx.size else -1
@@ -772,11 +799,10 @@ def equivalent_track_model(
             if b.kind == "long" and b.joint_y is not None and site.has_joint(b.number):
                 other = next(o for o in site.bearers if o.line != b.line and o.number == b.number)
                 joints[i] = (b, other)
-    # "line": every other bearer of the line as on site too, and the site's other rails on them
     plain_b: dict[int, Bearer] = {}
     extra_rails: tuple[RailSpec, ...] = ()
     if site is not None and site_detail == "line":
-        own = [b for b in site.bearers if b.line == equivalent.line]
+        own = [b for b in site.bearers if b.line == line]
         bx = np.array([b.x for b in own])
         for i, x in enumerate(xs):
             j = int(np.argmin(np.abs(bx - x))) if bx.size else -1
@@ -785,65 +811,68 @@ def equivalent_track_model(
         on = list(plain_b.values()) + [q for pr in joints.values() for q in pr]
         used = {nm for b in on for nm, _ in b.seats}
         extra_rails = tuple(r for r in site.rails if not r.running and r.name in used)
-    extra_names = {r.name for r in extra_rails}
-    line_y = site.line_y if (joints or plain_b) and site is not None else (("down", 0.0),)
-    seats = (("down_cess", -h), ("down_6ft", h))
+    return joints, plain_b, extra_rails
+
+
+def _equivalent_bearers(
+    xs: FloatArray, kb_c: FloatArray, kb_6: FloatArray, joints: dict[int, tuple[Bearer, Bearer]],
+    plain_b: dict[int, Bearer], seats: tuple[tuple[str, float], ...], extra_names: set[str], p: TrackParams,
+) -> list[Bearer]:
+    """The equivalent track's bearers at the seat positions ``xs`` with trackbed springs
+    ``kb_c``, ``kb_6``: a copied site bearer where there is one, else a rigid G44 sleeper."""
 
     def extra(b: Bearer) -> tuple[tuple[str, float], ...]:
         return tuple((nm, y) for nm, y in b.seats if nm in extra_names)
 
-    opts = CosimOptions()
-    model: TrackModel | None = None
-    prev: list[tuple[FloatArray, FloatArray] | None] = [None, None]
-    for _ in range(max(1, fit_iterations)):
-        parts: list[Bearer] = []
-        for i, x in enumerate(xs):
-            kc_i, k6_i = float(kb_c[i]), float(kb_6[i])
-            if i in joints:
-                b, other = joints[i]
-                parts.append(
-                    replace(b, number=i, seats=seats + extra(b), usp="none", k_cess=kc_i, k_6ft=k6_i)
-                )
-                parts.append(replace(other, number=i, seats=extra(other)))
-                continue
-            if i in plain_b:
-                b = plain_b[i]
-                parts.append(replace(b, number=i, seats=seats + extra(b), usp="none", k_cess=kc_i, k_6ft=k6_i,
-                                     joint_y=None))
-                continue
-            parts.append(Bearer("down", i, float(x), -p.g44_length / 2, p.g44_length / 2, "sleeper", "none",
-                                seats, k_cess=kc_i, k_6ft=k6_i))
-        lay = SiteLayout(
-            "equivalent", rails + extra_rails, tuple(parts), replace(p, tensionless=False), line_y
-        )
-        model = build_track(lay)
-        st = TrackSide(model, opts).composite_stiffness()
-        err = 0.0
-        for r, (side, kb, tt) in enumerate((("cess", kb_c, tc), ("6ft", kb_6, t6))):
-            m = (st.line == "down") & (st.side == side)
-            order = np.argsort(st.x[m])
-            km = st.k[m][order]
-            ok = np.isfinite(km) & np.isfinite(tt)
-            ratio = np.ones_like(km)
-            ratio[ok] = tt[ok] / km[ok]
-            err = max(err, float(np.max(np.abs(ratio[ok] - 1.0))) if np.any(ok) else 0.0)
-            # k_composite ~ k_bed^a locally (a ~ 0.5-0.8): step with the secant exponent 1/a
-            # from the last iteration (1.5 where it is not defined), clipped to [1, 4]
-            expo = np.full(km.size, 1.5)
-            last = prev[r]
-            if last is not None:
-                kb0, km0 = last
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    a = np.log(kb / kb0) / np.log(km / km0)
-                good = ok & np.isfinite(a) & (np.abs(np.log(kb / kb0)) > 1e-6)
-                expo[good] = np.clip(a[good], 1.0, 4.0)
-            prev[r] = (kb.copy(), km.copy())
-            kb *= np.clip(ratio, 0.5, 2.0) ** expo
-            np.clip(kb, 1e5, 1e11, out=kb)
-        if err < fit_tolerance:
-            break
-    assert model is not None
-    return model
+    parts: list[Bearer] = []
+    for i, x in enumerate(xs):
+        kc_i, k6_i = float(kb_c[i]), float(kb_6[i])
+        if i in joints:
+            b, other = joints[i]
+            parts.append(
+                replace(b, number=i, seats=seats + extra(b), usp="none", k_cess=kc_i, k_6ft=k6_i)
+            )
+            parts.append(replace(other, number=i, seats=extra(other)))
+            continue
+        if i in plain_b:
+            b = plain_b[i]
+            parts.append(replace(b, number=i, seats=seats + extra(b), usp="none", k_cess=kc_i, k_6ft=k6_i,
+                                 joint_y=None))
+            continue
+        parts.append(Bearer("down", i, float(x), -p.g44_length / 2, p.g44_length / 2, "sleeper", "none",
+                            seats, k_cess=kc_i, k_6ft=k6_i))
+    return parts
+
+
+def _refit_trackbed(
+    st: SeatStiffness, beds: tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]],
+    prev: list[tuple[FloatArray, FloatArray] | None],
+) -> float:
+    """One fixed-point step of the trackbed springs (cess, 6ft), in place, towards the target
+    composite stiffness; returns the largest relative misfit before the step."""
+    err = 0.0
+    for r, (side, (kb, tt)) in enumerate(zip(("cess", "6ft"), beds, strict=True)):
+        m = (st.line == "down") & (st.side == side)
+        order = np.argsort(st.x[m])
+        km = st.k[m][order]
+        ok = np.isfinite(km) & np.isfinite(tt)
+        ratio = np.ones_like(km)
+        ratio[ok] = tt[ok] / km[ok]
+        err = max(err, float(np.max(np.abs(ratio[ok] - 1.0))) if np.any(ok) else 0.0)
+        # k_composite ~ k_bed^a locally (a ~ 0.5-0.8): step with the secant exponent 1/a
+        # from the last iteration (1.5 where it is not defined), clipped to [1, 4]
+        expo = np.full(km.size, 1.5)
+        last = prev[r]
+        if last is not None:
+            kb0, km0 = last
+            with np.errstate(divide="ignore", invalid="ignore"):
+                a = np.log(kb / kb0) / np.log(km / km0)
+            good = ok & np.isfinite(a) & (np.abs(np.log(kb / kb0)) > 1e-6)
+            expo[good] = np.clip(a[good], 1.0, 4.0)
+        prev[r] = (kb.copy(), km.copy())
+        kb *= np.clip(ratio, 0.5, 2.0) ** expo
+        np.clip(kb, 1e5, 1e11, out=kb)
+    return err
 
 
 class VehicleSide:
