@@ -318,6 +318,40 @@ def _next_candidate(
     return None
 
 
+def _refitted_gaps(c: Candidate, applied: Applied) -> str:
+    """The applied voids whose gap the candidate's refit moved, as the loop prints them."""
+    vs0 = applied.state.voids
+    return "; ".join(
+        f"void {vs0[i].line} {vs0[i].bearer} {vs0[i].side} gap refitted "
+        f"{vs0[i].gap * 1e3:.1f} -> {g * 1e3:.1f} mm"
+        for i, g in c.nb_gaps.items()
+        if abs(g - vs0[i].gap) > 0.05e-3  # what the one-decimal mm print can show
+    )
+
+
+def _recalibrate(
+    prob: CalibrationProblem, c: Candidate, added: list[Candidate], theta: FloatArray, st: DiagnosisSettings
+) -> MethodResult:
+    """The stiffness fit after ``added`` went into the model, started at the candidate's θ."""
+    th_start = np.array(c.theta if c.theta is not None else theta, dtype=np.float64)
+    # an effect that SETS trackbed stiffness (e.g. adjacent_track_support's softened block)
+    # starts the recalibration there: those supports are parameters, and θ governs them
+    for a in added:
+        for t in a.effect.state(a.place, a.values).trackbed:
+            j = prob.key_index.get((t.line, t.bearer, t.side))
+            if j is not None:
+                th_start[j] = math.log(t.k)
+    where = c.place
+    if c.partner is not None:
+        both = tuple(sorted(set(c.place.bearers) | set(c.partner.place.bearers)))
+        where = Place(c.place.line, both, None)
+    if len(prob.keys) > st.local_recal_min_params:
+        return recalibrate_local(prob, th_start, where, settings=st)
+    # the baseline's prior for every step: the loop's objective J stays the one its scores
+    # were computed in
+    return bounded_lsq(prob, theta0=th_start, prior=prob.stiffness_prior or "fixed")
+
+
 def run_loop(
     prob: CalibrationProblem,
     adds: list[Candidate] | None = None,
@@ -403,13 +437,7 @@ def run_loop(
         e_before, th_before, res_before, fmap_before = steps[-1].mean_abs_error_pct, theta, res, fmap
         t1 = time.perf_counter()
         n1, l1 = prob.n_full_solves, prob.n_lowrank
-        vs0 = applied.state.voids
-        refitted = "; ".join(
-            f"void {vs0[i].line} {vs0[i].bearer} {vs0[i].side} gap refitted "
-            f"{vs0[i].gap * 1e3:.1f} -> {g * 1e3:.1f} mm"
-            for i, g in c.nb_gaps.items()
-            if abs(g - vs0[i].gap) > 0.05e-3  # what the one-decimal mm print can show
-        )
+        refitted = _refitted_gaps(c, applied)
         added = [c] + ([c.partner] if c.partner is not None else [])
         uncertain = (
             _uncertainty(prob, applied, added, diag, theta, given, st, say)
@@ -427,24 +455,7 @@ def run_loop(
         say(f"added {what}; recalibrating")
         prob.state = base_state.merged(applied.state)
         prob.load_field = applied.load_field()
-        th_start = np.array(c.theta if c.theta is not None else theta, dtype=np.float64)
-        # an effect that SETS trackbed stiffness (e.g. adjacent_track_support's softened block)
-        # starts the recalibration there: those supports are parameters, and θ governs them
-        for a in added:
-            for t in a.effect.state(a.place, a.values).trackbed:
-                j = prob.key_index.get((t.line, t.bearer, t.side))
-                if j is not None:
-                    th_start[j] = math.log(t.k)
-        where = c.place
-        if c.partner is not None:
-            both = tuple(sorted(set(c.place.bearers) | set(c.partner.place.bearers)))
-            where = Place(c.place.line, both, None)
-        if len(prob.keys) > st.local_recal_min_params:
-            res = recalibrate_local(prob, th_start, where, settings=st)
-        else:
-            # the baseline's prior for every step: the loop's objective J stays the one its scores
-            # were computed in
-            res = bounded_lsq(prob, theta0=th_start, prior=prob.stiffness_prior or "fixed")
+        res = _recalibrate(prob, c, added, theta, st)
         theta = res.theta
         e, rms = prob.errors(res.evaluation.pred)
         if not given and e > e_before * (1.0 + ERROR_RISE_TOLERANCE):
