@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
-
-import numpy as np
 
 from crossover_twin.errors import ConfigError
 
@@ -20,6 +19,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--passages", type=int, default=10, help="number of passages (default 10)")
     parser.add_argument("--seed", type=int, default=1, help="random seed of the campaign")
+    parser.add_argument(
+        "--date",
+        default=None,
+        metavar="TIME",
+        help="when the campaign starts: Unix seconds or ISO 8601 with a zone (default 2023-11-14T22:13:20Z, "
+        "Unix 1700000000)",
+    )
     parser.add_argument("--speed", type=float, help="fix the speed (m/s); default: 35-55 m/s per passage")
     parser.add_argument(
         "--bearers",
@@ -91,7 +97,7 @@ def logger_inset_arg(text: str) -> float | None:
         v = float(text)
     except ValueError:
         v = float("nan")
-    if not (np.isfinite(v) and 0.0 <= v <= 2.0):
+    if not (math.isfinite(v) and 0.0 <= v <= 2.0):
         raise ConfigError(f"--logger-inset = {text!r} is not allowed (allowed: 0 to 2 m, or rail)")
     return v
 
@@ -111,16 +117,21 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.io.degradation import load_degradation
     from crossover_twin.io.site import load_site
     from crossover_twin.io.site_bag import PassageEvent, write_site_bag
+    from crossover_twin.io.site_check import site_fingerprint
 
     check_output_dir(args.out, "--out", new=True)  # before the campaign is simulated
+    from crossover_twin.cli.logger_import import start_ns
+
+    t0_ns = start_ns(args.date, "--date") if args.date is not None else None
     if not 1 <= args.passages <= 200:
         raise ConfigError(f"--passages = {args.passages} is not allowed (allowed: 1 to 200)")
-    if args.speed is not None and not (np.isfinite(args.speed) and 1.0 <= args.speed <= 60.0):
+    if args.speed is not None and not (math.isfinite(args.speed) and 1.0 <= args.speed <= 60.0):
         raise ConfigError(f"--speed = {args.speed} is not allowed (allowed: 1 to 60 m/s)")
     lines = tuple(v.strip() for v in str(args.lines).split(",") if v.strip())
     if not lines or any(v not in ("down", "up") for v in lines) or len(set(lines)) != len(lines):
         raise ConfigError(f"--lines = {args.lines!r} is not allowed (allowed: down, up or down,up)")
-    lay = crop_arg(load_site(args.site), args.bearers)
+    full_site = load_site(args.site)
+    lay = crop_arg(full_site, args.bearers)
     truth_state = load_degradation(args.degradation, lay) if args.degradation else None
     truth = build_track(lay, elements_per_span=4).with_degradation(truth_state)
     places = default_sensor_places(truth)
@@ -157,13 +168,16 @@ def run(args: argparse.Namespace) -> int:
         )
     except ValueError as e:  # a line without running rails on this (cropped) site
         raise ConfigError(f"--lines = {args.lines!r} is not allowed here ({e})") from None
-    t0 = 1_700_000_000.0
+    import numpy as np
+
+    t0 = 1_700_000_000.0 if t0_ns is None else t0_ns * 1e-9
     streams = {sid: (np.rint((t + t0) * 1e9).astype(np.int64), a) for sid, (t, a) in camp.streams.items()}
     events = [
         PassageEvent(int((t + t0) * 1e9), i, train.name, v, line=ln)
         for i, ((t, v, _), ln) in enumerate(zip(camp.passages, camp.lines, strict=True))
     ]
-    write_site_bag(args.out, sl, streams, events, site=lay.name)
+    # the bag records the whole site it was laid out on (a crop is the model's choice)
+    write_site_bag(args.out, sl, streams, events, site=lay.name, site_fingerprint=site_fingerprint(full_site))
     kind = "quasi-static"
     if dynamic is not None:
         kind = f"dynamic ({'with' if dynamic.sandc else 'no'} S&C trajectories)"

@@ -37,7 +37,6 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
 
 from crossover_twin.errors import config_error
 
@@ -215,6 +214,8 @@ def irregularity_from_samples(x_samples: FloatArray, z_samples: FloatArray, x: F
                            "at least 4 samples, x and z of one shape")
     if np.any(np.diff(xs) <= 0):
         raise config_error("irregularity sample positions", "not increasing", "strictly increasing x")
+    from scipy.interpolate import CubicSpline  # imported here: only measured profiles need it
+
     x = np.asarray(x, float)
     out = np.zeros_like(x)
     inside = (x >= xs[0]) & (x <= xs[-1])

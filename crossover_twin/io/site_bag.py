@@ -25,8 +25,10 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
-from collections.abc import Iterable, Mapping
+import struct
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -41,6 +43,13 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlu
 from crossover_twin.core.sensors.layout import KINDS, LINES, SENSOR_ID_RE, SIDES, SensorLayout, SensorSpec
 from crossover_twin.errors import BagError, ConfigError, TwinError, config_error, shown
 from crossover_twin.io.atomic import atomic_write_text
+from crossover_twin.io.imu_bulk import (
+    ImuSamples,
+    decode_imu_rows,
+    imu_layout,
+    read_imu_channels,
+    read_summary,
+)
 from crossover_twin.io.yaml_text import parse_yaml
 
 SENSORS_YAML = "sensors.yaml"
@@ -120,14 +129,15 @@ def layout_from_yaml_text(text: str, source: str = SENSORS_YAML) -> SensorLayout
     ver = doc.get("version", LAYOUT_VERSION)
     if ver != LAYOUT_VERSION:
         raise config_error("version", ver, str(LAYOUT_VERSION), source)
-    unknown = set(doc) - {"format", "version", "sensors", "site", "notes"}
+    unknown = set(doc) - {"format", "version", "sensors", "site", "site_fingerprint", "notes"}
     if unknown:
         raise config_error(
             str(sorted(unknown, key=str)[0]),
             doc[sorted(unknown, key=str)[0]],
-            "keys format, version, site, notes, sensors",
+            "keys format, version, site, site_fingerprint, notes, sensors",
             source,
         )
+    _check_fingerprint(doc.get("site_fingerprint"), source)
     items = doc.get("sensors")
     if not isinstance(items, list) or not items:
         raise config_error("sensors", items, "a non-empty list of sensors", source)
@@ -191,8 +201,41 @@ def layout_from_yaml_text(text: str, source: str = SENSORS_YAML) -> SensorLayout
         raise ConfigError(f"{source}: {exc}") from None
 
 
-def layout_to_yaml_text(layout: SensorLayout, site: str | None = None) -> str:
-    """The ``sensors.yaml`` text of a layout (stable key order, one sensor per block)."""
+_FINGERPRINT_KEYS = {"name": str, "bearers": int, "sha256": str}
+
+
+def _check_fingerprint(fp: object, source: str) -> None:
+    """``site_fingerprint``: absent, or ``{name, bearers, sha256}`` (io/site_check.py)."""
+    if fp is None:
+        return
+    if not isinstance(fp, dict) or set(fp) != set(_FINGERPRINT_KEYS):
+        raise config_error("site_fingerprint", fp, "a mapping with keys name, bearers, sha256", source)
+    for k, typ in _FINGERPRINT_KEYS.items():
+        v = fp[k]
+        if isinstance(v, bool) or not isinstance(v, typ):
+            raise config_error(f"site_fingerprint.{k}", v, f"a {typ.__name__}", source)
+    if not re.fullmatch(r"[0-9a-f]{16,64}", fp["sha256"]):
+        raise config_error("site_fingerprint.sha256", fp["sha256"], "16 to 64 hex digits", source)
+
+
+def site_record_from_yaml_text(
+    text: str, source: str = SENSORS_YAML
+) -> tuple[str | None, dict[str, Any] | None]:
+    """The site a ``sensors.yaml`` text was laid out for: (``site`` name, ``site_fingerprint``),
+    each ``None`` when absent (bags written before the fingerprint was recorded)."""
+    doc = parse_yaml(text, source)
+    if not isinstance(doc, dict):
+        return None, None
+    _check_fingerprint(doc.get("site_fingerprint"), source)
+    site = doc.get("site")
+    return (str(site) if site is not None else None), doc.get("site_fingerprint")
+
+
+def layout_to_yaml_text(
+    layout: SensorLayout, site: str | None = None, site_fingerprint: Mapping[str, Any] | None = None
+) -> str:
+    """The ``sensors.yaml`` text of a layout (stable key order, one sensor per block); with the
+    site it was laid out for (a name, and the fingerprint of its bearer layout) when given."""
     rows = []
     for s in layout:
         d: dict[str, Any] = {
@@ -211,6 +254,8 @@ def layout_to_yaml_text(layout: SensorLayout, site: str | None = None) -> str:
     doc: dict[str, Any] = {"format": LAYOUT_FORMAT, "version": LAYOUT_VERSION}
     if site:
         doc["site"] = site
+    if site_fingerprint:
+        doc["site_fingerprint"] = dict(site_fingerprint)
     doc["sensors"] = rows
     head = (
         "# Sensor layout of a site bag (crossover_twin, docs/site-bag-format.md).\n"
@@ -232,15 +277,6 @@ def read_layout_file(path: str | os.PathLike[str]) -> SensorLayout:
 # --- Imu CDR, vectorised -------------------------------------------------------------------------
 
 
-def _imu_layout(frame_id: str) -> tuple[int, int]:
-    """(offset of orientation.x, total length) of a little-endian CDR Imu with this frame_id."""
-    n_str = len(frame_id.encode("utf-8")) + 1
-    body = 8 + 4 + n_str  # stamp (sec, nanosec), string length, string + NUL
-    body += (-body) % 8  # float64 alignment, relative to the data start
-    start = 4 + body  # after the 4-byte encapsulation header
-    return start, start + 37 * 8  # 4 quaternion + 9 + 3 + 9 + 3 + 9 float64
-
-
 def encode_imu(stamp_ns: NDArray[np.int64], frame_id: str, accel: NDArray[np.float64]) -> NDArray[np.uint8]:
     """CDR bytes of Imu messages, one row per sample (shape (n, L)).
 
@@ -254,7 +290,7 @@ def encode_imu(stamp_ns: NDArray[np.int64], frame_id: str, accel: NDArray[np.flo
         acc = np.column_stack((np.zeros(n), np.zeros(n), acc))
     if acc.shape != (n, 3):
         raise BagError(f"{frame_id}: acceleration has shape {acc.shape}, expected ({n},) or ({n}, 3)")
-    start, total = _imu_layout(frame_id)
+    start, total = imu_layout(frame_id)
     fid = frame_id.encode("utf-8")
     row = np.zeros(total, dtype=np.uint8)
     row[:4] = (0, 1, 0, 0)
@@ -273,27 +309,6 @@ def encode_imu(stamp_ns: NDArray[np.int64], frame_id: str, accel: NDArray[np.flo
     out[:, 8:12] = (stamp_ns - sec * 1_000_000_000).astype("<u4").view(np.uint8).reshape(n, 4)
     out[:, start + 200 : start + 224] = acc.astype("<f8").view(np.uint8).reshape(n, 24)
     return out
-
-
-def decode_imu_block(
-    raws: list[bytes], frame_id: str
-) -> tuple[NDArray[np.int64], NDArray[np.float64], int] | None:
-    """Vectorised decode of equally laid-out little-endian Imu messages with this frame_id.
-
-    Returns (stamp_ns, accel (n, 3), n_frame_mismatch) or None when the fast path does not apply.
-    """
-    start, total = _imu_layout(frame_id)
-    if not raws or any(len(r) != total for r in raws):
-        return None
-    a = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), total)
-    if not (np.all(a[:, 1] == 1) and np.all(a[:, 0] == 0)):
-        return None
-    fid = np.frombuffer(frame_id.encode("utf-8"), np.uint8)
-    mism = int(np.count_nonzero(np.any(a[:, 16 : 16 + fid.size] != fid, axis=1)))
-    sec = a[:, 4:8].copy().view("<i4").ravel().astype(np.int64)
-    nsec = a[:, 8:12].copy().view("<u4").ravel().astype(np.int64)
-    acc = a[:, start + 200 : start + 224].copy().view("<f8").reshape(len(raws), 3).astype(np.float64)
-    return sec * 1_000_000_000 + nsec, acc, mism
 
 
 # --- writing ------------------------------------------------------------------------------------
@@ -344,6 +359,7 @@ class SiteBagWriter:
         layout: SensorLayout,
         *,
         site: str | None = None,
+        site_fingerprint: Mapping[str, Any] | None = None,
         compress: bool = True,
         custom_data: Mapping[str, str] | None = None,
         passage_events: bool = True,
@@ -352,7 +368,7 @@ class SiteBagWriter:
         if self.path.exists():
             raise BagError(f"{self.path}: output bag exists already (choose a new directory)")
         self.layout = layout
-        self.layout_text = layout_to_yaml_text(layout, site)
+        self.layout_text = layout_to_yaml_text(layout, site, site_fingerprint)
         self._tmp_parent = self.path.parent / f".{self.path.name}.partial-{os.getpid()}"
         if self._tmp_parent.exists():
             shutil.rmtree(self._tmp_parent)
@@ -500,11 +516,12 @@ def write_site_bag(
     passages: Iterable[PassageEvent] = (),
     *,
     site: str | None = None,
+    site_fingerprint: Mapping[str, Any] | None = None,
     block_s: float = 5.0,
     compress: bool = True,
 ) -> Path:
     """Write a whole campaign held in memory: ``{sensor_id: (stamp_ns, accel)}``."""
-    with SiteBagWriter(path, layout, site=site, compress=compress) as w:
+    with SiteBagWriter(path, layout, site=site, site_fingerprint=site_fingerprint, compress=compress) as w:
         t_lo = min((int(t[0]) for t, _ in streams.values() if len(t)), default=0)
         t_hi = max((int(t[-1]) for t, _ in streams.values() if len(t)), default=0)
         step = int(block_s * 1e9)
@@ -545,6 +562,10 @@ class SiteBag:
     """What was odd in the bag (never silently ignored): unknown_topics, sensors_not_in_layout,
     sensors_without_data, out_of_order, clock_jumps_backward, clock_jumps_forward (gaps > 1 s),
     duplicate_stamps, frame_id_mismatch, layout_mismatch, nan_samples (NaN or inf), undecodable."""
+    site: str | None = None
+    """The site name the layout was written for (``site`` of sensors.yaml), if recorded."""
+    site_fingerprint: dict[str, Any] | None = None
+    """The fingerprint of that site's bearer layout (io/site_check.py), if recorded."""
 
 
 def _check_metadata(path: Path) -> None:
@@ -604,15 +625,105 @@ def _layout_from_topic(r: Reader, path: Path) -> str | None:
     return text
 
 
-def read_site_bag(path: str | os.PathLike[str], *, sensors: Iterable[str] | None = None) -> SiteBag:
+def _read_imu_bulk(path: Path, imu_conns: Mapping[int, tuple[str, Any]],
+                   slow: Callable[[bytes], tuple[int, float, str] | None]) -> dict[str, ImuSamples] | None:
+    """The wanted Imu channels read chunk by chunk (:func:`read_imu_channels`), or None when the
+    bag is not one indexed MCAP file with one Imu channel per sensor (then read per message)."""
+    try:
+        from rosbags.rosbag2.storage_mcap import decompress
+    except ImportError:
+        return None
+    meta = path / "metadata.yaml"
+    doc = parse_yaml(meta.read_text(encoding="utf-8"), str(meta), BagError)
+    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+    if not isinstance(info, dict):
+        return None
+    files = [f for f in info.get("relative_file_paths") or [] if isinstance(f, str)]
+    if len(files) != 1 or not files[0].endswith(".mcap") or not (path / files[0]).is_file():
+        return None
+    want = {c.topic: sid for sid, c in imu_conns.values()}
+    if len(want) != len(imu_conns):
+        return None  # a sensor on two connections: the message reader merges them
+    with open(path / files[0], "rb") as fh:
+        try:
+            summary = read_summary(fh)
+        except (ValueError, struct.error, UnicodeDecodeError):
+            return None
+    if summary is None:
+        return None
+    channels: dict[int, str] = {}
+    for cid, (topic, encoding, schema_id) in summary.channels.items():
+        if topic in want:
+            if encoding != "cdr" or summary.schemas.get(schema_id) != IMU_TYPE:
+                return None
+            channels[cid] = want[topic]
+    if len(channels) != len(want):
+        return None
+    return read_imu_channels(path / files[0], channels, slow, decompress)
+
+
+def _read_imu_messages(r: Reader, imu_conns: Mapping[int, tuple[str, Any]],
+                       slow: Callable[[bytes], tuple[int, float, str] | None],
+                       per_message: bool) -> dict[str, ImuSamples]:
+    """The wanted Imu samples through the rosbags reader, message by message; decoded in blocks
+    of equal layout by array reads (:func:`decode_imu_rows`), or each with ``slow`` when
+    ``per_message``."""
+    out = {sid: ImuSamples() for sid, _ in imu_conns.values()}
+    pending: dict[str, list[bytes]] = {sid: [] for sid in out}
+
+    def drain(sid: str) -> None:
+        raws = pending[sid]
+        if not raws:
+            return
+        s = out[sid]
+        total = imu_layout(sid)[1]
+        log = np.zeros(len(raws), dtype=np.int64)
+        if not per_message and all(len(x) == total for x in raws):
+            buf = np.frombuffer(b"".join(raws), dtype=np.uint8)
+            decode_imu_rows(buf, np.arange(len(raws), dtype=np.int64) * total, sid, slow, s, log)
+        else:
+            ts, zs = [], []
+            for raw in raws:
+                m = slow(raw)
+                if m is None:
+                    s.undecodable += 1
+                    continue
+                if m[2] != sid:
+                    s.frame_mismatch += 1
+                ts.append(m[0])
+                zs.append(m[1])
+            s.stamp_ns.append(np.asarray(ts, dtype=np.int64))
+            s.accel_z.append(np.asarray(zs, dtype=np.float64))
+        pending[sid] = []
+
+    conns = [c for _, c in imu_conns.values()]
+    if conns:
+        by_id = {cid: sid for cid, (sid, _) in imu_conns.items()}
+        for c, _, raw in r.messages(connections=conns):
+            sid = by_id[c.id]
+            lst = pending[sid]
+            lst.append(bytes(raw))
+            if len(lst) >= 20000:
+                drain(sid)
+        for sid in pending:
+            drain(sid)
+    return out
+
+
+def read_site_bag(
+    path: str | os.PathLike[str], *, sensors: Iterable[str] | None = None, per_message: bool = False
+) -> SiteBag:
     """Read a site bag (layout, sample streams, passage events), reporting every oddity.
 
     ``sensors``: read only these sensor ids (default: every sensor in the layout).
+    The Imu samples are read chunk by chunk into arrays (:mod:`crossover_twin.io.imu_bulk`);
+    ``per_message`` reads and decodes them one message at a time with the generic CDR decoder
+    instead (the reference the bulk read is tested and timed against; same result).
     """
     path = Path(path)
     r = _open(path)
     try:
-        return _read(r, path, sensors)
+        return _read(r, path, sensors, per_message)
     except TwinError:
         raise
     except Exception as exc:
@@ -623,7 +734,7 @@ def read_site_bag(path: str | os.PathLike[str], *, sensors: Iterable[str] | None
         r.close()
 
 
-def _read(r: Reader, path: Path, only: Iterable[str] | None) -> SiteBag:
+def _read(r: Reader, path: Path, only: Iterable[str] | None, per_message: bool = False) -> SiteBag:
     issues: dict[str, Any] = {}
     file_text = None
     f = path / SENSORS_YAML
@@ -677,52 +788,24 @@ def _read(r: Reader, path: Path, only: Iterable[str] | None) -> SiteBag:
     if not_in_layout:
         issues["sensors_not_in_layout"] = sorted(not_in_layout)
 
-    pending: dict[str, list[bytes]] = {sid: [] for sid, _ in imu_conns.values()}
-    parts: dict[str, list[tuple[NDArray[np.int64], NDArray[np.float64]]]] = {sid: [] for sid in pending}
-    mismatch: dict[str, int] = {}
-    undecodable: dict[str, int] = {}
     from rosbags.typesys import Stores, get_typestore
 
     std = get_typestore(Stores.ROS2_JAZZY)
 
-    def drain(sid: str) -> None:
-        raws = pending[sid]
-        if not raws:
-            return
-        fast = decode_imu_block(raws, sid)
-        if fast is not None:
-            t, acc, mism = fast
-            if mism:
-                mismatch[sid] = mismatch.get(sid, 0) + mism
-        else:
-            ts, accs = [], []
-            for raw in raws:
-                try:
-                    m = std.deserialize_cdr(raw, IMU_TYPE)
-                except Exception:  # one bad message is counted, not fatal
-                    undecodable[sid] = undecodable.get(sid, 0) + 1
-                    continue
-                if m.header.frame_id != sid:
-                    mismatch[sid] = mismatch.get(sid, 0) + 1
-                ts.append(int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec))
-                la = m.linear_acceleration
-                accs.append((la.x, la.y, la.z))
-            t = np.asarray(ts, dtype=np.int64)
-            acc = np.asarray(accs, dtype=np.float64).reshape(-1, 3)
-        parts[sid].append((t, acc))
-        pending[sid] = []
+    def slow(raw: bytes) -> tuple[int, float, str] | None:
+        try:
+            m = std.deserialize_cdr(raw, IMU_TYPE)
+        except Exception:  # one bad message is counted, not fatal
+            return None
+        return (int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec),
+                float(m.linear_acceleration.z), str(m.header.frame_id))
 
-    conns = [c for _, c in imu_conns.values()]
-    if conns:
-        by_id = {cid: sid for cid, (sid, _) in imu_conns.items()}
-        for c, _, raw in r.messages(connections=conns):
-            sid = by_id[c.id]
-            lst = pending[sid]
-            lst.append(bytes(raw))
-            if len(lst) >= 20000:
-                drain(sid)
-        for sid in pending:
-            drain(sid)
+    samples = None if per_message else _read_imu_bulk(path, imu_conns, slow)
+    if samples is None:
+        samples = _read_imu_messages(r, imu_conns, slow, per_message)
+    parts = {sid: list(zip(s.stamp_ns, s.accel_z, strict=True)) for sid, s in samples.items()}
+    mismatch = {sid: s.frame_mismatch for sid, s in samples.items() if s.frame_mismatch}
+    undecodable = {sid: s.undecodable for sid, s in samples.items() if s.undecodable}
 
     streams_ns: dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
     ooo, jumps, nans, dups, fwd = {}, {}, {}, {}, {}
@@ -730,7 +813,7 @@ def _read(r: Reader, path: Path, only: Iterable[str] | None) -> SiteBag:
         if not blocks:
             continue
         t = np.concatenate([b[0] for b in blocks])
-        a = np.concatenate([b[1][:, 2] for b in blocks])
+        a = np.concatenate([b[1] for b in blocks])
         n_nan = int(np.count_nonzero(~np.isfinite(a)))
         if n_nan:
             nans[sid] = n_nan
@@ -792,4 +875,7 @@ def _read(r: Reader, path: Path, only: Iterable[str] | None) -> SiteBag:
 
     t0 = min((int(v[0][0]) for v in streams_ns.values() if v[0].size), default=0)
     streams = {sid: ((t - t0) * 1e-9, a) for sid, (t, a) in streams_ns.items()}
-    return SiteBag(path, layout, source, t0, streams, passages, issues)
+    site, fingerprint = site_record_from_yaml_text(
+        file_text if file_text is not None else str(topic_text), SENSORS_YAML
+    )
+    return SiteBag(path, layout, source, t0, streams, passages, issues, site, fingerprint)
