@@ -316,134 +316,7 @@ def build_track(
             fg[bd.w[i]] += mi[i] * g
 
     # ---- trackbed supports -------------------------------------------------------------
-    rows_B: list[tuple[NDArray[np.int64], FloatArray]] = []
-    s_line: list[str] = []
-    s_bearer: list[int] = []
-    s_side: list[str] = []
-    s_frac: list[float] = []
-    s_y: list[float] = []
-    s_flex: list[bool] = []
-    s_part: list[int] = []
-    s_order: list[int] = []
-    s_rail_y: list[float] = []
-    s_usp: list[str] = []
-    s_kside: list[float] = []
-    running = {(r.line, r.side): r.name for r in layout.rails if r.running}
-    for part_id, bd in enumerate(bdofs.values()):
-        b = bd.bearer
-        yc_line = layout.centre_y(b.line)
-        seat_y = dict(b.seats)
-        rail_y_side: dict[str, float] = {}
-        for side in ("cess", "6ft"):
-            rn = running.get((b.line, side))
-            if rn is not None and rn in seat_y:
-                rail_y_side[side] = seat_y[rn]
-            else:
-                rail_y_side[side] = (
-                    yc_line + (-1 if (side == "cess") == (b.line == "down") else 1) * p.rail_y_half
-                )
-
-        def kside(side: str, b: Bearer = b) -> float:
-            v = b.k_cess if side == "cess" else b.k_6ft
-            return float(v if v is not None else p.trackbed_k)
-
-        def add_spring(
-            idx: NDArray[np.int64],
-            coef: FloatArray,
-            side: str,
-            frac: float,
-            y: float,
-            order: int,
-            b: Bearer = b,
-            flex: bool = bd.flexible,
-            part: int = part_id,
-            rys: dict[str, float] = rail_y_side,
-        ) -> None:
-            rows_B.append((idx, coef))
-            s_line.append(b.line)
-            s_bearer.append(b.number)
-            s_side.append(side)
-            s_frac.append(frac)
-            s_y.append(y)
-            s_flex.append(flex)
-            s_part.append(part)
-            s_order.append(order)
-            s_rail_y.append(rys[side])
-            s_usp.append(b.usp)
-            s_kside.append(kside(side))
-
-        if not bd.flexible:
-            for side in ("cess", "6ft"):
-                y = rail_y_side[side]
-                idx, coef = bd.point(y)
-                add_spring(idx, coef, side, 1.0, y, 0)
-            continue
-        ys = bd.ys
-        edges = np.r_[ys[0], 0.5 * (ys[:-1] + ys[1:]), ys[-1]]
-        # side lengths on this part
-        lo_c, hi_c = (
-            (b.y_min, min(b.y_max, yc_line)) if b.line == "down" else (max(b.y_min, yc_line), b.y_max)
-        )
-        lo_6, hi_6 = (
-            (max(b.y_min, yc_line), b.y_max) if b.line == "down" else (b.y_min, min(b.y_max, yc_line))
-        )
-        len_side = {"cess": max(hi_c - lo_c, 0.0), "6ft": max(hi_6 - lo_6, 0.0)}
-        span = {"cess": (lo_c, hi_c), "6ft": (lo_6, hi_6)}
-        if gauss:
-            # the line centre and the part ends are nodes, so each element lies on one side
-            Lg = np.diff(ys)
-            phig = shear_parameter(bE * bI, p.bearer_kappa * bG * bA, Lg)
-            for e in range(Lg.size):
-                ym = 0.5 * (ys[e] + ys[e + 1])
-                side_e = next((sd for sd in ("cess", "6ft") if span[sd][0] - 1e-9 <= ym <= span[sd][1] + 1e-9
-                               and len_side[sd] > 0), None)
-                if side_e is None:
-                    continue
-                dofs = np.array([bd.w[e], bd.r[e], bd.w[e + 1], bd.r[e + 1]])
-                for gi, xi in enumerate(_G2):
-                    # order = index of the nearer node: a void spreads over the same nodes
-                    # (Fig. 5.21 steps) as on the per-node springs
-                    add_spring(dofs, shape_w(xi, float(Lg[e]), float(phig[e])), side_e,
-                               0.5 * float(Lg[e]) / len_side[side_e], float(ys[e] + xi * Lg[e]), e + gi)
-            continue
-        for i in range(ys.size):
-            a, c = edges[i], edges[i + 1]
-            for side in ("cess", "6ft"):
-                s0, s1 = span[side]
-                ov = min(c, s1) - max(a, s0)
-                if ov > 1e-9 and len_side[side] > 0:
-                    add_spring(
-                        np.array([bd.w[i]]), np.array([1.0]), side, ov / len_side[side], float(ys[i]), i
-                    )
-
-    ns = len(rows_B)
-    Bi = np.concatenate([r[0] for r in rows_B])
-    Bv = np.concatenate([r[1] for r in rows_B])
-    Br_ = np.concatenate([np.full(r[0].size, j) for j, r in enumerate(rows_B)])
-    B = sp.csr_matrix((Bv, (Br_, Bi)), shape=(ns, n))
-    basis = SupportBasis(
-        frac=np.asarray(s_frac),
-        usp=np.asarray(s_usp),
-        k_side=np.asarray(s_kside),
-        flexible=np.asarray(s_flex, dtype=bool),
-        part=np.asarray(s_part, dtype=np.int64),
-        order=np.asarray(s_order, dtype=np.int64),
-        rail_y=np.asarray(s_rail_y),
-        tensionless=np.full(ns, bool(tens)),
-    )
-    k, c, tl = support_arrays(layout, basis.k_side, basis.usp, basis)
-    supports = Supports(
-        B=B,
-        k=k,
-        c=c,
-        gap=np.zeros(ns),
-        tensionless=tl,
-        line=np.asarray(s_line),
-        bearer=np.asarray(s_bearer, dtype=np.int64),
-        side=np.asarray(s_side),
-        weight=np.ones(ns),
-        y=np.asarray(s_y),
-    )
+    supports, basis = _trackbed_supports(layout, p, bdofs, gauss, bE * bI, p.bearer_kappa * bG * bA, n, tens)
 
     # ---- connections ---------------------------------------------------------------------
     if conn_name not in CONNECTION_PRESETS:
@@ -562,3 +435,142 @@ def build_track(
         basis=basis,
         params=params,
     )
+
+
+def _trackbed_supports(
+    layout: SiteLayout, p: TrackParams, bdofs: dict[tuple[str, int], _BearerDofs], gauss: bool,
+    bend_EI: float, shear_kGA: float, n: int, tens: bool,
+) -> tuple[Supports, SupportBasis]:
+    """The trackbed springs under every bearer part (``n`` DOFs): one per sleeper end of a rigid
+    bearer, per node tributary (or per Gauss point, ``gauss``) along a semi-flexible chain of
+    bending stiffness ``bend_EI`` and shear stiffness ``shear_kGA``; with the basis their
+    stiffness and damping are built from."""
+    rows_B: list[tuple[NDArray[np.int64], FloatArray]] = []
+    s_line: list[str] = []
+    s_bearer: list[int] = []
+    s_side: list[str] = []
+    s_frac: list[float] = []
+    s_y: list[float] = []
+    s_flex: list[bool] = []
+    s_part: list[int] = []
+    s_order: list[int] = []
+    s_rail_y: list[float] = []
+    s_usp: list[str] = []
+    s_kside: list[float] = []
+    running = {(r.line, r.side): r.name for r in layout.rails if r.running}
+    for part_id, bd in enumerate(bdofs.values()):
+        b = bd.bearer
+        yc_line = layout.centre_y(b.line)
+        seat_y = dict(b.seats)
+        rail_y_side: dict[str, float] = {}
+        for side in ("cess", "6ft"):
+            rn = running.get((b.line, side))
+            if rn is not None and rn in seat_y:
+                rail_y_side[side] = seat_y[rn]
+            else:
+                rail_y_side[side] = (
+                    yc_line + (-1 if (side == "cess") == (b.line == "down") else 1) * p.rail_y_half
+                )
+
+        def kside(side: str, b: Bearer = b) -> float:
+            v = b.k_cess if side == "cess" else b.k_6ft
+            return float(v if v is not None else p.trackbed_k)
+
+        def add_spring(
+            idx: NDArray[np.int64],
+            coef: FloatArray,
+            side: str,
+            frac: float,
+            y: float,
+            order: int,
+            b: Bearer = b,
+            flex: bool = bd.flexible,
+            part: int = part_id,
+            rys: dict[str, float] = rail_y_side,
+        ) -> None:
+            rows_B.append((idx, coef))
+            s_line.append(b.line)
+            s_bearer.append(b.number)
+            s_side.append(side)
+            s_frac.append(frac)
+            s_y.append(y)
+            s_flex.append(flex)
+            s_part.append(part)
+            s_order.append(order)
+            s_rail_y.append(rys[side])
+            s_usp.append(b.usp)
+            s_kside.append(kside(side))
+
+        if not bd.flexible:
+            for side in ("cess", "6ft"):
+                y = rail_y_side[side]
+                idx, coef = bd.point(y)
+                add_spring(idx, coef, side, 1.0, y, 0)
+            continue
+        ys = bd.ys
+        edges = np.r_[ys[0], 0.5 * (ys[:-1] + ys[1:]), ys[-1]]
+        # side lengths on this part
+        lo_c, hi_c = (
+            (b.y_min, min(b.y_max, yc_line)) if b.line == "down" else (max(b.y_min, yc_line), b.y_max)
+        )
+        lo_6, hi_6 = (
+            (max(b.y_min, yc_line), b.y_max) if b.line == "down" else (b.y_min, min(b.y_max, yc_line))
+        )
+        len_side = {"cess": max(hi_c - lo_c, 0.0), "6ft": max(hi_6 - lo_6, 0.0)}
+        span = {"cess": (lo_c, hi_c), "6ft": (lo_6, hi_6)}
+        if gauss:
+            # the line centre and the part ends are nodes, so each element lies on one side
+            Lg = np.diff(ys)
+            phig = shear_parameter(bend_EI, shear_kGA, Lg)
+            for e in range(Lg.size):
+                ym = 0.5 * (ys[e] + ys[e + 1])
+                side_e = next((sd for sd in ("cess", "6ft") if span[sd][0] - 1e-9 <= ym <= span[sd][1] + 1e-9
+                               and len_side[sd] > 0), None)
+                if side_e is None:
+                    continue
+                dofs = np.array([bd.w[e], bd.r[e], bd.w[e + 1], bd.r[e + 1]])
+                for gi, xi in enumerate(_G2):
+                    # order = index of the nearer node: a void spreads over the same nodes
+                    # (Fig. 5.21 steps) as on the per-node springs
+                    add_spring(dofs, shape_w(xi, float(Lg[e]), float(phig[e])), side_e,
+                               0.5 * float(Lg[e]) / len_side[side_e], float(ys[e] + xi * Lg[e]), e + gi)
+            continue
+        for i in range(ys.size):
+            a, c = edges[i], edges[i + 1]
+            for side in ("cess", "6ft"):
+                s0, s1 = span[side]
+                ov = min(c, s1) - max(a, s0)
+                if ov > 1e-9 and len_side[side] > 0:
+                    add_spring(
+                        np.array([bd.w[i]]), np.array([1.0]), side, ov / len_side[side], float(ys[i]), i
+                    )
+
+    ns = len(rows_B)
+    Bi = np.concatenate([r[0] for r in rows_B])
+    Bv = np.concatenate([r[1] for r in rows_B])
+    Br_ = np.concatenate([np.full(r[0].size, j) for j, r in enumerate(rows_B)])
+    B = sp.csr_matrix((Bv, (Br_, Bi)), shape=(ns, n))
+    basis = SupportBasis(
+        frac=np.asarray(s_frac),
+        usp=np.asarray(s_usp),
+        k_side=np.asarray(s_kside),
+        flexible=np.asarray(s_flex, dtype=bool),
+        part=np.asarray(s_part, dtype=np.int64),
+        order=np.asarray(s_order, dtype=np.int64),
+        rail_y=np.asarray(s_rail_y),
+        tensionless=np.full(ns, bool(tens)),
+    )
+    k, c, tl = support_arrays(layout, basis.k_side, basis.usp, basis)
+    supports = Supports(
+        B=B,
+        k=k,
+        c=c,
+        gap=np.zeros(ns),
+        tensionless=tl,
+        line=np.asarray(s_line),
+        bearer=np.asarray(s_bearer, dtype=np.int64),
+        side=np.asarray(s_side),
+        weight=np.ones(ns),
+        y=np.asarray(s_y),
+    )
+    return supports, basis
