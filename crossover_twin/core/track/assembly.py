@@ -324,82 +324,10 @@ def build_track(
             f"connection = {conn_name!r} is not allowed (allowed: {', '.join(CONNECTION_PRESETS)})"
         )
     kv0, kr0 = CONNECTION_PRESETS[conn_name]
-    jb = layout.joints()
-    vr, vc, vv, rr, rc, rv = [], [], [], [], [], []
-    jy = []
-    for j, num in enumerate(jb):
-        dn, up = bdofs[("down", num)], bdofs[("up", num)]
-        y = float(dn.bearer.joint_y)  # type: ignore[arg-type]
-        jy.append(y)
-        for sign, part in ((1.0, dn), (-1.0, up)):
-            d, cf = part.point(y)
-            vr.extend([j] * d.size)
-            vc.extend(d.tolist())
-            vv.extend((sign * cf).tolist())
-            d, cf = part.roll(y)
-            rr.extend([j] * d.size)
-            rc.extend(d.tolist())
-            rv.extend((sign * cf).tolist())
-    nj = len(jb)
-    conn = Connections(
-        bearer=np.asarray(jb, dtype=np.int64),
-        Bv=sp.csr_matrix((vv, (vr, vc)), shape=(nj, n)),
-        Br=sp.csr_matrix((rv, (rr, rc)), shape=(nj, n)),
-        kv=np.full(nj, kv0),
-        kr=np.full(nj, kr0),
-        y=np.asarray(jy),
-    )
+    conn = _connections(layout, bdofs, kv0, kr0, n)
 
     # ---- seat selectors ----------------------------------------------------------------
-    seat_rows: list[tuple[NDArray[np.int64], FloatArray]] = []
-    rail_rows: list[int] = []
-    info: dict[str, list[object]] = {k_: [] for k_ in ("line", "bearer", "side", "rail", "x", "y")}
-    for r in layout.rails:
-        if not r.running:
-            continue
-        rm = rails[r.name]
-        for node, b, y in rail_nodes[r.name][2]:
-            if b.line != r.line:
-                continue
-            seat_rows.append(bdofs[(b.line, b.number)].point(y))
-            rail_rows.append(int(rm.w_dof[node]))
-            for k_, v in (
-                ("line", b.line),
-                ("bearer", b.number),
-                ("side", r.side),
-                ("rail", r.name),
-                ("x", b.x),
-                ("y", y),
-            ):
-                info[k_].append(v)
-    order = np.lexsort((np.asarray(info["side"]), np.asarray(info["x"], float), np.asarray(info["line"])))
-    nseat = len(seat_rows)
-    if nseat == 0:  # e.g. a single-bearer model without rails
-        S = sp.csr_matrix((0, n))
-        R = sp.csr_matrix((0, n))
-    else:
-        S = sp.csr_matrix(
-            (
-                np.concatenate([seat_rows[i][1] for i in order]),
-                (
-                    np.concatenate([np.full(seat_rows[i][0].size, j) for j, i in enumerate(order)]),
-                    np.concatenate([seat_rows[i][0] for i in order]),
-                ),
-            ),
-            shape=(nseat, n),
-        )
-        R = sp.csr_matrix(
-            (np.ones(nseat), (np.arange(nseat), np.asarray(rail_rows)[order])), shape=(nseat, n)
-        )
-    order = order.astype(np.int64)
-    seat_info = SeatInfo(
-        line=np.asarray(info["line"], dtype=str)[order],
-        bearer=np.asarray(info["bearer"], dtype=np.int64)[order],
-        side=np.asarray(info["side"], dtype=str)[order],
-        rail=np.asarray(info["rail"], dtype=str)[order],
-        x=np.asarray(info["x"], float)[order],
-        y=np.asarray(info["y"], float)[order],
-    )
+    S, R, seat_info = _seat_selectors(layout, rails, rail_nodes, bdofs, n)
 
     K_no_conn = Kc.csr()
     K = sp.csr_matrix(K_no_conn + conn.stiffness_matrix())
@@ -574,3 +502,95 @@ def _trackbed_supports(
         y=np.asarray(s_y),
     )
     return supports, basis
+
+
+def _connections(
+    layout: SiteLayout, bdofs: dict[tuple[str, int], _BearerDofs], kv0: float, kr0: float, n: int
+) -> Connections:
+    """The joints between the two lines' parts of each jointed long bearer: the relative vertical
+    displacement and roll at the joint (Down part minus Up part), springs ``kv0``, ``kr0``."""
+    jb = layout.joints()
+    vr, vc, vv, rr, rc, rv = [], [], [], [], [], []
+    jy = []
+    for j, num in enumerate(jb):
+        dn, up = bdofs[("down", num)], bdofs[("up", num)]
+        y = float(dn.bearer.joint_y)  # type: ignore[arg-type]
+        jy.append(y)
+        for sign, part in ((1.0, dn), (-1.0, up)):
+            d, cf = part.point(y)
+            vr.extend([j] * d.size)
+            vc.extend(d.tolist())
+            vv.extend((sign * cf).tolist())
+            d, cf = part.roll(y)
+            rr.extend([j] * d.size)
+            rc.extend(d.tolist())
+            rv.extend((sign * cf).tolist())
+    nj = len(jb)
+    conn = Connections(
+        bearer=np.asarray(jb, dtype=np.int64),
+        Bv=sp.csr_matrix((vv, (vr, vc)), shape=(nj, n)),
+        Br=sp.csr_matrix((rv, (rr, rc)), shape=(nj, n)),
+        kv=np.full(nj, kv0),
+        kr=np.full(nj, kr0),
+        y=np.asarray(jy),
+    )
+    return conn
+
+
+def _seat_selectors(
+    layout: SiteLayout, rails: dict[str, RailMesh],
+    rail_nodes: dict[str, tuple[FloatArray, FloatArray, list[tuple[int, Bearer, float]]]],
+    bdofs: dict[tuple[str, int], _BearerDofs], n: int,
+) -> tuple[sp.csr_matrix, sp.csr_matrix, SeatInfo]:
+    """Seat rows ``S`` (the bearer under each running rail's seat), ``R`` (the rail node above
+    it) and their labels, sorted by line, chainage and side."""
+    seat_rows: list[tuple[NDArray[np.int64], FloatArray]] = []
+    rail_rows: list[int] = []
+    info: dict[str, list[object]] = {k_: [] for k_ in ("line", "bearer", "side", "rail", "x", "y")}
+    for r in layout.rails:
+        if not r.running:
+            continue
+        rm = rails[r.name]
+        for node, b, y in rail_nodes[r.name][2]:
+            if b.line != r.line:
+                continue
+            seat_rows.append(bdofs[(b.line, b.number)].point(y))
+            rail_rows.append(int(rm.w_dof[node]))
+            for k_, v in (
+                ("line", b.line),
+                ("bearer", b.number),
+                ("side", r.side),
+                ("rail", r.name),
+                ("x", b.x),
+                ("y", y),
+            ):
+                info[k_].append(v)
+    order = np.lexsort((np.asarray(info["side"]), np.asarray(info["x"], float), np.asarray(info["line"])))
+    nseat = len(seat_rows)
+    if nseat == 0:  # e.g. a single-bearer model without rails
+        S = sp.csr_matrix((0, n))
+        R = sp.csr_matrix((0, n))
+    else:
+        S = sp.csr_matrix(
+            (
+                np.concatenate([seat_rows[i][1] for i in order]),
+                (
+                    np.concatenate([np.full(seat_rows[i][0].size, j) for j, i in enumerate(order)]),
+                    np.concatenate([seat_rows[i][0] for i in order]),
+                ),
+            ),
+            shape=(nseat, n),
+        )
+        R = sp.csr_matrix(
+            (np.ones(nseat), (np.arange(nseat), np.asarray(rail_rows)[order])), shape=(nseat, n)
+        )
+    order = order.astype(np.int64)
+    seat_info = SeatInfo(
+        line=np.asarray(info["line"], dtype=str)[order],
+        bearer=np.asarray(info["bearer"], dtype=np.int64)[order],
+        side=np.asarray(info["side"], dtype=str)[order],
+        rail=np.asarray(info["rail"], dtype=str)[order],
+        x=np.asarray(info["x"], float)[order],
+        y=np.asarray(info["y"], float)[order],
+    )
+    return S, R, seat_info
