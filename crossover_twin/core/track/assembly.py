@@ -191,35 +191,7 @@ def build_track(
         bdofs[(b.line, b.number)] = _BearerDofs(b, flexible, ys, d[0::2], d[1::2])
 
     # ---- rails: nodes at every seat, subdivided -----------------------------------------
-    seats_by_rail: dict[str, list[tuple[float, Bearer, float]]] = {r.name: [] for r in layout.rails}
-    for b in layout.bearers:
-        for rname, y in b.seats:
-            if rname not in seats_by_rail:
-                raise ConfigError(f"bearer {b.line} {b.number}: unknown rail {rname!r}")
-            seats_by_rail[rname].append((b.x, b, y))
-    rail_nodes: dict[str, tuple[FloatArray, FloatArray, list[tuple[int, Bearer, float]]]] = {}
-    for r in layout.rails:
-        seats = sorted(seats_by_rail[r.name], key=lambda t: t[0])
-        if len(seats) < 2:
-            raise ConfigError(f"rail {r.name!r} crosses {len(seats)} bearer(s) (allowed: at least 2)")
-        sx = np.array([s[0] for s in seats])
-        sy = np.array([s[2] for s in seats])
-        if np.any(np.diff(sx) <= 1e-6):
-            raise ConfigError(
-                f"rail {r.name!r}: two seats at the same x ({sx[np.argmin(np.diff(sx))]:.3f} m)"
-            )
-        xl = [sx[0]]
-        yl = [sy[0]]
-        node_of_seat = [(0, seats[0][1], float(sy[0]))]
-        # idle mesh: only the other line's running rails (the Up rails); the S&C's
-        # non-running (diverging) rails keep the full mesh (see build_track)
-        ne = n_el_idle if (r.running and r.name not in running_names) else n_el
-        for i in range(len(seats) - 1):
-            t = np.arange(1, ne + 1) / ne
-            xl.extend(list(sx[i] + (sx[i + 1] - sx[i]) * t))
-            yl.extend(list(sy[i] + (sy[i + 1] - sy[i]) * t))
-            node_of_seat.append((len(xl) - 1, seats[i + 1][1], float(sy[i + 1])))
-        rail_nodes[r.name] = (np.asarray(xl), np.asarray(yl), node_of_seat)
+    rail_nodes = _rail_nodes(layout, n_el, n_el_idle, running_names)
 
     rails: dict[str, RailMesh] = {}
     for r in layout.rails:
@@ -254,66 +226,13 @@ def build_track(
     Kc, Mc, Cc = _Coo(n), _Coo(n), _Coo(n)
     fg = np.zeros(n)
 
-    # rail beams
-    for r in layout.rails:
-        rm = rails[r.name]
-        Ke, Me, _ = element_matrices(rm.EI, rm.kGA, rm.rhoA, rm.rhoI, rm.L)
-        for e in range(rm.L.size):
-            dofs = np.array([rm.w_dof[e], rm.t_dof[e], rm.w_dof[e + 1], rm.t_dof[e + 1]])
-            Kc.add(dofs, Ke[e])
-            Mc.add(dofs, Me[e])
-            le_, q = float(rm.L[e]), float(rm.rhoA[e]) * g
-            fg[dofs] += q * np.array([le_ / 2, le_ * le_ / 12, le_ / 2, -le_ * le_ / 12])
-
-    # rail pads
-    cpad = kelvin_damping(p.pad_k, p.pad_loss, p.f_damping)
-    for r in layout.rails:
-        rm = rails[r.name]
-        for node, b, y in rail_nodes[r.name][2]:
-            pd, pc = bdofs[(b.line, b.number)].point(y)
-            idx = np.r_[rm.w_dof[node], pd]
-            coef = np.r_[1.0, -pc]
-            Kc.add_row_outer(idx, coef, p.pad_k)
-            Cc.add_row_outer(idx, coef, cpad)
+    _add_rails_and_pads(layout, rails, rail_nodes, bdofs, p, g, Kc, Mc, Cc, fg)
 
     # bearers: mass, inertia, gravity, flexible beams
     bE, bG = p.bearer_E, p.bearer_E / (2 * (1 + p.bearer_nu))
     bI = p.bearer_w * p.bearer_h**3 / 12.0
     bA = p.bearer_w * p.bearer_h
-    for bd in bdofs.values():
-        b = bd.bearer
-        m = b.mass if b.mass is not None else p.g44_mass * b.length / p.g44_length
-        if not bd.flexible:
-            Mc.add([bd.w[0]], np.array([[m]]))
-            Mc.add([bd.r[0]], np.array([[m * (b.length**2 + p.bearer_h**2) / 12.0]]))
-            fg[bd.w[0]] += m * g
-            continue
-        ys = bd.ys
-        Le = np.diff(ys)
-        rho_a = m / b.length  # kg/m along the bearer
-        Ke, Me, _ = element_matrices(
-            np.full(Le.size, bE * bI),
-            np.full(Le.size, p.bearer_kappa * bG * bA),
-            np.full(Le.size, rho_a if gauss else 0.0),
-            np.full(Le.size, rho_a * p.bearer_h**2 / 12.0 if gauss else 0.0),
-            Le,
-        )
-        for e in range(Le.size):
-            dofs = np.array([bd.w[e], bd.r[e], bd.w[e + 1], bd.r[e + 1]])
-            Kc.add(dofs, Ke[e])
-            if gauss:
-                Mc.add(dofs, Me[e])
-                le_ = float(Le[e])
-                fg[dofs] += rho_a * g * np.array([le_ / 2, le_ * le_ / 12, le_ / 2, -le_ * le_ / 12])
-        if gauss:
-            continue
-        edges = np.r_[ys[0], 0.5 * (ys[:-1] + ys[1:]), ys[-1]]
-        trib = np.diff(edges)
-        mi = m * trib / b.length
-        for i in range(ys.size):
-            Mc.add([bd.w[i]], np.array([[mi[i]]]))
-            Mc.add([bd.r[i]], np.array([[mi[i] * (trib[i] ** 2 + p.bearer_h**2) / 12.0]]))
-            fg[bd.w[i]] += mi[i] * g
+    _add_bearers(bdofs, p, gauss, g, bE * bI, p.bearer_kappa * bG * bA, Kc, Mc, fg)
 
     # ---- trackbed supports -------------------------------------------------------------
     supports, basis = _trackbed_supports(layout, p, bdofs, gauss, bE * bI, p.bearer_kappa * bG * bA, n, tens)
@@ -594,3 +513,113 @@ def _seat_selectors(
         y=np.asarray(info["y"], float)[order],
     )
     return S, R, seat_info
+
+
+def _rail_nodes(
+    layout: SiteLayout, n_el: int, n_el_idle: int, running_names: tuple[str, ...]
+) -> dict[str, tuple[FloatArray, FloatArray, list[tuple[int, Bearer, float]]]]:
+    """Each rail's nodes (x, y) at every seat, subdivided into ``n_el`` elements per span
+    (``n_el_idle`` on the other line's running rails), and the node of each seat."""
+    seats_by_rail: dict[str, list[tuple[float, Bearer, float]]] = {r.name: [] for r in layout.rails}
+    for b in layout.bearers:
+        for rname, y in b.seats:
+            if rname not in seats_by_rail:
+                raise ConfigError(f"bearer {b.line} {b.number}: unknown rail {rname!r}")
+            seats_by_rail[rname].append((b.x, b, y))
+    rail_nodes: dict[str, tuple[FloatArray, FloatArray, list[tuple[int, Bearer, float]]]] = {}
+    for r in layout.rails:
+        seats = sorted(seats_by_rail[r.name], key=lambda t: t[0])
+        if len(seats) < 2:
+            raise ConfigError(f"rail {r.name!r} crosses {len(seats)} bearer(s) (allowed: at least 2)")
+        sx = np.array([s[0] for s in seats])
+        sy = np.array([s[2] for s in seats])
+        if np.any(np.diff(sx) <= 1e-6):
+            raise ConfigError(
+                f"rail {r.name!r}: two seats at the same x ({sx[np.argmin(np.diff(sx))]:.3f} m)"
+            )
+        xl = [sx[0]]
+        yl = [sy[0]]
+        node_of_seat = [(0, seats[0][1], float(sy[0]))]
+        # idle mesh: only the other line's running rails (the Up rails); the S&C's
+        # non-running (diverging) rails keep the full mesh (see build_track)
+        ne = n_el_idle if (r.running and r.name not in running_names) else n_el
+        for i in range(len(seats) - 1):
+            t = np.arange(1, ne + 1) / ne
+            xl.extend(list(sx[i] + (sx[i + 1] - sx[i]) * t))
+            yl.extend(list(sy[i] + (sy[i + 1] - sy[i]) * t))
+            node_of_seat.append((len(xl) - 1, seats[i + 1][1], float(sy[i + 1])))
+        rail_nodes[r.name] = (np.asarray(xl), np.asarray(yl), node_of_seat)
+    return rail_nodes
+
+
+def _add_rails_and_pads(
+    layout: SiteLayout, rails: dict[str, RailMesh],
+    rail_nodes: dict[str, tuple[FloatArray, FloatArray, list[tuple[int, Bearer, float]]]],
+    bdofs: dict[tuple[str, int], _BearerDofs], p: TrackParams, g: float,
+    Kc: _Coo, Mc: _Coo, Cc: _Coo, fg: FloatArray,
+) -> None:
+    """Add the rail beams (stiffness, mass, gravity) and the rail pads between each seat's rail
+    node and its bearer (Kelvin spring) to the assembly."""
+    # rail beams
+    for r in layout.rails:
+        rm = rails[r.name]
+        Ke, Me, _ = element_matrices(rm.EI, rm.kGA, rm.rhoA, rm.rhoI, rm.L)
+        for e in range(rm.L.size):
+            dofs = np.array([rm.w_dof[e], rm.t_dof[e], rm.w_dof[e + 1], rm.t_dof[e + 1]])
+            Kc.add(dofs, Ke[e])
+            Mc.add(dofs, Me[e])
+            le_, q = float(rm.L[e]), float(rm.rhoA[e]) * g
+            fg[dofs] += q * np.array([le_ / 2, le_ * le_ / 12, le_ / 2, -le_ * le_ / 12])
+
+    # rail pads
+    cpad = kelvin_damping(p.pad_k, p.pad_loss, p.f_damping)
+    for r in layout.rails:
+        rm = rails[r.name]
+        for node, b, y in rail_nodes[r.name][2]:
+            pd, pc = bdofs[(b.line, b.number)].point(y)
+            idx = np.r_[rm.w_dof[node], pd]
+            coef = np.r_[1.0, -pc]
+            Kc.add_row_outer(idx, coef, p.pad_k)
+            Cc.add_row_outer(idx, coef, cpad)
+
+
+def _add_bearers(
+    bdofs: dict[tuple[str, int], _BearerDofs], p: TrackParams, gauss: bool, g: float,
+    bend_EI: float, shear_kGA: float, Kc: _Coo, Mc: _Coo, fg: FloatArray,
+) -> None:
+    """Add the bearers' mass, roll inertia and gravity (lumped, or consistent with ``gauss``) and
+    the semi-flexible chains' Timoshenko beams to the assembly."""
+    for bd in bdofs.values():
+        b = bd.bearer
+        m = b.mass if b.mass is not None else p.g44_mass * b.length / p.g44_length
+        if not bd.flexible:
+            Mc.add([bd.w[0]], np.array([[m]]))
+            Mc.add([bd.r[0]], np.array([[m * (b.length**2 + p.bearer_h**2) / 12.0]]))
+            fg[bd.w[0]] += m * g
+            continue
+        ys = bd.ys
+        Le = np.diff(ys)
+        rho_a = m / b.length  # kg/m along the bearer
+        Ke, Me, _ = element_matrices(
+            np.full(Le.size, bend_EI),
+            np.full(Le.size, shear_kGA),
+            np.full(Le.size, rho_a if gauss else 0.0),
+            np.full(Le.size, rho_a * p.bearer_h**2 / 12.0 if gauss else 0.0),
+            Le,
+        )
+        for e in range(Le.size):
+            dofs = np.array([bd.w[e], bd.r[e], bd.w[e + 1], bd.r[e + 1]])
+            Kc.add(dofs, Ke[e])
+            if gauss:
+                Mc.add(dofs, Me[e])
+                le_ = float(Le[e])
+                fg[dofs] += rho_a * g * np.array([le_ / 2, le_ * le_ / 12, le_ / 2, -le_ * le_ / 12])
+        if gauss:
+            continue
+        edges = np.r_[ys[0], 0.5 * (ys[:-1] + ys[1:]), ys[-1]]
+        trib = np.diff(edges)
+        mi = m * trib / b.length
+        for i in range(ys.size):
+            Mc.add([bd.w[i]], np.array([[mi[i]]]))
+            Mc.add([bd.r[i]], np.array([[mi[i] * (trib[i] ** 2 + p.bearer_h**2) / 12.0]]))
+            fg[bd.w[i]] += mi[i] * g
