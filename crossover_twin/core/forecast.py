@@ -41,6 +41,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
+from crossover_twin.errors import config_error
+
 FloatArray = NDArray[np.float64]
 
 F_REF_N = 40e3
@@ -115,22 +117,23 @@ def fit_void_growth(
     """Weighted least squares of :func:`void_gap` to every void's gaps.
 
     ``m_fixed``: hold the force exponent (it is held anyway when the voids' forces differ by
-    less than 10 %, where the data cannot tell m from β_ref). Raises ``ValueError`` without at
-    least two campaigns of one void with a positive growth to fit.
+    less than 10 %, where the data cannot tell m from β_ref). Raises ``ConfigError`` (a
+    ``ValueError``) without at least two campaigns of one void with a positive growth to fit.
     """
     if not history:
-        raise ValueError("no void to fit")
+        raise config_error("void history", [], "at least one void")
     k = len(history)
     forces = np.array([h.force_n for h in history], dtype=np.float64)
     if not np.all(np.isfinite(forces) & (forces > 0)):
-        raise ValueError("ballast forces must be positive")
+        raise config_error("ballast force", forces.min() if forces.size else None, "finite and > 0 N")
     n_obs = sum(int(h.gap_m.size) for h in history)
     spread = float(forces.max() / forces.min())
     fit_m = m_fixed is None and k >= 2 and spread > 1.1
     m0 = m_start if m_fixed is None else float(m_fixed)
     n_free = k + 1 + int(fit_m)
     if n_obs <= n_free - 1 or max(h.gap_m.size for h in history) < 2:
-        raise ValueError("need at least two campaigns of a void")
+        raise config_error("campaigns of a void", max(h.gap_m.size for h in history),
+                           "at least two campaigns of one void, more observations than parameters")
     # start: g0 from the first gap, β_ref from the mean slope
     slopes = []
     for h in history:

@@ -27,18 +27,18 @@ Why not a single-DOF equivalent track under each wheel: the contact (≈1.2e9 N/
 is far stiffer than the track, so a displacement-driven vehicle amplifies any mismatch of
 the track receptance by ``k_H (H_detailed − H_eq) / (1 + k_H (Y_vehicle + H_eq))``; for a
 mass–spring–damper this exceeds 1 at the P2 and high frequencies for every mass and damping
-tried (docs/decisions.md, "ROS twin"), and the iteration diverged. A beam on discrete
+tried (docs/journal/decisions-2026.md, "ROS twin"), and the iteration diverged. A beam on discrete
 supports shares the high-frequency receptance of the detailed track (same rails and pads),
 so the mismatch — and the gain — stay small; what is left of it at the sleeper-passing
 frequency (next to the wheel-on-track resonance) is what the smoothing keeps out of the loop.
 
-Measured (docs/decisions.md "ROS twin"; tests test_cosim.py and
+Measured (docs/journal/decisions-2026.md "ROS twin"; tests test_cosim.py and
 test_cosim_crossover.py): plain test track and the crossover part of the default site
 (x 30–60 m: long bearers, nose, Up line) both converge in 2–3 iterations (residual < 0.2 %)
 and agree with the fused solver within the issue's 2 % (bearer displacement) and 5 %
 (contact force).
 
-With the S&C wheel trajectories (test_cosim_sandc.py, docs/decisions.md "Split
+With the S&C wheel trajectories (test_cosim_sandc.py, docs/journal/decisions-2026.md "Split
 coupling with S&C"): the equivalent track takes the SITE (``site`` / ``site_detail`` of
 :func:`equivalent_track_model`; ``cosimulate`` passes the track's layout by default,
 vehicle_contact its ``site`` parameter): the running-rail sections with their zone factors,
@@ -107,7 +107,7 @@ RAIL_SIDES = ("cess", "6ft")
 
 @dataclass(frozen=True)
 class CosimOptions:
-    """Numerical options of the split passage (defaults: see docs/decisions.md, "ROS twin")."""
+    """Numerical options of the split passage (defaults: see docs/journal/decisions-2026.md, "ROS twin")."""
 
     dt_s: float = 1.0e-4
     """Time step [s] of both halves; e.g. 1e-4 s (as the fused solver)."""
@@ -132,7 +132,7 @@ class CosimOptions:
     removes the sleeper-passing part (≤ 1 % at 0.75 m). The equivalent beam on discrete
     supports already carries the sleeper-passing dynamics; correcting them through the stiff
     contact next to the wheel-on-track resonance is what made the iteration diverge on the
-    crossover (docs/decisions.md, "ROS twin")."""
+    crossover (docs/journal/decisions-2026.md, "ROS twin")."""
     relaxation: float = 0.5
     """Relaxation factor ω of the first correction update (every update for "fixed"),
     0 < ω ≤ 1 [-]; e.g. 0.5."""
@@ -717,7 +717,7 @@ def equivalent_track_model(
     against 129.3 kN fused (−26 %), with the crossing sections 130.7 kN (+1.0 %).
 
     ``site_detail`` (with ``site``), measured against the fused solver with the S&C
-    trajectories (docs/decisions.md, "Split coupling with S&C"; Manchester, 40 m/s, dt 0.2 ms):
+    trajectories (docs/journal/decisions-2026.md, "Split coupling with S&C"; Manchester, 40 m/s, dt 0.2 ms):
 
     * ``"rails"``: only the rail sections above; rigid G44 sleepers with one trackbed spring
       under each rail seat. Such a sleeper has NO cess–6ft cross-compliance (a 6ft load does not
@@ -769,14 +769,41 @@ def equivalent_track_model(
             return spec if src is None else replace(spec, section=src.section, factors=src.factors)
 
         rails = (sited(rails[0]), sited(rails[1]))
-    # seat position index -> (this line's part, the other line's part) of a jointed site bearer
-    joints: dict[int, tuple[Bearer, Bearer]] = {}
     if site_detail not in SITE_DETAILS:
         raise SolverError(
             f"site_detail = {site_detail!r} is not allowed (allowed: {', '.join(SITE_DETAILS)})"
         )
+    joints, plain_b, extra_rails = _site_bearers(site, equivalent.line, xs, site_detail)
+    line_y = site.line_y if (joints or plain_b) and site is not None else (("down", 0.0),)
+    seats = (("down_cess", -h), ("down_6ft", h))
+    extra_names = {r.name for r in extra_rails}
+
+    opts = CosimOptions()
+    model: TrackModel | None = None
+    prev: list[tuple[FloatArray, FloatArray] | None] = [None, None]
+    for _ in range(max(1, fit_iterations)):
+        parts = _equivalent_bearers(xs, kb_c, kb_6, joints, plain_b, seats, extra_names, p)
+        lay = SiteLayout(
+            "equivalent", rails + extra_rails, tuple(parts), replace(p, tensionless=False), line_y
+        )
+        model = build_track(lay)
+        st = TrackSide(model, opts).composite_stiffness()
+        err = _refit_trackbed(st, ((kb_c, tc), (kb_6, t6)), prev)
+        if err < fit_tolerance:
+            break
+    assert model is not None
+    return model
+
+
+def _site_bearers(
+    site: SiteLayout | None, line: str, xs: FloatArray, site_detail: str
+) -> tuple[dict[int, tuple[Bearer, Bearer]], dict[int, Bearer], tuple[RailSpec, ...]]:
+    """The site's bearers the equivalent track copies, by seat position index: the jointed long
+    bearers as (this line's part, the other line's part) (``"joints"``, ``"line"``), every other
+    bearer of the line (``"line"``), and the site's other rails seated on them (``"line"``)."""
+    joints: dict[int, tuple[Bearer, Bearer]] = {}
     if site is not None and site_detail in ("joints", "line"):
-        own = [b for b in site.bearers if b.line == equivalent.line]
+        own = [b for b in site.bearers if b.line == line]
         bx = np.array([b.x for b in own])
         for i, x in enumerate(xs):
             j = int(np.argmin(np.abs(bx - x))) if bx.size else -1
@@ -786,11 +813,10 @@ def equivalent_track_model(
             if b.kind == "long" and b.joint_y is not None and site.has_joint(b.number):
                 other = next(o for o in site.bearers if o.line != b.line and o.number == b.number)
                 joints[i] = (b, other)
-    # "line": every other bearer of the line as on site too, and the site's other rails on them
     plain_b: dict[int, Bearer] = {}
     extra_rails: tuple[RailSpec, ...] = ()
     if site is not None and site_detail == "line":
-        own = [b for b in site.bearers if b.line == equivalent.line]
+        own = [b for b in site.bearers if b.line == line]
         bx = np.array([b.x for b in own])
         for i, x in enumerate(xs):
             j = int(np.argmin(np.abs(bx - x))) if bx.size else -1
@@ -799,65 +825,68 @@ def equivalent_track_model(
         on = list(plain_b.values()) + [q for pr in joints.values() for q in pr]
         used = {nm for b in on for nm, _ in b.seats}
         extra_rails = tuple(r for r in site.rails if not r.running and r.name in used)
-    extra_names = {r.name for r in extra_rails}
-    line_y = site.line_y if (joints or plain_b) and site is not None else (("down", 0.0),)
-    seats = (("down_cess", -h), ("down_6ft", h))
+    return joints, plain_b, extra_rails
+
+
+def _equivalent_bearers(
+    xs: FloatArray, kb_c: FloatArray, kb_6: FloatArray, joints: dict[int, tuple[Bearer, Bearer]],
+    plain_b: dict[int, Bearer], seats: tuple[tuple[str, float], ...], extra_names: set[str], p: TrackParams,
+) -> list[Bearer]:
+    """The equivalent track's bearers at the seat positions ``xs`` with trackbed springs
+    ``kb_c``, ``kb_6``: a copied site bearer where there is one, else a rigid G44 sleeper."""
 
     def extra(b: Bearer) -> tuple[tuple[str, float], ...]:
         return tuple((nm, y) for nm, y in b.seats if nm in extra_names)
 
-    opts = CosimOptions()
-    model: TrackModel | None = None
-    prev: list[tuple[FloatArray, FloatArray] | None] = [None, None]
-    for _ in range(max(1, fit_iterations)):
-        parts: list[Bearer] = []
-        for i, x in enumerate(xs):
-            kc_i, k6_i = float(kb_c[i]), float(kb_6[i])
-            if i in joints:
-                b, other = joints[i]
-                parts.append(
-                    replace(b, number=i, seats=seats + extra(b), usp="none", k_cess=kc_i, k_6ft=k6_i)
-                )
-                parts.append(replace(other, number=i, seats=extra(other)))
-                continue
-            if i in plain_b:
-                b = plain_b[i]
-                parts.append(replace(b, number=i, seats=seats + extra(b), usp="none", k_cess=kc_i, k_6ft=k6_i,
-                                     joint_y=None))
-                continue
-            parts.append(Bearer("down", i, float(x), -p.g44_length / 2, p.g44_length / 2, "sleeper", "none",
-                                seats, k_cess=kc_i, k_6ft=k6_i))
-        lay = SiteLayout(
-            "equivalent", rails + extra_rails, tuple(parts), replace(p, tensionless=False), line_y
-        )
-        model = build_track(lay)
-        st = TrackSide(model, opts).composite_stiffness()
-        err = 0.0
-        for r, (side, kb, tt) in enumerate((("cess", kb_c, tc), ("6ft", kb_6, t6))):
-            m = (st.line == "down") & (st.side == side)
-            order = np.argsort(st.x[m])
-            km = st.k[m][order]
-            ok = np.isfinite(km) & np.isfinite(tt)
-            ratio = np.ones_like(km)
-            ratio[ok] = tt[ok] / km[ok]
-            err = max(err, float(np.max(np.abs(ratio[ok] - 1.0))) if np.any(ok) else 0.0)
-            # k_composite ~ k_bed^a locally (a ~ 0.5-0.8): step with the secant exponent 1/a
-            # from the last iteration (1.5 where it is not defined), clipped to [1, 4]
-            expo = np.full(km.size, 1.5)
-            last = prev[r]
-            if last is not None:
-                kb0, km0 = last
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    a = np.log(kb / kb0) / np.log(km / km0)
-                good = ok & np.isfinite(a) & (np.abs(np.log(kb / kb0)) > 1e-6)
-                expo[good] = np.clip(a[good], 1.0, 4.0)
-            prev[r] = (kb.copy(), km.copy())
-            kb *= np.clip(ratio, 0.5, 2.0) ** expo
-            np.clip(kb, 1e5, 1e11, out=kb)
-        if err < fit_tolerance:
-            break
-    assert model is not None
-    return model
+    parts: list[Bearer] = []
+    for i, x in enumerate(xs):
+        kc_i, k6_i = float(kb_c[i]), float(kb_6[i])
+        if i in joints:
+            b, other = joints[i]
+            parts.append(
+                replace(b, number=i, seats=seats + extra(b), usp="none", k_cess=kc_i, k_6ft=k6_i)
+            )
+            parts.append(replace(other, number=i, seats=extra(other)))
+            continue
+        if i in plain_b:
+            b = plain_b[i]
+            parts.append(replace(b, number=i, seats=seats + extra(b), usp="none", k_cess=kc_i, k_6ft=k6_i,
+                                 joint_y=None))
+            continue
+        parts.append(Bearer("down", i, float(x), -p.g44_length / 2, p.g44_length / 2, "sleeper", "none",
+                            seats, k_cess=kc_i, k_6ft=k6_i))
+    return parts
+
+
+def _refit_trackbed(
+    st: SeatStiffness, beds: tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]],
+    prev: list[tuple[FloatArray, FloatArray] | None],
+) -> float:
+    """One fixed-point step of the trackbed springs (cess, 6ft), in place, towards the target
+    composite stiffness; returns the largest relative misfit before the step."""
+    err = 0.0
+    for r, (side, (kb, tt)) in enumerate(zip(("cess", "6ft"), beds, strict=True)):
+        m = (st.line == "down") & (st.side == side)
+        order = np.argsort(st.x[m])
+        km = st.k[m][order]
+        ok = np.isfinite(km) & np.isfinite(tt)
+        ratio = np.ones_like(km)
+        ratio[ok] = tt[ok] / km[ok]
+        err = max(err, float(np.max(np.abs(ratio[ok] - 1.0))) if np.any(ok) else 0.0)
+        # k_composite ~ k_bed^a locally (a ~ 0.5-0.8): step with the secant exponent 1/a
+        # from the last iteration (1.5 where it is not defined), clipped to [1, 4]
+        expo = np.full(km.size, 1.5)
+        last = prev[r]
+        if last is not None:
+            kb0, km0 = last
+            with np.errstate(divide="ignore", invalid="ignore"):
+                a = np.log(kb / kb0) / np.log(km / km0)
+            good = ok & np.isfinite(a) & (np.abs(np.log(kb / kb0)) > 1e-6)
+            expo[good] = np.clip(a[good], 1.0, 4.0)
+        prev[r] = (kb.copy(), km.copy())
+        kb *= np.clip(ratio, 0.5, 2.0) ** expo
+        np.clip(kb, 1e5, 1e11, out=kb)
+    return err
 
 
 class VehicleSide:
@@ -1071,7 +1100,7 @@ class VehicleSide:
         crossover (measured, fixed ω = 1 and 0.5, Aitken, IQN-ILS): the mismatch of the
         plain-beam equivalent there lies largely at the sleeper-passing frequency, next to the
         wheel-on-track (P2) resonance, where the stiff contact's gain on it is above one
-        (docs/decisions.md, "ROS twin").
+        (docs/journal/decisions-2026.md, "ROS twin").
         """
         target = self.target_correction(rail_deflection_m)
         r = target - self._corr
