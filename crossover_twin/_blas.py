@@ -4,7 +4,7 @@ Called by every entry point (the ``crossover-twin`` command, the node processes,
 benchmarks, the test suite) before numpy is imported. The library itself never calls it on
 import: a user's notebook keeps its own thread settings.
 
-Why (measured on the 2-core machine, S3-CALIB2-2 in docs/decisions.md): the SVD of the
+Why (measured on the 2-core machine, docs/decisions.md): the SVD of the
 845 x 306 calibration Jacobian took 35 ms with one thread against 330 ms with two; a banded
 Cholesky 2 ms against 85 ms; none of our sizes was slower with one thread, and the nodes share
 the cores with each other.

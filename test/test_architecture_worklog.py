@@ -2,8 +2,7 @@
 
 A work-log label is a pointer to how the code came to be — a numbered session or round
 ("session 5", "round 3"), a decision or speed tag ("S6-PERF2", "S3-CALIB-1"), an issue number
-("issue 19"). History lives in git and in docs/decisions.md. The scope is the part of the
-package already written that way; extend ``SCOPE`` as the rest is.
+("issue 19"). History lives in git and in docs/decisions.md. The scope is the whole package.
 """
 
 from __future__ import annotations
@@ -16,16 +15,7 @@ PKG = ROOT / "crossover_twin"
 
 LABEL = re.compile(r"\bsessions? \d+|\bround \d+|\b[SR]\d+-[A-Z][A-Z0-9-]*|\bissue \d+", re.IGNORECASE)
 
-SCOPE = (
-    "core/laws.py",
-    "core/contact.py",
-    "core/degradation.py",
-    "core/track/*.py",
-    "core/solver/*.py",
-    "core/vehicle/*.py",
-    "core/calibration/*.py",
-    "core/diagnosis/*.py",
-)
+SCOPE = ("**/*.py",)
 
 
 def labels(text: str) -> list[tuple[int, str]]:
@@ -41,7 +31,7 @@ def test_the_pattern_finds_labels_and_not_physics() -> None:
 
 def test_no_work_log_labels_in_scope() -> None:
     files = sorted({p for pattern in SCOPE for p in PKG.glob(pattern)})
-    assert len(files) >= len(SCOPE)
+    assert len(files) > 100  # the whole package, not an empty glob
     bad = [f"{p.relative_to(ROOT)}:{n}: {lab}" for p in files
            for n, lab in labels(p.read_text(encoding="utf-8"))]
     assert not bad, "work-log labels (history goes in git and docs/decisions.md):\n" + "\n".join(bad)

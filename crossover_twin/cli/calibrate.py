@@ -69,7 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="do not re-score the leading diagnosis candidates by how each sensor varies from "
         "passage to passage (measured against the model's per-passage prediction, one load factor "
-        "per passage); by default they are (decision S7-PASS)",
+        "per passage); by default they are",
     )
     parser.add_argument(
         "--evidence",
@@ -285,7 +285,7 @@ def run(args: argparse.Namespace) -> int:
     lines = lines_by_time(passages, t_ev, [e.line for e in evs])
     # the event's speed when the bag carries one, else the sensor-array estimate (PassageInfo.speed_source)
     speeds = speeds_by_time(passages, t_ev, [e.speed_m_per_s for e in evs])
-    # matched readings (decision S6-JOINT): every sensor read at every passage event's axle
+    # matched readings: every sensor read at every passage event's axle
     # times, which needs each event's speed; used by the diagnosis when both lines ran
     matched_kw: dict[str, object] = {}
     ev_speeds = [float(e.speed_m_per_s) for e in evs]

@@ -51,7 +51,7 @@ def _command_modules() -> list[ModuleType]:
 
 
 class _OneLineParser(argparse.ArgumentParser):
-    """argparse, but a usage error is one stderr line (issue 9), pointing at ``--help``."""
+    """argparse, but a usage error is one stderr line, pointing at ``--help``."""
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")

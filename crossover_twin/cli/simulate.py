@@ -81,7 +81,7 @@ def _check(args: argparse.Namespace) -> None:
 
 
 def summary_dict(res: Any, extra: dict[str, Any]) -> dict[str, Any]:
-    """Peaks of a PassageResult in report units (mm, kN, kN·m), shaped as issue 4 asks."""
+    """Peaks of a PassageResult in report units (mm, kN, kN·m), in the summary's shape."""
     disp: dict[str, dict[str, dict[str, float]]] = {}
     for (line, bearer, side), v in zip(res.seat_keys, res.peak_seat_max, strict=True):
         d = disp.setdefault(line, {}).setdefault(str(bearer), {})

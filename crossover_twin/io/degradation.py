@@ -1,4 +1,4 @@
-"""Degradation YAML (issue 3 format) <-> :class:`DegradationState`. kN/mm and mm at this edge.
+"""Degradation YAML <-> :class:`DegradationState`. kN/mm and mm at this edge.
 
 ```yaml
 voids:       [{line: down, bearer: 45, side: 6ft, gap_mm: 3.0}]

@@ -252,7 +252,7 @@ def unrecorded(graph: list[Endpoint], recorder: tuple[str, ...], recordable: set
     ``discovery_period_s``), so a publisher that appears late (the launcher's own TrainPassage
     writer) has, for up to one period, no recorder reader at all. :func:`unmatched` cannot see
     that gap: the recorder has no endpoint there to be unmatched, and the topic's other readers
-    may already be as many as the launcher counts (session 8's CI: the TrainPassage was published
+    may already be as many as the launcher counts (in a CI run the TrainPassage was published
     0.2 s before the recorder subscribed, and the bag held none). ``recordable``: the topics the
     recorder records (its prefixes, one installed type); ``recorder``: its ROS names;
     ``excluded``: GIDs of dead processes' endpoints, which the recorder need not follow.

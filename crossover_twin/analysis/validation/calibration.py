@@ -1,4 +1,4 @@
-"""Verification of the calibrator and diagnosis (issue 7).
+"""Verification of the calibrator and diagnosis.
 
 * least squares against the thesis iterative method (Fig. 5.7) on the SAME hidden-truth
   campaign (cropped site, control): lower error, fewer full solves;
@@ -7,7 +7,7 @@
   the final error against the oracle's (the same measurements calibrated with the truth given);
 * the control: nothing added;
 * the sensor-array speed estimate on a cropped and on the full site, against the campaign's
-  known speed (the crop-end load taper biased it by 19 % on the crop, decision S3-CALIB-1).
+  known speed (the crop-end load taper biased it by 19 % on the crop).
 
 All cases run a campaign and the auto loop (~15-100 s each): they are ``slow``; the tests
 (test/core/diagnosis/test_hidden.py) run the same cases.
@@ -51,9 +51,9 @@ def _campaign_meas(lay, truth_state, down, n_passages, seed):  # type: ignore[no
 def compare_methods(lay, meas, train, with_free_lsq: bool = True) -> dict[str, float]:  # type: ignore[no-untyped-def]
     """The baseline methods on one campaign: error (%, gains counted, and ``*_err_track``: the
     track model alone), full solves and wall seconds of the thesis method (Fig. 5.7), of least
-    squares on the thesis method's own problem (``lsqt``: :func:`lsq_thesis_target`, decision
-    S6-LSQ) and (``with_free_lsq``) of the σ-weighted least squares without the smoothness prior
-    (``lsq``). ``lsqt_reach``: the first full solve at which lsqt's track-alone error is at or
+    squares on the thesis method's own problem (``lsqt``: :func:`lsq_thesis_target`) and
+    (``with_free_lsq``) of the σ-weighted least squares without the smoothness prior (``lsq``).
+    ``lsqt_reach``: the first full solve at which lsqt's track-alone error is at or
     below the thesis method's best (inf: never)."""
     from crossover_twin.core.calibration.problem import (
         CalibrationProblem,
@@ -285,7 +285,7 @@ def array_speed_case() -> list[Check]:
     return array_speed_on_campaigns()
 
 
-# -- sensor gains as nuisance parameters (S5-FLOOR) -----------------------------------------------
+# -- sensor gains as nuisance parameters -------------------------------------------------------
 
 GAIN_CASES = ("control", "void_long_bearer")
 
@@ -442,7 +442,7 @@ def gain_prior_case() -> list[Check]:
     return out
 
 
-# --- below-floor matched readings and the broken joint (session 5, S5-JOINT) ---------------------
+# --- below-floor matched readings and the broken joint ---------------------------------------
 
 
 _MATCHED_CACHE: dict[str, tuple] = {}  # type: ignore[type-arg]
@@ -463,7 +463,7 @@ def matched_truth_setup() -> tuple:  # type: ignore[type-arg]
         c = CASES["broken_joint"]
         site = _site()
         # 4 passages (2 Down + 2 Up): the readings' checks and the detection limit below were
-        # measured there; the hidden case itself runs 14 (decision S6-JOINT)
+        # measured there; the hidden case itself runs 14
         prob, camp = case_problem_matched(c, site, n_passages=4)
         truth = build_track(crop_for(site, c.bearers), elements_per_span=4).with_degradation(c.truth)
         rows = truth.sensor_points(camp.layout)  # each logger where it is glued, as the campaign
@@ -537,7 +537,7 @@ def joint_limit_run() -> tuple:  # type: ignore[type-arg]
 
 @case(AREA, "broken joint: evidence with the below-floor matched readings (4 passages)", slow=True)
 def broken_joint_matched_case() -> list[Check]:
-    """The detection limit (decision S6-JOINT): at the 4 passages of sessions 4-5 the diagnosis's
+    """The detection limit: at 4 passages the diagnosis's
     matched re-scoring points at the true joint (its leading candidate) but below the auto loop's
     threshold; the hidden case ``broken_joint`` runs 14 passages, where it is named."""
     on, off = joint_limit_run()
@@ -556,7 +556,7 @@ def broken_joint_matched_case() -> list[Check]:
     notes += (
         f"without the matched readings: {len(conn_off)} connection candidates, {len(off.diagnosis)} "
         "candidates in all (the failure map offers no place); the growth with passages: "
-        "docs/decisions.md S6-JOINT"
+        "docs/decisions.md"
     )
     return [
         Check(
@@ -577,7 +577,7 @@ _FLOOR_CACHE: dict[str, dict[str, float]] = {}
 
 
 def floor_decomposition(case_name: str = "control") -> dict[str, float]:
-    """The cropped site's error floor, stage by stage (decision S6-FLOOR), in % (mean absolute
+    """The cropped site's error floor, stage by stage, in % (mean absolute
     error after the baseline calibration, gains counted, over the Down sensors valid with the
     case's loggers). Diagnosis-only campaigns: the case's own truth, crop, sensors, seed and
     passages, with the loggers' device errors (bias, scale, tilt, clock, dropouts) switched off
@@ -671,7 +671,7 @@ def floor_decomposition(case_name: str = "control") -> dict[str, float]:
     return out
 
 
-@case(AREA, "error floor of the cropped control: the comparison against the loggers (S6-FLOOR)", slow=True)
+@case(AREA, "error floor of the cropped control: the comparison against the loggers", slow=True)
 def floor_decomposition_case() -> list[Check]:
     f = floor_decomposition("control")
     src = (
@@ -725,7 +725,7 @@ def floor_decomposition_case() -> list[Check]:
 
 
 def passage_term_run(n_passages: int = 10) -> dict[str, float]:
-    """The passage-consistency term (decision S7-PASS) on the void case's campaign (void 2.5 mm
+    """The passage-consistency term on the void case's campaign (void 2.5 mm
     under Down 47 6ft, crop 40-54, ``n_passages`` passages, load σ 4 %): its per-passage load
     factors against the campaign's own (known to the campaign, never to the calibrator,
     relative to their median), and the calibrator model's load elasticity of the RAW
@@ -813,7 +813,7 @@ def passage_term_checks(r: dict[str, float]) -> list[Check]:
             "the end stiffens, so the void's deflection grows LESS than the load. The processed "
             f"peak's elasticity, which the term uses: {r['el_model']:.3f}. Against the per-record σ "
             f"{r['sigma_mm']:.4f} mm at the reference (χ²/dof {r['chi2_dof']:.2f} over "
-            f"{int(r['n_terms'])} deviation terms) it is worth little (decision S7-PASS)",
+            f"{int(r['n_terms'])} deviation terms) it is worth little",
         ),
     ]
 

@@ -38,7 +38,7 @@ class FindingSpec:
     ratio_ref: float | None = None
     """For location findings that also state a size ("≈ 4×"): the thesis ratio."""
     cause: str = ""
-    """What is known of a difference in size (measured evidence, S4-CH6; "" = not investigated).
+    """What is known of a difference in size (measured evidence; "" = not investigated).
     It states causes, never a corrected value: the table's numbers are those of the checks."""
 
 
@@ -267,7 +267,7 @@ def render_findings(checks: Iterable[Check]) -> list[str]:
         f"band in **{ok_size} of {n_size}** that have a size. Direction: the sign of a change (or the "
         "location test of a location finding). Band: the thesis' own range where it gives one, else "
         "a factor of two of the thesis value. Values are those of the checks above (same runs). The last "
-        "column states what is known of a difference (docs/decisions.md, S4-CH6), never a corrected value.",
+        "column states what is known of a difference (docs/decisions.md), never a corrected value.",
         "",
         "| finding | thesis (source) | ours | direction agrees? | size within band? | band "
         "| known cause of a difference |",

@@ -1,4 +1,4 @@
-"""Verification of the vehicle model, the contact and the coupled passage solver (issue 4).
+"""Verification of the vehicle model, the contact and the coupled passage solver.
 
 Every reference is computed inside its case: closed forms (Hertz, Jenkins P2), an independent
 modal-series solution integrated by scipy (moving sprung mass on a simply supported beam,
@@ -701,7 +701,7 @@ def thesis_ch6(consist: str = "mark4", dt: float = 1e-4, x_end: float | None = N
         Check(
             AREA,
             "Contact force at the nose / static (6ft wheels)",
-            "issue 4: 2–3× at 50 m/s",
+            "the speed requirement: 2–3× at 50 m/s",
             "2–3",
             round(p_no / P0, 2),
             "×",
@@ -823,7 +823,7 @@ def thesis_ch6(consist: str = "mark4", dt: float = 1e-4, x_end: float | None = N
             note=("Fig. 5.21 spread in metres (core/degradation.py VoidSpread): full gap over the "
                   "0.6 m thesis body under the 6ft rail, 0.5 mm less over the adjacent bodies, 1 mm less "
                   "over the first 0.6 m of the Up part across the collar (without that, the torque "
-                  "change was negative: docs/decisions.md 'Passage solver speed (session 2)')"),
+                  "change was negative: docs/decisions.md, passage-solver speed)"),
         )
     )
     d0 = base.seat_peak("down", nose_b, "6ft")
@@ -980,7 +980,7 @@ def convergence(dts: tuple[float, ...] = (2e-4, 1e-4, 5e-5)) -> list[Check]:
 @case(AREA, "Idle-rail mesh: 1 el/span on the Up rails (no Down wheel runs on them) vs 2 (default site)")
 def idle_rail_mesh(consist: str = "manchester", x_end: float | None = None) -> list[Check]:
     """Default-site passage (S&C, 50 m/s, dt 0.1 ms) on the passage mesh (the Up rails at
-    ``IDLE`` el/span; the diverging rails stay at ``EPS`` since session 4: coarsening them too
+    ``IDLE`` el/span; the diverging rails stay at ``EPS``: coarsening them too
     moved the joint-43 torque by 3.9 % of the largest joint on the session-4 site) against the
     same passage with every rail at ``EPS``. Tolerances
     are the issue's convergence criteria (displacement 1 %, contact force 3 %); the connection
@@ -1022,7 +1022,7 @@ def idle_rail_mesh(consist: str = "manchester", x_end: float | None = None) -> l
 FAST_JOINT_TOL = 0.07
 """Per-joint connection force / torque of the fast mesh against the accurate mesh, as a
 fraction of the largest joint: 7 %, the size of the moving window's own error at its default
-5 m margin (case ``window_margin``: 6.72 % torque, S4-PERF) — the fast mesh may not be read
+5 m margin (case ``window_margin``: 6.72 % torque) — the fast mesh may not be read
 more finely than the window allows anyway. Not an issue criterion."""
 
 
@@ -1032,7 +1032,7 @@ def fast_mesh(ref: tuple[int, float] = (4, 5e-5), x_end: float | None = None,
               joint_tol: float = FAST_JOINT_TOL, chain_ref: float | None = 0.1,
               chain_tol: float = 0.05) -> list[Check]:
     """``PassageOptions.fast()`` (every rail 1 el/span, long-bearer chains ≤ 0.6 m, Gauss
-    support; ``passage_track``; since session 6 one window range per bogie, case
+    support; ``passage_track``; one window range per bogie, case
     ``sub_windows``) at dt 0.1 ms. Checks: the issue's convergence criteria —
     peak Down bearer displacement within 1 % and peak contact force at the nose within 3 % of
     the finest reference (``ref`` = (el/span on every rail, dt): 4 el/span, dt 0.05 ms, as the
@@ -1120,7 +1120,7 @@ def window_margin(margins: tuple[float, ...] = (5.0, 7.0), x_end: float | None =
     reference, computed here). Checks: the issue's convergence criteria on the largest Down
     bearer displacement (1 %) and the nose contact force (3 %) at every margin; the per-joint
     connection peaks are reported (% of the largest joint, no criterion in the issue) — the
-    window edge is their largest numerical error at the default 5 m (S4-PERF)."""
+    window edge is their largest numerical error at the default 5 m."""
     lay = _layout("default")
     nose = lay.feature("nose")
     tr = _train("manchester")

@@ -1,4 +1,4 @@
-"""Verification of the bearer sensors and the processing chain (issue 5).
+"""Verification of the bearer sensors and the processing chain.
 
 The truth is an analytic bogie double bowl (Winkler beam under every axle of a 4-coach train,
 :mod:`crossover_twin.core.sensors.synthetic`) on a line of bearers, recorded by the seeded
@@ -59,7 +59,7 @@ def peak_like_with_like() -> list[Check]:
             Check(
                 AREA,
                 f"bogie double bowl at 50 m/s, 8 bearers x 3 passages, statistic = {stat}",
-                "like-with-like: the model's true motion through model_to_measured (issue 5: within 5 %)",
+                "like-with-like: the model's true motion through model_to_measured (within 5 %)",
                 0.0,
                 round(100 * worst, 2),
                 "% (worst bearer)",

@@ -1,4 +1,4 @@
-"""The calibrator's quasi-static surrogate against the full dynamic passage (issue 7: "use
+"""The calibrator's quasi-static surrogate against the full dynamic passage ("use
 quasi-static surrogates, checked against the full dynamic solve").
 
 Both models run on the calibrator's track (the default site, 2 rail elements per span) under the
@@ -132,7 +132,7 @@ def dynamic_truth_control() -> list[Check]:
         out.append(Check(
             AREA, f"dynamic-truth control (crossing panel, 6 passages): effects invented, calibrate "
                   f"{'--dynamic' if dyn else 'without --dynamic'}",
-            "issue 7: invent nothing on the control", "nothing", ", ".join(added) or "nothing", "",
+            "invent nothing on the control", "nothing", ", ".join(added) or "nothing", "",
             "nothing added", not added,
             note=(f"truth: coupled dynamic passages of Class 91 + 4 Mark IV with the S&C trajectories, "
                   f"4 el/span; loggers ±16 g with an 8th-order internal low-pass (the default 2nd "

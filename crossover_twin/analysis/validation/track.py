@@ -1,4 +1,4 @@
-"""Verification of the track core (issue 3). Every reference is computed inside the case."""
+"""Verification of the track core. Every reference is computed inside the case."""
 
 from __future__ import annotations
 
@@ -227,7 +227,7 @@ def receptance_peaks() -> list[Check]:
         Check(
             AREA,
             "Full-track resonance (point receptance above a sleeper)",
-            "issue 3: 80–120 Hz",
+            "the stated range: 80–120 Hz",
             "80–120",
             f1,
             "Hz",
@@ -238,7 +238,7 @@ def receptance_peaks() -> list[Check]:
         Check(
             AREA,
             "Rail-on-pad resonance",
-            "issue 3: 350–500 Hz",
+            "the stated range: 350–500 Hz",
             "350–500",
             f2,
             "Hz",

@@ -1,16 +1,16 @@
-"""Verification of the ROS twin's split passage (issue 6): the node graph's coupling steps
+"""Verification of the ROS twin's split passage: the node graph's coupling steps
 (:func:`crossover_twin.core.solver.cosim.cosimulate`, exactly the steps vehicle_contact and
 track_simulator run across processes) against the fused in-process solver
 (:func:`crossover_twin.core.solver.passage.simulate_passage`), which is the reference,
 computed inside each case on the same track, train, speed and start/end positions.
 
-Issue 6 tolerances: peak bearer displacement within 2 %, peak contact force within 5 %.
+Tolerances: peak bearer displacement within 2 %, peak contact force within 5 %.
 
 With the S&C wheel trajectories (``sandc``: switch transfer, wing-rail dip and nose impact of
 :func:`crossover_twin.core.solver.passage.site_excitation_for`, given to both solvers) the
 equivalent track of the split passage carries the site's running-rail sections (crossing
 zone factors: :func:`crossover_twin.core.solver.cosim.equivalent_track_model`, ``site``);
-with plain 56E1 rails it was −26 % on the peak contact force (session 2).
+with plain 56E1 rails it was −26 % on the peak contact force.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Weld dip: the wheel-over-dip force model and the speed-dependent quasi-static load field,
-checked against the coupled dynamic passage solver (decision S7-WELD).
+checked against the coupled dynamic passage solver.
 
 * (a) the model's contact-force increment ΔF(x; v) against the dynamic solver's contact force
   with minus without the dip (``simulate_passage``, ``PassageOptions.fast()``, plain crop, no
@@ -21,7 +21,7 @@ import numpy as np
 from crossover_twin.analysis.validation import Check, case
 
 AREA = "weld"
-DEPTH = 0.3e-3  # m, the lead's experiment (brief S7-WELD)
+DEPTH = 0.3e-3  # m, the weld-dip experiment's depth
 LENGTH = 1.0  # m
 SPEEDS = (35.0, 45.0, 55.0)
 PLAIN = ((-16, -2), -9)  # crop (first, last Down bearer), weld bearer

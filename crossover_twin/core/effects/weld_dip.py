@@ -145,7 +145,7 @@ class WeldLoadField:
     speed_dependent: bool = True
     screening: bool = False
     """True: the forward model may run every passage of a group at ONE speed node, the group's
-    median speed (the diagnosis's screening only; decision S7-WELD-SCREEN)."""
+    median speed (the diagnosis's screening only)."""
 
     @property
     def rail_side(self) -> str:

@@ -252,7 +252,7 @@ def model_to_measured(
     ``logger=False`` leaves the logger out: the displacement is sampled at the ``fs_hz`` grid
     and its acceleration taken by the fourth-order central difference (:func:`exact_acceleration`),
     so the chain sees the motion itself, without the emulated anti-alias filter and its sampling
-    (the reference of the like-with-like tests, decision S6-FLOOR: the emulated logger's 2nd-order
+    (the reference of the like-with-like tests: the emulated logger's 2nd-order
     anti-alias filter lets acceleration content above ``fs_hz``/2 fold into the 2-40 Hz band).
     """
     w = np.asarray(w_down_m, dtype=np.float64).ravel()

@@ -27,7 +27,7 @@ Sources of the numbers (ADXL345 data sheet, Analog Devices, Rev. E, unless state
   speed for 28 ms of clock error (hand-set clocks, σ ≈ 0.5 s, make the array speed useless);
 * dropouts: bursts of lost samples (SD-card write stalls), a Poisson rate per hour (assumption).
 
-Geophone (first campaign): velocity transducer, natural frequency 4.5 Hz (issue 5), damping
+Geophone (first campaign): velocity transducer, natural frequency 4.5 Hz, damping
 ζ = 0.6 of critical (usual shunt damping, assumption), 500 Hz acquisition (thesis §5.1.1).
 Its output is velocity with the instrument's 2nd-order high-pass response s²/(s²+2ζω_n s+ω_n²)
 (see :func:`crossover_twin.core.processing.filters.geophone_response`), sensitivity 28.8 V/(m/s)
