@@ -2,11 +2,12 @@
 
 1. **Target case** — default crossover, ``manchester`` at 50 m/s, dt = 0.1 ms, after JIT
    warm-up, one process (numba is single-threaded here). Baseline: real time (the simulated
-   duration), so ``ratio`` is the real-time factor (issue 4 target ≥ 5×, aim 20×). Two rows,
-   timed alternately: ``passage_default_manchester_50`` on the fast mesh
-   (``PassageOptions.fast()``: 1 el/span, chains 0.6 m and, since session 6, one window range per
-   bogie; validation cases ``fast_mesh`` and ``sub_windows``: the configuration reported against
-   the target) and ``passage_default_manchester_50_accurate`` on the default (accurate) mesh.
+   duration), so ``ratio`` is the real-time factor. Targets, by the CPU time of the solve: ≥ 10×
+   on the default (accurate) mesh, ≥ 20× on the fast mesh; each row's notes give the verdict. Two
+   rows, timed alternately: ``passage_default_manchester_50`` on the fast mesh
+   (``PassageOptions.fast()``: 1 el/span, chains 0.6 m, one window range per bogie; validation
+   cases ``fast_mesh`` and ``sub_windows``) and ``passage_default_manchester_50_accurate`` on the
+   default (accurate) mesh.
 2. **Same model, reduced case** — a single wheelset at 50 m/s over a 15 m plain track (the
    track model of ``build_track``, Hertz contact moving through the consistent Timoshenko
    interpolation, tensionless supports, rigid run-in), integrated (a) by our solver and (b)
@@ -194,6 +195,12 @@ def _loadavg() -> str:
         return ""
 
 
+
+def _verdict(factor: float, target: float) -> str:
+    """The real-time factor by CPU against its target, in words."""
+    met = "met" if factor >= target else f"missed by {target / factor:.1f}x"
+    return f"real-time factor by CPU {factor:.1f}x (target {target:g}x: {met})"
+
 def run(quick: bool = False) -> list[dict]:
     from crossover_twin.core.excitation import dipped_joint, grid, make_excitation
     from crossover_twin.core.solver.passage import (
@@ -208,8 +215,8 @@ def run(quick: bool = False) -> list[dict]:
     from crossover_twin.io.vehicles import get_consist
 
     rows: list[dict] = []
-    # ---- 1. target case: the fast mesh (the configuration reported against the issue's 5x)
-    # and the accurate default mesh, timed alternately in this process (same load for both)
+    # ---- 1. target case: the fast mesh and the accurate default mesh, timed alternately in this
+    # process (same load for both)
     lay = load_site("default")
     train = build_train(get_consist("manchester"))
     cases = []
@@ -248,7 +255,7 @@ def run(quick: bool = False) -> list[dict]:
                 "ratio": res.simulated_s / wall,
                 "dof": res.n_dof,
                 "steps": res.n_steps,
-                "notes": (f"real-time factor (target 5x, aim 20x), {mesh} mesh"
+                "notes": (_verdict(res.simulated_s / cpu, 20.0 if fast else 10.0) + f", {mesh} mesh"
                           + (" (validation case fast_mesh)" if fast else " (the default)"))
                 + f"; window ≤ {res.n_dof_window_max} DOF; best of {reps}, timed alternately with the "
                 + ("accurate" if fast else "fast") + " mesh",
