@@ -50,6 +50,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--coaches", type=int, default=4, help="coaches of the consist when the bag has no events"
     )
     parser.add_argument(
+        "--logger-filter-order", type=int, default=2, metavar="N",
+        help="order of the loggers' internal low-pass at half their sample rate, for the aliasing "
+        "estimate (default 2, the ADXL345 model; a record cannot tell it, so say it when it is steeper)",
+    )
+    parser.add_argument(
         "--gain-sigma",
         type=float,
         default=None,
@@ -240,6 +245,7 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.core.calibration.forward import intercity_train
     from crossover_twin.core.calibration.problem import GAIN_SIGMA_MAX, CalibrationProblem
     from crossover_twin.core.diagnosis import DiagnosisSettings, run_loop
+    from crossover_twin.core.processing.params import ProcessingParams
     from crossover_twin.core.processing.pipeline import process_streams
     from crossover_twin.core.track.assembly import build_track
     from crossover_twin.io.atomic import check_output_dir
@@ -251,6 +257,8 @@ def run(args: argparse.Namespace) -> int:
     # numpy's warnings about their empty means say nothing the report does not.
     warnings.filterwarnings("ignore", "Mean of empty slice|Degrees of freedom", RuntimeWarning)
     t0 = time.perf_counter()
+    if not 1 <= args.logger_filter_order <= 16:
+        raise config_error("--logger-filter-order", args.logger_filter_order, "1 to 16")
     if args.gain_sigma is not None and not (
         math.isfinite(args.gain_sigma) and 0.0 <= args.gain_sigma <= GAIN_SIGMA_MAX
     ):
@@ -272,7 +280,8 @@ def run(args: argparse.Namespace) -> int:
     for ev in bag.passages:
         if ev.consist and ev.consist != train.name and ev.consist.endswith("xmk4"):
             train = intercity_train(int(ev.consist.split("+")[-1].split("x")[0]))
-    passages = process_streams(bag.layout, bag.streams)
+    chain = ProcessingParams(antialias_order=args.logger_filter_order)
+    passages = process_streams(bag.layout, bag.streams, chain)
     if not passages:
         raise ConfigError(f"{args.bag}: no train passage found in the data (allowed: a bag with passages)")
     evs = sorted(bag.passages, key=lambda e: e.t_ns)
@@ -398,6 +407,7 @@ def run(args: argparse.Namespace) -> int:
     n_alias = int(np.count_nonzero(loop.meas.aliasing))
     if n_alias:
         print(f"aliasing: {n_alias} of {len(loop.meas.sensors)} sensors carry content folded from above half "
-              "their sample rate; down-weighted (report.md)")
+              f"their sample rate (loggers' low-pass taken as order {args.logger_filter_order}, "
+              "--logger-filter-order); down-weighted (report.md)")
     print(f"wrote {args.report / 'report.json'}")
     return 0

@@ -90,6 +90,7 @@ def _dynamic_control(dynamic: bool) -> tuple[float, list[str], float]:
     from crossover_twin.core.calibration.problem import CalibrationProblem
     from crossover_twin.core.diagnosis.hidden import crop_for
     from crossover_twin.core.diagnosis.hypotheses import auto_loop
+    from crossover_twin.core.processing.params import ProcessingParams
     from crossover_twin.core.processing.pipeline import process_streams
     from crossover_twin.core.scenario import (
         CampaignSpec,
@@ -112,7 +113,8 @@ def _dynamic_control(dynamic: bool) -> tuple[float, list[str], float]:
     loggers = MemsParams(range_g=16.0, antialias_order=8)
     camp = run_campaign(truth, sl, train,
                         CampaignSpec(n_passages=6, seed=1, dynamic=DynamicTruth(consist), mems=loggers))
-    found = process_streams(sl, camp.streams)
+    # the calibrator told the loggers' filter, as `calibrate --logger-filter-order 8` is
+    found = process_streams(sl, camp.streams, ProcessingParams(antialias_order=loggers.antialias_order))
     speeds = speeds_by_time(found, [t for t, _, _ in camp.passages], [v for _, v, _ in camp.passages])
     meas = from_passages(found, sl, train.name, speeds=speeds)
     prob = CalibrationProblem(build_track(small), meas, {train.name: train})
