@@ -6,7 +6,7 @@ message); baseline = the same recorder with one rclpy EventsExecutor callback pe
 recorder process's CPU (user + sys, from wait4) for the whole recording, start-up included.
 Lost samples = published - recorded. The publisher's CPU (user + sys of its process, from the
 children's rusage) is measured in the same run: ``recorder_vs_publisher`` is the recorder's CPU
-over the publisher's for the same stream (the ratio issue 20 asks for; 1 = the recorder costs
+over the publisher's for the same stream (the ratio the recorder is judged by; 1 = the recorder costs
 what producing the stream costs). Full: 80 sensors x 400 Hz x 20 s (32 000 msg/s, the site's
 sensor count); quick: 20 sensors x 400 Hz x 4 s.
 

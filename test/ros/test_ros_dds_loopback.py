@@ -4,7 +4,7 @@
 ``ss`` lists every UDP and TCP socket of the launcher and of each node process. Every local
 address must be 127.0.0.1, or the discovery multicast group 239.255.0.1 (joined through the
 loopback-only transport of config/fastdds_localhost.xml). Without that profile the same graph
-binds 0.0.0.0 and the machine's interface (issue 20).
+binds 0.0.0.0 and the machine's interface.
 """
 
 from __future__ import annotations

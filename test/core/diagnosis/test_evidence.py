@@ -1,4 +1,4 @@
-"""Evidence with a stated false-alarm rate (issue 18 §2, core/diagnosis/evidence.py): the
+"""Evidence with a stated false-alarm rate (core/diagnosis/evidence.py): the
 order-statistic threshold and the bootstrap p-value on known distributions, the null's noise
 model against a synthetic campaign of known noise, and the auto loop's add rule on the hidden
 control and void crops (4 passages, ``fast`` evidence), with the reproducibility of the

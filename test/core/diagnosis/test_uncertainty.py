@@ -1,4 +1,4 @@
-"""Uncertainty on what the calibration reports (issue 18 §3, core/diagnosis/uncertainty.py):
+"""Uncertainty on what the calibration reports (core/diagnosis/uncertainty.py):
 the profile-interval search on functions whose 2.71 rise is known, the place weights and the
 Laplace intervals on known linear-Gaussian systems, then the auto loop on the hidden void crop
 (``void_long_bearer``, truth gap 2.5 mm at Down 47 6ft, 4 passages, evidence off): the void's
