@@ -17,7 +17,7 @@ from crossover_twin.core.calibration.matched_rows import MatchedRows, matched_ro
 from crossover_twin.core.calibration.problem import K_MAX, K_MIN, CalibrationProblem, Evaluation
 from crossover_twin.core.degradation import DegradationState
 from crossover_twin.core.diagnosis.candidates import NOT_VIABLE, Applied, Candidate, is_rule
-from crossover_twin.core.diagnosis.objective import local_params, penalised_system, without_voids
+from crossover_twin.core.diagnosis.objective import local_params, penalised_system, with_gaps, without_voids
 from crossover_twin.core.diagnosis.refit import descend
 from crossover_twin.core.diagnosis.settings import DEFAULT, DiagnosisSettings
 from crossover_twin.core.diagnosis.uncertainty import (
@@ -56,10 +56,7 @@ class _Profile:
 
     def model(self, v: float, th: FloatArray, q: FloatArray, jac: bool = False) -> Evaluation:
         c, lay = self.c, self.prob.base.layout
-        vs = list(self.fixed.voids)
-        for k, i in enumerate(self.free):
-            vs[i] = replace(vs[i], gap=float(q[k]))
-        st = replace(self.fixed, voids=tuple(vs)).merged(c.effect.state(c.place, (v,)))
+        st = with_gaps(self.fixed, self.free, q).merged(c.effect.state(c.place, (v,)))
         lf = c.effect.load_field(lay, c.place, (v,))
         comb = Applied(st, self.fields + ([lf] if lf is not None else [])).load_field()
         return self.prob.evaluate(

@@ -8,6 +8,7 @@ of J less the BIC penalty p·ln n of the effect's p parameters over n data terms
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -129,6 +130,16 @@ def lowrank_max(prob: CalibrationProblem, settings: DiagnosisSettings = DEFAULT)
     whole site (more than ``local_recal_min_params`` stiffness parameters), else ``lowrank_max``."""
     n_params = len(getattr(prob, "keys", ()))  # a stand-in problem without stiffness keys: small
     return settings.lowrank_max_site if n_params > settings.local_recal_min_params else settings.lowrank_max
+
+
+def with_gaps(
+    state: DegradationState, free: Sequence[int], gaps: Sequence[float] | FloatArray
+) -> DegradationState:
+    """``state`` with its voids at the indices ``free`` given the gaps ``gaps`` [m] (in order)."""
+    vs = list(state.voids)
+    for i, g in zip(free, gaps, strict=True):
+        vs[i] = replace(vs[i], gap=float(g))
+    return replace(state, voids=tuple(vs))
 
 
 def without_voids(state: DegradationState, keys: set[tuple[str, int, str]]) -> DegradationState:

@@ -12,15 +12,13 @@ each of its effects, with the other present, clears the same threshold as a sing
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 from numpy.typing import NDArray
 
 from crossover_twin.core.calibration.problem import Evaluation
 from crossover_twin.core.diagnosis.candidates import NOT_VIABLE, Applied, Candidate
 from crossover_twin.core.diagnosis.context import Round
-from crossover_twin.core.diagnosis.objective import local_params, neutral, penalty, without_voids
+from crossover_twin.core.diagnosis.objective import local_params, neutral, penalty, with_gaps, without_voids
 from crossover_twin.core.diagnosis.refit import descend
 from crossover_twin.core.effects import Place
 
@@ -36,10 +34,7 @@ class _JointModel:
 
     def __call__(self, th: FloatArray, q: FloatArray, jac: bool = False) -> Evaluation:
         applied, lay, nf = self.rnd.applied, self.rnd.prob.base.layout, len(self.free)
-        vs = list(applied.state.voids)
-        for k, i in enumerate(self.free):
-            vs[i] = replace(vs[i], gap=float(q[k]))
-        st = replace(applied.state, voids=tuple(vs))
+        st = with_gaps(applied.state, self.free, q[:nf])
         fields = list(applied.fields)
         for k, m in enumerate(self.members):
             val = (float(q[nf + k]),)

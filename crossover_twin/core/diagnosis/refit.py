@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import replace
 from functools import partial
 
 import numpy as np
@@ -29,6 +28,7 @@ from crossover_twin.core.diagnosis.objective import (
     objective,
     penalised_system,
     penalty,
+    with_gaps,
     without_voids,
 )
 from crossover_twin.core.diagnosis.settings import DEFAULT
@@ -136,10 +136,7 @@ class _GapModel:
         self.prob, self.extra, self.comb, self.free, self.max_lowrank = prob, extra, comb, free, max_lowrank
 
     def __call__(self, th: FloatArray, g: FloatArray, jac: bool = False) -> Evaluation:
-        vs = list(self.extra.voids)
-        for i, gi in zip(self.free, g, strict=True):
-            vs[i] = replace(vs[i], gap=float(gi))
-        st = replace(self.extra, voids=tuple(vs))
+        st = with_gaps(self.extra, self.free, g)
         return self.prob.evaluate(th, jac=jac, extra=st, load_field=self.comb, max_lowrank=self.max_lowrank)
 
 
