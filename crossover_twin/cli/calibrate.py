@@ -6,11 +6,13 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from crossover_twin.errors import ConfigError, config_error, shown
 
 if TYPE_CHECKING:  # pragma: no cover
+    from crossover_twin.core.calibration.forward import AxleTrain
+    from crossover_twin.core.calibration.problem import CalibrationProblem
     from crossover_twin.core.diagnosis import Candidate
     from crossover_twin.core.layout import SiteLayout
 
@@ -110,10 +112,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--dynamic",
-        action="store_true",
+        nargs="?",
+        const="on",
+        default="auto",
+        choices=("auto", "on", "off"),
         help="correct the quasi-static model by the dynamic passage (one coupled vehicle-track run "
-        "per 7.5 m/s of the passage speeds, with the site's S&C wheel trajectories): for data from "
-        "real trains over S&C; see core/calibration/dynamic_correction.py",
+        "per 7.5 m/s of the passage speeds, with the site's S&C wheel trajectories). auto (the "
+        "default): fit the stiffness baseline with and without the correction and keep the one "
+        "that fits the data better (data from real trains over S&C carry impact loads at the "
+        "switch and the nose); on (or --dynamic alone): always; off: never. Needs one Class 91 + "
+        "Mark IV consist for every passage; see core/calibration/dynamic_correction.py",
     )
 
 
@@ -241,6 +249,53 @@ def _is_number(text: str) -> bool:
     return True
 
 
+def _dynamic(mode: str, prob: CalibrationProblem, used: list[str], train: AxleTrain) -> dict[str, Any]:
+    """The dynamic correction of ``--dynamic MODE`` on ``prob`` (set in place), said in one line;
+    returns what report.json records of it."""
+    import numpy as np
+
+    from crossover_twin.analysis.console import cut
+
+    if len(used) != 1 or not train.name.endswith("xmk4"):
+        if mode == "on":
+            raise ConfigError(
+                f"--dynamic: trains = {shown(', '.join(used))} are not allowed (allowed: one Class 91 + "
+                "Mark IV consist for every passage)"
+            )
+        print(cut(f"dynamic correction: not checked (trains {', '.join(used)}: the dynamic passage "
+                  "runs one Class 91 + Mark IV consist for every passage)"))
+        return {"mode": mode, "applied": False, "checked": False}
+    from crossover_twin.core.calibration.dynamic_correction import choose_dynamic, correct_problem
+    from crossover_twin.io.vehicles import site_traffic_consist
+
+    consist = site_traffic_consist((len(train.axle_loads) - 4) // 4, train.name)
+    if mode == "auto":
+        choice = choose_dynamic(prob, train, consist)
+        if choice is None:
+            print("dynamic correction: no Down passage, none applied")
+            return {"mode": mode, "applied": False, "checked": False}
+        print(cut(choice.summary()))
+        return {
+            "mode": mode,
+            "applied": choice.applied,
+            "checked": True,
+            "misfit_quasi_static": round(choice.misfit_static, 2),
+            "misfit_dynamic": round(choice.misfit_dynamic, 2),
+            "speeds_m_s": [round(float(v), 2) for v in choice.factors.speeds],
+        }
+    df = correct_problem(prob, train, consist)
+    if df is None:
+        print("dynamic correction: no Down passage, none applied")
+        return {"mode": mode, "applied": False, "checked": False}
+    print(
+        f"dynamic correction: {df.speeds.size} dynamic passage(s) at "
+        f"{', '.join(f'{v:.1f}' for v in df.speeds)} m/s, factors "
+        f"{float(np.min(df.factor)):.2f}-{float(np.max(df.factor)):.2f} ({df.cpu_s:.1f} s CPU)"
+    )
+    speeds = [round(float(v), 2) for v in df.speeds]
+    return {"mode": mode, "applied": True, "checked": False, "speeds_m_s": speeds}
+
+
 def run(args: argparse.Namespace) -> int:
     import math
     import time
@@ -337,25 +392,9 @@ def run(args: argparse.Namespace) -> int:
     traffic = set_levels(traffic, meas, model)
     print(cut(f"trains: {traffic.summary()}"))
     prob = CalibrationProblem(model, meas, traffic.trains, state=init, gain_sigma=args.gain_sigma)
-    if args.dynamic:
-        if len(used) != 1 or not train.name.endswith("xmk4"):
-            raise ConfigError(
-                f"--dynamic: trains = {shown(', '.join(used))} are not allowed (allowed: one Class 91 + "
-                "Mark IV consist for every passage)"
-            )
-        from crossover_twin.core.calibration.dynamic_correction import correct_problem
-        from crossover_twin.io.vehicles import site_traffic_consist
-
-        n_coaches = (len(train.axle_loads) - 4) // 4
-        df = correct_problem(prob, train, site_traffic_consist(n_coaches, train.name))
-        if df is None:
-            print("dynamic correction: no Down passage, none applied")
-        else:
-            print(
-                f"dynamic correction: {df.speeds.size} dynamic passage(s) at "
-                f"{', '.join(f'{v:.1f}' for v in df.speeds)} m/s, factors "
-                f"{float(np.min(df.factor)):.2f}-{float(np.max(df.factor)):.2f} ({df.cpu_s:.1f} s CPU)"
-            )
+    dynamic = {"mode": "off", "applied": False, "checked": False}
+    if args.dynamic != "off":
+        dynamic = _dynamic(args.dynamic, prob, used, train)
     tty = sys.stdout.isatty()
     settings = DiagnosisSettings(passages=not args.no_passages)
     if args.auto and not adds:
@@ -383,6 +422,7 @@ def run(args: argparse.Namespace) -> int:
             "n_passages": len(passages),
             "matched_readings": bool(matched_kw),
             "passage_consistency": not args.no_passages,
+            "dynamic_correction": dynamic,
             # the campaign's effect-free null and add threshold (core/diagnosis/evidence.py)
             "evidence": loop.null.as_dict()
             if loop.null is not None

@@ -7,9 +7,9 @@ loads), and are compared per Down rail seat (seats within 3 m of the rail ends l
 :mod:`crossover_twin.core.calibration.dynamic_check`). The metric is the calibrator's own: the
 mean |difference| in % over the seats whose dynamic peak exceeds 0.2 mm, through the site chain
 (processed peak) at campaign speed, raw at low speed (where the 2 Hz high-pass leaves little).
-The tolerance is the calibrator's error floor on the control campaign (0.92 % mean |error|,
-decision S3-4): a surrogate further than that from the dynamic model is the largest error in
-the budget, and what the stiffness map cannot absorb is left for the diagnosis to explain.
+The tolerance is the calibrator's error floor on the control campaign (0.92 % mean |error|):
+a surrogate further than that from the dynamic model is the largest error in the budget, and
+what the stiffness map cannot absorb is left for the diagnosis to explain.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 from crossover_twin.analysis.validation import Check, case
 
 AREA = "calibration"
-FLOOR_PCT = 0.92  # mean |error| of the calibrated control campaign (decision S3-4)
+FLOOR_PCT = 0.92  # mean |error| of the calibrated control campaign
 
 
 @cache
@@ -78,14 +78,15 @@ def surrogate_campaign_speed() -> list[Check]:
     ]
 
 
-def _dynamic_control(dynamic: bool) -> tuple[float, list[str], float]:
+def _dynamic_control(mode: str) -> tuple[float, list[str], float, str]:
     """A control campaign (no hidden effect) of the crossing panel from the DYNAMIC truth,
-    calibrated with or without ``calibrate --dynamic``: (baseline mean |error| %, effects added,
-    CPU s)."""
+    calibrated as ``calibrate --auto --dynamic MODE`` does (``auto``: the data choose,
+    :func:`choose_dynamic`; ``on``: always corrected): (baseline mean |error| %, effects added,
+    CPU s, what was done)."""
     import time
 
     from crossover_twin.core.calibration.data import from_passages, speeds_by_time
-    from crossover_twin.core.calibration.dynamic_correction import correct_problem
+    from crossover_twin.core.calibration.dynamic_correction import choose_dynamic, correct_problem
     from crossover_twin.core.calibration.forward import intercity_train
     from crossover_twin.core.calibration.problem import CalibrationProblem
     from crossover_twin.core.diagnosis.hidden import crop_for
@@ -118,26 +119,57 @@ def _dynamic_control(dynamic: bool) -> tuple[float, list[str], float]:
     speeds = speeds_by_time(found, [t for t, _, _ in camp.passages], [v for _, v, _ in camp.passages])
     meas = from_passages(found, sl, train.name, speeds=speeds)
     prob = CalibrationProblem(build_track(small), meas, {train.name: train})
-    if dynamic:
+    if mode == "auto":
+        choice = choose_dynamic(prob, train, consist)
+        done = choice.summary() if choice is not None else "no Down passage"
+    else:
         correct_problem(prob, train, consist)
+        done = "dynamic correction applied (--dynamic on)"
     loop = auto_loop(prob)  # calibrate --auto's loop
     added = [f"{r['effect']} {r['line']} {r.get('bearers')} {r.get('side')}" for r in loop.applied.records]
-    return loop.steps[0].mean_abs_error_pct, added, time.process_time() - t0
+    return loop.steps[0].mean_abs_error_pct, added, time.process_time() - t0, done
 
 
-@case(AREA, "dynamic-truth control campaign: the quasi-static calibrator with and without --dynamic",
-      slow=True)
+def _quasi_static_choice() -> tuple[bool, str]:
+    """The default ``--dynamic auto`` on a campaign made by the quasi-static model (the hidden
+    control case of the crossing panel): (the correction applied?, the line said)."""
+    from crossover_twin.analysis.validation.calibration import _site
+    from crossover_twin.core.calibration.dynamic_correction import choose_dynamic
+    from crossover_twin.core.calibration.forward import intercity_train
+    from crossover_twin.core.diagnosis.hidden import CASES, case_problem
+    from crossover_twin.io.vehicles import site_traffic_consist
+
+    prob = case_problem(CASES["control"], _site())
+    train = intercity_train(4)
+    choice = choose_dynamic(prob, train, site_traffic_consist(4, train.name))
+    assert choice is not None
+    return choice.applied, choice.summary()
+
+
+@case(AREA, "dynamic-truth control campaign: the calibrator's default (the data choose the dynamic "
+      "correction) and --dynamic on; and the default on a quasi-static campaign", slow=True)
 def dynamic_truth_control() -> list[Check]:
     out = []
-    for dyn in (False, True):
-        err, added, cpu = _dynamic_control(dyn)
+    note = ("truth: coupled dynamic passages of Class 91 + 4 Mark IV with the S&C trajectories, 4 el/span; "
+            "loggers ±16 g with an 8th-order internal low-pass (the default 2nd order aliases the impact "
+            "content, docs/decisions.md)")
+    for mode in ("auto", "on"):
+        err, added, cpu, done = _dynamic_control(mode)
+        label = "the default (--dynamic auto)" if mode == "auto" else "--dynamic on"
         out.append(Check(
-            AREA, f"dynamic-truth control (crossing panel, 6 passages): effects invented, calibrate "
-                  f"{'--dynamic' if dyn else 'without --dynamic'}",
+            AREA, f"dynamic-truth control (crossing panel, 6 passages): effects invented, calibrate {label}",
             "invent nothing on the control", "nothing", ", ".join(added) or "nothing", "",
             "nothing added", not added,
-            note=(f"truth: coupled dynamic passages of Class 91 + 4 Mark IV with the S&C trajectories, "
-                  f"4 el/span; loggers ±16 g with an 8th-order internal low-pass (the default 2nd "
-                  f"order aliases the impact content, docs/decisions.md); baseline mean |error| "
-                  f"{err:.2f} %; {cpu:.0f} s CPU")))
+            note=f"{note}; {done}; baseline mean |error| {err:.2f} %; {cpu:.0f} s CPU"))
+        if mode == "auto":
+            applied = done.startswith("dynamic correction applied")
+            out.append(Check(
+                AREA, "dynamic-truth control: --dynamic auto applies the correction",
+                "the corrected baseline fits dynamic data better", "applied",
+                "applied" if applied else "left off", "", "applied", applied, note=done))
+    applied, said = _quasi_static_choice()
+    out.append(Check(
+        AREA, "quasi-static campaign (hidden control case): --dynamic auto leaves the correction off",
+        "data made by the quasi-static model carry no impact load", "left off",
+        "applied" if applied else "left off", "", "left off", not applied, note=said))
     return out

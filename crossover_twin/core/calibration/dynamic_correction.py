@@ -127,3 +127,64 @@ def correct_problem(prob: CalibrationProblem, train: AxleTrain, consist: Consist
                          [float(v) for v in speed_grid(down)], chain=prob.chain, dx=prob.dx)
     prob.dyn_factor = passage_factors(df, [p.speed for p in m.passages], [p.line for p in m.passages])
     return df
+
+
+@dataclass(frozen=True)
+class DynamicChoice:
+    """Whether the data ask for the dynamic correction: the stiffness baseline fitted with and
+    without it (the fixed neighbour prior, the stated model-form σ, the same sensors), and the
+    penalised misfit J = χ² + prior terms of each. The two models have the same parameters, so
+    the lower J is the likelier; ``applied`` is True when the corrected one is lower."""
+
+    factors: DynamicFactors
+    applied: bool
+    misfit_static: float
+    """Penalised misfit of the quasi-static baseline [χ² units]."""
+    misfit_dynamic: float
+    """Penalised misfit of the dynamically corrected baseline [χ² units]."""
+    n_data: int
+    """Data terms of the misfits (valid sensors)."""
+
+    def summary(self) -> str:
+        """One line: what was chosen and on which misfits."""
+        word = "applied" if self.applied else "left off"
+        why = "fits" if self.applied else "does not fit"
+        return (
+            f"dynamic correction {word}: the corrected model {why} better (penalised misfit "
+            f"{self.misfit_dynamic:.1f} against {self.misfit_static:.1f} quasi-static, "
+            f"{self.n_data} sensors; "
+            f"{self.factors.speeds.size} dynamic passage(s) at "
+            f"{', '.join(f'{v:.1f}' for v in self.factors.speeds)} m/s, {self.factors.cpu_s:.1f} s CPU)"
+        )
+
+
+def _baseline_misfit(prob: CalibrationProblem, factor: FloatArray | None) -> float:
+    """J of the stiffness baseline of ``prob`` with the factors ``factor`` (None: quasi-static),
+    fitted under the fixed prior at the stated model-form σ."""
+    from crossover_twin.core.calibration.problem import bounded_lsq
+
+    q = prob.fresh()
+    q.dyn_factor = factor
+    rel = q.model_rel_max
+    fit = bounded_lsq(q, prior="fixed", sigma_rel=rel)
+    r = q.residuals(fit.evaluation.pred, fit.theta, q.theta_initial(), sigma_rel=rel)
+    return float(r @ r)
+
+
+def choose_dynamic(prob: CalibrationProblem, train: AxleTrain, consist: Consist) -> DynamicChoice | None:
+    """Compute the dynamic factors (:func:`correct_problem`) and keep them on ``prob`` only when
+    the corrected baseline fits the data better (:class:`DynamicChoice`); None (nothing set)
+    when the problem has no Down passage. Data from trains at speed over S&C carry the impact
+    load at the switch and the nose, which the quasi-static model reads as a voided or soft
+    bed; data made by a quasi-static model (or trains at walking pace) do not, and the factors
+    would then be an error of their own."""
+    df = correct_problem(prob, train, consist)
+    if df is None:
+        return None
+    factor = prob.dyn_factor
+    j_static = _baseline_misfit(prob, None)
+    j_dynamic = _baseline_misfit(prob, factor)
+    applied = j_dynamic < j_static
+    if not applied:
+        prob.dyn_factor = None
+    return DynamicChoice(df, applied, j_static, j_dynamic, int(prob.meas.valid.sum()))

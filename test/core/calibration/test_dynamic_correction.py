@@ -7,6 +7,7 @@ import numpy as np
 from crossover_twin.core.calibration.data import Measurements, PassageInfo, SensorRecord
 from crossover_twin.core.calibration.dynamic_correction import (
     DynamicFactors,
+    choose_dynamic,
     dynamic_factors,
     passage_factors,
     speed_grid,
@@ -72,3 +73,36 @@ def test_problem_scales_predictions_and_jacobian_by_the_factors() -> None:
     a, b = plain.evaluate(th, jac=True), scaled.evaluate(th, jac=True)
     np.testing.assert_allclose(b.pred, a.pred * f[:, 0], rtol=1e-12)
     np.testing.assert_allclose(b.jac, a.jac * f, rtol=1e-10, atol=1e-18)
+
+
+def test_the_data_choose_the_dynamic_correction() -> None:
+    """``--dynamic auto``: on peaks that carry the dynamic factors (as a real train's do) the
+    corrected baseline fits better and the factors are kept; on peaks of the quasi-static model
+    itself they are left off (the factors would be an error of their own)."""
+    crop = build_track(crop_for(load_site("default"), (40, 56)))
+    train = intercity_train(2)
+    consist = site_traffic_consist(2, train.name)
+    places = [("down", b, s) for b in range(42, 55) for s in ("cess", "6ft")]
+    rows = np.array([crop.seat_info.index(*p) for p in places])
+    speeds = (40.0, 40.0, 40.0)
+    qs = processed_peaks(QuasiStaticSurrogate(crop, rows, dx=0.1).sweep(train), speeds[0])
+    factor = dynamic_factors(crop, rows, train, consist, [speeds[0]]).factor[:, 0]
+    n = len(places)
+
+    def problem(peaks: np.ndarray) -> CalibrationProblem:
+        meas = Measurements(
+            tuple(SensorRecord(f"s{i}", *p) for i, p in enumerate(places)),
+            tuple(PassageInfo(k, v, train.name) for k, v in enumerate(speeds)),
+            np.repeat(peaks[:, None], len(speeds), axis=1), np.full((n, len(speeds)), np.nan),
+            np.zeros((n, len(speeds))), tuple(() for _ in places))
+        return CalibrationProblem(crop, meas, {train.name: train})
+
+    dyn = problem(qs * factor)
+    chosen = choose_dynamic(dyn, train, consist)
+    assert chosen is not None and chosen.applied, chosen
+    assert chosen.misfit_dynamic < chosen.misfit_static
+    assert dyn.dyn_factor is not None
+    static = problem(qs)
+    chosen = choose_dynamic(static, train, consist)
+    assert chosen is not None and not chosen.applied, chosen
+    assert static.dyn_factor is None
