@@ -5,7 +5,7 @@ Notation as in :mod:`.forward`: update rows ``u`` = springs (n_s) then joints (v
 ``G_U = U K_g⁻¹ Uᵀ`` (n_u × n_u, symmetric), ``G_ST = (S K_g⁻¹ Uᵀ)ᵀ`` (n_u × n_sen). For a
 contact set A the stiffness/gap-force deltas against the factorised model are
 ``ds = s_eff(A) − s_eff0`` and ``dc = c_eff(A) − c_eff0``; with D the rows where either is non-zero
-and Dk ⊂ D those with ds ≠ 0 (Woodbury):
+and Dk ⊂ D those with ds ≠ 0 (Woodbury, by the primitive of :mod:`crossover_twin.core.solver.lowrank`):
 
     y = base + G[:, D] dc_D,   z = (diag(1/ds_Dk) + G_U[Dk, Dk])⁻¹ y_Dk,   u = y − G[:, Dk] z.
 
@@ -28,6 +28,14 @@ from crossover_twin.core.laws import support_in_contact
 from crossover_twin.core.processing.kernels import LANES
 from crossover_twin.core.processing.kernels import cascade_lanes_nb as _cascade_lanes_nb
 from crossover_twin.core.processing.kernels import datum_cdf_nb as _datum_cdf_nb
+from crossover_twin.core.solver.lowrank import (
+    axpy_row,
+    capacitance,
+    capacitance_solve,
+    contact_set,
+    in_history,
+    union_into,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -72,6 +80,7 @@ def _contact_chunk_nb(
     Dk = np.empty(n_u, dtype=np.int64)
     y = np.empty(n_u)
     u = np.empty(n_u)
+    sk = np.empty(n_u)
     # the joint rows' deltas do not depend on the contact set
     for i in range(n_s, n_u):
         se = kv[i - n_s] if i < n_s + n_j else kr[i - n_s - n_j]
@@ -109,69 +118,40 @@ def _contact_chunk_nb(
             for q in range(nd):
                 jq = D[q]
                 if dc[jq] != 0.0:
-                    g = dc[jq]
-                    for i in range(n_u):
-                        y[i] += G_U[jq, i] * g
+                    axpy_row(y, G_U, jq, dc[jq], 0, n_u)
+            for i in range(n_u):
+                u[i] = y[i]
             if nk > 0:
                 M = np.empty((nk, nk))
                 rhs = np.empty(nk)
                 for a in range(nk):
-                    ja = Dk[a]
-                    rhs[a] = y[ja]
-                    for b in range(nk):
-                        M[a, b] = G_U[ja, Dk[b]]
-                    M[a, a] += 1.0 / ds[ja]
-                z = np.linalg.solve(M, rhs)
-                if not np.all(np.isfinite(z)):
+                    rhs[a] = y[Dk[a]]
+                    sk[a] = ds[Dk[a]]
+                capacitance(G_U, Dk, Dk, sk, nk, M)
+                if not capacitance_solve(M, rhs):
                     return SINGULAR, total
-                for i in range(n_u):
-                    u[i] = y[i]
+                z = rhs
                 for a in range(nk):
-                    ja = Dk[a]
-                    za = z[a]
-                    for i in range(n_u):
-                        u[i] -= G_U[ja, i] * za
+                    axpy_row(u, G_U, Dk[a], -z[a], 0, n_u)
             else:
                 z = np.zeros(0)
-                for i in range(n_u):
-                    u[i] = y[i]
-            same = True
-            for i in range(n_s):
-                A_new[i] = support_in_contact(u[i], gap[i], nl[i])
-                if A_new[i] != A[i]:
-                    same = False
-            if same:
+            if contact_set(u, gap, nl, A, A_new):
                 # the converged response in place: update rows, then the sensor rows
                 for i in range(n_u):
                     R[row, i] = u[i]
+                Rs = R[row, n_u:]
                 for q in range(nd):
                     jq = D[q]
                     if dc[jq] != 0.0:
-                        g = dc[jq]
-                        for r in range(n_sen):
-                            R[row, n_u + r] += G_ST[jq, r] * g
+                        axpy_row(Rs, G_ST, jq, dc[jq], 0, n_sen)
                 for a in range(nk):
-                    ja = Dk[a]
-                    za = z[a]
-                    for r in range(n_sen):
-                        R[row, n_u + r] -= G_ST[ja, r] * za
+                    axpy_row(Rs, G_ST, Dk[a], -z[a], 0, n_sen)
                 for i in range(n_s):
                     A_out[c, i] = A[i]
                 done = True
                 break
-            seen = False
-            for hh in range(n_hist):
-                eq = True
-                for i in range(n_s):
-                    if hist[hh, i] != A_new[i]:
-                        eq = False
-                        break
-                if eq:
-                    seen = True
-                    break
-            if seen:
-                for i in range(n_s):
-                    A[i] = A[i] or A_new[i]
+            if in_history(hist, n_hist, A_new):
+                union_into(A, A_new)
                 continue
             for i in range(n_s):
                 hist[n_hist, i] = A_new[i]

@@ -76,6 +76,7 @@ from crossover_twin.core.laws import (
 from crossover_twin.core.processing.deflection import datum_from_cdf
 from crossover_twin.core.processing.filters import bandpass_sos, bandpass_zero_phase
 from crossover_twin.core.solver.banded import BandedCholesky
+from crossover_twin.core.solver.lowrank import capacitance_matrix
 from crossover_twin.core.solver.static import StaticSolver
 from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.errors import SolverError, config_error
@@ -447,7 +448,7 @@ class QuasiStaticSurrogate:
     def _woodbury_solve(self, Dk: IntArray, sk: FloatArray, rhs: FloatArray) -> FloatArray:
         """``M⁻¹ rhs`` with the Woodbury capacitance M = diag(1/s_k) + G_U[Dk, Dk] of the
         springs Dk whose stiffness changes by s_k (every update of the factorised model)."""
-        M = np.diag(1.0 / sk) + self.G_U[np.ix_(Dk, Dk)]
+        M = capacitance_matrix(self.G_U, Dk, Dk, np.asarray(sk, dtype=np.float64))
         try:
             return np.asarray(np.linalg.solve(M, rhs))
         except np.linalg.LinAlgError:

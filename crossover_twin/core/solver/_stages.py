@@ -36,6 +36,7 @@ from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from crossover_twin.core.laws import hertz, support_in_contact, support_stretch
+from crossover_twin.core.solver.lowrank import axpy_row
 from crossover_twin.core.track.beam import clamped_compliance_nb, shape_w_nb
 
 FloatArray = NDArray[np.float64]
@@ -820,13 +821,7 @@ def apply_elements(r: FloatArray, m: int, m_w: int, el_type: IntArray, el_id: In
             continue
         if psi[i] != 0.0 and el_type[i] == 1:
             sl = sp_slot[el_id[i]]
-            fa = opa * psi[i]
-            lo = slot_lo[sl]
-            hi = slot_hi[sl]
-            ur = np.uint64(lo)
-            us = np.uint64(sl)
-            for z in range(np.uint64(hi - lo)):
-                r[ur + z] -= fa * slots[us, ur + z]
+            axpy_row(r, slots, sl, -(opa * psi[i]), slot_lo[sl], slot_hi[sl])
         elif psi[i] != 0.0 and el_nt[i] == 4 and gcol_lo[l2g[el_li[i, 0]]] >= 0 \
                 and gcol_lo[l2g[el_li[i, 1]]] >= 0 and gcol_lo[l2g[el_li[i, 2]]] >= 0 \
                 and gcol_lo[l2g[el_li[i, 3]]] >= 0:
@@ -868,9 +863,7 @@ def apply_elements(r: FloatArray, m: int, m_w: int, el_type: IntArray, el_id: In
                         for z in range(np.uint64(z1 - z0)):
                             r[ur + z] -= fa * gcol_val[ug + z]
                 else:
-                    sl = dof_slot[lj]
-                    for ii in range(n):
-                        r[ii] -= fa * slots[sl, ii]
+                    axpy_row(r, slots, dof_slot[lj], -fa, 0, n)
 
 
 @njit(inline="always")

@@ -17,7 +17,14 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from crossover_twin.core.laws import support_in_contact, support_stretch
+from crossover_twin.core.laws import support_stretch
+from crossover_twin.core.solver.lowrank import (
+    axpy_row,
+    capacitance,
+    capacitance_solve,
+    contact_set,
+    in_history,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -94,12 +101,6 @@ def _deriv(
 
 
 @njit(cache=True)
-def _contact(d: FloatArray, gap: FloatArray, nl: BoolArray, out: BoolArray) -> None:
-    for i in range(d.shape[0]):
-        out[i] = support_in_contact(d[i], gap[i], nl[i])
-
-
-@njit(cache=True)
 def lowrank_contact_nb(
     G: FloatArray,
     slot: IntArray,
@@ -129,14 +130,19 @@ def lowrank_contact_nb(
     """
     n_s = d0.shape[0]
     n_cols = y.shape[0]
+    GT = G.T  # row-major view: row ``slot`` is that spring's influence column
     seen = np.zeros((max_iter, n_s), dtype=np.bool_)
     n_seen = 0
     y[:] = 0.0
     d = d0.copy()
-    _contact(d, gap, nl, active)
+    contact_set(d, gap, nl, active, active)
     y_new = np.zeros(n_cols)
     d_new = np.empty(n_s)
     new_active = np.empty(n_s, dtype=np.bool_)
+    C = np.empty(n_s, dtype=np.int64)  # the changed springs, their columns, δ and rhs (first m)
+    cols = np.empty(n_s, dtype=np.int64)
+    delta = np.empty(n_s)
+    rhs = np.empty(n_s)
     for it in range(1, max_iter + 1):
         # changed springs
         m = 0
@@ -151,73 +157,49 @@ def lowrank_contact_nb(
             return NEED_COLUMNS, it - 1
         if m > max_rank:
             return TOO_LARGE, it - 1
-        C = np.empty(m, dtype=np.int64)
         j = 0
         for i in range(n_s):
             if active[i] != a0[i]:
                 C[j] = i
+                cols[j] = slot[i]
+                delta[j] = k[i] if active[i] else -k[i]
+                rhs[j] = (gap[i] if nl[i] else 0.0) - d0[i]
                 j += 1
         y_new[:] = 0.0
         if m > 0:
             S = np.empty((m, m))
-            rhs = np.empty(m)
+            capacitance(G, C, cols, delta, m, S)
+            if not capacitance_solve(S, rhs[:m]):
+                return SINGULAR, it
             for a in range(m):
-                ia = C[a]
-                for b in range(m):
-                    S[a, b] = G[ia, slot[C[b]]]
-                delta = k[ia] if active[ia] else -k[ia]
-                S[a, a] += 1.0 / delta
-                rhs[a] = (gap[ia] if nl[ia] else 0.0) - d0[ia]
-            yc = np.linalg.solve(S, rhs)
-            for a in range(m):
-                if not np.isfinite(yc[a]):
-                    return SINGULAR, it
-                y_new[slot[C[a]]] = yc[a]
+                y_new[cols[a]] = rhs[a]
         d_new[:] = d0
         for a in range(m):
-            col = slot[C[a]]
-            ya = y_new[col]
-            for i in range(n_s):
-                d_new[i] += G[i, col] * ya
-        _contact(d_new, gap, nl, new_active)
-        same = True
-        for i in range(n_s):
-            if new_active[i] != active[i]:
-                same = False
-                break
-        if same:
+            axpy_row(d_new, GT, cols[a], y_new[cols[a]], 0, n_s)
+        if contact_set(d_new, gap, nl, active, new_active):
             y[:] = y_new
             return CONVERGED, it
-        if True:  # the current (y, d) is always a visited iterate: energy safeguard
-            repeat = False
-            for r in range(n_seen):
-                eq = True
+        # the current (y, d) is always a visited iterate: energy safeguard
+        repeat = in_history(seen, n_seen, new_active)
+        e_new = reduced_energy_nb(y_new, d_new, d0, spring_of_slot, k, gap, nl, a0, h0)
+        e_old = reduced_energy_nb(y, d, d0, spring_of_slot, k, gap, nl, a0, h0)
+        if repeat or e_new > e_old:
+            dy = y_new - y
+            dd = d_new - d
+            if _deriv(1.0, y, dy, d, dd, d0, spring_of_slot, k, gap, nl, a0, h0) > 0.0:
+                lo, hi = 0.0, 1.0
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    if _deriv(mid, y, dy, d, dd, d0, spring_of_slot, k, gap, nl, a0, h0) > 0.0:
+                        hi = mid
+                    else:
+                        lo = mid
+                t = 0.5 * (lo + hi)
+                for s in range(n_cols):
+                    y_new[s] = y[s] + t * dy[s]
                 for i in range(n_s):
-                    if seen[r, i] != new_active[i]:
-                        eq = False
-                        break
-                if eq:
-                    repeat = True
-                    break
-            e_new = reduced_energy_nb(y_new, d_new, d0, spring_of_slot, k, gap, nl, a0, h0)
-            e_old = reduced_energy_nb(y, d, d0, spring_of_slot, k, gap, nl, a0, h0)
-            if repeat or e_new > e_old:
-                dy = y_new - y
-                dd = d_new - d
-                if _deriv(1.0, y, dy, d, dd, d0, spring_of_slot, k, gap, nl, a0, h0) > 0.0:
-                    lo, hi = 0.0, 1.0
-                    for _ in range(60):
-                        mid = 0.5 * (lo + hi)
-                        if _deriv(mid, y, dy, d, dd, d0, spring_of_slot, k, gap, nl, a0, h0) > 0.0:
-                            hi = mid
-                        else:
-                            lo = mid
-                    t = 0.5 * (lo + hi)
-                    for s in range(n_cols):
-                        y_new[s] = y[s] + t * dy[s]
-                    for i in range(n_s):
-                        d_new[i] = d[i] + t * dd[i]
-                    _contact(d_new, gap, nl, new_active)
+                    d_new[i] = d[i] + t * dd[i]
+                contact_set(d_new, gap, nl, active, new_active)
         seen[n_seen, :] = active
         n_seen += 1
         y[:] = y_new

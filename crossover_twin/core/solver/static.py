@@ -22,7 +22,8 @@ the same answers:
   reverse Cuthill–McKee order, :mod:`crossover_twin.core.solver.banded`) and treats any other
   contact set as the rank-|C| change on the springs C = A △ A₀ (Woodbury / Schur complement on
   the changed supports, below). A contact change under a static load is local (a few springs
-  lift off or close), so each visited set costs a small dense solve instead of a factorisation.
+  lift off or close), so each visited set costs a small dense solve instead of a factorisation
+  (the capacitance algebra of :mod:`crossover_twin.core.solver.lowrank`).
 
 Woodbury on the changed supports. With δ_C = ±k_C (+ closing, − lifting off),
 K_A = K₀ + B_Cᵀ diag(δ_C) B_C and rhs_A = rhs₀ + B_Cᵀ diag(δ_C) gap_C. With the base solution
@@ -47,6 +48,7 @@ from numpy.typing import NDArray
 from crossover_twin.core.laws import support_in_contact_columns, support_stretch_array
 from crossover_twin.core.solver import _static_kernels as K_
 from crossover_twin.core.solver.banded import BandedCholesky, band_permutation
+from crossover_twin.core.solver.lowrank import capacitance_matrix
 from crossover_twin.core.track.model import TrackModel
 from crossover_twin.errors import SolverError
 
@@ -379,8 +381,7 @@ class LowRankStaticSolver(StaticSolver):
         self.max_rank_used = max(self.max_rank_used, int(C.size))
         cols = self._columns(C)
         delta = np.where(active[C], self._k[C], -self._k[C])
-        S = self._G[np.ix_(C, cols)]
-        S[np.diag_indices_from(S)] += 1.0 / delta
+        S = capacitance_matrix(self._G, C, cols, np.asarray(delta, dtype=np.float64))
         gapC = np.where(self._nl[C], self._gap[C], 0.0)
         try:
             y = np.linalg.solve(S, gapC - ctx.d[C])
