@@ -146,39 +146,57 @@ def cascade_lanes_nb(Xe: NDArray[np.float64], i: int, xv: NDArray[np.float64], z
         Xe[i, lane] = xv[lane]
 
 
+_States4 = tuple[float, float, float, float, float, float, float, float]
+"""The 8 states (z0, z1 of each section) of a four-section cascade."""
+
+
+@njit(inline="always")
+def _sos4(sos: NDArray[np.float64]) -> tuple[float, ...]:
+    """The 20 coefficients (b0, b1, b2, a1, a2 of each section) of a four-section cascade."""
+    return (sos[0, 0], sos[0, 1], sos[0, 2], sos[0, 4], sos[0, 5],
+            sos[1, 0], sos[1, 1], sos[1, 2], sos[1, 4], sos[1, 5],
+            sos[2, 0], sos[2, 1], sos[2, 2], sos[2, 4], sos[2, 5],
+            sos[3, 0], sos[3, 1], sos[3, 2], sos[3, 4], sos[3, 5])
+
+
+@njit(inline="always")
+def _biquad4(xs: float, c: tuple[float, ...], q: _States4) -> tuple[float, _States4]:
+    """One sample through the four-section cascade (direct form II transposed, scipy's
+    operation order): ``c`` from :func:`_sos4`, ``q`` the 8 states (z0, z1 of each section);
+    returns (output, new states). Inlined, the coefficients and states stay in registers."""
+    z00, z01, z10, z11, z20, z21, z30, z31 = q
+    yc = c[0] * xs + z00
+    z00 = c[1] * xs - c[3] * yc + z01
+    z01 = c[2] * xs - c[4] * yc
+    xs = yc
+    yc = c[5] * xs + z10
+    z10 = c[6] * xs - c[8] * yc + z11
+    z11 = c[7] * xs - c[9] * yc
+    xs = yc
+    yc = c[10] * xs + z20
+    z20 = c[11] * xs - c[13] * yc + z21
+    z21 = c[12] * xs - c[14] * yc
+    xs = yc
+    yc = c[15] * xs + z30
+    z30 = c[16] * xs - c[18] * yc + z31
+    z31 = c[17] * xs - c[19] * yc
+    return yc, (z00, z01, z10, z11, z20, z21, z30, z31)
+
+
 @njit(cache=True)
 def _cascade4_nb(x: NDArray[np.float64], lo: int, hi: int, step: int, sos: NDArray[np.float64],
                  z: NDArray[np.float64]) -> None:
     """:func:`_cascade_nb` for four sections (the chain's 4th-order high-pass and low-pass), the
     coefficients and states held in registers: the same operations, 1.5x faster."""
-    b00, b01, b02, a01, a02 = sos[0, 0], sos[0, 1], sos[0, 2], sos[0, 4], sos[0, 5]
-    b10, b11, b12, a11, a12 = sos[1, 0], sos[1, 1], sos[1, 2], sos[1, 4], sos[1, 5]
-    b20, b21, b22, a21, a22 = sos[2, 0], sos[2, 1], sos[2, 2], sos[2, 4], sos[2, 5]
-    b30, b31, b32, a31, a32 = sos[3, 0], sos[3, 1], sos[3, 2], sos[3, 4], sos[3, 5]
-    z00, z01, z10, z11 = z[0, 0], z[0, 1], z[1, 0], z[1, 1]
-    z20, z21, z30, z31 = z[2, 0], z[2, 1], z[3, 0], z[3, 1]
+    c = _sos4(sos)
+    q: _States4 = (z[0, 0], z[0, 1], z[1, 0], z[1, 1], z[2, 0], z[2, 1], z[3, 0], z[3, 1])
     i = lo if step > 0 else hi - 1
     for _ in range(hi - lo):
         xs = x[i]
-        yc = b00 * xs + z00
-        z00 = b01 * xs - a01 * yc + z01
-        z01 = b02 * xs - a02 * yc
-        xs = yc
-        yc = b10 * xs + z10
-        z10 = b11 * xs - a11 * yc + z11
-        z11 = b12 * xs - a12 * yc
-        xs = yc
-        yc = b20 * xs + z20
-        z20 = b21 * xs - a21 * yc + z21
-        z21 = b22 * xs - a22 * yc
-        xs = yc
-        yc = b30 * xs + z30
-        z30 = b31 * xs - a31 * yc + z31
-        z31 = b32 * xs - a32 * yc
+        yc, q = _biquad4(xs, c, q)
         x[i] = yc
         i += step
-    z[0, 0], z[0, 1], z[1, 0], z[1, 1] = z00, z01, z10, z11
-    z[2, 0], z[2, 1], z[3, 0], z[3, 1] = z20, z21, z30, z31
+    z[0, 0], z[0, 1], z[1, 0], z[1, 1], z[2, 0], z[2, 1], z[3, 0], z[3, 1] = q
 
 
 @njit(cache=True)
@@ -388,38 +406,19 @@ def _envelope4_nb(a: NDArray[np.float64], sos: NDArray[np.float64], z: NDArray[n
                   alpha: float, env_z: NDArray[np.float64]) -> NDArray[np.float64]:
     """:func:`detector_envelope_nb` for four sections in one pass (the operations of
     :func:`_cascade4_nb` and of the smoother, sample by sample)."""
-    b00, b01, b02, a01, a02 = sos[0, 0], sos[0, 1], sos[0, 2], sos[0, 4], sos[0, 5]
-    b10, b11, b12, a11, a12 = sos[1, 0], sos[1, 1], sos[1, 2], sos[1, 4], sos[1, 5]
-    b20, b21, b22, a21, a22 = sos[2, 0], sos[2, 1], sos[2, 2], sos[2, 4], sos[2, 5]
-    b30, b31, b32, a31, a32 = sos[3, 0], sos[3, 1], sos[3, 2], sos[3, 4], sos[3, 5]
-    z00, z01, z10, z11 = z[0, 0], z[0, 1], z[1, 0], z[1, 1]
-    z20, z21, z30, z31 = z[2, 0], z[2, 1], z[3, 0], z[3, 1]
+    c = _sos4(sos)
+    q: _States4 = (z[0, 0], z[0, 1], z[1, 0], z[1, 1], z[2, 0], z[2, 1], z[3, 0], z[3, 1])
     a1 = alpha - 1.0
     ez = env_z[0]
     y = np.empty(a.size)
     for i in range(a.size):
         xs = a[i]
-        yc = b00 * xs + z00
-        z00 = b01 * xs - a01 * yc + z01
-        z01 = b02 * xs - a02 * yc
-        xs = yc
-        yc = b10 * xs + z10
-        z10 = b11 * xs - a11 * yc + z11
-        z11 = b12 * xs - a12 * yc
-        xs = yc
-        yc = b20 * xs + z20
-        z20 = b21 * xs - a21 * yc + z21
-        z21 = b22 * xs - a22 * yc
-        xs = yc
-        yc = b30 * xs + z30
-        z30 = b31 * xs - a31 * yc + z31
-        z31 = b32 * xs - a32 * yc
+        yc, q = _biquad4(xs, c, q)
         p = yc * yc
         ms = p * alpha + ez
         ez = p * 0.0 - ms * a1
         y[i] = np.sqrt(ms) if ms > 0.0 else (0.0 if ms <= 0.0 else ms)
-    z[0, 0], z[0, 1], z[1, 0], z[1, 1] = z00, z01, z10, z11
-    z[2, 0], z[2, 1], z[3, 0], z[3, 1] = z20, z21, z30, z31
+    z[0, 0], z[0, 1], z[1, 0], z[1, 1], z[2, 0], z[2, 1], z[3, 0], z[3, 1] = q
     env_z[0] = ez
     return y
 
