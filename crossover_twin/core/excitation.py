@@ -23,6 +23,13 @@ excitation is known once its position is):
      P1/P2 impact; the defaults (d = 1.0 mm, L = 0.6 m / 0.6 m → 2α = 6.7 mrad) give a peak of
      2–3× the static wheel load at 50 m/s for the Manchester vehicle and the Mark IV-like
      coach (checked in the passage validation; 1.2 mm gave 3.0× and 3.2×).
+
+   A train passing a turnout **trailing** (from the heel of the switch to its toe, from the
+   nose onto the wing rail: the Up line's turnout of the crossover for a train towards +x)
+   meets the same trajectories mirrored about the toe / the nose tip (``trailing=True``):
+   the transfer point is ``nose_offset_m`` before the tip, the wheel descends along the nose
+   over ``nose_length_m`` and climbs the wing rail over ``wing_length_m`` (the same slope
+   change 2α at the transfer point).
 3. **Local defects**: weld dips (:func:`weld_dip`, raised cosine) and dipped joints
    (:func:`dipped_joint`, the V-shaped Jenkins dip with total angle 2α).
 
@@ -151,12 +158,21 @@ class SandCGeometry:
         """Total slope change 2α at the transfer point [rad]."""
         return 2.0 * self.wing_depth_m * (1.0 / self.wing_length_m + 1.0 / self.nose_length_m)
 
-    def switch(self, x: FloatArray, x_toe: float) -> FloatArray:
+    def switch(self, x: FloatArray, x_toe: float, trailing: bool = False) -> FloatArray:
+        """Switch transfer dip [m] on ``x`` for the toe at ``x_toe``; ``trailing``: passed from
+        the heel (the dip mirrored about the toe, on its −x side)."""
+        x = np.asarray(x, float)
+        if trailing:
+            x = 2.0 * x_toe - x
         return raised_cosine(x, x_toe + self.switch_offset_m, self.switch_length_m, self.switch_depth_m)
 
-    def crossing(self, x: FloatArray, x_nose: float) -> FloatArray:
-        xt = x_nose + self.nose_offset_m
+    def crossing(self, x: FloatArray, x_nose: float, trailing: bool = False) -> FloatArray:
+        """Wing-rail dip and nose climb [m] on ``x`` for the nose tip at ``x_nose``;
+        ``trailing``: passed from the nose onto the wing rail (mirrored about the tip)."""
         x = np.asarray(x, float)
+        if trailing:
+            x = 2.0 * x_nose - x
+        xt = x_nose + self.nose_offset_m
         d = self.wing_depth_m
         up = (x - (xt - self.wing_length_m)) / self.wing_length_m
         dn = (x - xt) / self.nose_length_m
@@ -234,21 +250,22 @@ def site_excitation(x_min: float, x_max: float, *, switch_toe_m: float | None = 
                     nose_m: float | None = None, geometry: SandCGeometry | None = None,
                     irregularity: tuple[FloatArray, FloatArray] | None = None,
                     welds: tuple[tuple[int, float, float, float], ...] = (),
-                    dx: float = 0.005) -> Excitation:
+                    dx: float = 0.005, trailing: bool = False) -> Excitation:
     """All excitations of the two running rails on one grid over [x_min, x_max] [m].
 
     ``switch_toe_m`` / ``nose_m``: x of the switch toe and crossing nose (None = no such
     feature); ``geometry``: their trajectories (None = :class:`SandCGeometry` defaults);
     ``irregularity``: (cess, 6ft) profiles already on this grid (see :func:`grid`);
-    ``welds``: (rail 0 cess | 1 6ft, x centre, depth, length) per weld dip [m].
+    ``welds``: (rail 0 cess | 1 6ft, x centre, depth, length) per weld dip [m];
+    ``trailing``: the switch and the crossing are passed trailing (see the module docstring).
     """
     x = grid(x_min, x_max, dx)
     eta = np.zeros((2, x.size))
     g = geometry or SandCGeometry()
     if switch_toe_m is not None:
-        eta[g.rail] += g.switch(x, switch_toe_m)
+        eta[g.rail] += g.switch(x, switch_toe_m, trailing)
     if nose_m is not None:
-        eta[g.rail] += g.crossing(x, nose_m)
+        eta[g.rail] += g.crossing(x, nose_m, trailing)
     if irregularity is not None:
         eta[0] += np.asarray(irregularity[0], float)
         eta[1] += np.asarray(irregularity[1], float)

@@ -29,7 +29,12 @@ from crossover_twin.core.calibration.forward import (
     processed_peaks,
 )
 from crossover_twin.core.excitation import Excitation
-from crossover_twin.core.solver.passage import PassageOptions, PassageResult, simulate_passage
+from crossover_twin.core.solver.passage import (
+    PassageOptions,
+    PassageResult,
+    running_rails_of,
+    simulate_passage,
+)
 from crossover_twin.core.track.model import TrackModel
 from crossover_twin.core.vehicle.model import TrainModel
 
@@ -38,7 +43,7 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class SurrogateCheck:
-    """Peaks per Down rail seat (m, + down, relative to the gravity state)."""
+    """Peaks per rail seat of the passage's line (m, + down, relative to the gravity state)."""
 
     keys: list[tuple[str, int, str]]
     """(line, bearer, side) of each seat."""
@@ -110,20 +115,22 @@ def surrogate_vs_dynamic(
     chain: ChainParams | None = None,
     dx: float = 0.05,
     margin_m: float = 3.0,
+    line: str = "down",
 ) -> SurrogateCheck:
-    """Run ``train`` over ``track`` at ``speed_m_s`` dynamically and quasi-statically (Down line)."""
+    """Run ``train`` over ``track`` at ``speed_m_s`` dynamically and quasi-statically on
+    ``line`` (default the Down line), compared at that line's rail seats."""
     p = chain or ChainParams()
-    res = simulate_passage(track, train, speed_m_s, excitation=excitation, options=options)
+    res = simulate_passage(track, train, speed_m_s, excitation=excitation, options=options, line=line)
     si = track.seat_info
-    rails = [track.rails[n] for n in track.running_rails]
+    rails = [track.rails[n] for n in running_rails_of(track, line)]
     x_lo = min(r.x_min for r in rails) + margin_m
     x_hi = max(r.x_max for r in rails) - margin_m
     rows = np.array([i for i in range(len(si.line))
-                     if si.line[i] == "down" and x_lo <= float(si.x[i]) <= x_hi], dtype=np.int64)
+                     if si.line[i] == line and x_lo <= float(si.x[i]) <= x_hi], dtype=np.int64)
     keys = [(str(si.line[i]), int(si.bearer[i]), str(si.side[i])) for i in rows]
     raw, processed = dynamic_seat_peaks(res, keys, p)
     at = axle_train_of(res.wheel_offset_m, res.static_wheel_load_N, "dynamic passage's train")
-    sw = QuasiStaticSurrogate(track, rows, line="down", dx=dx).sweep(at, line="down")
+    sw = QuasiStaticSurrogate(track, rows, line=line, dx=dx).sweep(at, line=line)
     return SurrogateCheck(keys, np.asarray(si.x[rows], dtype=np.float64), raw,
                           np.asarray(sw.raw_peak, dtype=np.float64), processed,
                           processed_peaks(sw, speed_m_s, p), float(speed_m_s), at)

@@ -10,6 +10,11 @@ reads the rail deflection through the same ``N`` (thesis eq. 3.9–3.11). The co
 compression is ``δ = g·u_vehicle − N·u_rail − η(x)`` with ``η`` the excitation
 (:mod:`crossover_twin.core.excitation`).
 
+The train runs towards +x on the running rails of one line (``line``: ``"down"`` — the Down
+cess and 6ft rails, the default — or ``"up"``: the Up cess and 6ft rails over the Up sleepers
+and the Up parts of the joined long bearers); the rails of the other line are carried by the
+bearers like any other rail.
+
 Procedure
 ---------
 1. Static equilibrium of the track under gravity with the nonlinear supports solved exactly
@@ -273,18 +278,39 @@ class PassageResult:
         return best
 
 
-def passage_track(layout: SiteLayout, options: PassageOptions | None = None,
+PASSAGE_LINES = ("down", "up")
+"""The lines a passage may run on (:func:`simulate_passage` ``line``)."""
+
+
+def running_rails_of(track: TrackModel, line: str = "down") -> tuple[str, str]:
+    """The two running rails of ``line`` in ``track``: (``<line>_cess``, ``<line>_6ft``), the
+    order of the passage's wheel sides (0 cess, 1 6ft)."""
+    if line not in PASSAGE_LINES:
+        raise config_error("passage line", line, ", ".join(PASSAGE_LINES))
+    names = (f"{line}_cess", f"{line}_6ft")
+    missing = [n for n in names if n not in track.rails]
+    if missing:
+        raise config_error(f"running rails of the {line} line", ", ".join(missing) + " missing",
+                           f"both {names[0]} and {names[1]} in the site")
+    return names
+
+
+def passage_track(layout: SiteLayout, options: PassageOptions | None = None, line: str = "down",
                   **build_kwargs: Any) -> TrackModel:
-    """The track a Down passage is meant to run on: ``build_track`` with the mesh of
+    """The track a passage on ``line`` is meant to run on: ``build_track`` with the mesh of
     ``options`` (``elements_per_span`` on the Down running rails and the diverging rails,
-    ``idle_elements_per_span`` on the Up rails,
+    ``idle_elements_per_span`` on the Up rails (a Down passage; an Up passage keeps
+    ``elements_per_span`` on every rail: the mesh coarsens only the Up rails),
     ``bearer_support`` and ``bearer_max_segment`` on the long-bearer chains). Other keyword
     arguments go to ``build_track`` (and override those)."""
     from crossover_twin.core.track.assembly import build_track
 
     opt = options or PassageOptions()
+    if line not in PASSAGE_LINES:
+        raise config_error("passage line", line, ", ".join(PASSAGE_LINES))
+    idle = opt.idle_elements_per_span if line == "down" else opt.elements_per_span
     kw: dict[str, Any] = {"elements_per_span": opt.elements_per_span,
-                          "idle_elements_per_span": opt.idle_elements_per_span,
+                          "idle_elements_per_span": idle,
                           "bearer_support": opt.bearer_support}
     if opt.bearer_max_segment is not None:
         kw["bearer_max_segment"] = opt.bearer_max_segment
@@ -430,24 +456,39 @@ def _padded_rows(ptr: IntArray, idx: IntArray,
     return kn.padded_rows(ptr, idx, val)
 
 
-def down_weld_rows(welds: Sequence[WeldDip]) -> tuple[tuple[int, float, float, float], ...]:
-    """The Down-line weld dips as :func:`~crossover_twin.core.excitation.site_excitation` takes
-    them: (rail 0 cess | 1 6ft, x centre, depth, length) [m]."""
+def down_weld_rows(welds: Sequence[WeldDip],
+                   line: str = "down") -> tuple[tuple[int, float, float, float], ...]:
+    """The weld dips of ``line`` (default the Down line) as
+    :func:`~crossover_twin.core.excitation.site_excitation` takes them: (rail 0 cess | 1 6ft,
+    x centre, depth, length) [m]."""
     return tuple((0 if w.rail == "cess" else 1, float(w.x), float(w.depth), float(w.length))
-                 for w in welds if w.line == "down")
+                 for w in welds if w.line == line)
+
+
+SANDC_FEATURES: dict[str, tuple[str, str, bool]] = {"down": ("switch_toe", "nose", False),
+                                                    "up": ("up_switch_toe", "up_nose", True)}
+"""Per line: the layout features of its switch toe and crossing nose, and whether a train
+(running towards +x) passes them trailing. The Down turnout's switch is at its −x end, so a Down
+train meets the switch toe and then the nose facing; the crossover's Up turnout points the other
+way (its nose tip faces +x, towards its switch), so an Up train runs over the Up nose trailing
+(from the nose onto the wing rail) and over the Up switch (where the layout has one) from the
+heel to the toe."""
 
 
 def site_excitation_for(track: TrackModel, *, sandc: SandCGeometry | None = None,
                         use_sandc: bool = True,
                         irregularity: tuple[FloatArray, FloatArray] | None = None,
-                        irregularity_x: FloatArray | None = None) -> Excitation:
-    """Excitation of the Down running rails of ``track``: S&C trajectories at the layout's
-    ``switch_toe`` and ``nose`` features, weld dips of its degradation state, and an optional
-    irregularity given on ``irregularity_x`` (resampled onto the grid)."""
-    rails = [track.rails[n] for n in track.running_rails]
+                        irregularity_x: FloatArray | None = None, line: str = "down") -> Excitation:
+    """Excitation of the running rails of ``line`` in ``track`` (default the Down line): S&C
+    trajectories at the layout's switch toe and nose features of that line
+    (:data:`SANDC_FEATURES`: ``switch_toe`` / ``nose`` on the Down line, ``up_switch_toe`` /
+    ``up_nose`` on the Up line, each where the layout has it), weld dips of its degradation
+    state on that line, and an optional irregularity given on ``irregularity_x`` (resampled
+    onto the grid)."""
+    rails = [track.rails[n] for n in running_rails_of(track, line)]
     x0 = min(r.x_min for r in rails) - 1.0
     x1 = max(r.x_max for r in rails) + 1.0
-    welds = down_weld_rows(track.degradation.welds if track.degradation is not None else ())
+    welds = down_weld_rows(track.degradation.welds if track.degradation is not None else (), line)
     irr = None
     if irregularity is not None:
         xg = grid(x0, x1)
@@ -455,9 +496,10 @@ def site_excitation_for(track: TrackModel, *, sandc: SandCGeometry | None = None
         irr = (np.interp(xg, xs, irregularity[0], left=0.0, right=0.0),
                np.interp(xg, xs, irregularity[1], left=0.0, right=0.0))
     lay = track.layout
-    return site_excitation(x0, x1, switch_toe_m=lay.feature("switch_toe") if use_sandc else None,
-                           nose_m=lay.feature("nose") if use_sandc else None, geometry=sandc,
-                           irregularity=irr, welds=welds)
+    toe, nose, trailing = SANDC_FEATURES[line]
+    return site_excitation(x0, x1, switch_toe_m=lay.feature(toe) if use_sandc else None,
+                           nose_m=lay.feature(nose) if use_sandc else None, geometry=sandc,
+                           irregularity=irr, welds=welds, trailing=trailing)
 
 
 def running_rail_arrays(rails: Sequence[Any]) -> tuple[FloatArray, IntArray, IntArray, FloatArray, FloatArray,
@@ -601,14 +643,14 @@ class _Sorted(NamedTuple):
     d_s: FloatArray
 
 
-def _static_states(track: TrackModel, train: TrainModel,
-                   opt: PassageOptions) -> tuple[FloatArray, IntArray, list[Any], FloatArray, FloatArray,
-                                                 FloatArray, FloatArray]:
-    """The static track (u_s, the support contact state as 0/1), the running rails, the rail
-    levels at their ends (2 per rail) [m], the Hertz constants of the wheels, the train's
-    static state on the rigid run-in and its static wheel loads [N]."""
+def _static_states(track: TrackModel, train: TrainModel, opt: PassageOptions,
+                   line: str = "down") -> tuple[FloatArray, IntArray, list[Any], FloatArray, FloatArray,
+                                                FloatArray, FloatArray]:
+    """The static track (u_s, the support contact state as 0/1), the running rails of ``line``,
+    the rail levels at their ends (2 per rail) [m], the Hertz constants of the wheels, the
+    train's static state on the rigid run-in and its static wheel loads [N]."""
+    rails = [track.rails[n] for n in running_rails_of(track, line)]
     u_s, act = static_track(track)
-    rails = [track.rails[n] for n in track.running_rails]
     lev_ends = np.array([[float(u_s[r.w_dof[0]]), float(u_s[r.w_dof[-1]])] for r in rails]).ravel()
     ch = np.array([HertzContact(float(rw), opt.contact.rail_crown_radius_m,
                                 opt.contact.wheel_transverse_radius_m, opt.contact.E_Pa,
@@ -820,9 +862,12 @@ def _window_system(srt: _Sorted, track: TrackModel, u_s: FloatArray, ref: IntArr
 def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
                      excitation: Excitation | None = None, options: PassageOptions | None = None,
                      progress: Callable[[int, int], None] | None = None,
-                     read_points: ReadPoints | None = None) -> PassageResult:
+                     read_points: ReadPoints | None = None, line: str = "down") -> PassageResult:
     """Run ``train`` over ``track`` at ``speed_m_s`` and return the histories and peaks.
 
+    ``line``: the line whose running rails the train runs on, towards +x (``"down"`` or
+    ``"up"``; :func:`running_rails_of`); ``excitation`` is read on those two rails (row 0 cess,
+    row 1 6ft: :func:`site_excitation_for` with the same ``line``).
     ``progress(done_steps, total_steps)`` is called between windows (for a progress bar).
     ``read_points`` (e.g. ``track.sensor_points(layout)``): also record the bearer
     displacement there (:attr:`PassageResult.point_displacement`).
@@ -837,7 +882,7 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     T0 = time.perf_counter()
     timings: dict[str, float] = {}
     coef = opt.scheme()
-    u_s, ref, rails, lev_ends, ch, uv, static_P = _static_states(track, train, opt)
+    u_s, ref, rails, lev_ends, ch, uv, static_P = _static_states(track, train, opt, line)
     vv = np.zeros(train.n_dof)
     av = np.zeros(train.n_dof)
     timings["static_s"] = time.perf_counter() - T0
