@@ -1070,12 +1070,6 @@ def cli_cases() -> None:
         mentions={"field": "--passages", "value": "0", "allowed": "1 to 200"},
     )
     case(
-        "cli_campaign_dynamic_up",
-        "campaign --truth dynamic --lines down,up",
-        ["campaign", "--site", "default", "--truth", "dynamic", "--lines", "down,up", "--out", "{out}/bag"],
-        mentions={"field": "--lines", "value": "down,up", "allowed": "down"},
-    )
-    case(
         "cli_campaign_coaches",
         "campaign --coaches 40",
         ["campaign", "--site", "default", "--coaches", "40", "--out", "{out}/bag"],

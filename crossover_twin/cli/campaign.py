@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="quasi-static",
         help="bearer motion of the truth: quasi-static (default) or the coupled dynamic passage "
         "(Class 91 + Mark IV rigid-body vehicles from config/vehicles.yaml, S&C wheel trajectories; "
-        "Down line only; about 10 s of CPU per passage on the default site)",
+        "on each line of --lines; about 10 s of CPU per passage on the default site)",
     )
     parser.add_argument(
         "--no-sandc", action="store_true", help="with --truth dynamic: no S&C wheel trajectories"
@@ -153,8 +153,6 @@ def run(args: argparse.Namespace) -> int:
     if args.truth == "dynamic":
         from crossover_twin.io.vehicles import site_traffic_consist
 
-        if lines != ("down",):
-            raise ConfigError(f"--lines = {args.lines!r} is not allowed with --truth dynamic (allowed: down)")
         dynamic = DynamicTruth(site_traffic_consist(args.coaches, train.name), sandc=not args.no_sandc)
     elif args.no_sandc:
         raise ConfigError("--no-sandc is not allowed without --truth dynamic (allowed: with --truth dynamic)")

@@ -9,8 +9,9 @@ physics but not the mesh, the step, the sampling, the sensor imperfections nor t
 path. With ``CampaignSpec.dynamic`` (:class:`DynamicTruth`) the bearer motion comes from the
 coupled dynamic passage instead (:func:`crossover_twin.core.solver.passage.simulate_passage`:
 rigid-body vehicles, Hertz contact, track inertia and damping, the S&C wheel trajectories and
-the truth's weld dips), on the same fine mesh: the calibrator's quasi-static surrogate then
-meets physics it does not have (Down passages only, as the dynamic solver). The motion under each sensor is
+the truth's weld dips), on the same fine mesh, each passage on its own line's running rails
+(the S&C trajectories of that line: the Down switch and nose passed facing, the Up nose trailing):
+the calibrator's quasi-static surrogate then meets physics it does not have. The motion under each sensor is
 then recorded by an emulated ADXL345 logger (noise, bias, scale, tilt, clock, dropouts,
 quantisation, range) and can be written as a site bag, or processed in memory.
 
@@ -94,9 +95,6 @@ class CampaignSpec:
     dynamic: DynamicTruth | None = None  # None: quasi-static bearer motion
 
     def __post_init__(self) -> None:
-        if self.dynamic is not None and self.lines != ("down",):
-            raise config_error("CampaignSpec.lines", self.lines, "down with a dynamic truth "
-                               "(the dynamic passage solver runs forward on the Down line)")
         if not self.lines or any(ln not in ("down", "up") for ln in self.lines):
             raise config_error("CampaignSpec.lines", self.lines, "down, up (at least one)")
         if self.line_choice not in ("alternate", "random"):
@@ -249,7 +247,7 @@ def run_campaign(
             sw = sur.sweep(train.scaled(lf), line=line)
             X_hist, w_hist, peak = sw.X, sw.w, sw.raw_peak
         else:
-            X_hist, w_hist = _dynamic_motion(truth, train, spec.dynamic, lf, v, src)
+            X_hist, w_hist = _dynamic_motion(truth, train, spec.dynamic, lf, v, src, line)
             peak = w_hist.max(axis=1)
         truth_pk[:, pi] = peak
         # X = 0 is the front axle at the site origin; time of sample = t_next + X / v
@@ -288,21 +286,22 @@ def run_campaign(
 
 
 def _dynamic_motion(truth: TrackModel, train: AxleTrain, dyn: DynamicTruth, lf: float, v: float,
-                    points: ReadPoints) -> tuple[FloatArray, FloatArray]:
+                    points: ReadPoints, line: str = "down") -> tuple[FloatArray, FloatArray]:
     """(X, w): front-axle positions (m, X = 0 at the site origin) and the bearer deflection at
-    each of ``points`` relative to the gravity state (m, + down), of one dynamic passage (see
-    DynamicTruth)."""
+    each of ``points`` relative to the gravity state (m, + down), of one dynamic passage on
+    ``line`` (see DynamicTruth)."""
     from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
     from crossover_twin.core.vehicle import build_train
 
     model = build_train(consist_for(train, dyn.consist, lf))
-    exc = site_excitation_for(truth, use_sandc=dyn.sandc)
+    exc = site_excitation_for(truth, use_sandc=dyn.sandc, line=line)
     # every step recorded, then low-passed and decimated to the campaign's 2 kHz: the impact
     # and sleeper-passing content reaches kHz, and plain sub-sampling of the steps folded it
     # into the 2-40 Hz band the loggers' double integration amplifies (measured: every sensor
     # of a cropped campaign flagged frequency_limit, Up bearers read 0.5-1.3 mm for ~0.1 mm)
     res = simulate_passage(truth, model, v, excitation=exc,
-                           options=PassageOptions(dt_s=dyn.dt_s, record_every=1), read_points=points)
+                           options=PassageOptions(dt_s=dyn.dt_s, record_every=1), read_points=points,
+                           line=line)
     assert res.point_displacement is not None and res.static_point is not None
     w = np.asarray(res.point_displacement, dtype=np.float64) - res.static_point
     X = np.interp(res.t_track, res.t_wheel, res.x_front) - float(np.min(res.wheel_offset_m))

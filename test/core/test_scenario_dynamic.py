@@ -41,9 +41,32 @@ def test_consist_for_carries_the_axle_loads_of_the_nominal_train_times_the_load_
         consist_for(intercity_train(3), _consist(2))
 
 
-def test_dynamic_truth_is_down_only() -> None:
-    with pytest.raises(ConfigError, match="^CampaignSpec.lines = .*dynamic truth"):
-        CampaignSpec(lines=("down", "up"), dynamic=DynamicTruth(_consist(0)))
+def test_slow_dynamic_campaign_on_both_lines_has_the_quasi_static_peaks() -> None:
+    """Passages alternating Down / Up on the crossing panel (joined long bearers): at 10 m/s each
+    dynamic passage moves every sensor as the quasi-static truth of a train on the same line
+    does, and the Up passage loads the Up loggers more than the Down one (a passage run on the
+    wrong line's rails, or the Down trajectories on the Up line, would not)."""
+    from crossover_twin.core.diagnosis.hidden import crop_for
+
+    truth = build_track(crop_for(load_site("default"), (38, 60)), elements_per_span=4)
+    # 4 bearers clear of the rail ends (the rigid run-in against the surrogate's end taper)
+    places = [p for p in default_sensor_places(truth, down=(43, 55)) if 42 <= p[1] <= 55]
+    sl = sensors_for(truth, places)
+    train = intercity_train(0)
+    kw = {"n_passages": 2, "seed": 3, "speed": 10.0, "load_sigma": 0.0, "lines": ("down", "up")}
+    qs = run_campaign(truth, sl, train, CampaignSpec(**kw))
+    dyn = run_campaign(truth, sl, train, CampaignSpec(**kw, dynamic=DynamicTruth(_consist(0), sandc=False)))
+    assert dyn.lines == ["down", "up"]
+    big = qs.truth_peaks > 0.2e-3
+    rel = np.where(big, (qs.truth_peaks - dyn.truth_peaks) / dyn.truth_peaks, 0.0)
+    own = np.array([[s.line == ln for ln in dyn.lines] for s in sl])
+    assert big[:, 1].sum() >= 20
+    # the passage's own line to 2.5 %; the other line, moved through the collars, to 5 %
+    assert np.max(np.abs(rel[own])) < 0.025, rel[own]
+    assert np.max(np.abs(rel[~own])) < 0.05, rel[~own]
+    for line, own in (("down", 0), ("up", 1)):  # each passage loads its own line's cess rail
+        cess = np.array([s.line == line and s.side == "cess" for s in sl])
+        assert np.all(dyn.truth_peaks[cess, own] > 20 * dyn.truth_peaks[cess, 1 - own])
 
 
 def test_slow_dynamic_campaign_has_the_quasi_static_peaks() -> None:
