@@ -272,7 +272,7 @@ def _dynamic(mode: str, prob: CalibrationProblem, used: list[str], train: AxleTr
     if mode == "auto":
         choice = choose_dynamic(prob, train, consist)
         if choice is None:
-            print("dynamic correction: no Down passage, none applied")
+            print("dynamic correction: no passage, none applied")
             return {"mode": mode, "applied": False, "checked": False}
         print(cut(choice.summary()))
         return {
@@ -285,7 +285,7 @@ def _dynamic(mode: str, prob: CalibrationProblem, used: list[str], train: AxleTr
         }
     df = correct_problem(prob, train, consist)
     if df is None:
-        print("dynamic correction: no Down passage, none applied")
+        print("dynamic correction: no passage, none applied")
         return {"mode": mode, "applied": False, "checked": False}
     print(
         f"dynamic correction: {df.speeds.size} dynamic passage(s) at "

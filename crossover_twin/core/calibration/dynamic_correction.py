@@ -9,22 +9,24 @@ campaign of the crossing panel gets a spurious void at the nose).
 
 The correction: one coupled dynamic passage (:func:`~crossover_twin.core.solver.passage.
 simulate_passage`, rigid-body vehicles carrying the AxleTrain's static loads, the site's S&C
-wheel trajectories) per grid speed on the calibrator's own model, and the factor per sensor
+wheel trajectories of that line) per grid speed and per line with passages on the calibrator's
+own model, and the factor per sensor
 
     f_j(v) = processed dynamic peak / processed quasi-static peak
 
-through the same like-with-like chain; a passage at speed v gets f linearly interpolated
-between the grid speeds. The factors multiply the surrogate's predicted processed peaks and are
+through the same like-with-like chain; a passage at speed v gets its own line's f linearly
+interpolated between that line's grid speeds (a Down and an Up train load a sensor differently:
+an Up logger is at the Up rail under an Up train, across the collar from a Down one). The
+factors multiply the surrogate's predicted processed peaks and are
 held fixed while the stiffness map and effects are fitted (like the chain's processed/raw
 ratio): they are a property of the vehicle–track dynamics at the site, which a local stiffness
 change alters only to second order. Sensors whose quasi-static processed peak is below
-``min_peak_m`` keep f = 1 (a ratio of noise-sized numbers). Up-line passages keep f = 1 (the
-dynamic solver runs forward on the Down line).
+``min_peak_m`` keep f = 1 (a ratio of noise-sized numbers).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,17 +49,49 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class DynamicFactors:
-    """``factor`` (n_sensor, n_speed) at ``speeds`` (m/s, ascending) for the Down line."""
+    """``factor`` (n_sensor, n_speed) at ``speeds`` (m/s, ascending) for trains on ``line``."""
 
     speeds: FloatArray
     factor: FloatArray
     cpu_s: float
+    line: str = "down"
 
     def at(self, speed: float) -> FloatArray:
         """Factors per sensor at ``speed`` (m/s), linear between the grid speeds, constant beyond."""
         if self.speeds.size == 1:
             return np.asarray(self.factor[:, 0], dtype=np.float64)
         return np.asarray([np.interp(speed, self.speeds, row) for row in self.factor], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class LineFactors:
+    """The :class:`DynamicFactors` of each line with passages (``by_line``: line → factors)."""
+
+    by_line: Mapping[str, DynamicFactors]
+
+    @property
+    def speeds(self) -> FloatArray:
+        """The grid speeds of every dynamic passage run (m/s), line by line (Down first)."""
+        return np.concatenate([self.by_line[ln].speeds for ln in self.lines])
+
+    @property
+    def factor(self) -> FloatArray:
+        """(n_sensor, n_passages run) the factors of every dynamic passage, as :attr:`speeds`."""
+        return np.hstack([self.by_line[ln].factor for ln in self.lines])
+
+    @property
+    def cpu_s(self) -> float:
+        """CPU time of the dynamic passages [s]."""
+        return float(sum(f.cpu_s for f in self.by_line.values()))
+
+    @property
+    def lines(self) -> list[str]:
+        return sorted(self.by_line, key=lambda ln: (ln != "down", ln))
+
+    def said(self) -> str:
+        """e.g. ``"down at 35.0, 55.0 m/s; up at 40.0 m/s"``."""
+        return "; ".join(f"{ln} at {', '.join(f'{v:.1f}' for v in self.by_line[ln].speeds)} m/s"
+                         for ln in self.lines)
 
 
 def speed_grid(speeds: Sequence[float], step: float = 7.5) -> FloatArray:
@@ -78,10 +112,12 @@ def dynamic_factors(
     dt_s: float = 1e-4,
     dx: float = 0.1,
     min_peak_m: float = 0.05e-3,
+    line: str = "down",
 ) -> DynamicFactors:
     """The factors on ``model`` (the calibrator's) for the sensors at ``points`` (each where it
     is glued, ``model.sensor_points(...)``, or rows of ``model.seat``; see the module
-    docstring); ``consist`` is made to carry ``train``'s static axle loads."""
+    docstring) of trains on ``line`` (the dynamic passage and the quasi-static sweep both on
+    that line's running rails); ``consist`` is made to carry ``train``'s static axle loads."""
     import time
 
     from crossover_twin.core.vehicle import build_train
@@ -90,43 +126,54 @@ def dynamic_factors(
     p = chain or ChainParams()
     grid = np.asarray(sorted(float(v) for v in speeds), dtype=np.float64)
     veh = build_train(consist_for(train, consist))
-    exc = site_excitation_for(model, use_sandc=sandc)
+    exc = site_excitation_for(model, use_sandc=sandc, line=line)
     pts = points if isinstance(points, ReadPoints) else model.seat_points(points)
-    sur = QuasiStaticSurrogate(model, pts, line="down", dx=dx)
-    sw = sur.sweep(train, line="down")
+    sur = QuasiStaticSurrogate(model, pts, line=line, dx=dx)
+    sw = sur.sweep(train, line=line)
     out = np.ones((pts.n, grid.size))
     for k, v in enumerate(grid):
         res = simulate_passage(model, veh, float(v), excitation=exc, options=PassageOptions(dt_s=dt_s),
-                               read_points=pts)
+                               read_points=pts, line=line)
         _, dyn = dynamic_point_peaks(res, p)
         qs = processed_peaks(sw, float(v), p)
         ok = qs > min_peak_m
         out[ok, k] = dyn[ok] / qs[ok]
-    return DynamicFactors(grid, out, time.process_time() - t0)
+    return DynamicFactors(grid, out, time.process_time() - t0, line)
 
 
-def passage_factors(df: DynamicFactors, speeds: Sequence[float], lines: Sequence[str]) -> FloatArray:
-    """(n_sensor, n_passage) factors of passages at ``speeds`` on ``lines`` (Up passages: 1)."""
-    out = np.ones((df.factor.shape[0], len(speeds)))
+def passage_factors(df: DynamicFactors | LineFactors, speeds: Sequence[float],
+                    lines: Sequence[str]) -> FloatArray:
+    """(n_sensor, n_passage) factors of passages at ``speeds`` on ``lines``: each passage its
+    own line's factors (1 for a line ``df`` has none for)."""
+    by_line = df.by_line if isinstance(df, LineFactors) else {df.line: df}
+    n = next(iter(by_line.values())).factor.shape[0]
+    out = np.ones((n, len(speeds)))
     for j, (v, ln) in enumerate(zip(speeds, lines, strict=True)):
-        if ln == "down":
-            out[:, j] = df.at(float(v))
+        if ln in by_line:
+            out[:, j] = by_line[ln].at(float(v))
     return out
 
 
-def correct_problem(prob: CalibrationProblem, train: AxleTrain, consist: Consist) -> DynamicFactors | None:
+def correct_problem(prob: CalibrationProblem, train: AxleTrain, consist: Consist) -> LineFactors | None:
     """Set ``prob.dyn_factor`` from the dynamic passages of ``consist`` (carrying ``train``'s
-    loads) on the problem's initial model, at grid speeds covering its Down passages; None (and
-    nothing set) when it has no Down passage."""
+    loads) on the problem's initial model, per line at grid speeds covering that line's
+    passages; None (and nothing set) when it has no passage."""
     m = prob.meas
-    down = [p.speed for p in m.passages if p.line == "down"]
-    if not down:
+    by_line: dict[str, DynamicFactors] = {}
+    model = None
+    for line in ("down", "up"):
+        v_line = [p.speed for p in m.passages if p.line == line]
+        if not v_line:
+            continue
+        model = model or prob.model_at(prob.theta_initial())
+        by_line[line] = dynamic_factors(model, model.sensor_points(m.sensors), train, consist,
+                                        [float(v) for v in speed_grid(v_line)], chain=prob.chain,
+                                        dx=prob.dx, line=line)
+    if not by_line:
         return None
-    model = prob.model_at(prob.theta_initial())
-    df = dynamic_factors(model, model.sensor_points(m.sensors), train, consist,
-                         [float(v) for v in speed_grid(down)], chain=prob.chain, dx=prob.dx)
-    prob.dyn_factor = passage_factors(df, [p.speed for p in m.passages], [p.line for p in m.passages])
-    return df
+    lf = LineFactors(by_line)
+    prob.dyn_factor = passage_factors(lf, [p.speed for p in m.passages], [p.line for p in m.passages])
+    return lf
 
 
 @dataclass(frozen=True)
@@ -136,7 +183,7 @@ class DynamicChoice:
     penalised misfit J = χ² + prior terms of each. The two models have the same parameters, so
     the lower J is the likelier; ``applied`` is True when the corrected one is lower."""
 
-    factors: DynamicFactors
+    factors: LineFactors
     applied: bool
     misfit_static: float
     """Penalised misfit of the quasi-static baseline [χ² units]."""
@@ -153,8 +200,8 @@ class DynamicChoice:
             f"dynamic correction {word}: the corrected model {why} better (penalised misfit "
             f"{self.misfit_dynamic:.1f} against {self.misfit_static:.1f} quasi-static, "
             f"{self.n_data} sensors; "
-            f"{self.factors.speeds.size} dynamic passage(s) at "
-            f"{', '.join(f'{v:.1f}' for v in self.factors.speeds)} m/s, {self.factors.cpu_s:.1f} s CPU)"
+            f"{self.factors.speeds.size} dynamic passage(s): {self.factors.said()}, "
+            f"{self.factors.cpu_s:.1f} s CPU)"
         )
 
 
@@ -174,7 +221,7 @@ def _baseline_misfit(prob: CalibrationProblem, factor: FloatArray | None) -> flo
 def choose_dynamic(prob: CalibrationProblem, train: AxleTrain, consist: Consist) -> DynamicChoice | None:
     """Compute the dynamic factors (:func:`correct_problem`) and keep them on ``prob`` only when
     the corrected baseline fits the data better (:class:`DynamicChoice`); None (nothing set)
-    when the problem has no Down passage. Data from trains at speed over S&C carry the impact
+    when the problem has no passage. Data from trains at speed over S&C carry the impact
     load at the switch and the nose, which the quasi-static model reads as a voided or soft
     bed; data made by a quasi-static model (or trains at walking pace) do not, and the factors
     would then be an error of their own."""

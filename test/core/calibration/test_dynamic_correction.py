@@ -7,6 +7,7 @@ import numpy as np
 from crossover_twin.core.calibration.data import Measurements, PassageInfo, SensorRecord
 from crossover_twin.core.calibration.dynamic_correction import (
     DynamicFactors,
+    LineFactors,
     choose_dynamic,
     dynamic_factors,
     passage_factors,
@@ -20,7 +21,7 @@ from crossover_twin.core.calibration.forward import (
 )
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.diagnosis.hidden import crop_for
-from crossover_twin.core.layout import plain_layout
+from crossover_twin.core.layout import Bearer, RailSpec, SiteLayout, TrackParams, plain_layout
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.io.site import load_site
 from crossover_twin.io.vehicles import site_traffic_consist
@@ -35,6 +36,50 @@ def test_speed_grid_covers_the_speeds_at_most_a_step_apart() -> None:
     np.testing.assert_allclose(df.at(60.0), [1.2, 1.0])  # constant beyond the grid
     pf = passage_factors(df, [40.0, 40.0], ["down", "up"])
     np.testing.assert_allclose(pf, [[1.1, 1.0], [1.0, 1.0]])
+    up = DynamicFactors(np.array([40.0]), np.array([[0.9], [1.5]]), 1.0, "up")
+    both = LineFactors({"up": up, "down": df})
+    np.testing.assert_allclose(passage_factors(both, [40.0, 40.0, 60.0], ["down", "up", "down"]),
+                               [[1.1, 0.9, 1.2], [1.0, 1.5, 1.0]])
+    assert both.lines == ["down", "up"] and list(both.speeds) == [35.0, 45.0, 40.0]
+    assert both.factor.shape == (2, 3) and both.cpu_s == 1.0
+    assert both.said() == "down at 35.0, 45.0 m/s; up at 40.0 m/s"
+
+
+def _two_lines(n: int) -> SiteLayout:
+    """Two plain lines on their own sleepers, the Up line the Down line mirrored (cess outwards)."""
+    p = TrackParams()
+    h, yu = p.rail_y_half, 3.4
+    rails = tuple(RailSpec(f"{ln}_{sd}", ln, sd, running=True)
+                  for ln in ("down", "up") for sd in ("cess", "6ft"))
+    down = tuple(Bearer("down", i, 0.65 * i, -1.3, 1.3, "sleeper", "none",
+                        (("down_cess", -h), ("down_6ft", h))) for i in range(n))
+    up = tuple(Bearer("up", i, 0.65 * i, yu - 1.3, yu + 1.3, "sleeper", "none",
+                      (("up_6ft", yu - h), ("up_cess", yu + h))) for i in range(n))
+    bearers = down + up
+    return SiteLayout("two_lines", rails, bearers, p, (("down", 0.0), ("up", yu)))
+
+
+def test_up_factors_are_one_in_the_slow_limit_and_show_the_up_nose_impact_at_speed() -> None:
+    """As the Down factors: a slow Up train on plain track is quasi-static; at 45 m/s over the
+    crossover the Up 6ft side of the bearers under the Up nose moves more than the quasi-static
+    model of the Up train says, the Up cess side away from it hardly."""
+    train = intercity_train(0)
+    consist = site_traffic_consist(0, train.name)
+    plain = build_track(_two_lines(50))
+    rows = np.array([plain.seat_info.index("up", b, s) for b in range(18, 33) for s in ("cess", "6ft")])
+    slow = dynamic_factors(plain, rows, train, consist, [15.0], sandc=False, line="up")
+    assert slow.line == "up"
+    assert abs(float(np.median(slow.factor)) - 1.0) < 0.03, slow.factor.ravel()
+    lay = load_site("default")
+    crop = build_track(crop_for(lay, (40, 62)))
+    x_nose = float(lay.feature("up_nose"))
+    under = sorted(crop.layout.bearers_of("up"), key=lambda b: abs(b.x - x_nose))[:3]
+    nose = [("up", b.number, "6ft") for b in under]
+    far = [("up", b, "cess") for b in (43, 44)]
+    rows = np.array([crop.seat_info.index(*k) for k in nose + far])
+    fast = dynamic_factors(crop, rows, train, consist, [45.0], line="up")
+    assert float(np.max(fast.factor[:3, 0])) > 1.2, fast.factor.ravel()
+    assert np.all(np.abs(fast.factor[3:, 0] - 1.0) < 0.15), fast.factor.ravel()
 
 
 def test_factors_are_one_in_the_slow_limit_and_show_the_nose_impact_at_speed() -> None:
