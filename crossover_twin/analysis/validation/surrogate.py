@@ -78,14 +78,16 @@ def surrogate_campaign_speed() -> list[Check]:
     ]
 
 
-def _dynamic_control(mode: str) -> tuple[float, list[str], float, str]:
-    """A control campaign (no hidden effect) of the crossing panel from the DYNAMIC truth,
-    calibrated as ``calibrate --auto --dynamic MODE`` does (``auto``: the data choose,
-    :func:`choose_dynamic`; ``on``: always corrected): (baseline mean |error| %, effects added,
-    CPU s, what was done)."""
+def _dynamic_control(mode: str, lines: tuple[str, ...] = ("down",)) -> tuple[float, list[str], float, str]:
+    """A control campaign (no hidden effect) of the crossing panel from the DYNAMIC truth, its
+    trains alternating over ``lines``, calibrated as ``calibrate --auto --dynamic MODE`` does
+    (``auto``: the data choose, :func:`choose_dynamic`; ``on``: always corrected): (baseline
+    mean |error| %, effects added, CPU s, what was done). With Up trains the Up loggers are
+    kept to the Down loggers' bearers and each sensor is read on its own line's passages, as
+    the hidden cases on both lines are (:func:`~crossover_twin.core.diagnosis.hidden.case_campaign`)."""
     import time
 
-    from crossover_twin.core.calibration.data import from_passages, speeds_by_time
+    from crossover_twin.core.calibration.data import from_passages, lines_by_time, speeds_by_time
     from crossover_twin.core.calibration.dynamic_correction import choose_dynamic, correct_problem
     from crossover_twin.core.calibration.forward import intercity_train
     from crossover_twin.core.calibration.problem import CalibrationProblem
@@ -108,20 +110,26 @@ def _dynamic_control(mode: str) -> tuple[float, list[str], float, str]:
     t0 = time.process_time()
     small = crop_for(load_site("default"), (38, 58))
     truth = build_track(small, elements_per_span=4)
-    sl = sensors_for(truth, default_sensor_places(truth, down=(40, 56)), range_g=16.0)
+    places = default_sensor_places(truth, down=(40, 56))
+    if "up" in lines:
+        places = [p for p in places if p[0] == "down" or 40 <= p[1] <= 56]
+    sl = sensors_for(truth, places, range_g=16.0)
     train = intercity_train(4)
     consist = site_traffic_consist(4, train.name)
     loggers = MemsParams(range_g=16.0, antialias_order=8)
     camp = run_campaign(truth, sl, train,
-                        CampaignSpec(n_passages=6, seed=1, dynamic=DynamicTruth(consist), mems=loggers))
+                        CampaignSpec(n_passages=6, seed=1, dynamic=DynamicTruth(consist), mems=loggers,
+                                     lines=lines))
     # the calibrator told the loggers' filter, as `calibrate --logger-filter-order 8` is
     found = process_streams(sl, camp.streams, ProcessingParams(antialias_order=loggers.antialias_order))
     speeds = speeds_by_time(found, [t for t, _, _ in camp.passages], [v for _, v, _ in camp.passages])
-    meas = from_passages(found, sl, train.name, speeds=speeds)
+    t_ev = [t for t, _, _ in camp.passages]
+    meas = from_passages(found, sl, train.name, speeds=speeds, lines=lines_by_time(found, t_ev, camp.lines),
+                         cross_line=len(lines) == 1)
     prob = CalibrationProblem(build_track(small), meas, {train.name: train})
     if mode == "auto":
         choice = choose_dynamic(prob, train, consist)
-        done = choice.summary() if choice is not None else "no Down passage"
+        done = choice.summary() if choice is not None else "no passage"
     else:
         correct_problem(prob, train, consist)
         done = "dynamic correction applied (--dynamic on)"
@@ -173,3 +181,21 @@ def dynamic_truth_control() -> list[Check]:
         "data made by the quasi-static model carry no impact load", "left off",
         "applied" if applied else "left off", "", "left off", not applied, note=said))
     return out
+
+
+@case(AREA, "dynamic-truth control campaign with trains on both lines: the calibrator's default (the "
+      "data choose the dynamic correction)", slow=True)
+def dynamic_truth_control_both_lines() -> list[Check]:
+    err, added, cpu, done = _dynamic_control("auto", ("down", "up"))
+    note = ("truth: coupled dynamic passages of Class 91 + 4 Mark IV alternating Down / Up (the Up ones over "
+            "the Up nose trailing), S&C trajectories, 4 el/span; loggers ±16 g with an 8th-order internal "
+            f"low-pass; {done}; baseline mean |error| {err:.2f} %; {cpu:.0f} s CPU")
+    applied = done.startswith("dynamic correction applied")
+    return [
+        Check(AREA, "dynamic-truth control on both lines (crossing panel, 6 passages Down / Up): effects "
+              "invented, calibrate --dynamic auto", "invent nothing on the control", "nothing",
+              ", ".join(added) or "nothing", "", "nothing added", not added, note=note),
+        Check(AREA, "dynamic-truth control on both lines: --dynamic auto applies the correction",
+              "the corrected baseline fits dynamic data better", "applied",
+              "applied" if applied else "left off", "", "applied", applied, note=done),
+    ]
