@@ -92,6 +92,69 @@ def stiffness_prior_report(loop: Any, prob: Any) -> dict[str, Any]:
     }
 
 
+def collar_limits_report(limits: list[Any], threshold: float) -> dict[str, Any]:
+    """report.json's ``collar_limits``: per collar near the sensors, the stiffness at or below
+    which this campaign would name its loss (kN/mm; None: not even a broken collar), from the
+    expected score of each loss on the calibrated campaign (core/diagnosis/detectability.py)."""
+    from crossover_twin.core.degradation import CONNECTION_PRESETS
+
+    degraded = CONNECTION_PRESETS["degraded"][0]
+    return {
+        "threshold": round(threshold, 2),
+        "degraded_kN_per_mm": round(degraded * 1e-6, 1),
+        "collars": [
+            {
+                "bearer": L.bearer,
+                "detected_at_or_below_kN_per_mm": None if L.value is None else round(L.value * 1e-6, 3),
+                "degraded_detected": L.value is not None and L.value >= degraded,
+                "largest_tried_score": round(L.largest_score, 2),
+            }
+            for L in limits
+        ],
+        "method": "expected (noise-free) score of each collar loss on this campaign's sensors, passages "
+        "and data sigma, the stiffness refit linearised at the final fit, against the add threshold",
+    }
+
+
+def _bearer_runs(bearers: list[int]) -> str:
+    """``[40, 41, 42, 45]`` -> ``"40-42, 45"``."""
+    out: list[str] = []
+    for b in sorted(bearers):
+        if out and out[-1].split("-")[-1] == str(b - 1):
+            out[-1] = f"{out[-1].split('-')[0]}-{b}"
+        else:
+            out.append(str(b))
+    return ", ".join(out)
+
+
+def collar_limits_lines(rep: dict[str, Any] | None) -> list[str]:
+    """report.md's section on the collars this campaign cannot name (empty without limits)."""
+    if not rep or not rep.get("collars"):
+        return []
+    rows = rep["collars"]
+    none = [r["bearer"] for r in rows if r["detected_at_or_below_kN_per_mm"] is None]
+    degraded = [r["bearer"] for r in rows if r["degraded_detected"]]
+    out = ["", "## What this campaign cannot name", "",
+           f"Collars near the sensors, by the expected score of a loss against the add threshold "
+           f"{rep['threshold']:.1f} (a degraded collar is {rep['degraded_kN_per_mm']:g} kN/mm, 10 % of "
+           "the rigid one):", ""]
+    if degraded:
+        out.append(f"* a degraded collar would be named at bearers {_bearer_runs(degraded)};")
+    by_value: dict[float, list[int]] = {}
+    for r in rows:
+        val = r["detected_at_or_below_kN_per_mm"]
+        if val is not None and not r["degraded_detected"]:
+            by_value.setdefault(float(val), []).append(r["bearer"])
+    for val, bs in sorted(by_value.items(), reverse=True):
+        what = "broken" if val == 0.0 else f"down to {val:g} kN/mm or broken"
+        out.append(f"* a collar would be named only once {what}, at bearers {_bearer_runs(bs)};")
+    if none:
+        out.append(f"* not even a broken collar would be named at bearers {_bearer_runs(none)}.")
+    out += ["", "A collar named nowhere above may still be degraded: more passages on both lines, or "
+            "loggers on both bearers of the joint, raise these limits (`crossover-twin detectability`)."]
+    return out
+
+
 def data_sigma_report(prob: Any) -> dict[str, Any] | None:
     """How each sensor's mean is weighed (``CalibrationProblem.sigma``): the relative model-form
     σ in use (``model_form_rel``), the stated bound it may not exceed, how it was chosen
@@ -441,6 +504,7 @@ def write_report(
             + ", ".join(f"{r['sensor']} {r['folded_mm']:.3f} mm on {r['peak_mm']:.3f} mm" for r in worst)
             + ". A logger with a steeper anti-alias filter or a higher sample rate avoids it.",
         ]
+    lines += collar_limits_lines(extra.get("collar_limits"))
     taken_back = list(getattr(loop, "rejected", None) or [])
     if taken_back:
         lines += ["", "## Candidates taken back", ""]

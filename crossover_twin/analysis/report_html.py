@@ -139,6 +139,24 @@ def report_html(
         parts.append(table(["effect", "place", "value [90 % interval]", "score", "p"], rows))
     else:
         parts.append("<p>None.</p>")
+    limits = report.get("collar_limits")
+    if isinstance(limits, Mapping) and limits.get("collars"):
+        parts.append("<h2>What this campaign cannot name</h2>")
+        parts.append(
+            f"<p>Collars near the sensors: the stiffness at or below which a collar's loss would be "
+            f"named (add threshold {html.escape(str(limits.get('threshold')))}; a degraded collar is "
+            f"{html.escape(str(limits.get('degraded_kN_per_mm')))} kN/mm; empty: not even a broken one).</p>"
+        )
+        parts.append(
+            table(
+                ["bearer", "named at or below kN/mm", "degraded named", "largest score tried"],
+                [
+                    [c.get("bearer"), c.get("detected_at_or_below_kN_per_mm"), c.get("degraded_detected"),
+                     c.get("largest_tried_score")]
+                    for c in limits["collars"]
+                ],
+            )
+        )
     parts.append("<h2>Measured vs model</h2>")
     parts.append(_img(pngs, "measured_vs_model.png", "measured vs model"))
     sensors = report.get("sensors", [])

@@ -249,9 +249,12 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _dynamic(mode: str, prob: CalibrationProblem, used: list[str], train: AxleTrain) -> dict[str, Any]:
-    """The dynamic correction of ``--dynamic MODE`` on ``prob`` (set in place), said in one line;
-    returns what report.json records of it."""
+def _dynamic(
+    mode: str, prob: CalibrationProblem, used: list[str], train: AxleTrain, min_gain: float
+) -> dict[str, Any]:
+    """The dynamic correction of ``--dynamic MODE`` on ``prob`` (set in place; ``auto``: kept when
+    it lowers the baseline's misfit by more than ``min_gain``), said in one line; returns what
+    report.json records of it."""
     import numpy as np
 
     from crossover_twin.analysis.console import cut
@@ -270,7 +273,7 @@ def _dynamic(mode: str, prob: CalibrationProblem, used: list[str], train: AxleTr
 
     consist = site_traffic_consist((len(train.axle_loads) - 4) // 4, train.name)
     if mode == "auto":
-        choice = choose_dynamic(prob, train, consist)
+        choice = choose_dynamic(prob, train, consist, min_gain)
         if choice is None:
             print("dynamic correction: no Down passage, none applied")
             return {"mode": mode, "applied": False, "checked": False}
@@ -281,6 +284,7 @@ def _dynamic(mode: str, prob: CalibrationProblem, used: list[str], train: AxleTr
             "checked": True,
             "misfit_quasi_static": round(choice.misfit_static, 2),
             "misfit_dynamic": round(choice.misfit_dynamic, 2),
+            "min_gain": choice.min_gain,
             "speeds_m_s": [round(float(v), 2) for v in choice.factors.speeds],
         }
     df = correct_problem(prob, train, consist)
@@ -392,11 +396,12 @@ def run(args: argparse.Namespace) -> int:
     traffic = set_levels(traffic, meas, model)
     print(cut(f"trains: {traffic.summary()}"))
     prob = CalibrationProblem(model, meas, traffic.trains, state=init, gain_sigma=args.gain_sigma)
+    settings = DiagnosisSettings(passages=not args.no_passages)
     dynamic = {"mode": "off", "applied": False, "checked": False}
     if args.dynamic != "off":
-        dynamic = _dynamic(args.dynamic, prob, used, train)
+        # the correction must earn what an added effect must: a fall of the misfit beyond min_score
+        dynamic = _dynamic(args.dynamic, prob, used, train, settings.min_score)
     tty = sys.stdout.isatty()
-    settings = DiagnosisSettings(passages=not args.no_passages)
     if args.auto and not adds:
         from crossover_twin.core.diagnosis.hypotheses import auto_loop
 
@@ -412,6 +417,19 @@ def run(args: argparse.Namespace) -> int:
             settings=settings,
             evidence=ev_settings,
         )
+    limits = None
+    if args.auto:
+        from crossover_twin.analysis.report import collar_limits_report
+        from crossover_twin.core.diagnosis.detectability import limits_after
+
+        found, threshold = limits_after(loop, prob)
+        limits = collar_limits_report(found, threshold)
+        rows = limits["collars"]
+        if rows:
+            n_deg = sum(1 for r in rows if r["degraded_detected"])
+            n_brk = sum(1 for r in rows if r["detected_at_or_below_kN_per_mm"] is not None)
+            print(cut(f"collars this campaign can name: a degraded one at {n_deg} of {len(rows)}, a broken "
+                      f"one at {n_brk} (report.md, 'What this campaign cannot name')"))
     deg = degradation_to_dict(loop.final_state)
     write_report(
         args.report,
@@ -423,6 +441,7 @@ def run(args: argparse.Namespace) -> int:
             "matched_readings": bool(matched_kw),
             "passage_consistency": not args.no_passages,
             "dynamic_correction": dynamic,
+            "collar_limits": limits,
             # the campaign's effect-free null and add threshold (core/diagnosis/evidence.py)
             "evidence": loop.null.as_dict()
             if loop.null is not None

@@ -88,6 +88,14 @@ def test_campaign_then_calibrate_auto_writes_the_report(bag: Path, tmp_path: Pat
     assert "Plan view" in page and page.count("data:image/png;base64,") >= 4 and "http" not in outside
     assert (rep / "plan_view.png").is_file() and doc["campaign"]["bag"] == str(bag)
     assert doc["campaign"]["site_fingerprint"]["name"] == "default"
+    # the data (a quasi-static truth) choose no dynamic correction; the collars the campaign
+    # could not name are listed
+    dyn = doc["dynamic_correction"]
+    assert dyn["mode"] == "auto" and dyn["checked"] and not dyn["applied"]
+    assert dyn["misfit_quasi_static"] < dyn["misfit_dynamic"] + dyn["min_gain"]
+    collars = doc["collar_limits"]["collars"]
+    assert collars and all(isinstance(c["degraded_detected"], bool) for c in collars)
+    assert "## What this campaign cannot name" in (rep / "report.md").read_text()
     # the per-sensor comparison: the final error is the mean of its valid sensors' |error|, and
     # each error is the model with its fitted logger gain against the measured mean
     rows = [r for r in doc["sensors"] if r["valid"]]

@@ -16,6 +16,7 @@ All cases run a campaign and the auto loop (~15-100 s each): they are ``slow``; 
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 from crossover_twin.analysis.validation import Check, case
 from crossover_twin.core.diagnosis.hidden import CASES, ORACLE_TOLERANCE, SLOW_CASES, crop_for, run_case
@@ -199,6 +200,7 @@ def _hidden(name: str) -> list[Check]:
             "",
             "every true effect (class, side, place ±1 bearer), nothing else",
             bool(named),
+            _missed_collar_note(r, y["missed"]),
         )
     ]
     out.append(
@@ -216,6 +218,32 @@ def _hidden(name: str) -> list[Check]:
         )
     )
     return out
+
+
+def _missed_collar_note(r: Any, missed: list[Any]) -> str:
+    """For a missed collar: what the calibrate report says of it (the campaign's collar limit
+    there, core/diagnosis/detectability.py ``limits_after``); empty otherwise."""
+    from crossover_twin.core.degradation import CONNECTION_PRESETS
+    from crossover_twin.core.diagnosis.detectability import limits_after
+
+    bearers = [int(e[2]) for e in missed if e[0] == "connection"]
+    if not bearers or r.problem is None:
+        return ""
+    limits, threshold = limits_after(r.loop, r.problem)
+    by = {L.bearer: L for L in limits}
+    words = []
+    for b in bearers:
+        L = by.get(b)
+        if L is None:
+            words.append(f"collar {b}: no sensor near it")
+            continue
+        at = "not even when broken" if L.value is None else f"only at or below {L.value * 1e-6:g} kN/mm"
+        words.append(
+            f"collar {b}: the report's limit says this campaign names its loss {at} (the degraded "
+            f"collar is {CONNECTION_PRESETS['degraded'][0] * 1e-6:g} kN/mm; largest expected score "
+            f"{L.largest_score:.1f} against the threshold {threshold:.1f})"
+        )
+    return "; ".join(words)
 
 
 def _register(name: str) -> None:

@@ -91,6 +91,7 @@ def _dynamic_control(mode: str) -> tuple[float, list[str], float, str]:
     from crossover_twin.core.calibration.problem import CalibrationProblem
     from crossover_twin.core.diagnosis.hidden import crop_for
     from crossover_twin.core.diagnosis.hypotheses import auto_loop
+    from crossover_twin.core.diagnosis.settings import DEFAULT
     from crossover_twin.core.processing.params import ProcessingParams
     from crossover_twin.core.processing.pipeline import process_streams
     from crossover_twin.core.scenario import (
@@ -120,7 +121,7 @@ def _dynamic_control(mode: str) -> tuple[float, list[str], float, str]:
     meas = from_passages(found, sl, train.name, speeds=speeds)
     prob = CalibrationProblem(build_track(small), meas, {train.name: train})
     if mode == "auto":
-        choice = choose_dynamic(prob, train, consist)
+        choice = choose_dynamic(prob, train, consist, DEFAULT.min_score)
         done = choice.summary() if choice is not None else "no Down passage"
     else:
         correct_problem(prob, train, consist)
@@ -137,11 +138,12 @@ def _quasi_static_choice() -> tuple[bool, str]:
     from crossover_twin.core.calibration.dynamic_correction import choose_dynamic
     from crossover_twin.core.calibration.forward import intercity_train
     from crossover_twin.core.diagnosis.hidden import CASES, case_problem
+    from crossover_twin.core.diagnosis.settings import DEFAULT
     from crossover_twin.io.vehicles import site_traffic_consist
 
     prob = case_problem(CASES["control"], _site())
     train = intercity_train(4)
-    choice = choose_dynamic(prob, train, site_traffic_consist(4, train.name))
+    choice = choose_dynamic(prob, train, site_traffic_consist(4, train.name), DEFAULT.min_score)
     assert choice is not None
     return choice.applied, choice.summary()
 

@@ -133,8 +133,10 @@ def correct_problem(prob: CalibrationProblem, train: AxleTrain, consist: Consist
 class DynamicChoice:
     """Whether the data ask for the dynamic correction: the stiffness baseline fitted with and
     without it (the fixed neighbour prior, the stated model-form σ, the same sensors), and the
-    penalised misfit J = χ² + prior terms of each. The two models have the same parameters, so
-    the lower J is the likelier; ``applied`` is True when the corrected one is lower."""
+    penalised misfit J = χ² + prior terms of each. The two models have the same parameters; the
+    correction is ``applied`` when it lowers J by more than ``min_gain``, the floor an added
+    effect's score must pass (an unmodelled void or collar also leaves misfit that the factors
+    may lower a little by chance)."""
 
     factors: DynamicFactors
     applied: bool
@@ -144,17 +146,16 @@ class DynamicChoice:
     """Penalised misfit of the dynamically corrected baseline [χ² units]."""
     n_data: int
     """Data terms of the misfits (valid sensors)."""
+    min_gain: float
+    """The fall of J the correction had to exceed [χ² units]."""
 
     def summary(self) -> str:
         """One line: what was chosen and on which misfits."""
-        word = "applied" if self.applied else "left off"
-        why = "fits" if self.applied else "does not fit"
         return (
-            f"dynamic correction {word}: the corrected model {why} better (penalised misfit "
-            f"{self.misfit_dynamic:.1f} against {self.misfit_static:.1f} quasi-static, "
-            f"{self.n_data} sensors; "
-            f"{self.factors.speeds.size} dynamic passage(s) at "
-            f"{', '.join(f'{v:.1f}' for v in self.factors.speeds)} m/s, {self.factors.cpu_s:.1f} s CPU)"
+            f"dynamic correction {'applied' if self.applied else 'left off'}: misfit "
+            f"{self.misfit_dynamic:.1f} with it, {self.misfit_static:.1f} without (needs a fall > "
+            f"{self.min_gain:g}); {self.factors.speeds.size} dynamic passage(s), "
+            f"{self.factors.cpu_s:.1f} s CPU"
         )
 
 
@@ -171,20 +172,22 @@ def _baseline_misfit(prob: CalibrationProblem, factor: FloatArray | None) -> flo
     return float(r @ r)
 
 
-def choose_dynamic(prob: CalibrationProblem, train: AxleTrain, consist: Consist) -> DynamicChoice | None:
+def choose_dynamic(
+    prob: CalibrationProblem, train: AxleTrain, consist: Consist, min_gain: float
+) -> DynamicChoice | None:
     """Compute the dynamic factors (:func:`correct_problem`) and keep them on ``prob`` only when
-    the corrected baseline fits the data better (:class:`DynamicChoice`); None (nothing set)
-    when the problem has no Down passage. Data from trains at speed over S&C carry the impact
-    load at the switch and the nose, which the quasi-static model reads as a voided or soft
-    bed; data made by a quasi-static model (or trains at walking pace) do not, and the factors
-    would then be an error of their own."""
+    the corrected baseline's penalised misfit is lower by more than ``min_gain``
+    (:class:`DynamicChoice`); None (nothing set) when the problem has no Down passage. Data from
+    trains at speed over S&C carry the impact load at the switch and the nose, which the
+    quasi-static model reads as a voided or soft bed; data made by a quasi-static model (or
+    trains at walking pace) do not, and the factors would then be an error of their own."""
     df = correct_problem(prob, train, consist)
     if df is None:
         return None
     factor = prob.dyn_factor
     j_static = _baseline_misfit(prob, None)
     j_dynamic = _baseline_misfit(prob, factor)
-    applied = j_dynamic < j_static
+    applied = j_static - j_dynamic > min_gain
     if not applied:
         prob.dyn_factor = None
-    return DynamicChoice(df, applied, j_static, j_dynamic, int(prob.meas.valid.sum()))
+    return DynamicChoice(df, applied, j_static, j_dynamic, int(prob.meas.valid.sum()), float(min_gain))

@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +43,9 @@ from crossover_twin.core.sensors.layout import SensorLayout
 from crossover_twin.core.sensors.mems import G0, MemsParams
 from crossover_twin.core.track.model import TrackModel
 from crossover_twin.errors import config_error
+
+if TYPE_CHECKING:  # pragma: no cover
+    from crossover_twin.core.diagnosis.loop import LoopResult
 
 FloatArray = NDArray[np.float64]
 
@@ -183,9 +187,12 @@ def planning_problem(
     return first.fresh(meas=meas)
 
 
-def _base_operator(prob: CalibrationProblem) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
-    """(the mean predictions at θ0, the Cholesky factor of A, the valid mask, √W·J)."""
-    th0 = prob.theta_initial()
+def _base_operator(
+    prob: CalibrationProblem, theta: FloatArray | None = None
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
+    """(the mean predictions at ``theta`` (default θ0), the Cholesky factor of A, the valid mask,
+    √W·J)."""
+    th0 = prob.theta_initial() if theta is None else theta
     ev = prob.evaluate(th0, jac=True)
     assert ev.jac is not None
     v = prob.meas.valid
@@ -223,6 +230,66 @@ def _smallest(
         else:
             lo = mid
     return float(values[hi]), s_hi, top
+
+
+def _collar_limits(
+    prob: CalibrationProblem,
+    joints: Sequence[int],
+    change: Callable[[DegradationState], FloatArray],
+    chol: FloatArray,
+    v: NDArray[np.bool_],
+    Jw: FloatArray,
+    w: FloatArray,
+    n: int,
+    threshold: float,
+) -> list[Limit]:
+    """The smallest detectable loss of each collar of ``joints`` (:data:`COLLAR_FRACTIONS`);
+    ``change`` gives the mean peaks' change of an added state."""
+    kv0, kr0 = CONNECTION_PRESETS["rigid"]
+    out = []
+    for b in joints:
+
+        def collar_score(f: float, b: int = b) -> float:
+            st = ConnectionState(b, None, f * kv0, f * kr0) if f > 0 else ConnectionState(b, "broken")
+            return expected_score(change(DegradationState(connections=(st,))), chol, v, Jw, w, 1, n)
+
+        val, sc, top = _smallest(COLLAR_FRACTIONS, collar_score, threshold)
+        out.append(Limit("collar", "down", int(b), None, None if val is None else val * kv0, sc, top))
+    return out
+
+
+def campaign_collar_limits(
+    prob: CalibrationProblem, theta: FloatArray, threshold: float, span: int = 2
+) -> list[Limit]:
+    """The collar limits of a calibrated campaign: ``prob`` (its measurements, σ and state, e.g.
+    the added effects), linearised at its fitted ``theta``, held to the loop's ``threshold``;
+    every collar with a valid sensor of either line within ``span`` bearers. A collar whose
+    limit lies below the degraded preset (:data:`CONNECTION_PRESETS`) could be degraded without
+    this campaign naming it."""
+    pred0, chol, v, Jw = _base_operator(prob, theta)
+    w = 1.0 / prob.sigma()[v]
+    n = int(v.sum())
+    seen = {(s.line, s.bearer) for s, ok in zip(prob.meas.sensors, v, strict=True) if ok}
+    lay = prob.base.layout
+    joints = [
+        b for b in lay.joints()
+        if any((ln, b + d) in seen for ln in ("down", "up") for d in range(-span, span + 1))
+    ]
+
+    def change(extra: DegradationState) -> FloatArray:
+        return np.asarray(prob.evaluate(theta, extra=extra).pred) - pred0
+
+    return _collar_limits(prob, joints, change, chol, v, Jw, w, n, threshold)
+
+
+def limits_after(loop: LoopResult, prob: CalibrationProblem) -> tuple[list[Limit], float]:
+    """The collar limits of a calibrated campaign after the auto loop (:func:`campaign_collar_limits`
+    on ``prob`` with the loop's measurements, final state and model-form σ, at its fitted θ),
+    held to the threshold the loop applied (its null's, else ``min_score``); and that threshold."""
+    fin = prob.fresh(meas=loop.meas, state=loop.final_state)
+    fin.model_rel = prob.model_rel
+    threshold = float(loop.null.applied) if loop.null is not None else MIN_SCORE
+    return campaign_collar_limits(fin, np.asarray(loop.theta), threshold), threshold
 
 
 def planning_threshold(
@@ -290,15 +357,6 @@ def detectability(
 
         val, sc, top = _smallest(GAPS_M, void_score, threshold)
         voids.append(Limit("void", ln, b, sd, val, sc, top))
-    kv0, kr0 = CONNECTION_PRESETS["rigid"]
-    collars = []
-    for b in lay.joints():
-
-        def collar_score(f: float, b: int = b) -> float:
-            st = ConnectionState(b, None, f * kv0, f * kr0) if f > 0 else ConnectionState(b, "broken")
-            return expected_score(change(DegradationState(connections=(st,))), chol, v, Jw, w, 1, n)
-
-        val, sc, top = _smallest(COLLAR_FRACTIONS, collar_score, threshold)
-        collars.append(Limit("collar", "down", int(b), None, None if val is None else val * kv0, sc, top))
+    collars = _collar_limits(prob, lay.joints(), change, chol, v, Jw, w, n, threshold)
     noise = float(np.nanmedian(np.asarray(prob.meas.noise))) if prob.meas.noise is not None else float("nan")
     return Detectability(voids, collars, float(threshold), source, n, count[0], noise, null)

@@ -196,6 +196,8 @@ class CaseResult:
     """Mean |error| of the same measurements calibrated with the true degradation given (the
     truth's effects in the model and its data faults corrected, only the stiffness fitted):
     the floor the auto loop is judged against (:func:`oracle_error`)."""
+    problem: CalibrationProblem | None = None
+    """The calibrator's problem the auto loop ran on (its model-form σ as chosen)."""
 
     @property
     def error_ratio(self) -> float:
@@ -457,6 +459,7 @@ def run_case(case: HiddenCase, site: SiteLayout, matched: bool = True) -> CaseRe
         loop.steps[-1].mean_abs_error_pct,
         {"campaign": t1 - t0, "oracle": t1o - t1, "calibrate": t2 - t1o},
         oracle,
+        prob,
     )
 
 

@@ -98,11 +98,11 @@ def test_the_data_choose_the_dynamic_correction() -> None:
         return CalibrationProblem(crop, meas, {train.name: train})
 
     dyn = problem(qs * factor)
-    chosen = choose_dynamic(dyn, train, consist)
+    chosen = choose_dynamic(dyn, train, consist, 10.0)
     assert chosen is not None and chosen.applied, chosen
-    assert chosen.misfit_dynamic < chosen.misfit_static
+    assert chosen.misfit_static - chosen.misfit_dynamic > 10.0
     assert dyn.dyn_factor is not None
     static = problem(qs)
-    chosen = choose_dynamic(static, train, consist)
+    chosen = choose_dynamic(static, train, consist, 10.0)
     assert chosen is not None and not chosen.applied, chosen
     assert static.dyn_factor is None

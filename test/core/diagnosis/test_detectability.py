@@ -16,7 +16,13 @@ import numpy as np
 import pytest
 
 from crossover_twin.core.calibration.forward import intercity_train
-from crossover_twin.core.diagnosis.detectability import Plan, detectability, expected_score
+from crossover_twin.core.diagnosis.detectability import (
+    Plan,
+    campaign_collar_limits,
+    detectability,
+    expected_score,
+    planning_problem,
+)
 from crossover_twin.core.diagnosis.evidence import EvidenceSettings
 from crossover_twin.core.diagnosis.hidden import crop_for
 from crossover_twin.core.scenario import default_sensor_places, sensors_for
@@ -75,6 +81,25 @@ def test_more_passages_detect_smaller_voids(crop) -> None:  # type: ignore[no-un
     # a measured Down long bearer's 6ft side: a 2.5 mm void (the hidden-effect case) is within reach
     lim = next(v for v in many.voids if (v.line, v.bearer, v.side) == ("down", 47, "6ft"))
     assert lim.value is not None and lim.value <= 2.5e-3
+
+
+def test_a_calibrated_campaign_gets_the_plan_limits_of_its_collars(crop) -> None:  # type: ignore[no-untyped-def]
+    """The calibrate report's collar limits are the planner's on the same data: the planned
+    campaign's problem, linearised at θ0 and held to the same threshold, gives the same limit at
+    every collar near a sensor; a broken collar next to the measured bearers is detected, while
+    the degraded preset (10 % of the rigid collar, still far stiffer than the bed) is not."""
+    m, sl = crop
+    train = intercity_train(4)
+    plan = Plan(12, lines=("down", "up"))
+    planned = detectability(m, sl, train, plan, EvidenceSettings(mode="off"))
+    prob = planning_problem(m, sl, train, plan)
+    got = campaign_collar_limits(prob, prob.theta_initial(), planned.threshold)
+    want = {L.bearer: L for L in planned.collars}
+    assert got and all(g.value == want[g.bearer].value for g in got)
+    assert all(g.largest_score == pytest.approx(want[g.bearer].largest_score, rel=1e-9) for g in got)
+    assert any(g.value is not None for g in got)
+    degraded = 50e9
+    assert all(g.value is None or g.value < degraded for g in got)
 
 
 def test_plan_refuses_bad_values() -> None:
