@@ -11,9 +11,9 @@ the wheel–rail forces of each coupling iteration.
   not fit the site is logged and ignored, never applied.
 * ``/twin/wheel_rail_forces``: :class:`~crossover_twin.core.solver.cosim.TrackSide` integrates
   the detailed track under them and ``/twin/rail_deflection`` goes back (same passage id and
-  iteration). For the FINAL iteration of a passage (bit 31 of ``iteration``, see
-  :mod:`.conversions`) the bearer displacement under every rail seat goes out on
-  ``/twin/bearer_motion``, stamped with the passage's stamp.
+  iteration). The FINAL forces of a passage (bit 31 of ``iteration``, see :mod:`.conversions`)
+  are its last iteration's again, whose integration is re-used; for them the bearer
+  displacement under every rail seat goes out on ``/twin/bearer_motion``, stamped with the passage's stamp.
 
 Sensors read where they are glued: ``/site/sensor_layout`` (latched, from bearer_sensors or a
 site) gives the sensors; every passage then also records the bearer displacement at each
@@ -64,6 +64,7 @@ from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 from crossover_twin_msgs.msg import (
     BearerMotion,
@@ -79,7 +80,7 @@ from std_msgs.msg import String
 from crossover_twin.core import degradation as dg
 from crossover_twin.core.layout import SiteLayout
 from crossover_twin.core.scenario import crop_layout
-from crossover_twin.core.solver.cosim import CosimOptions, TrackSide
+from crossover_twin.core.solver.cosim import CosimOptions, TrackResponse, TrackSide
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.core.track.model import ReadPoints, TrackModel
 from crossover_twin.errors import ConfigError, TwinError
@@ -204,6 +205,9 @@ class TrackSimulator(Node):
         self._points: ReadPoints | None = None  # where the sensors of the layout read
         self._stamps: OrderedDict[int, int] = OrderedDict()
         self._answered: OrderedDict[tuple[int, int, bool, int], Any] = OrderedDict()
+        # the latest integrations by (passage, iteration, revision): the FINAL forces of a passage
+        # are those of its last iteration again, whose integration is re-used
+        self._responses: OrderedDict[tuple[int, int, int], tuple[Any, TrackResponse]] = OrderedDict()
         """(passage, iteration, final, revision) -> the RailDeflection message sent (last 8 kept)."""
 
         self.pub_state = self.create_publisher(TrackState, topics.TRACK_STATE, qos.STATE)
@@ -312,12 +316,20 @@ class TrackSimulator(Node):
             rev = self.revision
             final = False  # not the passage's result: its iterations ran on another revision
         t0 = time.perf_counter()
-        try:
-            ts = self.track_side(forces.dt_s, rev)
-            resp = ts.respond(forces)
-        except TwinError as exc:
-            self.get_logger().error(f"passage {pid} iteration {forces.iteration}: {exc}")
-            return
+        rkey = (pid, forces.iteration, rev)
+        kept = self._responses.get(rkey)
+        if kept is not None and np.array_equal(kept[0], forces.force_n):
+            resp = kept[1]
+        else:
+            try:
+                ts = self.track_side(forces.dt_s, rev)
+                resp = ts.respond(forces)
+            except TwinError as exc:
+                self.get_logger().error(f"passage {pid} iteration {forces.iteration}: {exc}")
+                return
+            self._responses[rkey] = (forces.force_n, resp)
+            while len(self._responses) > 2:
+                self._responses.popitem(last=False)
         answer = cv.deflection_to_msg(resp, forces, pid, final, rev, forces.residual)
         self._answered[key] = answer
         while len(self._answered) > 8:

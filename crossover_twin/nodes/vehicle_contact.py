@@ -8,11 +8,14 @@
   (consist from ``vehicles_file``) runs on the equivalent track
   (:class:`~crossover_twin.core.solver.cosim.VehicleSide`) and its contact forces go out on
   ``/twin/wheel_rail_forces`` (iteration 0).
-* ``/twin/rail_deflection`` for the current passage and iteration: the next iteration is
-  computed with the detailed track's deflection; its residual ``max|ΔP| / max|P|`` is logged
-  and sent in the message. When the residual is below ``tolerance`` or ``max_iterations`` is
-  reached, the forces go out marked FINAL (bit 31 of ``iteration``, :mod:`.conversions`) and
-  the deflection answering them closes the passage.
+* ``/twin/rail_deflection`` for the current passage and iteration: the iterate's interface
+  residual (:func:`~crossover_twin.core.solver.cosim.interface_residual`: the detailed rail
+  deflection under the wheels against the rail the wheels ran on here) is computed, logged and
+  sent with the next iteration, which is computed with that deflection. When the residual and
+  the force change are below ``tolerance`` (converged) or ``max_iterations`` is reached, the
+  same forces go out again marked FINAL (bit 31 of ``iteration``, :mod:`.conversions`) with
+  their own residual, and the deflection answering them (track_simulator re-uses its
+  integration of those forces) closes the passage.
 
 Revisions change only between passages: a passage runs every iteration on the TrackState it
 started on (a TrackState arriving meanwhile waits for the next passage), and its forces carry
@@ -289,7 +292,7 @@ class VehicleContact(Node):
             self.get_logger().info(
                 f"passage {a.passage_id} done on revision {a.revision}: {v.iteration} iterations, "
                 f"converged {v.converged}, "
-                f"residuals {[round(r, 5) for r in a.residuals]}, "
+                f"interface residuals {[float(f'{r:.3g}') for r in a.residuals]}, "
                 f"peak contact force {float(a.forces.force_n.max()) / 1e3:.2f} kN, "
                 f"{time.monotonic() - a.started:.1f} s")
             self.done = [*self.done, a.passage_id][-1000:]
@@ -304,6 +307,15 @@ class VehicleContact(Node):
             self.active = None
             self.persist()
             self._next()
+            return
+        v = a.vehicle
+        if forces is None:
+            how = "converged" if v.converged else ("NOT converged: the forces stalled" if v.stalled
+                                                   else "NOT converged: iterations exhausted")
+            self.get_logger().info(
+                f"passage {a.passage_id} iteration {v.iteration}: interface residual {v.residual:.5f}, "
+                f"force change {v.change:.5f} (tolerance {self.options.tolerance}): {how}")
+            self._publish(a, v.result(), final=True)
             return
         self._publish(a, forces)
 
@@ -332,14 +344,16 @@ class VehicleContact(Node):
                                f"S&C excitation {'on' if self.sandc else 'off'} (features {feats}); "
                                f"{n_welds} Down weld dip(s) of the track state")
 
-    def _publish(self, a: _Active, forces: MovingForces) -> None:
+    def _publish(self, a: _Active, forces: MovingForces, final: bool = False) -> None:
         v = a.vehicle
         forces = replace(forces, t0_s=cv.passage_t0(forces.x0_m, forces.speed_m_s))
-        a.forces, a.final, a.sent = forces, v.done, time.monotonic()
-        if forces.iteration > 0:
-            a.residuals.append(forces.residual)
-            self.get_logger().info(f"passage {a.passage_id} iteration {forces.iteration}: "
-                                   f"residual {forces.residual:.5f} (tolerance {self.options.tolerance})")
+        a.forces, a.final, a.sent = forces, final, time.monotonic()
+        if final:
+            a.residuals = list(v.history)
+        elif forces.iteration > 0:
+            self.get_logger().info(f"passage {a.passage_id} iteration {forces.iteration}: residual of "
+                                   f"iteration {forces.iteration - 1} {forces.residual:.5f} (interface), "
+                                   f"force change {v.change:.5f} (tolerance {self.options.tolerance})")
         self.pub_forces.publish(cv.forces_to_msg(forces, a.passage_id, a.final, a.revision))
 
     def _next(self) -> None:

@@ -19,9 +19,22 @@ system. The node graph splits it in two, as a multibody code driving an FE track
   each wheel's Δ interpolated along its own path, averaged over the wheels of a rail, smoothed
   along x with a Gaussian of ``CosimOptions.smoothing_m``, the common start level removed) and
   the train is run again. The correction is SET to that target (relaxed: ``coupling`` /
-  ``relaxation``), not accumulated. The residual of iteration i is
-  ``max|P_i − P_(i−1)| / max|P_i|`` over all samples and wheels (the WheelRailForces field);
-  the loop stops below ``tolerance``.
+  ``relaxation``), not accumulated. The residual of iteration i is the interface mismatch of
+  its forces (:func:`interface_residual`): the detailed track's rail deflection under the
+  wheels for ``P_i`` against the rail the wheels ran on in the vehicle side (the equivalent's
+  deflection plus the correction), ``max|e| / max|w − w_start|`` over all samples and wheels;
+  it is zero only when the two halves agree. Iteration i is the passage's result when that
+  residual AND the force change ``max|P_i − P_(i−1)| / max|P_i|`` are below ``tolerance``.
+
+  The per-rail correction cannot carry the wheel-to-wheel differences of ``Δ`` at one x, so
+  the interface residual has a floor: 0.4 % of the rail deflection on the crossover crop,
+  where the contact forces stay 1.6 % (of the peak) from the fused solver's and the rail
+  deflection and bearer displacements within 0.7 %. The force change alone is no measure of
+  agreement: with a smoothed correction (``smoothing_m`` 0.4 m) the target correction hardly
+  depends on the correction, so IQN-ILS reaches the per-rail fixed point in two updates and
+  the next iterate repeats the forces to float32 precision (a force change of 6e-8, read as
+  0.0, while the interface still differed by 0.6 % on the crop and 2.6 % with the S&C
+  trajectories).
 
 Why not a single-DOF equivalent track under each wheel: the contact (≈1.2e9 N/m linearised)
 is far stiffer than the track, so a displacement-driven vehicle amplifies any mismatch of
@@ -29,8 +42,15 @@ the track receptance by ``k_H (H_detailed − H_eq) / (1 + k_H (Y_vehicle + H_eq
 mass–spring–damper this exceeds 1 at the P2 and high frequencies for every mass and damping
 tried (docs/journal/decisions-2026.md, "ROS twin"), and the iteration diverged. A beam on discrete
 supports shares the high-frequency receptance of the detailed track (same rails and pads),
-so the mismatch — and the gain — stay small; what is left of it at the sleeper-passing
-frequency (next to the wheel-on-track resonance) is what the smoothing keeps out of the loop.
+so the mismatch — and the gain — stay small. With the plain-beam equivalent the part left at
+the sleeper-passing frequency (next to the wheel-on-track resonance) made the iteration
+diverge unless the correction was smoothed along x; the site equivalent (below) and IQN-ILS
+converge without smoothing, and agree better with the fused solver that way (measured: the
+crossover crop without and with the S&C trajectories and the whole site with them, forces
+1.5–1.8 % of the peak from the fused solver's against 2.8–3.4 % with 0.4 m smoothing; the
+interface residual's floor 0.4 / 1.4 / 1.2 % against 0.6 / 2.6 / 2.3 %). With the S&C
+trajectories that floor is above the 1 % tolerance: those passages end stalled, reported
+not converged (:attr:`VehicleSide.stalled`).
 
 Measured (docs/journal/decisions-2026.md "ROS twin"; tests test_cosim.py and
 test_cosim_crossover.py): plain test track and the crossover part of the default site
@@ -45,8 +65,8 @@ vehicle_contact its ``site`` parameter): the running-rail sections with their zo
 the line's bearers as on site (jointed long bearers with their other-line part) and the
 diverging rails, the trackbed fitted to the TrackState. The nose impact force depends on the
 rail mass and bending stiffness under the wheel (the cast crossing is 1.6–3× the 56E1 mass):
-on plain 56E1 rails the first guess was −26 % on the peak contact force, and the smoothed
-correction cannot carry an impact (less smoothing diverges). The cess wheels' response to
+on plain 56E1 rails the first guess was −26 % on the peak contact force, and a smoothed
+correction cannot carry an impact. The cess wheels' response to
 the 6ft impact needs the cess–6ft cross-compliance of the jointed bearers, which rigid
 sleepers with a spring under each rail do not have (per-seat errors up to 12 % of the peak
 with the sections alone). Measured with the default ``site_detail="line"``: crop 30–60 m
@@ -82,6 +102,7 @@ from crossover_twin.core.contact import HertzContact
 from crossover_twin.core.excitation import Excitation, make_excitation
 from crossover_twin.core.laws import support_in_contact_array
 from crossover_twin.core.layout import Bearer, RailSection, RailSpec, SiteLayout, TrackParams
+from crossover_twin.core.solver import _cosim_kernels as ck
 from crossover_twin.core.solver.static import FactorCache, StaticSolver, solve_gravity
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.core.track.beam import clamped_compliance_nb
@@ -119,20 +140,22 @@ class CosimOptions:
     max_iterations: int = 6
     """Coupling iterations after the first guess [-]; e.g. 6."""
     tolerance: float = 1.0e-2
-    """Converged when the force residual ``max|ΔP| / max|P|`` is below this [-]; e.g. 0.01.
-    The per-rail correction cannot represent wheel-to-wheel differences of ``Δ`` at one x, so
-    the residual levels off (0.77 % on the plain test track); a tighter tolerance only spends
-    iterations."""
+    """Converged when the interface residual (:func:`interface_residual`) and the force change
+    ``max|ΔP| / max|P|`` of an iterate are both below this [-]; e.g. 0.01. The per-rail
+    correction cannot represent wheel-to-wheel differences of ``Δ`` at one x, so the
+    interface residual levels off (0.6 % on the crossover crop); below that floor the passage
+    stops at ``max_iterations``, not converged."""
     coupling: str = "iqn-ils"
     """Update of the deflection correction (:meth:`VehicleSide.update`): "iqn-ils"
     (interface quasi-Newton, least squares), "aitken" or "fixed" (constant relaxation)."""
-    smoothing_m: float = 0.4
+    smoothing_m: float = 0.0
     """Standard deviation [m] of the Gaussian smoothing of the deflection correction along x
-    (0 = none); e.g. 0.4 m keeps wavelengths above ~3 m (70 % at 3 m, 97 % at 10 m) and
-    removes the sleeper-passing part (≤ 1 % at 0.75 m). The equivalent beam on discrete
-    supports already carries the sleeper-passing dynamics; correcting them through the stiff
-    contact next to the wheel-on-track resonance is what made the iteration diverge on the
-    crossover (docs/journal/decisions-2026.md, "ROS twin")."""
+    (0 = none, the default); e.g. 0.4 m keeps wavelengths above ~3 m (70 % at 3 m, 97 % at
+    10 m) and removes the sleeper-passing part (≤ 1 % at 0.75 m), which a plain-beam
+    equivalent needs (its sleeper-passing mismatch, fed back through the stiff contact next
+    to the wheel-on-track resonance, made the iteration diverge on the crossover:
+    docs/journal/decisions-2026.md, "ROS twin"). With the site equivalent and IQN-ILS no
+    smoothing converges and halves the difference to the fused solver (module docstring)."""
     relaxation: float = 0.5
     """Relaxation factor ω of the first correction update (every update for "fixed"),
     0 < ω ≤ 1 [-]; e.g. 0.5."""
@@ -268,7 +291,9 @@ class MovingForces:
     iteration: int = 0
     """Coupling iteration that produced it (0 = first guess on the equivalent track)."""
     residual: float = math.nan
-    """max|P_i − P_(i−1)| / max|P_i| [-]; NaN for the first guess."""
+    """Interface residual [-] (:func:`interface_residual`): of these forces once the detailed
+    track has answered them (the passage's result); of the iteration before, whose mismatch
+    this one corrects, while the iteration is under way; NaN for the first guess."""
     direction: int = 1
     """+1 towards +x (only +1 is supported)."""
     line: str = "down"
@@ -436,11 +461,20 @@ class TrackSide:
         self._d_s = np.asarray(sup.B @ self.u_static, dtype=np.float64)
         self._F_s = np.where(self._ref, self._k * (self._d_s - self._gap), 0.0)  # static spring forces
         self._factors = FactorCache(max_cache)
+        self._nb_factors: dict[bytes, tuple[spla.SuperLU, ck.Factor]] = {}
         self.n_factorisations = 0
         S = track.seat if read_points is None else sp.vstack([track.seat, read_points.rows]).tocsr()
         self._n_seat = int(track.seat.shape[0])
         self._seatP = (S @ P.T).tocsr()
         self._seat_static = np.asarray(S @ self.u_static, dtype=np.float64)
+
+        def csr(A: sp.spmatrix) -> tuple[IntArray, IntArray, FloatArray]:
+            A = sp.csr_matrix(A)
+            return (A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.astype(np.float64))
+
+        self._csr = (*csr(self._Ms), *csr(self._Cl), *csr(self._Kl), *csr(self._B), *csr(self._Bt),
+                     *csr(self._seatP))
+        self._springs = (self._k, self._c, self._gap, self._nlmask, self._d_s, self._F_s)
         self.lev_ends = np.array(
             [[float(self.u_static[r.w_dof[0]]), float(self.u_static[r.w_dof[-1]])] for r in rails]
         )
@@ -545,8 +579,78 @@ class TrackSide:
         self.n_factorisations += int(new)
         return lu
 
+    def _nb_factor(self, active: BoolArray) -> ck.Factor:
+        """The factor of the contact set ``active`` as the step kernel's arrays (L, U in CSC,
+        the row and column permutations), kept with the SuperLU object they came from."""
+        lu = self._factor(active)
+        key = np.packbits(active).tobytes()
+        kept = self._nb_factors.get(key)
+        if kept is not None and kept[0] is lu:
+            return kept[1]
+        Lc, Uc = lu.L.tocsc(), lu.U.tocsc()
+        arrs = (Lc.indptr.astype(np.int64), Lc.indices.astype(np.int64), Lc.data.astype(np.float64),
+                Uc.indptr.astype(np.int64), Uc.indices.astype(np.int64), Uc.data.astype(np.float64),
+                lu.perm_r.astype(np.int64), lu.perm_c.astype(np.int64))
+        if len(self._nb_factors) >= self._factors.max_size:
+            self._nb_factors.pop(next(iter(self._nb_factors)))
+        self._nb_factors[key] = (lu, arrs)
+        return arrs
+
+    def _contact_step(self, k: int, active: BoolArray,
+                      loads: tuple[IntArray, FloatArray, FloatArray, FloatArray, BoolArray, FloatArray],
+                      state: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
+                      defl: FloatArray, seat_out: FloatArray) -> tuple[BoolArray, int, int]:
+        """Step ``k`` → ``k + 1`` with the contact set iterated until it holds (the step the
+        kernel stopped on), state and outputs in place; (contact set, changes, cycles)."""
+        a0, a1, a2, a3, a4, a5, al, gam = (float(v) for v in self._coef[:8])
+        opa, dt = self._opa, self.opt.dt_s
+        du, dv, da, g_prev, f_prev = state
+        loc, wP, wN, base, on, _ = loads
+        B, Bt = self._B, self._Bt
+        k_all, c_all, gap, nlm = self._k, self._c, self._gap, self._nlmask
+        d_s, F_s = self._d_s, self._F_s
+        f_new = np.zeros(du.size)
+        ck.wheel_load_nb(loc, wP, k + 1, f_new)
+        mv = a0 * du + a2 * dv + a3 * da
+        cv = a1 * du + a4 * dv + a5 * da
+        base_rhs = self._Ms @ mv + opa * (self._Cl @ cv) + al * g_prev + opa * f_new - al * f_prev
+        Bcv = B @ cv
+        seen: set[bytes] = set()
+        n_changes = n_cycles = 0
+        for _outer in range(50):
+            ka = np.where(active, k_all, 0.0)
+            ca = np.where(active, c_all, 0.0)
+            q = ka * (d_s - gap) - F_s  # spring force at du = 0, dv = 0
+            rhs = base_rhs + opa * (Bt @ (ca * Bcv - q))
+            un = self._factor(active).solve(rhs)
+            d = d_s + B @ un
+            new_active = support_in_contact_array(np.ascontiguousarray(d), gap, nlm)
+            if np.array_equal(new_active, active):
+                break
+            key = np.packbits(new_active).tobytes()
+            if key in seen:  # a cycle between contact sets: keep the current one
+                n_cycles += 1
+                break
+            seen.add(np.packbits(active).tobytes())
+            active = new_active
+            n_changes += 1
+        an = a0 * (un - du) - a2 * dv - a3 * da
+        vn = dv + dt * ((1.0 - gam) * da + gam * an)
+        dF = np.where(active, k_all * (d_s + B @ un - gap) + c_all * (B @ vn), 0.0) - F_s
+        g_prev[:] = self._Cl @ vn + self._Kl @ un + Bt @ dF
+        du[:], dv[:], da[:], f_prev[:] = un, vn, an, f_new
+        defl[k + 1] = base[k + 1] + np.einsum("ja,ja->j", wN[k + 1], du[loc[k + 1]])
+        rec = int(self.opt.record_every)
+        if (k + 1) % rec == 0:
+            seat_out[(k + 1) // rec] = self._seat_static + self._seatP @ du
+        return active, n_changes, n_cycles
+
     def respond(self, forces: MovingForces) -> TrackResponse:
-        """Integrate the track under ``forces`` (its dt must equal the options' dt)."""
+        """Integrate the track under ``forces`` (its dt must equal the options' dt).
+
+        Step by step in a numba kernel with the factor of the current contact set
+        (:func:`~._cosim_kernels.track_steps_nb`); a step whose result changes the contact set
+        is solved here with the contact set iterated (:meth:`_contact_step`)."""
         import time
 
         T0 = time.perf_counter()
@@ -601,70 +705,33 @@ class TrackSide:
             base[off_rail & ~before, j] = self.lev_ends[ri, 1]
 
         c = self._coef
-        a0, a1, a2, a3, a4, a5, al, gam = (float(v) for v in c[:8])
-        opa = self._opa
         dt = self.opt.dt_s
         rec = int(self.opt.record_every)
         n_rec = n_steps // rec + 1
         seat_out = np.empty((n_rec, self._seat_static.size))
         seat_out[0] = self._seat_static
         defl = np.empty((ns1, nw))
-        B, Bt = self._B, self._Bt
-        k_all, c_all, gap, nlm = self._k, self._c, self._gap, self._nlmask
-        d_s, F_s = self._d_s, self._F_s
-
-        def fext(k: int) -> FloatArray:
-            f = np.zeros(nf)
-            P = np.where(on[k], Pw[k], 0.0)
-            np.add.at(f, loc0[k].ravel(), (wN[k] * P[:, None]).ravel())
-            return f
-
-        du = np.zeros(nf)
-        dv = np.zeros(nf)
-        da = np.zeros(nf)
         defl[0] = base[0]
-        f_prev = fext(0)
-        g_prev = np.zeros(nf)  # internal force perturbation at step n (C v + K u + Bᵀ ΔF)
+        on_w = np.ascontiguousarray(on[:, :, None] & (loc >= 0))
+        wNk = np.ascontiguousarray(np.where(on_w, wN, 0.0))
+        wP = np.ascontiguousarray(wNk * Pw[:, :, None])
+        loads = (np.ascontiguousarray(loc0, dtype=np.int64), wP, wNk, np.ascontiguousarray(base),
+                 np.ascontiguousarray(on), self._seat_static)
+        du, dv, da, g_prev, f_prev = (np.zeros(nf) for _ in range(5))
+        ck.wheel_load_nb(loads[0], wP, 0, f_prev)
+        state = (du, dv, da, g_prev, f_prev)
         active = self._ref.copy()
         n_changes = 0
         n_cycles = 0
-        for k in range(n_steps):
-            f_new = fext(k + 1)
-            mv = a0 * du + a2 * dv + a3 * da
-            cv = a1 * du + a4 * dv + a5 * da
-            base_rhs = self._Ms @ mv + opa * (self._Cl @ cv) + al * g_prev + opa * f_new - al * f_prev
-            Bcv = B @ cv
-            seen: set[bytes] = set()
-            for _outer in range(50):
-                ka = np.where(active, k_all, 0.0)
-                ca = np.where(active, c_all, 0.0)
-                q = ka * (d_s - gap) - F_s  # spring force at du = 0, dv = 0
-                rhs = base_rhs + opa * (Bt @ (ca * Bcv - q))
-                un = self._factor(active).solve(rhs)
-                d = d_s + B @ un
-                new_active = support_in_contact_array(np.ascontiguousarray(d), gap, nlm)
-                if np.array_equal(new_active, active):
-                    break
-                key = np.packbits(new_active).tobytes()
-                if key in seen:  # a cycle between contact sets: keep the current one
-                    n_cycles += 1
-                    break
-                seen.add(np.packbits(active).tobytes())
-                active = new_active
-                n_changes += 1
-            an = a0 * (un - du) - a2 * dv - a3 * da
-            vn = dv + dt * ((1.0 - gam) * da + gam * an)
-            dF = np.where(active, k_all * (d_s + B @ un - gap) + c_all * (B @ vn), 0.0) - F_s
-            g_prev = self._Cl @ vn + self._Kl @ un + Bt @ dF
-            du, dv, da = un, vn, an
-            f_prev = f_new
-            row = base[k + 1].copy()
-            onk = on[k + 1]
-            if np.any(onk):
-                row[onk] += np.einsum("ja,ja->j", wN[k + 1][onk], du[loc0[k + 1][onk]])
-            defl[k + 1] = row
-            if (k + 1) % rec == 0:
-                seat_out[(k + 1) // rec] = self._seat_static + self._seatP @ du
+        k = 0
+        while k < n_steps:
+            k = ck.track_steps_nb(k, n_steps, c, dt, rec, self._csr, self._nb_factor(active), self._springs,
+                                  active, loads, state, (defl, seat_out))
+            if k < n_steps:  # the contact set changes on step k: iterate it there
+                active, ch, cy = self._contact_step(k, active, loads, state, defl, seat_out)
+                n_changes += ch
+                n_cycles += cy
+                k += 1
         if not (np.all(np.isfinite(defl)) and np.all(np.isfinite(seat_out))):
             raise SolverError("track integration produced non-finite values")
         self.n_contact_cycles = n_cycles
@@ -680,11 +747,32 @@ class TrackSide:
 
 
 def relative_change(new: FloatArray, old: FloatArray | None) -> float:
-    """``max|new − old| / max|new|`` (NaN without ``old``): the residual of the coupling."""
+    """``max|new − old| / max|new|`` (NaN without ``old``): the force change between iterates."""
     if old is None or old.shape != new.shape:
         return math.nan
     scale = float(np.max(np.abs(new)))
     return float(np.max(np.abs(new - old)) / scale) if scale > 0 else 0.0
+
+
+def interface_residual(detailed_m: FloatArray, seen_m: FloatArray) -> float:
+    """Mismatch of the two halves at the contact [-]: ``max|e| / max|w − w̄_0|`` with
+    ``e = w − s − ē_0``, ``w`` (n_samples, n_wheels) the detailed track's rail deflection under
+    the wheels [m, down], ``s`` the rail level the wheels ran on in the vehicle side (the
+    equivalent track's deflection plus the correction), ``ē_0`` the mean of ``e`` over the
+    wheels at sample 0 (a common rail level moves the train rigidly and changes no force) and
+    ``w̄_0`` the mean of ``w`` at sample 0 (the scale is the deflection under the wheels from
+    the level the train starts on). Zero only when both halves give every wheel the same rail
+    at every sample."""
+    w = np.asarray(detailed_m, dtype=np.float64)
+    s = np.asarray(seen_m, dtype=np.float64)
+    if w.shape != s.shape or w.ndim != 2 or w.shape[0] < 1:
+        raise SolverError(f"rail deflection has shape {w.shape}, the vehicle side's {s.shape}")
+    e = w - s
+    e -= float(np.mean(e[0]))
+    scale = float(np.max(np.abs(w - float(np.mean(w[0])))))
+    if not scale > 0.0:
+        return 0.0 if float(np.max(np.abs(e))) == 0.0 else math.inf
+    return float(np.max(np.abs(e)) / scale)
 
 
 def equivalent_track_model(
@@ -902,9 +990,12 @@ class VehicleSide:
     the wheels see the detailed track up to the wheel-to-wheel variation of ``Δ`` at one x.
 
     ``first_guess()`` gives iteration 0; each ``update(rail_deflection)`` (the detailed track's
-    answer to the latest forces) gives the next iteration with its residual. ``converged`` is
-    True once the residual is below the tolerance (``exhausted`` when ``max_iterations`` is
-    reached).
+    answer to the latest forces) measures that iterate's interface residual and gives the next
+    iteration, or None when the latest iterate is the passage's result: ``converged`` (its
+    interface residual and its force change below the tolerance), ``stalled`` (the forces
+    stopped changing, the interface residual did not fall below the tolerance) or
+    ``exhausted`` (``max_iterations`` reached). :meth:`result` is then that iterate with its
+    own residual.
     """
 
     def __init__(
@@ -955,8 +1046,15 @@ class VehicleSide:
                 self._base[r] = excitation.at(self._gx, r)
         self.iteration = -1
         self.residual = math.nan
+        """Interface residual of the latest iterate (NaN until the detailed track answered it)."""
+        self.change = math.nan
+        """Force change ``max|P_i − P_(i−1)| / max|P_i|`` of the latest iterate (NaN for the first)."""
         self.history: list[float] = []
-        """Residual of every iteration after the first guess."""
+        """Interface residual of every iterate the detailed track answered, from the first guess."""
+        self.changes: list[float] = []
+        """Force change of every iterate after the first guess."""
+        self._seen: FloatArray | None = None
+        self._forces: MovingForces | None = None
         self._P: FloatArray | None = None
         self._w_eq: FloatArray | None = None
         self.last_result: object | None = None
@@ -973,15 +1071,26 @@ class VehicleSide:
 
     @property
     def converged(self) -> bool:
-        return bool(math.isfinite(self.residual) and self.residual < self.opt.tolerance)
+        tol = self.opt.tolerance
+        return bool(math.isfinite(self.residual) and self.residual < tol
+                    and math.isfinite(self.change) and self.change < tol)
 
     @property
     def exhausted(self) -> bool:
         return self.iteration >= self.opt.max_iterations
 
     @property
+    def stalled(self) -> bool:
+        """The forces stopped changing (force change below the tolerance) while the interface
+        residual stays above it: the per-rail fixed point, which further iterations do not
+        move (on the S&C crop the residual then stays at 2.6 % to three digits for six more
+        iterations); the passage ends there, not converged."""
+        tol = self.opt.tolerance
+        return bool(math.isfinite(self.change) and self.change < tol and not self.converged)
+
+    @property
     def done(self) -> bool:
-        return self.converged or self.exhausted
+        return self.converged or self.exhausted or self.stalled
 
     def _run(self) -> MovingForces:
         from crossover_twin.core.solver.passage import PassageOptions, simulate_passage
@@ -1006,28 +1115,71 @@ class VehicleSide:
         old = self._P
         self._P = P
         self._w_eq = np.asarray(res.rail_deflection, dtype=np.float64)
+        self._seen = self._w_eq + self._correction_at_wheels(self._corr)
         self.last_result = res
         self.iteration += 1
-        self.residual = relative_change(P, old)
+        prev = self.residual
+        self.residual = math.nan
+        self.change = relative_change(P, old)
         if self.iteration > 0:
-            self.history.append(self.residual)
-        return MovingForces(
+            self.changes.append(self.change)
+        self._forces = MovingForces(
             self.opt.dt_s,
             self.speed,
             self.wheel_x0,
             np.asarray(self.train.wheel_side, dtype=np.int64),
             P,
             self.iteration,
-            self.residual,
+            prev,
             1,
             self.eq.line,
         )
+        return self._forces
+
+    def _correction_at_wheels(self, corr: FloatArray) -> FloatArray:
+        """(n_samples, n_wheels) correction [m] under each wheel along its path (as the contact
+        reads the excitation table: linear between grid points)."""
+        assert self._w_eq is not None
+        t = self.speed * self.opt.dt_s * np.arange(self._w_eq.shape[0], dtype=np.float64)
+        out = np.empty_like(self._w_eq)
+        for j, r in enumerate(np.asarray(self.train.wheel_side, dtype=np.int64)):
+            out[:, j] = np.interp(self.wheel_x0[j] + t, self._gx, corr[int(r)])
+        return out
+
+    @property
+    def vehicle_rail(self) -> FloatArray | None:
+        """(n_samples, n_wheels) rail level [m, down] the wheels of the latest iterate ran on."""
+        return self._seen
+
+    def assess(self, rail_deflection_m: FloatArray) -> float:
+        """Interface residual of the latest iterate, given the detailed track's rail deflection
+        under the wheels for its forces (:func:`interface_residual`); kept in ``residual`` and
+        ``history``."""
+        if self._seen is None:
+            raise SolverError("update() before first_guess()")
+        w = np.asarray(rail_deflection_m, dtype=np.float64)
+        if w.shape != self._seen.shape:
+            raise SolverError(f"rail deflection has shape {w.shape}, the forces have {self._seen.shape}")
+        if not np.all(np.isfinite(w)):
+            raise SolverError("rail deflection contains non-finite values")
+        self.residual = interface_residual(w, self._seen)
+        self.history.append(self.residual)
+        return self.residual
+
+    def result(self) -> MovingForces:
+        """The latest iterate with its own interface residual (the passage's forces once
+        :meth:`update` returned None)."""
+        if self._forces is None:
+            raise SolverError("result() before first_guess()")
+        return replace(self._forces, residual=self.residual)
 
     def first_guess(self) -> MovingForces:
         """Iteration 0: the train on the equivalent track, no correction."""
         self._corr = np.zeros((2, self._gx.size))
         self._r_prev, self._omega, self.omegas = None, None, []
         self._hist_r, self._hist_t = [], []
+        self._P, self.iteration, self.residual = None, -1, math.nan
+        self.history, self.changes = [], []
         return self._run()
 
     def target_correction(self, rail_deflection_m: FloatArray) -> FloatArray:
@@ -1081,8 +1233,9 @@ class VehicleSide:
             out = gaussian_filter1d(out, sig, axis=1, mode="nearest")
         return np.asarray(out, dtype=np.float64)
 
-    def update(self, rail_deflection_m: FloatArray) -> MovingForces:
-        """Next iteration from the detailed track's rail deflection for the latest forces.
+    def update(self, rail_deflection_m: FloatArray) -> MovingForces | None:
+        """Next iteration from the detailed track's rail deflection for the latest forces, or
+        None when the latest iterate is the result (:meth:`assess` first; ``done``).
 
         Fixed point ``c = T(c)`` with ``T`` = :meth:`target_correction` of the run made with
         correction ``c``; ``r = T(c) − c`` is its residual. ``CosimOptions.coupling``:
@@ -1096,12 +1249,16 @@ class VehicleSide:
         * ``"aitken"``: ``c ← c + ω_i r_i`` with Aitken's Δ² factor
           ``ω_i = −ω_(i−1) r_(i−1)·(r_i − r_(i−1)) / |r_i − r_(i−1)|²`` clipped to [0.05, 1].
 
-        Without the smoothing of :meth:`target_correction` every update diverges on the
-        crossover (measured, fixed ω = 1 and 0.5, Aitken, IQN-ILS): the mismatch of the
-        plain-beam equivalent there lies largely at the sleeper-passing frequency, next to the
-        wheel-on-track (P2) resonance, where the stiff contact's gain on it is above one
-        (docs/journal/decisions-2026.md, "ROS twin").
+        With the plain-beam equivalent (``site`` None) every update diverged on the crossover
+        without the smoothing of :meth:`target_correction` (measured, fixed ω = 1 and 0.5,
+        Aitken, IQN-ILS): its mismatch there lies largely at the sleeper-passing frequency,
+        next to the wheel-on-track (P2) resonance, where the stiff contact's gain on it is
+        above one (docs/journal/decisions-2026.md, "ROS twin"). Such a model needs
+        ``smoothing_m`` (e.g. 0.4 m).
         """
+        self.assess(rail_deflection_m)
+        if self.done:
+            return None
         target = self.target_correction(rail_deflection_m)
         r = target - self._corr
         mode = self.opt.coupling
@@ -1141,11 +1298,18 @@ class CosimResult:
     forces: MovingForces
     response: TrackResponse
     residuals: list[float]
+    """Interface residual of every iterate, from the first guess (:func:`interface_residual`)."""
     iterations: int
     converged: bool
     x_front0_m: float
     n_steps: int
     wall_s: float
+    force_changes: list[float] = field(default_factory=list)
+    """Force change of every iterate after the first guess."""
+    vehicle_rail_m: FloatArray | None = None
+    """(n_samples, n_wheels) rail level [m, down] the wheels ran on in the vehicle side for
+    ``forces`` (the equivalent's deflection plus the correction): what
+    ``response.rail_deflection_m`` is compared with."""
 
 
 def equivalent_from_track(
@@ -1190,11 +1354,11 @@ def cosimulate(
     veh = VehicleSide(train, eq, speed_m_s, opt, excitation, x_front0_m, x_end_m, site=lay)
     forces = veh.first_guess()
     resp = ts.respond(forces)
-    while not veh.done:
-        forces = veh.update(resp.rail_deflection_m)
+    while (nxt := veh.update(resp.rail_deflection_m)) is not None:
+        forces = nxt
         resp = ts.respond(forces)
     return CosimResult(
-        forces,
+        veh.result(),
         resp,
         list(veh.history),
         veh.iteration,
@@ -1202,4 +1366,6 @@ def cosimulate(
         veh.x_front0,
         veh.n_steps,
         time.perf_counter() - T0,
+        list(veh.changes),
+        veh.vehicle_rail,
     )

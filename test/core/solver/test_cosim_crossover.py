@@ -70,3 +70,37 @@ def test_split_passage_agrees_with_fused_on_the_crossover(crossover) -> None:  #
     # and seat by seat: every seat's peak within 5 % of the largest peak
     per_seat = np.abs(res.response.seat_displacement_m.max(axis=0) - fused.seat_displacement.max(axis=0))
     assert float(per_seat.max()) < 0.05 * w_f
+
+
+def test_reported_residual_is_the_interface_mismatch(crossover) -> None:  # type: ignore[no-untyped-def]
+    """The residual says how far the two halves disagree under the wheels: the detailed rail
+    deflection for the result's forces against the rail the wheels ran on in the vehicle side.
+    The per-rail correction leaves a floor, so it is not zero; the force change between the
+    last two iterates can be (IQN-ILS reaches the per-rail fixed point in two updates)."""
+    _, res, _, _ = crossover
+    w, s = res.response.rail_deflection_m, res.vehicle_rail_m
+    e = w - s
+    e -= e[0].mean()
+    real = float(np.abs(e).max() / np.abs(w - w[0].mean()).max())
+    assert real > 1e-4
+    assert res.forces.residual == pytest.approx(real, rel=1e-9)
+    assert res.residuals[-1] == pytest.approx(real, rel=1e-9)
+    assert len(res.residuals) == res.iterations + 1
+    if res.converged:
+        assert real < CosimOptions().tolerance
+        assert res.force_changes[-1] < CosimOptions().tolerance
+
+
+def test_converged_split_agrees_with_fused_under_the_wheels(crossover) -> None:  # type: ignore[no-untyped-def]
+    """Converged means agreement to the tolerance at the interface: the detailed track's rail
+    deflection under the wheels against the fused solver's, and every seat's peak bearer
+    displacement, within 1 % of the deflection."""
+    _, res, fused, _ = crossover
+    tol = CosimOptions().tolerance
+    assert res.converged
+    w_c = res.response.rail_deflection_m
+    w_f = np.asarray(fused.rail_deflection, dtype=np.float64)
+    scale = float(np.abs(w_f - w_f[0].mean()).max())
+    assert float(np.abs(w_c - w_f).max()) < tol * scale
+    per_seat = np.abs(res.response.seat_displacement_m.max(axis=0) - fused.seat_displacement.max(axis=0))
+    assert float(per_seat.max()) < tol * float(fused.seat_displacement.max())

@@ -67,10 +67,22 @@ def test_crop_has_the_nose_trajectory_and_the_crossing_sections(nose) -> None:  
     assert max(f.area0 for f in six.factors) > 2.5  # the crossing is ~3x the 56E1 mass
 
 
+def test_interface_residual_stalls_above_the_tolerance_and_says_so(nose) -> None:  # type: ignore[no-untyped-def]
+    """With the nose impact the per-rail correction cannot give every wheel its own rail: the
+    interface residual falls and then stays (measured 1.4 %, 2.6 % with 0.4 m smoothing) while
+    the forces stop changing. The passage ends there and is reported NOT converged, with
+    that residual (it used to read 0.0 from the force change of two equal iterates)."""
+    _, _, opt, _, _, res, _, _ = nose[:8]
+    assert not res.converged
+    assert res.residuals[-1] >= opt.tolerance
+    assert res.residuals[-1] < res.residuals[0]
+    assert res.residuals[-1] <= 1.01 * min(res.residuals)
+    assert res.force_changes[-1] < opt.tolerance
+    assert res.forces.residual == res.residuals[-1]
+
+
 def test_split_passage_with_sandc_agrees_with_fused(nose) -> None:  # type: ignore[no-untyped-def]
     _, _, opt, _, _, res, fused, veh = nose[:8]
-    assert res.converged, res.residuals
-    assert res.residuals[-1] < opt.tolerance
     w_f, w_c = float(fused.seat_displacement.max()), float(res.response.seat_displacement_m.max())
     p_f, p_c = float(fused.contact_force.max()), float(res.forces.force_n.max())
     # the nose impact is the largest force of the passage (well above the ~55 kN static load)
