@@ -103,7 +103,7 @@ from crossover_twin.core.excitation import Excitation, make_excitation
 from crossover_twin.core.laws import support_in_contact_array
 from crossover_twin.core.layout import Bearer, RailSection, RailSpec, SiteLayout, TrackParams
 from crossover_twin.core.solver import _cosim_kernels as ck
-from crossover_twin.core.solver.static import FactorCache, StaticSolver, solve_gravity
+from crossover_twin.core.solver.static import StaticSolver, solve_gravity
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.core.track.beam import clamped_compliance_nb
 from crossover_twin.core.track.model import ReadPoints, TrackModel, rail_element_at_nb, rail_interp_nb
@@ -418,11 +418,13 @@ class TrackSide:
     exactly at every step: the step is solved with the effective stiffness of the current
     contact set (tensionless / gapped springs in or out of contact), the contact set is
     updated from the result and the step repeated until it holds (as the static solver does).
-    Factorisations are cached per contact set, so a passage costs a handful of them; usually
-    the static contact set holds and a step is one back-substitution.
+    Factorisations are cached per contact set (``max_cache``, 256: the S&C crossover crop's
+    passage visits 154 contact sets, 0.5 MB each; with 64 every passage factorised 283 times,
+    a third of its time); usually the static contact set holds and a step is one
+    back-substitution.
     """
 
-    def __init__(self, track: TrackModel, options: CosimOptions | None = None, max_cache: int = 64,
+    def __init__(self, track: TrackModel, options: CosimOptions | None = None, max_cache: int = 256,
                  read_points: ReadPoints | None = None) -> None:
         """``read_points``: also record the bearer displacement at these points (their rows
         over the track's DOFs, e.g. ``track.sensor_points(layout)``), as ``simulate_passage``
@@ -460,8 +462,8 @@ class TrackSide:
         self._gap = np.where(self._nlmask, sup.gap, 0.0).astype(np.float64)
         self._d_s = np.asarray(sup.B @ self.u_static, dtype=np.float64)
         self._F_s = np.where(self._ref, self._k * (self._d_s - self._gap), 0.0)  # static spring forces
-        self._factors = FactorCache(max_cache)
-        self._nb_factors: dict[bytes, tuple[spla.SuperLU, ck.Factor]] = {}
+        self._max_cache = max(1, int(max_cache))
+        self._factors: dict[bytes, ck.Factor] = {}
         self.n_factorisations = 0
         S = track.seat if read_points is None else sp.vstack([track.seat, read_points.rows]).tocsr()
         self._n_seat = int(track.seat.shape[0])
@@ -560,40 +562,32 @@ class TrackSide:
         u[self._free] = lu.solve(F)
         return np.array([u[r.w_dof[n]] for r, n in zip(self._rails, nodes, strict=True)], dtype=np.float64)
 
-    def _factor(self, active: BoolArray) -> spla.SuperLU:
-        def build() -> sp.csc_matrix:
-            a0, a1 = float(self._coef[0]), float(self._coef[1])
-            ka = np.where(active, self._k, 0.0)
-            ca = np.where(active, self._c, 0.0)
-            return (
-                a0 * self._Ms
-                + self._opa
-                * (
-                    a1 * (self._Cl + self._Bt @ sp.diags(ca) @ self._B)
-                    + self._Kl
-                    + self._Bt @ sp.diags(ka) @ self._B
-                )
-            ).tocsc()
-
-        lu, new = self._factors.get(active, build, "track effective stiffness")
-        self.n_factorisations += int(new)
-        return lu
-
-    def _nb_factor(self, active: BoolArray) -> ck.Factor:
-        """The factor of the contact set ``active`` as the step kernel's arrays (L, U in CSC,
-        the row and column permutations), kept with the SuperLU object they came from."""
-        lu = self._factor(active)
+    def _factor(self, active: BoolArray) -> ck.Factor:
+        """The effective stiffness's LU factor for the contact set ``active``, as the step
+        kernels take it (SuperLU's L, U in CSC and its permutations; the SuperLU object is not
+        kept), cached per contact set (the oldest dropped beyond ``max_cache``)."""
         key = np.packbits(active).tobytes()
-        kept = self._nb_factors.get(key)
-        if kept is not None and kept[0] is lu:
-            return kept[1]
+        kept = self._factors.get(key)
+        if kept is not None:
+            return kept
+        a0, a1 = float(self._coef[0]), float(self._coef[1])
+        ka = np.where(active, self._k, 0.0)
+        ca = np.where(active, self._c, 0.0)
+        A = (a0 * self._Ms + self._opa * (a1 * (self._Cl + self._Bt @ sp.diags(ca) @ self._B) + self._Kl
+                                          + self._Bt @ sp.diags(ka) @ self._B)).tocsc()
+        try:
+            lu = spla.splu(A, permc_spec="COLAMD")
+        except RuntimeError as exc:  # singular: a floating body
+            raise SolverError(f"track effective stiffness is singular with {int(active.sum())} supports "
+                              f"in contact ({exc})") from None
         Lc, Uc = lu.L.tocsc(), lu.U.tocsc()
         arrs = (Lc.indptr.astype(np.int64), Lc.indices.astype(np.int64), Lc.data.astype(np.float64),
                 Uc.indptr.astype(np.int64), Uc.indices.astype(np.int64), Uc.data.astype(np.float64),
                 lu.perm_r.astype(np.int64), lu.perm_c.astype(np.int64))
-        if len(self._nb_factors) >= self._factors.max_size:
-            self._nb_factors.pop(next(iter(self._nb_factors)))
-        self._nb_factors[key] = (lu, arrs)
+        if len(self._factors) >= self._max_cache:
+            self._factors.pop(next(iter(self._factors)))
+        self._factors[key] = arrs
+        self.n_factorisations += 1
         return arrs
 
     def _contact_step(self, k: int, active: BoolArray,
@@ -622,7 +616,8 @@ class TrackSide:
             ca = np.where(active, c_all, 0.0)
             q = ka * (d_s - gap) - F_s  # spring force at du = 0, dv = 0
             rhs = base_rhs + opa * (Bt @ (ca * Bcv - q))
-            un = self._factor(active).solve(rhs)
+            un = np.empty(rhs.size)
+            ck.lu_solve_nb(*self._factor(active), rhs, np.empty(rhs.size), un)
             d = d_s + B @ un
             new_active = support_in_contact_array(np.ascontiguousarray(d), gap, nlm)
             if np.array_equal(new_active, active):
@@ -725,7 +720,7 @@ class TrackSide:
         n_cycles = 0
         k = 0
         while k < n_steps:
-            k = ck.track_steps_nb(k, n_steps, c, dt, rec, self._csr, self._nb_factor(active), self._springs,
+            k = ck.track_steps_nb(k, n_steps, c, dt, rec, self._csr, self._factor(active), self._springs,
                                   active, loads, state, (defl, seat_out))
             if k < n_steps:  # the contact set changes on step k: iterate it there
                 active, ch, cy = self._contact_step(k, active, loads, state, defl, seat_out)
