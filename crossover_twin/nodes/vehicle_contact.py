@@ -352,8 +352,9 @@ class VehicleContact(Node):
             a.residuals = list(v.history)
         elif forces.iteration > 0:
             self.get_logger().info(f"passage {a.passage_id} iteration {forces.iteration}: residual of "
-                                   f"iteration {forces.iteration - 1} {forces.residual:.5f} (interface), "
-                                   f"force change {v.change:.5f} (tolerance {self.options.tolerance})")
+                                   f"iteration {forces.iteration - 1} {forces.residual:.5f} (interface); "
+                                   f"forces changed {v.change:.5f} from it "
+                                   f"(tolerance {self.options.tolerance})")
         self.pub_forces.publish(cv.forces_to_msg(forces, a.passage_id, a.final, a.revision))
 
     def _next(self) -> None:
