@@ -105,7 +105,8 @@ def _bearer_motion_ids(bag: Path) -> list[int]:
 KILL_AT = {
     # vehicle_contact is computing coupling iteration 1 (track_simulator answered iteration 0)
     "vehicle_contact": ("track_simulator.log", r"passage {pid} iteration 0:"),
-    # track_simulator is integrating the final iteration (vehicle_contact sent it)
+    # track_simulator is integrating iteration 1 (vehicle_contact sent it; on the plain track the
+    # passage's result, which the FINAL forces then repeat)
     "track_simulator": ("vehicle_contact.log", r"passage {pid} iteration 1: residual"),
     # bearer_sensors is emitting the passage's samples at 400 Hz (takes ~1.6 s)
     "bearer_sensors": (None, "up: passage {pid} done"),
