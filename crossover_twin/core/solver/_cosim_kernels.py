@@ -14,8 +14,10 @@ from crossover_twin.core.laws import support_in_contact
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
-Factor = tuple[IntArray, IntArray, FloatArray, IntArray, IntArray, FloatArray, IntArray, IntArray]
-"""A sparse LU factor as the kernels take it: L, U in CSC (indptr, indices, data), perm_r, perm_c."""
+Int32Array = NDArray[np.int32]
+Factor = tuple[Int32Array, Int32Array, FloatArray, Int32Array, Int32Array, FloatArray, Int32Array, Int32Array]
+"""A sparse LU factor as the kernels take it: L, U in CSC (indptr, indices, data), perm_r, perm_c
+(int32 indices: a third less memory for the cached factors)."""
 
 
 @njit(cache=True)
@@ -33,8 +35,9 @@ def csr_matvec_nb(p: IntArray, i: IntArray, x: FloatArray, v: FloatArray, out: F
 
 
 @njit(cache=True)
-def lu_solve_nb(Lp: IntArray, Li: IntArray, Lx: FloatArray, Up: IntArray, Ui: IntArray, Ux: FloatArray,
-                perm_r: IntArray, perm_c: IntArray, b: FloatArray, work: FloatArray, x: FloatArray) -> None:
+def lu_solve_nb(Lp: Int32Array, Li: Int32Array, Lx: FloatArray, Up: Int32Array, Ui: Int32Array,
+                Ux: FloatArray, perm_r: Int32Array, perm_c: Int32Array, b: FloatArray, work: FloatArray,
+                x: FloatArray) -> None:
     """``x = A⁻¹ b`` from SuperLU's factor ``Pr A Pc = L U`` (L, U in CSC, diagonals stored;
     ``perm_r``, ``perm_c`` as ``scipy.sparse.linalg.SuperLU``)."""
     n = b.shape[0]

@@ -418,10 +418,10 @@ class TrackSide:
     exactly at every step: the step is solved with the effective stiffness of the current
     contact set (tensionless / gapped springs in or out of contact), the contact set is
     updated from the result and the step repeated until it holds (as the static solver does).
-    Factorisations are cached per contact set (``max_cache``, 256: the S&C crossover crop's
-    passage visits 154 contact sets, 0.5 MB each; with 64 every passage factorised 283 times,
-    a third of its time); usually the static contact set holds and a step is one
-    back-substitution.
+    Factorisations are cached per contact set (``max_cache``, 256: an S&C passage visits 154
+    contact sets on the crossover crop, 139 on the whole site at 0.79 MB each; with 64 every
+    crop passage factorised 283 times, a third of its time); usually the static contact set
+    holds and a step is one back-substitution.
     """
 
     def __init__(self, track: TrackModel, options: CosimOptions | None = None, max_cache: int = 256,
@@ -581,9 +581,9 @@ class TrackSide:
             raise SolverError(f"track effective stiffness is singular with {int(active.sum())} supports "
                               f"in contact ({exc})") from None
         Lc, Uc = lu.L.tocsc(), lu.U.tocsc()
-        arrs = (Lc.indptr.astype(np.int64), Lc.indices.astype(np.int64), Lc.data.astype(np.float64),
-                Uc.indptr.astype(np.int64), Uc.indices.astype(np.int64), Uc.data.astype(np.float64),
-                lu.perm_r.astype(np.int64), lu.perm_c.astype(np.int64))
+        arrs = (Lc.indptr.astype(np.int32), Lc.indices.astype(np.int32), Lc.data.astype(np.float64),
+                Uc.indptr.astype(np.int32), Uc.indices.astype(np.int32), Uc.data.astype(np.float64),
+                lu.perm_r.astype(np.int32), lu.perm_c.astype(np.int32))
         if len(self._factors) >= self._max_cache:
             self._factors.pop(next(iter(self._factors)))
         self._factors[key] = arrs
