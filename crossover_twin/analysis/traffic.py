@@ -14,12 +14,14 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from crossover_twin.core.calibration.data import Measurements, PassageInfo, event_of
 from crossover_twin.core.calibration.forward import AxleTrain, QuasiStaticSurrogate, processed_peaks
 from crossover_twin.core.processing.pipeline import PassageResult
+from crossover_twin.core.sensors.layout import SensorLayout
 from crossover_twin.core.track.model import TrackModel
 from crossover_twin.core.vehicle.identify import (
     Identification,
@@ -28,6 +30,9 @@ from crossover_twin.core.vehicle.identify import (
     measured_loads,
     rescaled,
 )
+
+if TYPE_CHECKING:  # pragma: no cover
+    from crossover_twin.io.site_bag import SiteBag
 
 NOMINAL_AXLE_LOAD_N = 130e3
 """N, the mean axle load a measured train takes when the campaign has no known train to set it:
@@ -84,12 +89,29 @@ def campaign_traffic(
     is not in ``library``), else identified against ``library``; a measured train at the nominal
     level (:func:`set_levels` sets it from the known trains once the measurements exist)."""
     k_of = event_of(passages, t_events) if len(t_events) else [-1] * len(passages)
+    consists = [str(event_consists[k]) if 0 <= k < len(event_consists) and event_consists[k] else ""
+                for k in k_of]
+    return passage_traffic(passages, consists, library, default, resolve)
+
+
+def passage_traffic(
+    passages: Sequence[PassageResult],
+    consists: Sequence[str],
+    library: Mapping[str, AxleTrain],
+    default: AxleTrain,
+    resolve: object = None,
+) -> Traffic:
+    """:func:`campaign_traffic` with each passage's consist given (``""``: no event, the train
+    is identified from the array)."""
+    if len(consists) != len(passages):
+        from crossover_twin.errors import config_error
+
+        raise config_error("consists", f"{len(consists)} for {len(passages)} passages", "one per passage")
     trains: dict[str, AxleTrain] = {}
     names: list[str] = []
     ids: list[Identification] = []
     level: dict[str, str] = {}
-    for p, k in zip(passages, k_of, strict=True):
-        consist = str(event_consists[k]) if 0 <= k < len(event_consists) and event_consists[k] else ""
+    for p, consist in zip(passages, consists, strict=True):
         if consist:
             if consist not in trains:
                 t = library.get(consist)
@@ -174,7 +196,6 @@ def set_levels(traffic: Traffic, meas: Measurements, model: TrackModel) -> Traff
     return Traffic(traffic.names, trains, traffic.ids, level)
 
 
-
 def with_match_speeds(meas: Measurements, traffic: Traffic, passage_ids: Sequence[int]) -> Measurements:
     """``meas`` with each passage that had only the array's speed estimate at the speed its
     identification corrected (``speed_source`` ``"axles"``: its own match, or for a measured
@@ -187,3 +208,117 @@ def with_match_speeds(meas: Measurements, traffic: Traffic, passage_ids: Sequenc
             p = replace(p, speed=float(i.speed), speed_source="axles")
         infos.append(p)
     return replace(meas, passages=tuple(infos))
+
+
+@dataclass(frozen=True)
+class CampaignEvents:
+    """A campaign's passage events (the bag's ``/site/train_passage``), each list one per event
+    in time order: ``t_s`` s on the streams' clock, ``consists`` the consist name (``""``:
+    none), ``lines`` ``down``/``up``, ``speeds`` m/s (NaN: none)."""
+
+    t_s: Sequence[float] = ()
+    consists: Sequence[str] = ()
+    lines: Sequence[str] = ()
+    speeds: Sequence[float] = ()
+
+
+@dataclass(frozen=True)
+class CampaignData:
+    """What a campaign's processed passages give the calibration: ``meas`` (with each passage's
+    train and speed), ``traffic`` (its trains, and how each was found), ``matched`` whether the
+    matched readings were made (or why not)."""
+
+    meas: Measurements
+    traffic: Traffic
+    matched: bool
+    matched_note: str = ""
+
+
+def campaign_measurements(
+    passages: Sequence[PassageResult],
+    sensors: SensorLayout,
+    model: TrackModel,
+    events: CampaignEvents,
+    library: Mapping[str, AxleTrain],
+    default: AxleTrain,
+    resolve: object = None,
+    streams: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+    consists: Sequence[str] | None = None,
+) -> CampaignData:
+    """The measurements of a campaign with each passage's train resolved the one way every
+    entry uses (the calibrate command, :mod:`crossover_twin.api`, the calibrator node): its
+    event's consist (``library``, else ``resolve(name)``), else identified from the array;
+    ``consists`` (one per passage, ``""`` = identify) replaces the events' consists when the
+    caller matched passages to events itself. With ``streams`` and every event carrying a
+    speed, every sensor is read at every event with that event's own train (matched readings)."""
+    from crossover_twin.core.calibration.data import from_passages, lines_by_time, speeds_by_time
+
+    t_ev = list(events.t_s)
+    if consists is None:
+        traffic = campaign_traffic(passages, t_ev, list(events.consists), library, default, resolve)
+    else:
+        traffic = passage_traffic(passages, consists, library, default, resolve)
+    lines = lines_by_time(passages, t_ev, list(events.lines)) if t_ev else ["down"] * len(passages)
+    speeds = speeds_by_time(passages, t_ev, list(events.speeds)) if t_ev else [float("nan")] * len(passages)
+    matched_kw: dict[str, object] = {}
+    note = ""
+    ev_speeds = [float(v) for v in events.speeds]
+    if streams is None:
+        note = "no sample streams given"
+    elif not t_ev:
+        note = "no passage events"
+    elif not all(math.isfinite(v) and v > 0 for v in ev_speeds):
+        note = "an event without a speed"
+    else:
+        from crossover_twin.core.processing.matched import matched_readings
+
+        k_of = event_of(passages, t_ev)
+        offsets = [event_train(k, k_of, traffic, events, library, default, resolve).offsets
+                   for k in range(len(t_ev))]
+        matched_kw = {"matched": matched_readings(sensors, streams, t_ev, ev_speeds, offsets),
+                      "events": k_of}
+    meas = from_passages(passages, sensors, traffic.names, lines=lines, cross_line=len(set(lines)) <= 1,
+                         speeds=speeds, **matched_kw)  # type: ignore[arg-type]
+    meas = with_match_speeds(meas, traffic, [int(p.index) for p in passages])
+    traffic = set_levels(traffic, meas, model)
+    return CampaignData(meas, traffic, bool(matched_kw), note)
+
+
+def event_train(
+    k: int,
+    k_of: Sequence[int],
+    traffic: Traffic,
+    events: CampaignEvents,
+    library: Mapping[str, AxleTrain],
+    default: AxleTrain,
+    resolve: object = None,
+) -> AxleTrain:
+    """The train of event ``k``: that of the processed passage it was matched to (its consist,
+    or the train identified for it), else its own consist, else ``default``."""
+    for j, kk in enumerate(k_of):
+        if kk == k:
+            return traffic.trains[traffic.names[j]]
+    name = str(events.consists[k]) if k < len(events.consists) else ""
+    t = library.get(name) if name else None
+    if t is None and name and callable(resolve):
+        t = resolve(name)
+    return t if t is not None else default
+
+
+def bag_events(bag: SiteBag) -> CampaignEvents:
+    """A site bag's passage events in time order, on its streams' clock (one-line error for
+    an event whose line is neither down nor up)."""
+    from crossover_twin.errors import ConfigError
+
+    evs = sorted(bag.passages, key=lambda e: e.t_ns)
+    for e in evs:
+        if e.line not in ("down", "up"):
+            raise ConfigError(
+                f"{bag.path}: passage {e.passage_id} line = {e.line!r} is not allowed (allowed: down, up)"
+            )
+    return CampaignEvents(
+        [(e.t_ns - bag.t0_ns) * 1e-9 for e in evs],
+        [str(e.consist or "") for e in evs],
+        [e.line for e in evs],
+        [float(e.speed_m_per_s) for e in evs],
+    )

@@ -250,9 +250,8 @@ def run(args: argparse.Namespace) -> int:
 
     from crossover_twin.analysis.console import cut
     from crossover_twin.analysis.report import effect_line, write_report
-    from crossover_twin.analysis.traffic import campaign_traffic, set_levels, with_match_speeds
+    from crossover_twin.analysis.traffic import bag_events, campaign_measurements
     from crossover_twin.cli.campaign import crop_arg
-    from crossover_twin.core.calibration.data import from_passages, lines_by_time, speeds_by_time
     from crossover_twin.core.calibration.forward import intercity_train
     from crossover_twin.core.calibration.problem import GAIN_SIGMA_MAX, CalibrationProblem
     from crossover_twin.core.diagnosis import DiagnosisSettings, run_loop
@@ -295,46 +294,18 @@ def run(args: argparse.Namespace) -> int:
     passages = process_streams(bag.layout, bag.streams, chain)
     if not passages:
         raise ConfigError(f"{args.bag}: no train passage found in the data (allowed: a bag with passages)")
-    evs = sorted(bag.passages, key=lambda e: e.t_ns)
-    for e in evs:
-        if e.line not in ("down", "up"):
-            raise ConfigError(
-                f"{args.bag}: passage {e.passage_id} line = {e.line!r} is not allowed (allowed: down, up)"
-            )
-    t_ev = [(e.t_ns - bag.t0_ns) * 1e-9 for e in evs]
-    # each passage's train: its event's consist, else identified from the array's axle spacing
-    traffic = campaign_traffic(passages, t_ev, [e.consist for e in evs], library, default_train,
-                               resolve=lambda name: axle_train(name, args.vehicles))
+    model = build_track(lay)
+    # each passage's train: its event's consist, else identified from the array's axle spacing;
+    # matched readings (every sensor read at every event, with that event's train) when every
+    # event carries a speed
+    data = campaign_measurements(
+        passages, bag.layout, model, bag_events(bag), library, default_train,
+        resolve=lambda name: axle_train(name, args.vehicles),
+        streams=None if args.no_matched else bag.streams,
+    )
+    meas, traffic = data.meas, data.traffic
     used = list(dict.fromkeys(traffic.names))
     train = traffic.trains[used[0]] if len(used) == 1 else default_train
-    lines = lines_by_time(passages, t_ev, [e.line for e in evs])
-    # the event's speed when the bag carries one, else the sensor-array estimate (PassageInfo.speed_source)
-    speeds = speeds_by_time(passages, t_ev, [e.speed_m_per_s for e in evs])
-    # matched readings: every sensor read at every passage event's axle
-    # times, which needs each event's speed; used by the diagnosis when both lines ran
-    matched_kw: dict[str, object] = {}
-    ev_speeds = [float(e.speed_m_per_s) for e in evs]
-    # (the readings take one train's axles for every event: with mixed traffic they are not made)
-    if not args.no_matched and evs and len(used) == 1 and all(math.isfinite(v) and v > 0 for v in ev_speeds):
-        from crossover_twin.core.calibration.data import event_of
-        from crossover_twin.core.processing.matched import matched_readings
-
-        matched_kw = {
-            "matched": matched_readings(bag.layout, bag.streams, t_ev, ev_speeds, train.offsets),
-            "events": event_of(passages, t_ev),
-        }
-    meas = from_passages(
-        passages,
-        bag.layout,
-        traffic.names,
-        lines=lines,
-        cross_line=len(set(lines)) <= 1,
-        speeds=speeds,
-        **matched_kw,  # type: ignore[arg-type]
-    )
-    meas = with_match_speeds(meas, traffic, [int(p.index) for p in passages])
-    model = build_track(lay)
-    traffic = set_levels(traffic, meas, model)
     print(cut(f"trains: {traffic.summary()}"))
     prob = CalibrationProblem(model, meas, traffic.trains, state=init, gain_sigma=args.gain_sigma)
     if args.dynamic:
@@ -381,7 +352,7 @@ def run(args: argparse.Namespace) -> int:
         deg,
         {
             "n_passages": len(passages),
-            "matched_readings": bool(matched_kw),
+            "matched_readings": data.matched,
             "passage_consistency": not args.no_passages,
             # the campaign's effect-free null and add threshold (core/diagnosis/evidence.py)
             "evidence": loop.null.as_dict()

@@ -13,9 +13,9 @@ import warnings
 from dataclasses import dataclass, replace
 from typing import Any
 
-from crossover_twin.analysis.traffic import Traffic, campaign_traffic, set_levels, with_match_speeds
+from crossover_twin.analysis.traffic import CampaignEvents, Traffic, campaign_measurements
 from crossover_twin.analysis.validation import Check, case
-from crossover_twin.core.calibration.data import Measurements, from_passages
+from crossover_twin.core.calibration.data import Measurements
 from crossover_twin.core.calibration.forward import AxleTrain, bogie_vehicle, intercity_train
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.degradation import DegradationState, Void
@@ -84,10 +84,9 @@ def calibrate_traffic(
     camp = run_campaign(model_truth, sl, trains, CampaignSpec(n_passages=len(trains), seed=seed))
     ps = process_streams(sl, camp.streams)
     library = {DEFAULT_TRAIN.name: DEFAULT_TRAIN, **axle_trains()}
-    traffic = campaign_traffic(ps, [], [], library, DEFAULT_TRAIN)
-    meas = with_match_speeds(from_passages(ps, sl, traffic.names), traffic, [p.index for p in ps])
     model = build_track(lay)
-    traffic = set_levels(traffic, meas, model)
+    data = campaign_measurements(ps, sl, model, CampaignEvents(), library, DEFAULT_TRAIN)
+    traffic, meas = data.traffic, data.meas
     prob = CalibrationProblem(model, meas, traffic.trains)
     settings = replace(DEFAULT, max_effects=max_effects)
     with warnings.catch_warnings():

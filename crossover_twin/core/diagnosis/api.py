@@ -12,8 +12,9 @@ prior of ``gain_sigma``; the reported errors count the fitted gains as part of
 the model (``CalibrationProblem.errors(pred, with_gains=False)`` gives the track model alone).
 
 ``meas`` comes from :func:`crossover_twin.core.calibration.data.from_passages` (processed site
-passages); ``trains`` maps the consist names of the passages to AxleTrains (default: the
-Class 91 + 4 Mark IV intercity of the campaigns).
+passages); ``trains`` maps the consist names of the passages to AxleTrains
+(:mod:`crossover_twin.api` finds them as the calibrate command does: events, the vehicles file,
+identification from the array).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 from crossover_twin.core.calibration.data import Measurements
-from crossover_twin.core.calibration.forward import AxleTrain, intercity_train
+from crossover_twin.core.calibration.forward import AxleTrain
 from crossover_twin.core.calibration.problem import CalibrationProblem
 from crossover_twin.core.degradation import DegradationState
 from crossover_twin.core.diagnosis.candidates import Candidate
@@ -48,14 +49,8 @@ def calibrate_campaign(
     ``gain_sigma``: prior σ of each sensor's gain [-] (None: ``problem.GAIN_SIGMA`` = 0.01, the
     loggers' stated calibration residual; 0: no gains)."""
     if trains is None:
-        names = {p.train for p in meas.passages}
-        trains = {}
-        for n in names:
-            t = intercity_train(int(n.split("+")[-1].split("x")[0])) if n.endswith("xmk4") else None
-            if t is None or t.name != n:
-                raise config_error("passage train", n,
-                                   "an intercity '<n>xmk4' consist, or pass trains={name: AxleTrain}")
-            trains[n] = t
+        raise config_error("trains", None, "{consist name: AxleTrain} for every passage's train "
+                           "(crossover_twin.api.calibrate_campaign resolves them as calibrate does)")
     prob = CalibrationProblem(build_track(layout), meas, trains, state=init_state, gain_sigma=gain_sigma)
     if auto and not adds:
         return checked_loop(prob, progress=progress, settings=settings)

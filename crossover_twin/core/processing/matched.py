@@ -286,7 +286,7 @@ def matched_readings(
     streams: Mapping[str, tuple[FloatArray, FloatArray]],
     t_events: Sequence[float],
     speeds: Sequence[float],
-    axle_offsets: Sequence[float],
+    axle_offsets: Sequence[float] | Sequence[Sequence[float]],
     params: ProcessingParams = DEFAULT_PARAMS,
     mparams: MatchedParams = DEFAULT_MATCHED,
 ) -> dict[str, list[MatchedReading]]:
@@ -294,8 +294,9 @@ def matched_readings(
 
     ``t_events`` [s] time the front axle passed x = 0 (ascending, the event clock),
     ``speeds`` [m/s] each event's speed, ``axle_offsets`` [m] the train's axles behind its front
-    axle (one train for all events). A sensor's noise autocovariance is pooled over the quiet
-    lead-ins before each of its passages (after the previous train has left it).
+    axle: one train for all events, or one sequence per event (mixed traffic). A sensor's noise
+    autocovariance is pooled over the quiet lead-ins before each of its passages (after the
+    previous train has left it).
 
     Logger clock: the processed deflection is sharp in time (the 2–40 Hz band keeps the
     per-axle detail: a 10 ms clock offset at 45 m/s lowers a Down cess reading by a third,
@@ -310,16 +311,20 @@ def matched_readings(
     vs = [float(x) for x in speeds]
     if len(te) != len(vs):
         raise ValueError("matched_readings needs one speed per event")
-    o = np.asarray(axle_offsets, dtype=np.float64)
+    per_event = len(axle_offsets) > 0 and not np.isscalar(axle_offsets[0])
+    offs = [np.asarray(x, dtype=np.float64) for x in axle_offsets] if per_event else (
+        [np.asarray(axle_offsets, dtype=np.float64)] * len(te))
+    if len(offs) != len(te):
+        raise ValueError("matched_readings needs one train's axle offsets per event")
     nan_r = MatchedReading(float("nan"), float("nan"), float("nan"), 0, 0, ("no_data",))
     shifts = np.arange(
         -mparams.max_shift_s, mparams.max_shift_s + 0.5 * mparams.shift_step_s, mparams.shift_step_s
     )
     i0 = int(np.argmin(np.abs(shifts)))
-    cache: dict[tuple[float, float], float] = {}
+    cache: dict[tuple[float, float, tuple[float, ...]], float] = {}
 
-    def delay_of(v: float, fs: float) -> float:
-        key = (round(v, 1), fs)
+    def delay_of(v: float, fs: float, o: FloatArray) -> float:
+        key = (round(v, 1), fs, tuple(o.tolist()))
         if key not in cache:
             cache[key] = chain_delay(key[0], o, fs, params, mparams)
         return cache[key]
@@ -333,7 +338,7 @@ def matched_readings(
         t, a = np.asarray(st[0], dtype=np.float64), np.asarray(st[1], dtype=np.float64)
         fs = float(s.sample_rate_hz)
         pts: list[tuple[FloatArray, FloatArray, int, int] | None] = []
-        for tk, vk in zip(te, vs, strict=True):
+        for tk, vk, o in zip(te, vs, offs, strict=True):
             ok = np.isfinite(vk) and vk > 0 and np.isfinite(tk)
             pts.append(read_points(float(s.x_m), tk, vk, o, mparams.rest_gap_m) if ok else None)
         # pooled noise autocovariance over the lead-ins
@@ -373,14 +378,14 @@ def matched_readings(
         total = np.zeros(shifts.size)
         n_clear = 0
         delays = []
-        for r, vk in zip(rows, vs, strict=True):
+        for r, vk, o in zip(rows, vs, offs, strict=True):
             if r is None or r[2] is None or not np.isfinite(r[1]) or not np.isfinite(r[2]).all():
                 continue
             c = r[2]
             if np.nanmax(c) > mparams.align_snr * r[1]:
                 total += c / np.nanmax(c)
                 n_clear += 1
-                delays.append(delay_of(vk, fs))
+                delays.append(delay_of(vk, fs, o))
         # the logger's clock offset: its best shift less the chain's own delay at those speeds
         clock = _best_shift(total, shifts) - float(np.mean(delays)) if n_clear else 0.0
         res = []

@@ -1,0 +1,150 @@
+"""The Python API of a campaign's calibration, with each passage's train resolved as the
+``calibrate`` command resolves it.
+
+* :func:`known_trains` ``(vehicles=None, coaches=4) -> (library, default)``: the consists a
+  passage may be (every consist of the vehicles file, default ``config/vehicles.yaml``, and
+  the Class 91 + ``coaches`` Mark IV intercity), and the one a passage takes when neither an
+  event names its train nor the array identifies it.
+* :func:`campaign_data` ``(passages, sensors, layout, events=None, ...) -> CampaignData``: the
+  measurements of processed passages (``core.processing.process_streams``), each passage's
+  train from its event's consist, else identified from the array's axle times and speed
+  (matched to the library, or its measured spacing), with the matched readings when the
+  streams are given and every event carries a speed.
+* :func:`bag_campaign` ``(bag, layout, ...) -> CampaignData``: the same from a site bag read by
+  ``io.site_bag.read_site_bag``.
+* :func:`calibrate_campaign` ``(data, layout, ...) -> LoopResult``: calibrate, map the failures,
+  diagnose and add effects (``core.diagnosis.api.calibrate_campaign``) on a
+  :class:`CampaignData`, or on ``Measurements`` whose train names are looked up in the library.
+
+Example::
+
+    from crossover_twin import api
+    from crossover_twin.core.processing import process_streams
+    from crossover_twin.io.site import load_site
+    from crossover_twin.io.site_bag import read_site_bag
+
+    site = load_site("default")
+    bag = read_site_bag("bags/campaign")
+    data = api.bag_campaign(bag, site, process_streams(bag.layout, bag.streams))
+    print(data.traffic.summary())
+    loop = api.calibrate_campaign(data, site)
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING
+
+from crossover_twin.errors import config_error
+
+if TYPE_CHECKING:  # pragma: no cover
+    from crossover_twin.analysis.traffic import CampaignData, CampaignEvents
+    from crossover_twin.core.calibration.data import Measurements
+    from crossover_twin.core.calibration.forward import AxleTrain
+    from crossover_twin.core.degradation import DegradationState
+    from crossover_twin.core.diagnosis import Candidate, LoopResult
+    from crossover_twin.core.layout import SiteLayout
+    from crossover_twin.core.processing.pipeline import PassageResult
+    from crossover_twin.core.sensors.layout import SensorLayout
+    from crossover_twin.io.site_bag import SiteBag
+
+PathLike = str | os.PathLike[str]
+
+
+def known_trains(
+    vehicles: PathLike | None = None, coaches: int = 4
+) -> tuple[dict[str, AxleTrain], AxleTrain]:
+    """The library of known consists and the default one (module docstring)."""
+    from crossover_twin.core.calibration.forward import intercity_train
+    from crossover_twin.io.vehicles import axle_trains
+
+    default = intercity_train(coaches)
+    return {default.name: default, **axle_trains(vehicles)}, default
+
+
+def resolver(vehicles: PathLike | None = None) -> Callable[[str], AxleTrain]:
+    """A consist name (an event's) → its AxleTrain: the intercity ``class91+Nxmk4`` names, else
+    the vehicles file's consist (one-line error for an unknown name)."""
+    from crossover_twin.io.vehicles import axle_train
+
+    return lambda name: axle_train(name, vehicles)
+
+
+def campaign_data(
+    passages: Sequence[PassageResult],
+    sensors: SensorLayout,
+    layout: SiteLayout,
+    events: CampaignEvents | None = None,
+    *,
+    vehicles: PathLike | None = None,
+    coaches: int = 4,
+    streams: Mapping[str, tuple[object, object]] | None = None,
+    consists: Sequence[str] | None = None,
+) -> CampaignData:
+    """The campaign's measurements and trains (module docstring); ``consists`` one per passage
+    (``""``: identify) when the caller matched passages to events itself."""
+    from crossover_twin.analysis.traffic import CampaignEvents, campaign_measurements
+    from crossover_twin.core.track.assembly import build_track
+
+    library, default = known_trains(vehicles, coaches)
+    return campaign_measurements(
+        passages, sensors, build_track(layout), events if events is not None else CampaignEvents(),
+        library, default, resolve=resolver(vehicles), streams=streams,  # type: ignore[arg-type]
+        consists=consists,
+    )
+
+
+def bag_campaign(
+    bag: SiteBag,
+    layout: SiteLayout,
+    passages: Sequence[PassageResult],
+    *,
+    vehicles: PathLike | None = None,
+    coaches: int = 4,
+    matched: bool = True,
+) -> CampaignData:
+    """:func:`campaign_data` of a site bag's processed ``passages`` with its events (and its
+    streams for the matched readings unless ``matched`` is False), as ``calibrate`` makes it."""
+    from crossover_twin.analysis.traffic import bag_events
+
+    return campaign_data(passages, bag.layout, layout, bag_events(bag), vehicles=vehicles,
+                         coaches=coaches, streams=bag.streams if matched else None)
+
+
+def calibrate_campaign(
+    data: CampaignData | Measurements,
+    layout: SiteLayout,
+    init_state: DegradationState | None = None,
+    auto: bool = True,
+    adds: Sequence[Candidate] = (),
+    trains: Mapping[str, AxleTrain] | None = None,
+    *,
+    vehicles: PathLike | None = None,
+    coaches: int = 4,
+    **kw: object,
+) -> LoopResult:
+    """Calibrate ``data`` on the site ``layout`` (module docstring). With ``Measurements`` and no
+    ``trains``, each passage's train name is looked up as an event's consist is (the library of
+    :func:`known_trains`, else the vehicles file); ``kw``: ``settings``, ``progress``,
+    ``gain_sigma`` of ``core.diagnosis.api.calibrate_campaign``."""
+    from crossover_twin.analysis.traffic import CampaignData
+    from crossover_twin.core.diagnosis.api import calibrate_campaign as core_calibrate
+
+    if isinstance(data, CampaignData):
+        meas, found = data.meas, dict(data.traffic.trains)
+    else:
+        meas, found = data, None
+    if trains is not None:
+        found = dict(trains)
+    if found is None:
+        library, default = known_trains(vehicles, coaches)
+        resolve = resolver(vehicles)
+        found = {}
+        for name in sorted({p.train for p in meas.passages}):
+            t = library.get(name) or (default if name == default.name else None) or resolve(name)
+            found[name] = t
+    missing = sorted({p.train for p in meas.passages} - set(found))
+    if missing:
+        raise config_error("passage train", missing[0], "a consist of trains= or of the vehicles file")
+    return core_calibrate(meas, layout, init_state, auto, adds, found, **kw)  # type: ignore[arg-type]
