@@ -228,19 +228,15 @@ def run(args: argparse.Namespace) -> int:
     ]
     last_year = 1970 + float(camps[-1].t_unix_s) / YEAR_S  # type: ignore[arg-type]
 
-    def said(y: float | None) -> str:
-        """A year as the report says it: beyond HORIZON_YEARS after the last campaign the law
-        is extrapolated too far to name one."""
-        if y is None or y > last_year + HORIZON_YEARS:
-            return f"after {last_year + HORIZON_YEARS:.0f}"
-        return f"{y:.1f}"
+    horizon = last_year + HORIZON_YEARS
 
     for v in voids:
         iv = v["interval_year"]
+        when = crossing_when(v["passes_threshold_year"], last_year, horizon)
         lines.append(
             f"| {v['void']} | {v['ballast_force_kN']:.1f} | {', '.join(f'{g:.2f}' for g in v['gaps_mm'])} | "
-            f"{v['growth_mm_per_year']:.3f} | {said(v['passes_threshold_year'])} | "
-            f"{said(iv[0])} to {said(iv[1])} |"
+            f"{v['growth_mm_per_year']:.3f} | {when} | "
+            f"{crossing_interval(iv[0], iv[1], horizon)} |"
         )
     lines += ["", "![forecast](forecast.png)"]
     atomic_write_text(args.out / "forecast.md", "\n".join(lines) + "\n")
@@ -251,12 +247,51 @@ def run(args: argparse.Namespace) -> int:
     )
     for v in voids:
         iv = v["interval_year"]
-        print(
-            f"  {v['void']:<20} {v['growth_mm_per_year']:6.3f} mm/year, passes {args.threshold_mm:g} mm in "
-            f"{said(v['passes_threshold_year'])} (90 %: {said(iv[0])} to {said(iv[1])})"
-        )
+        words = crossing_sentence(args.threshold_mm, v["passes_threshold_year"], iv[0], iv[1],
+                                  last_year, horizon)
+        print(f"  {v['void']:<20} {v['growth_mm_per_year']:6.3f} mm/year, {words}")
     print(f"wrote {args.out / 'forecast.md'}")
     return 0
+
+
+def crossing_when(year: float | None, last_year: float, horizon_year: float) -> str:
+    """When a void passes the threshold, as a table cell: the year (e.g. ``2031.4``), noted when
+    it is not after the last campaign, ``after <horizon>`` beyond the horizon, ``never`` when the
+    fitted gap does not grow (``year`` None)."""
+    if year is None:
+        return "never"
+    if year > horizon_year:
+        return f"after {horizon_year:.0f}"
+    if year <= last_year:
+        return f"{year:.1f} (by the last campaign)"
+    return f"{year:.1f}"
+
+
+def crossing_interval(lo: float | None, hi: float | None, horizon_year: float) -> str:
+    """The 90 % interval of the crossing year: ``2028.1 to 2035.0``; ``2028.1 or later`` when its
+    upper end is beyond the horizon or never; ``not before <horizon>`` when both are."""
+    if lo is None or lo > horizon_year:
+        return f"not before {horizon_year:.0f}"
+    if hi is None or hi > horizon_year:
+        return f"{lo:.1f} or later"
+    return f"{lo:.1f} to {hi:.1f}"
+
+
+def crossing_sentence(threshold_mm: float, year: float | None, lo: float | None, hi: float | None,
+                      last_year: float, horizon_year: float) -> str:
+    """The forecast of one void in words, every case a sentence: it passes ``threshold_mm`` in a
+    year after the last campaign; it had passed it by the last campaign; it does not pass it
+    before the horizon (the law is not extrapolated further); it never does at the fitted
+    growth. The 90 % interval follows in brackets."""
+    t = f"{threshold_mm:g} mm"
+    iv = f" (90 %: {crossing_interval(lo, hi, horizon_year)})"
+    if year is None:
+        return f"never passes {t} at the fitted growth{iv}"
+    if year > horizon_year:
+        return f"does not pass {t} before {horizon_year:.0f} (the law is not extrapolated further){iv}"
+    if year <= last_year:
+        return f"had passed {t} by {year:.1f}, before the last campaign ({last_year:.1f}){iv}"
+    return f"passes {t} in {year:.1f}{iv}"
 
 
 def _plot(doc: dict[str, Any], fit: Any, t_ref: float, args: argparse.Namespace, out: Path) -> None:
