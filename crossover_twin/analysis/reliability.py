@@ -63,6 +63,9 @@ class Case:
     """Files (relative to the output directory) an "ok" case must write."""
     output_contains: dict[str, tuple[str, ...]] = field(default_factory=dict)
     """Strings each listed output file must contain ("ok" cases)."""
+    output_differs: dict[str, tuple[str, str]] = field(default_factory=dict)
+    """Per JSON output file, two dotted paths (e.g. ``steps.0.mean_abs_error_pct``) whose values
+    must differ ("ok" cases: an option that must change the result)."""
 
 
 @dataclass
@@ -98,7 +101,7 @@ def load_case(path: Path) -> Case:
     doc = parse_yaml(text, src)
     if not isinstance(doc, dict):
         raise config_error("<document>", type(doc).__name__, "a mapping", src)
-    allowed = {"description", "argv", "expect", "mentions", "outputs", "output_contains"}
+    allowed = {"description", "argv", "expect", "mentions", "outputs", "output_contains", "output_differs"}
     for k in doc:
         if k not in allowed:
             raise config_error(str(k), doc[k], "keys " + ", ".join(sorted(allowed)), src)
@@ -114,6 +117,9 @@ def load_case(path: Path) -> Case:
     oc = doc.get("output_contains") or {}
     if not isinstance(oc, dict):
         raise config_error("output_contains", oc, "a mapping file: [strings]", src)
+    od = doc.get("output_differs") or {}
+    if not isinstance(od, dict) or not all(isinstance(v, list) and len(v) == 2 for v in od.values()):
+        raise config_error("output_differs", od, "a mapping file: [path, path] (two dotted JSON paths)", src)
     return Case(
         name=path.name,
         path=path,
@@ -123,6 +129,7 @@ def load_case(path: Path) -> Case:
         mentions={str(k): str(v) for k, v in mentions.items()},
         outputs=tuple(str(o) for o in doc.get("outputs") or ()),
         output_contains={str(k): tuple(str(s) for s in v) for k, v in oc.items()},
+        output_differs={str(k): (str(v[0]), str(v[1])) for k, v in od.items()},
     )
 
 
@@ -236,7 +243,29 @@ def _judge(
             for t in texts:
                 if t not in body:
                     problems.append(f"output {o} does not contain {t!r}")
+        for o, (a, b) in case.output_differs.items():
+            va, vb = _json_at(out / o, a), _json_at(out / o, b)
+            if va is None or vb is None or va == vb:
+                problems.append(f"output {o}: {a} = {va!r} and {b} = {vb!r} do not differ")
     return problems
+
+
+def _json_at(path: Path, dotted: str) -> object:
+    """The value at a dotted path (``steps.0.name``) of a JSON file; None when absent."""
+    import json
+
+    try:
+        node: object = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    for part in dotted.split("."):
+        if isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        elif isinstance(node, dict) and part in node:
+            node = node[part]
+        else:
+            return None
+    return node
 
 
 def run_all(cases: Sequence[Case], workers: int = 2, workdir: Path | None = None) -> list[Result]:

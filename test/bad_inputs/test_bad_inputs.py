@@ -65,3 +65,22 @@ def test_runner_catches_bad_behaviour(tmp_path: Path) -> None:
     assert any("keep.txt" in p for p in probs) and any("temporary" in p for p in probs)
     assert any("output written" in p for p in probs)
     assert _judge(c, out, 2, "Traceback (most recent call last):\n  x\n", ["keep.txt"])
+
+
+def test_judge_reports_an_option_that_changed_nothing(tmp_path: Path) -> None:
+    """``output_differs``: two equal values (an --add that left the error where it was) fail."""
+    import json
+
+    from crossover_twin.analysis.reliability import KEEP_NAME, KEEP_TEXT, Case, _judge
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / KEEP_NAME).write_text(KEEP_TEXT, encoding="utf-8")
+    c = Case("d", tmp_path, "differs", ("x",), expect="ok",
+             output_differs={"r.json": ("steps.0.e", "steps.1.e")})
+    (out / "r.json").write_text(json.dumps({"steps": [{"e": 2.3}, {"e": 2.3}]}))
+    assert any("do not differ" in p for p in _judge(c, out, 0, "", [KEEP_NAME, "r.json"]))
+    (out / "r.json").write_text(json.dumps({"steps": [{"e": 2.3}, {"e": 9.2}]}))
+    assert _judge(c, out, 0, "", [KEEP_NAME, "r.json"]) == []
+    (out / "r.json").write_text(json.dumps({"steps": [{"e": 2.3}]}))
+    assert any("do not differ" in p for p in _judge(c, out, 0, "", [KEEP_NAME, "r.json"]))
