@@ -39,7 +39,6 @@ from typing import TYPE_CHECKING
 from crossover_twin.errors import config_error
 
 if TYPE_CHECKING:  # pragma: no cover
-    from crossover_twin.analysis.traffic import CampaignData, CampaignEvents
     from crossover_twin.core.calibration.data import Measurements
     from crossover_twin.core.calibration.forward import AxleTrain
     from crossover_twin.core.degradation import DegradationState
@@ -48,6 +47,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from crossover_twin.core.processing.pipeline import PassageResult
     from crossover_twin.core.sensors.layout import SensorLayout
     from crossover_twin.io.site_bag import SiteBag
+    from crossover_twin.io.traffic import CampaignData, CampaignEvents
 
 PathLike = str | os.PathLike[str]
 
@@ -84,8 +84,8 @@ def campaign_data(
 ) -> CampaignData:
     """The campaign's measurements and trains (module docstring); ``consists`` one per passage
     (``""``: identify) when the caller matched passages to events itself."""
-    from crossover_twin.analysis.traffic import CampaignEvents, campaign_measurements
     from crossover_twin.core.track.assembly import build_track
+    from crossover_twin.io.traffic import CampaignEvents, campaign_measurements
 
     library, default = known_trains(vehicles, coaches)
     return campaign_measurements(
@@ -106,7 +106,7 @@ def bag_campaign(
 ) -> CampaignData:
     """:func:`campaign_data` of a site bag's processed ``passages`` with its events (and its
     streams for the matched readings unless ``matched`` is False), as ``calibrate`` makes it."""
-    from crossover_twin.analysis.traffic import bag_events
+    from crossover_twin.io.traffic import bag_events
 
     return campaign_data(passages, bag.layout, layout, bag_events(bag), vehicles=vehicles,
                          coaches=coaches, streams=bag.streams if matched else None)
@@ -128,8 +128,8 @@ def calibrate_campaign(
     ``trains``, each passage's train name is looked up as an event's consist is (the library of
     :func:`known_trains`, else the vehicles file); ``kw``: ``settings``, ``progress``,
     ``gain_sigma`` of ``core.diagnosis.api.calibrate_campaign``."""
-    from crossover_twin.analysis.traffic import CampaignData
     from crossover_twin.core.diagnosis.api import calibrate_campaign as core_calibrate
+    from crossover_twin.io.traffic import CampaignData
 
     if isinstance(data, CampaignData):
         meas, found = data.meas, dict(data.traffic.trains)

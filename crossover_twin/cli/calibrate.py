@@ -250,7 +250,6 @@ def run(args: argparse.Namespace) -> int:
 
     from crossover_twin.analysis.console import cut
     from crossover_twin.analysis.report import effect_line, write_report
-    from crossover_twin.analysis.traffic import bag_events, campaign_measurements
     from crossover_twin.cli.campaign import crop_arg
     from crossover_twin.core.calibration.forward import intercity_train
     from crossover_twin.core.calibration.problem import GAIN_SIGMA_MAX, CalibrationProblem
@@ -262,6 +261,7 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.io.degradation import degradation_to_dict, load_degradation
     from crossover_twin.io.site import load_site
     from crossover_twin.io.site_bag import read_site_bag
+    from crossover_twin.io.traffic import bag_events, campaign_measurements
     from crossover_twin.io.vehicles import axle_train, axle_trains
 
     # Sensors without usable passages are all-NaN rows by design (flagged in the failure map);

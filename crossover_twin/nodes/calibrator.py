@@ -12,7 +12,11 @@ site model on them and publishes the DegradationState the twin runs on.
   array, axles, per sensor the peak deflection in mm with its quality flags) and matched to a
   ``/site/train_passage`` event (nearest stamp within ``match_window_s``; its consist gives
   the axle loads). A passage whose event id was already used is a duplicate and is not
-  counted twice; a passage with no event takes ``default_consist`` (or is skipped if "").
+  counted twice. A passage with no event (or one without a consist) is identified from the
+  array as ``calibrate`` does (io/traffic.py: its axle spacing matched to the consists of
+  ``vehicles_file``, else its measured spacing); one whose axles the array does not resolve
+  takes ``default_consist``, or is left out if that is "". Each calibration logs, per
+  passage, its train and how it was found (event, matched, measured, assumed).
 * End of run: the streaming detector closes a passage only when every sensor has been quiet
   for a while (or the next train comes). When no Imu sample has arrived for ``idle_close_s``
   (wall time), the open windows are closed (``SiteProcessor.flush``), so the last passage of a
@@ -81,6 +85,7 @@ from crossover_twin.core.sensors.layout import SensorLayout
 from crossover_twin.errors import TwinError
 from crossover_twin.io.degradation import load_degradation
 from crossover_twin.io.site_bag import layout_from_yaml_text, read_site_bag
+from crossover_twin.io.traffic import passage_notes
 from crossover_twin.io.vehicles import axle_train
 from crossover_twin.nodes import conversions as cv
 from crossover_twin.nodes import qos, topics
@@ -263,6 +268,7 @@ class Calibrator(Node):
         self._last_sample_wall = math.inf
         self._open_data = False
         self._trains: dict[str, AxleTrain] = {}
+        self._library: dict[str, AxleTrain] | None = None
         self._worker = CalibrationWorker()
         self._job_ids: list[int | None] = []
 
@@ -387,11 +393,8 @@ class Calibrator(Node):
         if ev is not None and ev.passage_id in self.used_passage_ids:
             self.get_logger().info(f"passage {ev.passage_id} already counted: ignored")
             return
-        consist = ev.consist if ev is not None and ev.consist else self.default_consist
-        if not consist:
-            self.get_logger().warning(f"processed passage {p.index}: no train_passage event within "
-                                      f"{self.match_window_s} s and no default_consist: not calibrated on")
-            return
+        # no consist event: the train is identified from the array when the calibration starts
+        consist = ev.consist if ev is not None and ev.consist else ""
         if ev is not None:
             self.used_passage_ids.add(ev.passage_id)
         self.calib_set.append((p, consist, ev.passage_id if ev is not None else None,
@@ -430,14 +433,32 @@ class Calibrator(Node):
             self._trains[consist] = axle_train(consist, self.vehicles_file)
         return self._trains[consist]
 
+    def _campaign(self, passages: list[PassageResult], consists: list[str], lines: list[str],
+                  speeds: list[float]) -> Any:
+        """The passages' measurements with each train from its event's consist, else identified
+        from the array as ``calibrate`` does (io/traffic.py), and the indices of the passages
+        kept: a passage the array does not resolve takes ``default_consist``, or is left out
+        when that is ""."""
+        from crossover_twin.core.calibration.forward import intercity_train
+        from crossover_twin.core.track.assembly import build_track
+        from crossover_twin.io.traffic import passage_campaign
+        from crossover_twin.io.vehicles import axle_trains
+
+        assert self.calib_layout is not None
+        if self._library is None:
+            self._library = axle_trains(self.vehicles_file)
+        default = self._train(self.default_consist) if self.default_consist else intercity_train(4)
+        library = {default.name: default, **self._library}
+        return passage_campaign(passages, self.calib_layout, lambda: build_track(self.site), consists,
+                                lines, speeds, library, default, resolve=self._train,
+                                keep_assumed=bool(self.default_consist))
+
     def _status(self, ids: list[int | None], ok: bool, reason: str = "") -> None:
         """The outcome of one calibration for the launcher (``topics.CALIBRATION_STATUS``)."""
         self.pub_status.publish(String(data=cv.calibration_status_text(
             cv.CalibrationStatus(tuple(ids), ok, self.revision, reason))))
 
     def _start(self) -> None:
-        from crossover_twin.core.calibration.data import from_passages
-
         if self.calib_layout is None:
             return
         ids = [c[2] for c in self.calib_set]
@@ -446,9 +467,17 @@ class Calibrator(Node):
         lines = [c[3] for c in self.calib_set]
         speeds = [c[4] for c in self.calib_set]
         try:
-            trains = {n: self._train(n) for n in set(names)}
-            meas = from_passages(passages, self.calib_layout, names, lines=lines,
-                                 cross_line=len(set(lines)) == 1, speeds=speeds)
+            data, kept = self._campaign(passages, names, lines, speeds)
+            for j in sorted(set(range(len(passages))) - set(kept)):
+                self.get_logger().warning(
+                    f"processed passage {passages[j].index}: no train_passage event within "
+                    f"{self.match_window_s} s, the array resolved no axle spacing and no default_consist: "
+                    "not calibrated on")
+            ids, passages = [ids[j] for j in kept], [passages[j] for j in kept]
+            meas, trains = data.meas, data.traffic.trains
+            for line in passage_notes(data.traffic, [int(p.index) for p in passages],
+                                      ["?" if i is None else str(i) for i in ids]):
+                self.get_logger().info(line)
         except (TwinError, ValueError) as exc:
             self.get_logger().error(f"calibration not started: {exc}")
             self.n_new = 0

@@ -1,5 +1,5 @@
 """The Python API resolves each passage's train as the calibrate command does
-(crossover_twin/api.py, analysis/traffic.campaign_measurements): the event's consist looked up
+(crossover_twin/api.py, io/traffic.campaign_measurements): the event's consist looked up
 in the vehicles library, else identified from the array; the matched readings of mixed traffic
 are read with each event's own train. On one synthetic campaign of three trains (a Class 91 +
 2 Mark IV, the Manchester vehicle, a freight train in no library) on the 40-54 crop."""
@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from crossover_twin import api
-from crossover_twin.analysis.traffic import CampaignEvents
 from crossover_twin.core.calibration.forward import AxleTrain, bogie_vehicle, intercity_train
 from crossover_twin.core.diagnosis.hidden import crop_for
 from crossover_twin.core.processing.matched import matched_readings
@@ -19,6 +18,7 @@ from crossover_twin.core.scenario import CampaignSpec, default_sensor_places, ru
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.errors import ConfigError
 from crossover_twin.io.site import load_site
+from crossover_twin.io.traffic import CampaignEvents
 from crossover_twin.io.vehicles import axle_train
 
 
@@ -106,3 +106,29 @@ def test_matched_readings_use_each_events_train(campaign) -> None:  # type: igno
     k = [s.sensor_id for s in data.meas.sensors]
     got = np.array([data.meas.matched[k.index(s), j] for s in down])
     assert np.allclose(got, r_own, rtol=0.03, atol=5e-6, equal_nan=True)
+
+
+def test_the_calibrator_nodes_campaign(campaign) -> None:  # type: ignore[no-untyped-def]
+    """What the calibrator node calls (io/traffic.passage_campaign, passage_notes): passages
+    without a consist are identified from the array; one whose axles the array cannot resolve
+    (here: no speed estimate) takes the default consist, or is left out without one; each
+    passage's train and how it was found is one log line."""
+    from dataclasses import replace
+
+    from crossover_twin.io.traffic import passage_campaign, passage_notes
+
+    lay, sl, camp, ps = campaign
+    blind = replace(ps[2], speed=replace(ps[2].speed, speed_m_s=float("nan")))
+    passages = [ps[0], ps[1], blind]
+    library, default = api.known_trains(coaches=2)
+    args = (passages, sl, lambda: build_track(lay), ["", "manchester", ""], ["down"] * 3,
+            [float("nan"), float("nan"), camp.passages[2][1]], library, default)
+    data, kept = passage_campaign(*args, resolve=api.resolver(), keep_assumed=True)
+    assert kept == [0, 1, 2]
+    assert [i.how for i in data.traffic.ids] == ["matched", "event", "assumed"]
+    assert data.traffic.names[2] == default.name
+    data, kept = passage_campaign(*args, resolve=api.resolver(), keep_assumed=False)
+    assert kept == [0, 1] and [i.how for i in data.traffic.ids] == ["matched", "event"]
+    notes = passage_notes(data.traffic, [p.index for p in passages[:2]], ["7", "?"])
+    assert notes[0].startswith("passage 7: train class91+2xmk4 (matched: match_rms_m ")
+    assert notes[1] == "passage ?: train manchester (event)"

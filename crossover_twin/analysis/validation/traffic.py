@@ -1,4 +1,4 @@
-"""Mixed traffic without consist events (core/vehicle/identify.py, analysis/traffic.py): a
+"""Mixed traffic without consist events (core/vehicle/identify.py, io/traffic.py): a
 campaign of three trains of different axle loads and spacings — a Class 91 + 4 Mark IV and the
 Manchester benchmark vehicle, both in the library, and an HST-like power car + 2 coaches that is
 not — each passage identified from the array, calibrated by the auto loop, against the
@@ -13,7 +13,6 @@ import warnings
 from dataclasses import dataclass, replace
 from typing import Any
 
-from crossover_twin.analysis.traffic import CampaignEvents, Traffic, campaign_measurements
 from crossover_twin.analysis.validation import Check, case
 from crossover_twin.core.calibration.data import Measurements
 from crossover_twin.core.calibration.forward import AxleTrain, bogie_vehicle, intercity_train
@@ -31,6 +30,7 @@ from crossover_twin.core.scenario import (
 )
 from crossover_twin.core.track.assembly import build_track
 from crossover_twin.io.site import load_site
+from crossover_twin.io.traffic import CampaignEvents, Traffic, campaign_measurements
 from crossover_twin.io.vehicles import axle_trains
 
 AREA = "calibration"

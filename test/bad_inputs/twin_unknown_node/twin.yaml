@@ -51,7 +51,7 @@
     max_passages: 10            # calibrate on the last N passages
     auto: true                  # add effects while the penalised error keeps falling
     initial_degradation: ""     # the calibration's starting DegradationState (YAML), "" = as built
-    default_consist: ""         # consist of a passage without a /site/train_passage event
+    default_consist: ""         # train of a passage no event names and the array does not identify ("" = left out)
     match_window_s: 30.0        # a passage is matched to the event stamped within this of it [s]
     idle_close_s: 5.0           # close open passages after this long without an Imu sample [s]
 /recorder:

@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crossover_twin.analysis.traffic import campaign_traffic
 from crossover_twin.core.calibration.forward import AxleTrain, bogie_vehicle, intercity_train
 from crossover_twin.core.diagnosis.hidden import crop_for
 from crossover_twin.core.processing.pipeline import process_streams
@@ -25,6 +24,7 @@ from crossover_twin.core.vehicle.identify import (
 )
 from crossover_twin.errors import ConfigError
 from crossover_twin.io.site import load_site
+from crossover_twin.io.traffic import campaign_traffic
 from crossover_twin.io.vehicles import axle_trains
 
 

@@ -1,7 +1,7 @@
 """Mixed traffic without consist events: a campaign of three trains of different axle loads and
 spacings (a Class 91 + 4 Mark IV and the Manchester benchmark vehicle, both in the library, and
 an HST-like power car + 2 coaches that is not) on the void case's crop, each passage identified
-from the array (core/vehicle/identify.py, analysis/traffic.py), calibrates and names the same
+from the array (core/vehicle/identify.py, io/traffic.py), calibrates and names the same
 effect as the single-consist campaign of the same truth. The mixed campaign has the single
 one's four intercity passages and four others. The heavier version (the demo's three voids,
 the product's auto loop) is the validation case of analysis/validation/traffic.py."""

@@ -12,7 +12,7 @@ train keeps a nominal level (:data:`NOMINAL_AXLE_LOAD_N`) and says so.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
@@ -237,20 +237,25 @@ class CampaignData:
 def campaign_measurements(
     passages: Sequence[PassageResult],
     sensors: SensorLayout,
-    model: TrackModel,
+    model: TrackModel | Callable[[], TrackModel],
     events: CampaignEvents,
     library: Mapping[str, AxleTrain],
     default: AxleTrain,
     resolve: object = None,
     streams: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
     consists: Sequence[str] | None = None,
+    lines: Sequence[str] | None = None,
+    speeds: Sequence[float] | None = None,
 ) -> CampaignData:
     """The measurements of a campaign with each passage's train resolved the one way every
     entry uses (the calibrate command, :mod:`crossover_twin.api`, the calibrator node): its
     event's consist (``library``, else ``resolve(name)``), else identified from the array;
     ``consists`` (one per passage, ``""`` = identify) replaces the events' consists when the
-    caller matched passages to events itself. With ``streams`` and every event carrying a
-    speed, every sensor is read at every event with that event's own train (matched readings)."""
+    caller matched passages to events itself, as ``lines`` and ``speeds`` (m/s, NaN: the
+    array's) replace theirs. ``model`` is the site's TrackModel or a function that builds it
+    (called only when a measured train's load level is set from the known trains). With
+    ``streams`` and every event carrying a speed, every sensor is read at every event with that
+    event's own train (matched readings)."""
     from crossover_twin.core.calibration.data import from_passages, lines_by_time, speeds_by_time
 
     t_ev = list(events.t_s)
@@ -258,8 +263,11 @@ def campaign_measurements(
         traffic = campaign_traffic(passages, t_ev, list(events.consists), library, default, resolve)
     else:
         traffic = passage_traffic(passages, consists, library, default, resolve)
-    lines = lines_by_time(passages, t_ev, list(events.lines)) if t_ev else ["down"] * len(passages)
-    speeds = speeds_by_time(passages, t_ev, list(events.speeds)) if t_ev else [float("nan")] * len(passages)
+    if lines is None:
+        lines = lines_by_time(passages, t_ev, list(events.lines)) if t_ev else ["down"] * len(passages)
+    if speeds is None:
+        speeds = (speeds_by_time(passages, t_ev, list(events.speeds)) if t_ev
+                  else [float("nan")] * len(passages))
     matched_kw: dict[str, object] = {}
     note = ""
     ev_speeds = [float(v) for v in events.speeds]
@@ -280,7 +288,8 @@ def campaign_measurements(
     meas = from_passages(passages, sensors, traffic.names, lines=lines, cross_line=len(set(lines)) <= 1,
                          speeds=speeds, **matched_kw)  # type: ignore[arg-type]
     meas = with_match_speeds(meas, traffic, [int(p.index) for p in passages])
-    traffic = set_levels(traffic, meas, model)
+    if traffic.level:
+        traffic = set_levels(traffic, meas, model() if callable(model) else model)
     return CampaignData(meas, traffic, bool(matched_kw), note)
 
 
@@ -322,3 +331,48 @@ def bag_events(bag: SiteBag) -> CampaignEvents:
         [e.line for e in evs],
         [float(e.speed_m_per_s) for e in evs],
     )
+
+
+def passage_campaign(
+    passages: Sequence[PassageResult],
+    sensors: SensorLayout,
+    model: TrackModel | Callable[[], TrackModel],
+    consists: Sequence[str],
+    lines: Sequence[str],
+    speeds: Sequence[float],
+    library: Mapping[str, AxleTrain],
+    default: AxleTrain,
+    resolve: object = None,
+    keep_assumed: bool = True,
+) -> tuple[CampaignData, list[int]]:
+    """:func:`campaign_measurements` of passages matched to their events by the caller (the
+    calibrator node): one consist (``""``: identify from the array), line and speed (NaN: the
+    array's) per passage. Without ``keep_assumed`` a passage whose train neither its consist
+    nor the array gives is left out. Returns the data and the indices of the passages kept."""
+    from crossover_twin.errors import ConfigError
+
+    def run(idx: list[int]) -> CampaignData:
+        return campaign_measurements(
+            [passages[j] for j in idx], sensors, model, CampaignEvents(), library, default, resolve,
+            consists=[consists[j] for j in idx], lines=[lines[j] for j in idx],
+            speeds=[speeds[j] for j in idx])
+
+    idx = list(range(len(passages)))
+    data = run(idx)
+    if keep_assumed:
+        return data, idx
+    kept = [j for j, i in zip(idx, data.traffic.ids, strict=True) if i.how != "assumed"]
+    if not kept:
+        raise ConfigError("no passage has a train: no consist event, the array resolved no axle spacing "
+                          "(allowed: passage events, or default_consist)")
+    return (data, idx) if len(kept) == len(idx) else (run(kept), kept)
+
+
+def passage_notes(traffic: Traffic, passage_ids: Sequence[int], labels: Sequence[str]) -> list[str]:
+    """One line per passage saying its train and how it was found, e.g. ``passage 3: train
+    manchester (matched: match_rms_m 0.07, scale 1.02, ...)``; ``labels`` name the passages."""
+    out = []
+    for label, row in zip(labels, traffic.rows(passage_ids), strict=True):
+        detail = ", ".join(f"{k} {v}" for k, v in row.items() if k not in ("passage", "train", "how"))
+        out.append(f"passage {label}: train {row['train']} ({row['how']}{': ' + detail if detail else ''})")
+    return out
