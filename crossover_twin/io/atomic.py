@@ -56,10 +56,32 @@ def _check_creatable(path: Path, option: str, what: str) -> None:
         raise OutputError(
             f"{path}: {option} cannot write ({anc} is a file; allowed: {what} whose parents are directories)"
         )
-    if not os.access(anc, os.W_OK | os.X_OK):
+    why = _not_writable(anc)
+    if why:
         raise OutputError(
-            f"{path}: {option} cannot write ({anc} is not writable; allowed: {what} in a writable directory)"
+            f"{path}: {option} cannot write ({anc} is not writable: {why}; allowed: {what} in a writable "
+            "directory)"
         )
+
+
+def _not_writable(d: Path) -> str:
+    """Why a file cannot be created in the directory ``d`` ("" when it can): the permission bits,
+    else a probe file created and removed at once (a read-only mount, or a root user, passes
+    ``os.access`` and fails at the first write)."""
+    if not os.access(d, os.W_OK | os.X_OK):
+        return "permission denied"
+    import tempfile
+
+    try:
+        fd, name = tempfile.mkstemp(prefix=".write-probe-", dir=d)
+    except OSError as exc:
+        return exc.strerror or type(exc).__name__
+    os.close(fd)
+    try:
+        os.unlink(name)
+    except OSError:
+        pass
+    return ""
 
 
 def check_output_file(path: str | os.PathLike[str], option: str) -> Path:
@@ -86,8 +108,9 @@ def check_output_dir(path: str | os.PathLike[str], option: str, *, new: bool = F
     if p.exists() and new:
         raise OutputError(f"{p}: {option} exists already (allowed: {allowed})")
     if p.is_dir():
-        if not os.access(p, os.W_OK | os.X_OK):
-            raise OutputError(f"{p}: {option} cannot write (the directory is not writable)")
+        why = _not_writable(p)
+        if why:
+            raise OutputError(f"{p}: {option} cannot write (the directory is not writable: {why})")
         return p
     _check_creatable(p, option, "a directory")
     return p
