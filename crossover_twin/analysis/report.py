@@ -406,12 +406,14 @@ def write_report(
         ]
     trains = extra.get("trains")
     if trains:
-        lines += ["", "## Trains", "", "| passage | train | how | match rms m | measured axles | loads |",
-                  "|---|---|---|---|---|---|"]
+        lines += ["", "## Trains", "", "| passage | train | how | match rms m | measured axles "
+                  "| axles resolved m apart | loads |", "|---|---|---|---|---|---|---|"]
         for t in trains.get("passages", []):
+            res = t.get("axle_resolution_m")
+            res_cell = "" if res is None else f"≥ {res}"
             lines.append(
                 f"| {t['passage']} | {t['train']} | {t['how']} | {t.get('match_rms_m', '')} "
-                f"| {t.get('measured_axles', '')} | {t.get('loads', '')} |"
+                f"| {t.get('measured_axles', '')} | {res_cell} | {t.get('loads', '')} |"
             )
         lines += ["", str(trains.get("how", ""))]
     recs = added_effects(loop)

@@ -369,7 +369,8 @@ def run(args: argparse.Namespace) -> int:
                 "how": "event: the passage's consist event named it; matched: its axle spacing, from the "
                 "sensor array's axle times and speed, matched a known consist; measured: no match, its "
                 "measured spacing with axle loads from the axle peaks; assumed: neither, the default "
-                f"consist {default_train.name}",
+                f"consist {default_train.name}; axle_resolution_m: axles closer than this come out "
+                "as one (the bearer's deflection bowl under one axle, and the chain's 40 Hz at speed)",
             },
             "passage_speeds": [
                 {

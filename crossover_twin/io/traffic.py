@@ -20,6 +20,7 @@ import numpy as np
 
 from crossover_twin.core.calibration.data import Measurements, PassageInfo, event_of
 from crossover_twin.core.calibration.forward import AxleTrain, QuasiStaticSurrogate, processed_peaks
+from crossover_twin.core.processing.params import DEFAULT_PARAMS
 from crossover_twin.core.processing.pipeline import PassageResult
 from crossover_twin.core.sensors.layout import SensorLayout
 from crossover_twin.core.track.model import TrackModel
@@ -28,6 +29,7 @@ from crossover_twin.core.vehicle.identify import (
     identify,
     measured_axles,
     measured_loads,
+    pair_resolution_m,
     rescaled,
 )
 
@@ -43,12 +45,14 @@ NOMINAL_AXLE_LOAD_N = 130e3
 class Traffic:
     """The campaign's trains: ``names`` the consist of each processed passage (in order),
     ``trains`` name → AxleTrain, ``ids`` how each was found, ``level`` how each measured
-    train's load level was set."""
+    train's load level was set, ``resolution_m`` per passage the closest two axles its array
+    resolves (m, NaN for a passage its event named; :func:`axle_resolution`)."""
 
     names: list[str]
     trains: dict[str, AxleTrain]
     ids: list[Identification]
     level: dict[str, str] = field(default_factory=dict)
+    resolution_m: list[float] = field(default_factory=list)
 
     @property
     def speeds(self) -> list[float]:
@@ -60,8 +64,11 @@ class Traffic:
         """One row per processed passage: its id, train, how it was found, the match or the
         measured spacing, and for a measured train how its loads were set."""
         out = []
-        for pid, ident in zip(passage_ids, self.ids, strict=True):
+        res = self.resolution_m or [float("nan")] * len(self.ids)
+        for pid, ident, r in zip(passage_ids, self.ids, res, strict=True):
             row: dict[str, object] = {"passage": int(pid), **ident.as_dict()}
+            if math.isfinite(r):
+                row["axle_resolution_m"] = round(float(r), 2)
             if ident.name in self.level:
                 row["loads"] = self.level[ident.name]
             out.append(row)
@@ -74,7 +81,14 @@ class Traffic:
             key = (i.name if i.how != "measured" else "measured spacing", i.how)
             count[key] = count.get(key, 0) + 1
         ranked = sorted(count.items(), key=lambda t: -t[1])
-        return "; ".join(f"{n} x {name} ({how})" for (name, how), n in ranked)
+        text = "; ".join(f"{n} x {name} ({how})" for (name, how), n in ranked)
+        res = [r for r, i in zip(self.resolution_m, self.ids, strict=False)
+               if i.how != "event" and math.isfinite(r)]
+        if res:
+            lo, hi = f"{min(res):.1f}", f"{max(res):.1f}"
+            span = lo if lo == hi else f"{lo}-{hi}"
+            text += f"; axles closer than {span} m read as one (the array's resolution)"
+        return text
 
 
 def campaign_traffic(
@@ -288,9 +302,40 @@ def campaign_measurements(
     meas = from_passages(passages, sensors, traffic.names, lines=lines, cross_line=len(set(lines)) <= 1,
                          speeds=speeds, **matched_kw)  # type: ignore[arg-type]
     meas = with_match_speeds(meas, traffic, [int(p.index) for p in passages])
+    built: list[TrackModel] = []
+
+    def the_model() -> TrackModel:
+        if not built:
+            built.append(model() if callable(model) else model)
+        return built[0]
+
     if traffic.level:
-        traffic = set_levels(traffic, meas, model() if callable(model) else model)
+        traffic = set_levels(traffic, meas, the_model())
+    if any(i.how != "event" for i in traffic.ids):
+        per_line = {ln: axle_resolution(the_model(), sensors, ln) for ln in sorted(set(lines))}
+        f_high = DEFAULT_PARAMS.f_high_hz
+        traffic = replace(traffic, resolution_m=[
+            max(per_line[ln], float(p.speed.speed_m_s) / f_high)
+            if i.how != "event" and math.isfinite(float(p.speed.speed_m_s)) else float("nan")
+            for p, i, ln in zip(passages, traffic.ids, lines, strict=True)])
     return CampaignData(meas, traffic, bool(matched_kw), note)
+
+
+def axle_resolution(model: TrackModel, sensors: SensorLayout, line: str) -> float:
+    """m, the closest two equal axles the array resolves on ``line``: the median over the line's
+    sensors of :func:`~crossover_twin.core.vehicle.identify.pair_resolution_m` on each sensor's
+    quasi-static influence line (its bearer's deflection under one axle, the bowl the rail and
+    the support make; USPs and soft beds widen it) at the axle finder's prominence. The chain's
+    low-pass limits it further at speed (``v / f_high``, applied per passage). NaN without a
+    sensor on the line."""
+    own = SensorLayout.of([s for s in sensors if s.line == line])
+    if not len(own):
+        return float("nan")
+    sur = QuasiStaticSurrogate(model, model.sensor_points(own), line=line, dx=0.05)
+    sw = sur.sweep(AxleTrain("one axle", (0.0,), (100e3,)))
+    d = [pair_resolution_m(sw.w[k], sw.dx, DEFAULT_PARAMS.axle_min_prominence) for k in range(sw.w.shape[0])]
+    d = [v for v in d if math.isfinite(v)]
+    return float(np.median(d)) if d else float("nan")
 
 
 def event_train(

@@ -132,3 +132,47 @@ def test_the_calibrator_nodes_campaign(campaign) -> None:  # type: ignore[no-unt
     notes = passage_notes(data.traffic, [p.index for p in passages[:2]], ["7", "?"])
     assert notes[0].startswith("passage 7: train class91+2xmk4 (matched: match_rms_m ")
     assert notes[1] == "passage ?: train manchester (event)"
+
+
+def test_each_identified_passage_states_the_arrays_axle_resolution(campaign) -> None:  # type: ignore[no-untyped-def]
+    """The freight's 1.83 m wheelbase is below the resolution the campaign states for its
+    passage (it is measured as its bogies), the Manchester vehicle's 2.56 m above it (all four
+    axles resolved); a passage its event names states none."""
+    lay, sl, camp, ps = campaign
+    ev = CampaignEvents([t for t, _, _ in camp.passages], ["class91+2xmk4", "", ""], ["down"] * 3,
+                        [float("nan")] * 3)
+    data = api.campaign_data(ps, sl, lay, ev, coaches=2)
+    tr = data.traffic
+    assert [i.how for i in tr.ids] == ["event", "matched", "measured"]
+    res = tr.resolution_m
+    assert not np.isfinite(res[0])
+    assert 1.83 < res[2] < 2.56 and 1.83 < res[1] < 2.56
+    assert len(tr.trains[tr.names[2]].offsets) == len(freight().offsets) // 2
+    assert len(tr.trains[tr.names[1]].offsets) == 4
+    rows = tr.rows([p.index for p in ps])
+    assert "axle_resolution_m" not in rows[0] and rows[2]["axle_resolution_m"] == round(res[2], 2)
+    assert "read as one" in tr.summary()
+
+
+def test_pair_resolution_of_a_known_bowl() -> None:
+    """Two Winkler bowls e^-b|x|(cos b|x| + sin b|x|) show a 15 % dip from pi/(2b)-ish apart:
+    the spacing found separates them and one step less does not."""
+    from crossover_twin.core.vehicle.identify import pair_resolution_m
+
+    beta, dx = 1.2, 0.01
+    x = np.arange(-6.0, 6.0, dx)
+    u = beta * np.abs(x)
+    w = np.exp(-u) * (np.cos(u) + np.sin(u))
+    d = pair_resolution_m(w, dx, 0.15)
+
+    def dip(spacing: float) -> float:
+        k = int(round(spacing / dx))
+        s = np.zeros(w.size + k)
+        s[: w.size] += w
+        s[k:] += w
+        c = int(np.argmax(w)) + k // 2
+        return float((s.max() - s[c]) / s.max())
+
+    assert dip(d) >= 0.15 > dip(d - dx)
+    assert 1.6 < d < 2.2
+    assert np.isnan(pair_resolution_m(np.zeros(50), dx, 0.15))

@@ -5,9 +5,13 @@ Each sensor's processed record gives the times of the axle peaks it resolved; th
 turns them into distances behind the first axle. The windows that resolved the most common
 number of axles are combined by their median (a sensor that merged two close axles, or missed
 one under a light coach, resolves fewer and is left out), giving the measured axle spacing.
-Axles closer than the chain resolves (its 40 Hz low-pass: a 1.83 m freight wheelbase at
-40 m/s is 22 Hz) come out as one peak at their bogie's centre, so such a train is measured as
-its bogies. That spacing is matched to the known consists: same number of axles, and after the best
+Axles closer than the array resolves come out as one peak at their bogie's centre, so such a
+train is measured as its bogies: two axles show as two peaks only when the dip of the bearer's
+deflection between them reaches the axle finder's prominence, and the deflection bowl under one
+axle is wide (the rail spreads the load; USPs and soft beds widen it): about 2.1 m on the
+crossing panel's USP bearers, 1.4 m on plain sleepers of the default site, so a 1.83 m freight
+wheelbase merges there (:func:`pair_resolution_m`; the chain's 40 Hz low-pass adds v / 40 Hz,
+1.4 m at 55 m/s). That spacing is matched to the known consists: same number of axles, and after the best
 common scale within ``SCALE_TOL`` (the speed estimate's error scales every distance alike) an
 rms distance of at most ``MATCH_TOL_M``. With no match, the measured spacing is used with axle
 loads estimated from the axle peaks (their relative sizes; the level is set by the caller, from
@@ -200,3 +204,26 @@ def rescaled(ident: Identification, scale: float, speed: float) -> Identificatio
     m, f = ident.measured, float(scale)
     axles = MeasuredAxles(tuple(float(x) * f for x in m.offsets), m.spread * f, m.rel_loads, m.n_windows)
     return Identification(ident.name, ident.how, ident.rms_m, f, axles, float(speed) * f)
+
+
+def pair_resolution_m(w: FloatArray, dx: float, prominence: float, max_m: float = 8.0) -> float:
+    """m, the smallest spacing at which two equal axles show as two peaks in a sensor's record:
+    ``w`` (n,) its deflection under one axle at positions ``dx`` m apart (the influence line),
+    ``prominence`` the axle finder's (the dip between the two peaks must reach this fraction of
+    their height, e.g. 0.15). Closer axles come out as one peak at their centre. NaN when no
+    spacing up to ``max_m`` separates them."""
+    y = np.asarray(w, dtype=np.float64).ravel()
+    if y.size < 3 or not np.isfinite(y).all() or float(np.max(y)) <= 0 or dx <= 0:
+        return float("nan")
+    p = int(np.argmax(y))  # the axle over the sensor
+    for k in range(1, int(max_m / dx) + 1):
+        s = np.zeros(y.size + k)
+        s[: y.size] += y
+        s[k:] += y
+        top = float(np.max(s))
+        mid = p + k // 2  # the pair's record is symmetric about the middle of the two axles
+        a = int(np.argmax(s[: mid + 1]))  # the first axle's peak, and the second's
+        b = mid + int(np.argmax(s[mid:]))
+        if b > a + 1 and top - float(np.min(s[a : b + 1])) >= prominence * top:
+            return k * float(dx)
+    return float("nan")

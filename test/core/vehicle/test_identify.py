@@ -1,7 +1,7 @@
 """Train identification from the sensor array (core/vehicle/identify.py): on synthetic passages
 of three trains (emulated loggers, processed by the site chain) the axle spacing's shape is
 within 0.2 m rms of the true one (0.5 m of the bogie centres where a wheelbase is shorter
-than the chain resolves) and a match corrects the array's speed to within 0.5 %; each library train
+than the array resolves) and a match corrects the array's speed to within 0.5 %; each library train
 is matched to itself and a train not in the library is not matched to anything; without
 consist events, a campaign of mixed traffic is identified passage by passage."""
 
@@ -81,8 +81,9 @@ def test_speed_and_spacing_recovered(passages, speeds, k: int) -> None:  # type:
     assert ax is not None and ax.n_windows >= 10
     true = np.asarray(TRAINS[k].offsets)
     if k == 2:
-        # the freight's 1.83 m wheelbase (22 Hz at 40 m/s) merges in the 40 Hz chain: the
-        # array resolves its bogies, at their centres
+        # the freight's 1.83 m wheelbase is closer than the bearers' deflection bowls let the
+        # axle finder separate (~2.1 m on this crop's USP bearers): the array resolves its
+        # bogies, at their centres
         true = 0.5 * (true[0::2] + true[1::2]) - 0.5 * (true[0] + true[1])
     assert len(ax.offsets) == true.size
     xm = np.asarray(ax.offsets)
