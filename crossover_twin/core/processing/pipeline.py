@@ -130,6 +130,7 @@ class SiteProcessor:
             and "missing_data" not in wins[i].flags
             and "truncated_window" not in wins[i].flags
         ]
+        timing = self._loaded_line(timing)
         xs = [self.layout[w.sensor_id].x_m for w in timing]
         fs_set = {w.fs_hz for w in timing}
         if timing and len(fs_set) == 1 and all(x is not None for x in xs):
@@ -153,6 +154,22 @@ class SiteProcessor:
         )
         self._count += 1
         return res
+
+    def _loaded_line(self, timing: list[WindowResult]) -> list[WindowResult]:
+        """The windows of the line the train ran on, for the array speed: the line whose sensors
+        deflect most (median peak). The other line's loggers see the train through the long
+        bearers and the collars, their records shifted against their bearers' chainages (a
+        Down train read fast by 1-6 % with the Up sensors of the 38-58 crop with voids, 0.3-0.5 %
+        without them). All windows when that line has fewer than three chainages."""
+        by_line: dict[str, list[WindowResult]] = {}
+        for w in timing:
+            by_line.setdefault(self.layout[w.sensor_id].line, []).append(w)
+        if len(by_line) < 2:
+            return timing
+        line = max(by_line, key=lambda ln: float(np.median([w.peak_m for w in by_line[ln]])))
+        own = by_line[line]
+        xs = {round(float(x), 1) for w in own if (x := self.layout[w.sensor_id].x_m) is not None}
+        return own if len(xs) >= 3 else timing
 
     @property
     def passages(self) -> list[PassageResult]:

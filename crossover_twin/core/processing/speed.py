@@ -7,7 +7,10 @@ sensor is then searched near the delay that estimate predicts, refined to a frac
 sample (parabola through the correlation peak), and the speed is the least-squares slope of
 chainage against delay (outliers beyond 3 median absolute deviations are dropped once).
 
-The fit assumes every sensor sees the same history shifted by its chainage / speed. Where the
+The fit assumes every sensor sees the same history shifted by its chainage / speed, so the
+pipeline gives it the loaded line's sensors only (``SiteProcessor._loaded_line``: the other
+line's loggers see the train through the long bearers and collars, shifted against their
+chainages). Where the
 influence lines are skewed that reads fast: on a short cropped model site (Down 40-54, 11 m)
 2-5 % after the model's crop-end load ramp was cut to 1.5 m (19 % with the old 6 m ramp), 6-14 %
 with three voids inside that crop; 0.1-0.2 % on the full site. The calibrator therefore uses a

@@ -41,8 +41,9 @@ wheelbase against a Class 91's 3.35 m)."""
 SCALE_TOL = 0.20
 """-, largest departure from 1 of the common scale between the measured and a known spacing in
 a match, e.g. 0.20: the array's speed estimate, which sets the scale, is within ~1 % of the
-true speed on a long array but was 4-13 % high on the 14-bearer crop of the demo with Up
-sensors; the spacing's pattern (wheelbases against bogie centres and vehicle lengths) still
+true speed (fitted on the loaded line's sensors; it read 4-13 % high on the demo's crop when
+the Up sensors took part), and skewed influence lines can still move it by a few %; the
+spacing's pattern (wheelbases against bogie centres and vehicle lengths) still
 tells the trains apart, and a match's scale corrects the speed (:attr:`Identification.speed`)."""
 MIN_WINDOWS = 3
 """Sensor windows that must agree on the axle count before the spacing is trusted."""
