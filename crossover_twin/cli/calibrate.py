@@ -307,6 +307,8 @@ def run(args: argparse.Namespace) -> int:
     used = list(dict.fromkeys(traffic.names))
     train = traffic.trains[used[0]] if len(used) == 1 else default_train
     print(cut(f"trains: {traffic.summary()}"))
+    if traffic.resolution_note():
+        print(cut(traffic.resolution_note()))
     prob = CalibrationProblem(model, meas, traffic.trains, state=init, gain_sigma=args.gain_sigma)
     if args.dynamic:
         if len(used) != 1 or not train.name.endswith("xmk4"):

@@ -81,14 +81,18 @@ class Traffic:
             key = (i.name if i.how != "measured" else "measured spacing", i.how)
             count[key] = count.get(key, 0) + 1
         ranked = sorted(count.items(), key=lambda t: -t[1])
-        text = "; ".join(f"{n} x {name} ({how})" for (name, how), n in ranked)
+        return "; ".join(f"{n} x {name} ({how})" for (name, how), n in ranked)
+
+    def resolution_note(self) -> str:
+        """One line on the identified passages' axle resolution ("" when none was identified),
+        e.g. ``axles closer than 2.1 m read as one (the array's resolution)``."""
         res = [r for r, i in zip(self.resolution_m, self.ids, strict=False)
                if i.how != "event" and math.isfinite(r)]
-        if res:
-            lo, hi = f"{min(res):.1f}", f"{max(res):.1f}"
-            span = lo if lo == hi else f"{lo}-{hi}"
-            text += f"; axles closer than {span} m read as one (the array's resolution)"
-        return text
+        if not res:
+            return ""
+        lo, hi = f"{min(res):.1f}", f"{max(res):.1f}"
+        span = lo if lo == hi else f"{lo}-{hi}"
+        return f"identified trains: axles closer than {span} m read as one (the array's resolution)"
 
 
 def campaign_traffic(

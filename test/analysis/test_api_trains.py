@@ -151,7 +151,7 @@ def test_each_identified_passage_states_the_arrays_axle_resolution(campaign) -> 
     assert len(tr.trains[tr.names[1]].offsets) == 4
     rows = tr.rows([p.index for p in ps])
     assert "axle_resolution_m" not in rows[0] and rows[2]["axle_resolution_m"] == round(res[2], 2)
-    assert "read as one" in tr.summary()
+    assert "read as one" in tr.resolution_note() and "read as one" not in tr.summary()
 
 
 def test_pair_resolution_of_a_known_bowl() -> None:
