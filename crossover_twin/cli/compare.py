@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         print("changed beyond the 90 % intervals:")
         for x in doc["changes"][:20]:
             print(
-                f"  {x['what']:<18} {x['key']:<28} {x['before']:8.3g} -> {x['after']:8.3g}  "
+                f"  {x['what']:<18} {x['key']:<28} {x['before']:#8.3g} -> {x['after']:#8.3g}  "
                 f"({x['from']} -> {x['to']})"
             )
         if len(doc["changes"]) > 20:
