@@ -310,6 +310,11 @@ def from_passages(
 
     # a passage without any speed cannot be modelled (the chain works in time): left out
     keep = [i for i, p in enumerate(passages) if _ok(known[i]) or _ok(p.speed.speed_m_s)]
+    if passages and not keep:
+        raise config_error(
+            "passage speed", f"none of {len(passages)} passages has one",
+            "a TrainPassage event with its speed, or an array estimate (sensors of one line on "
+            "two or more bearers a few metres apart)")
     infos = tuple(
         PassageInfo(
             int(passages[i].index),

@@ -43,3 +43,14 @@ def test_no_events_give_no_speed() -> None:
     assert all(math.isnan(v) for v in speeds_by_time(found, [], []))
     with pytest.raises(ValueError):
         from_passages(found, _layout(), "t", speeds=[1.0, 2.0])
+
+
+def test_no_passage_with_a_speed_is_one_line() -> None:
+    """Passages with neither an event speed nor an array estimate cannot be modelled: when none
+    is left, one line says why (not a calibration of nothing reporting a NaN error)."""
+    from crossover_twin.errors import ConfigError
+
+    found = [_passage(0, 10.0, math.nan), _passage(1, 30.0, math.nan)]
+    with pytest.raises(ConfigError, match="none of 2 passages") as err:
+        from_passages(found, _layout(), "t")
+    assert "\n" not in str(err.value) and "TrainPassage" in str(err.value)
