@@ -111,8 +111,8 @@ def _minus_product(C: FloatArray, A: FloatArray, X: FloatArray) -> FloatArray:
     product (these are the sweep's largest arrays, and memory traffic is their cost)."""
     if not (C.flags.c_contiguous and C.dtype == np.float64):
         raise ValueError("_minus_product needs a C-contiguous float64 array")
-    if A.shape[1] == 0:
-        return C
+    if A.shape[1] == 0 or C.size == 0:
+        return C  # nothing to subtract, or no rows (BLAS refuses a zero dimension)
     out = dgemm(-1.0, X, A, beta=1.0, c=C.T, trans_a=True, trans_b=True, overwrite_c=True)
     if not np.shares_memory(out, C):  # the BLAS wrapper copied: keep the contract anyway
         C[...] = out.T

@@ -132,3 +132,18 @@ def test_lsq_beats_thesis_iteration_on_exact_data() -> None:
     assert n_lsq <= len(lsq.history), lsq.history
     assert n_lsq < n_th, (n_lsq, n_th)
     assert lsq.n_full_solves < th.n_full_solves
+
+
+def test_minus_product_subtracts_in_place_and_takes_no_rows() -> None:
+    """``C ← C − A X`` in place; with no rows (a local field with no wheel inside its support,
+    e.g. a Down weld dip under an Up passage) C comes back as it is (BLAS refuses the zero size)."""
+    from crossover_twin.core.calibration.forward import _minus_product
+
+    rng = np.random.default_rng(2)
+    C, A, X = rng.normal(size=(6, 9)), rng.normal(size=(6, 3)), rng.normal(size=(3, 9))
+    want = C - A @ X
+    out = _minus_product(C, A, X)
+    assert out is C
+    np.testing.assert_allclose(C, want, rtol=1e-12, atol=1e-12)
+    empty = np.zeros((0, 9))
+    assert _minus_product(empty, np.zeros((0, 3)), X).shape == (0, 9)
