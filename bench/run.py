@@ -102,10 +102,19 @@ def render(results: dict[str, list[dict]], cmd: str, keep: dict[str, str] | None
         "`ratio` = baseline time / our time, both measured in this run (> 1: we are faster).",
         "",
     ]
+    from bench.targets import TARGETS, section
+
+    ran = {r["name"] for rows in results.values() for r in rows}
+    keep = dict(keep or {})
+    if any(t.row in ran for t in TARGETS):
+        keep.pop("targets", None)
+        out += [section(results, when, cmd).rstrip("\n"), ""]
+    elif "targets" in keep:
+        out += [keep.pop("targets").rstrip("\n"), ""]
     new = {mod.split(" ", 1)[0]: (mod, rows) for mod, rows in results.items()}
-    for name in sorted(set(new) | set(keep or {})):
+    for name in sorted(set(new) | set(keep)):
         if name not in new:
-            out += [(keep or {})[name].rstrip("\n"), ""]
+            out += [keep[name].rstrip("\n"), ""]
             continue
         mod, rows = new[name]
         out += [

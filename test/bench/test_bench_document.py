@@ -39,3 +39,25 @@ def test_a_rows_text_is_a_fenced_block_kept_by_merge() -> None:
     again = render({"bench_d (quick)": [_row("d1", 2.0)]}, "python -m bench.run --only d --merge",
                    {k: v for k, v in _sections(doc).items() if k != "bench_d"})
     assert _sections(again)["bench_c"] == sec
+
+
+def test_targets_are_judged_from_the_rows_of_the_run_and_say_why_missed() -> None:
+    """The targets section reads each target from its row of this run: met or missed by how
+    much; a missed passage target carries the profile's solve share and the limit it implies;
+    a target whose row did not run is marked, and --merge keeps the section of a run that had
+    target rows when the next run has none."""
+    passage = {**_row("passage_default_manchester_50_accurate", 0.4), "extra": {"realtime_factor_cpu": 6.0}}
+    profile = {**_row("passage_profile_accurate", 1e-5),
+               "extra": {"n": 2000, "t_step": 30e-6, "t_solve": 15e-6}}
+    helper = {**_row("cli_help", 0.07)}
+    doc = render({"bench_passage (full)": [passage], "bench_passage_profile (full)": [profile],
+                  "bench_startup (full)": [helper]}, "make bench")
+    sec = _sections(doc)["targets"]
+    lines = {ln.split(" | ")[0].lstrip("| "): ln for ln in sec.splitlines() if ln.startswith("| ")}
+    acc = lines["default crossover, Manchester, 50 m/s, default mesh: real time by CPU of the solve"]
+    assert "no: missed by 1.67x" in acc and "(50 %)" in acc and "12.0x" in acc
+    assert "| yes |" in lines["`crossover-twin --help`"]
+    assert "not run" in lines["the same on the fast mesh"]
+    again = render({"bench_x (full)": [_row("x1", 1.0)]}, "python -m bench.run --only x --merge",
+                   {k: v for k, v in _sections(doc).items()})
+    assert _sections(again)["targets"] == sec

@@ -1,0 +1,110 @@
+"""The speed targets of the project (issue 22) against the rows of one bench run.
+
+Each target names the bench row it is read from, how its value is read, the bound and, when it
+is missed, what the same run measured about why. ``section(results)`` renders the table; a
+target whose row did not run in this run says so (its module was not run).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+Row = dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Target:
+    what: str
+    row: str
+    value: Callable[[Row], float]
+    bound: float
+    unit: str
+    at_least: bool = True
+    why: Callable[[dict[str, Row]], str] | None = None
+    """When missed: what this run measured about why (the rows by name)."""
+
+    def met(self, v: float) -> bool:
+        return v >= self.bound if self.at_least else v <= self.bound
+
+
+def _x(r: Row, key: str) -> float:
+    return float(r["extra"][key])
+
+
+def _solve_limit(mesh: str, passage_row: str) -> Callable[[dict[str, Row]], str]:
+    def why(rows: dict[str, Row]) -> str:
+        prof, pas = rows.get(f"passage_profile_{mesh}"), rows.get(passage_row)
+        if prof is None or pas is None:
+            return "the profile (bench_passage_profile) did not run in this run"
+        e = prof["extra"]
+        share = e["t_solve"] / e["t_step"]
+        limit = _x(pas, "realtime_factor_cpu") / share
+        return (f"one step of the largest window ({e['n']} DOF) takes {1e6 * e['t_step']:.1f} µs, of which "
+                f"its sparse solve {1e6 * e['t_solve']:.1f} µs ({100 * share:.0f} %); with everything "
+                f"but that solve free the passage would reach {limit:.1f}x: the target needs fewer "
+                "solves per step or a smaller window, not a faster step around them")
+    return why
+
+
+def _whole_why(rows: dict[str, Row]) -> str:
+    r = rows.get("simulate_whole_process")
+    if r is None:
+        return ""
+    e = r["extra"]
+    need = r["baseline_s"] / 3.0
+    return (f"the whole process takes {e['whole_cpu_s']:.2f} s CPU: the solve {e['integration_cpu_s']:.2f} s "
+            f"and imports, assembly, output {e['non_solve_cpu_s']:.2f} s; 3x needs it within {need:.2f} s, "
+            "so the solve would have to fall to about "
+            f"{max(need - e['non_solve_cpu_s'], 0.0):.2f} s with the rest as it is")
+
+
+TARGETS: tuple[Target, ...] = (
+    Target("default crossover, Manchester, 50 m/s, default mesh: real time by CPU of the solve",
+           "passage_default_manchester_50_accurate", lambda r: _x(r, "realtime_factor_cpu"), 10.0, "x",
+           why=_solve_limit("accurate", "passage_default_manchester_50_accurate")),
+    Target("the same on the fast mesh", "passage_default_manchester_50",
+           lambda r: _x(r, "realtime_factor_cpu"), 20.0, "x",
+           why=_solve_limit("fast", "passage_default_manchester_50")),
+    Target("the whole `simulate` command, process start to summary.json, real time",
+           "simulate_whole_process", lambda r: float(r["ratio"]), 3.0, "x", why=_whole_why),
+    Target("against ROSE on the shared case: per step", "shared_per_step",
+           lambda r: _x(r, "vs_rose_per_step"), 100.0, "x"),
+    Target("against ROSE on the shared case: whole process (by min)", "shared_whole_process",
+           lambda r: _x(r, "vs_rose_whole_min"), 30.0, "x"),
+    Target("`crossover-twin --help`", "cli_help", lambda r: float(r["ours_s"]), 0.3, "s", at_least=False),
+    Target("`simulate` to its first step, warm cache", "simulate_first_step", lambda r: float(r["ours_s"]),
+           1.0, "s", at_least=False),
+    Target("processing chain: share of raw sosfiltfilt throughput", "processing chain",
+           lambda r: 100.0 * float(r["ratio"]), 30.0, "%"),
+    Target("site-bag read into arrays", "site bag read", lambda r: _x(r, "samples_per_s"), 1e6, "samples/s"),
+    Target("peak RSS of a default passage (ROSE: 1.2 GB)", "simulate_whole_process",
+           lambda r: _x(r, "peak_rss_mb"), 1222.0, "MB", at_least=False),
+)
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.3g}" if abs(v) < 1e4 else f"{v:.2e}"
+
+
+def section(results: dict[str, list[Row]], when: str, cmd: str) -> str:
+    """The ``## targets`` section of the document for this run's ``results``."""
+    rows = {r["name"]: r for mod_rows in results.values() for r in mod_rows}
+    out = ["## targets", "", f"Issue 22's speed targets against the rows of the run on {when} (`{cmd}`); "
+           "a target whose row did not run in that run is marked so.", "",
+           "| target | bound | measured | met | why missed (measured in the same run) |",
+           "|---|---|---|---|---|"]
+    for t in TARGETS:
+        bound = f"{'≥' if t.at_least else '≤'} {_fmt(t.bound)} {t.unit}"
+        r = rows.get(t.row)
+        if r is None:
+            out.append(f"| {t.what} | {bound} | not run | — | its bench module did not run in this run |")
+            continue
+        v = t.value(r)
+        ok = t.met(v)
+        short = t.bound / v if t.at_least else v / t.bound
+        by = "" if ok else f"missed by {short:.2f}x"
+        why = (t.why(rows) if (t.why and not ok) else "")
+        out.append(f"| {t.what} | {bound} | {_fmt(v)} {t.unit} | {'yes' if ok else 'no: ' + by} | {why} |")
+    return "\n".join(out) + "\n"
