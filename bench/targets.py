@@ -1,4 +1,4 @@
-"""The speed targets of the project (issue 22) against the rows of one bench run.
+"""The speed targets of the project against the rows of one bench run.
 
 Each target names the bench row it is read from, how its value is read, the bound and, when it
 is missed, what the same run measured about why. ``section(results)`` renders the table; a
@@ -91,7 +91,7 @@ def _fmt(v: float) -> str:
 def section(results: dict[str, list[Row]], when: str, cmd: str) -> str:
     """The ``## targets`` section of the document for this run's ``results``."""
     rows = {r["name"]: r for mod_rows in results.values() for r in mod_rows}
-    out = ["## targets", "", f"Issue 22's speed targets against the rows of the run on {when} (`{cmd}`); "
+    out = ["## targets", "", f"The speed targets against the rows of the run on {when} (`{cmd}`); "
            "a target whose row did not run in that run is marked so.", "",
            "| target | bound | measured | met | why missed (measured in the same run) |",
            "|---|---|---|---|---|"]
