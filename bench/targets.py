@@ -33,18 +33,24 @@ def _x(r: Row, key: str) -> float:
     return float(r["extra"][key])
 
 
-def _solve_limit(mesh: str, passage_row: str) -> Callable[[dict[str, Row]], str]:
+def _solve_limit(mesh: str, passage_row: str, bound: float) -> Callable[[dict[str, Row]], str]:
     def why(rows: dict[str, Row]) -> str:
         prof, pas = rows.get(f"passage_profile_{mesh}"), rows.get(passage_row)
         if prof is None or pas is None:
             return "the profile (bench_passage_profile) did not run in this run"
         e = prof["extra"]
         share = e["t_solve"] / e["t_step"]
-        limit = _x(pas, "realtime_factor_cpu") / share
-        return (f"one step of the largest window ({e['n']} DOF) takes {1e6 * e['t_step']:.1f} µs, of which "
-                f"its sparse solve {1e6 * e['t_solve']:.1f} µs ({100 * share:.0f} %); with everything "
-                f"but that solve free the passage would reach {limit:.1f}x: the target needs fewer "
-                "solves per step or a smaller window, not a faster step around them")
+        rf = _x(pas, "realtime_factor_cpu")
+        limit = rf / share
+        head = (f"one step of the largest window ({e['n']} DOF) takes {1e6 * e['t_step']:.1f} µs, of which "
+                f"its sparse solve {1e6 * e['t_solve']:.1f} µs ({100 * share:.0f} %); with everything but "
+                f"that solve free the passage would reach {limit:.1f}x")
+        if limit < bound:
+            return head + ": the target needs fewer solves per step or a smaller window"
+        rest = 1.0 - share
+        need = rf / bound - share  # the share of today's step the rest may take at the target
+        return (head + f": the rest of the step (contact elements, springs, readers, {100 * rest:.0f} %) "
+                f"would have to fall {rest / need:.1f}x for the target")
     return why
 
 
@@ -63,10 +69,10 @@ def _whole_why(rows: dict[str, Row]) -> str:
 TARGETS: tuple[Target, ...] = (
     Target("default crossover, Manchester, 50 m/s, default mesh: real time by CPU of the solve",
            "passage_default_manchester_50_accurate", lambda r: _x(r, "realtime_factor_cpu"), 10.0, "x",
-           why=_solve_limit("accurate", "passage_default_manchester_50_accurate")),
+           why=_solve_limit("accurate", "passage_default_manchester_50_accurate", 10.0)),
     Target("the same on the fast mesh", "passage_default_manchester_50",
            lambda r: _x(r, "realtime_factor_cpu"), 20.0, "x",
-           why=_solve_limit("fast", "passage_default_manchester_50")),
+           why=_solve_limit("fast", "passage_default_manchester_50", 20.0)),
     Target("the whole `simulate` command, process start to summary.json, real time",
            "simulate_whole_process", lambda r: float(r["ratio"]), 3.0, "x", why=_whole_why),
     Target("against ROSE on the shared case: per step", "shared_per_step",

@@ -55,7 +55,9 @@ def test_targets_are_judged_from_the_rows_of_the_run_and_say_why_missed() -> Non
     sec = _sections(doc)["targets"]
     lines = {ln.split(" | ")[0].lstrip("| "): ln for ln in sec.splitlines() if ln.startswith("| ")}
     acc = lines["default crossover, Manchester, 50 m/s, default mesh: real time by CPU of the solve"]
-    assert "no: missed by 1.67x" in acc and "(50 %)" in acc and "12.0x" in acc
+    # 6x with the solve half the step: 12x if the rest were free; 10x needs the step at 0.6 of
+    # today's, the solve staying at 0.5, so the rest must fall from 0.5 to 0.1 (5x)
+    assert "no: missed by 1.67x" in acc and "(50 %)" in acc and "12.0x" in acc and "fall 5.0x" in acc
     assert "| yes |" in lines["`crossover-twin --help`"]
     assert "not run" in lines["the same on the fast mesh"]
     again = render({"bench_x (full)": [_row("x1", 1.0)]}, "python -m bench.run --only x --merge",
