@@ -60,10 +60,12 @@ def _whole_why(rows: dict[str, Row]) -> str:
         return ""
     e = r["extra"]
     need = r["baseline_s"] / 3.0
-    return (f"the whole process takes {e['whole_cpu_s']:.2f} s CPU: the solve {e['integration_cpu_s']:.2f} s "
-            f"and imports, assembly, output {e['non_solve_cpu_s']:.2f} s; 3x needs it within {need:.2f} s, "
-            "so the solve would have to fall to about "
-            f"{max(need - e['non_solve_cpu_s'], 0.0):.2f} s with the rest as it is")
+    head = (f"the whole process takes {e['whole_cpu_s']:.2f} s CPU: the solve {e['integration_cpu_s']:.2f} s "
+            f"and imports, assembly, output {e['non_solve_cpu_s']:.2f} s; 3x needs it within {need:.2f} s")
+    left = need - e["non_solve_cpu_s"]
+    if left <= 0.0:
+        return head + ", which the part around the solve already exceeds"
+    return head + f", so the solve would have to fall to about {left:.2f} s with the rest as it is"
 
 
 TARGETS: tuple[Target, ...] = (
