@@ -56,11 +56,14 @@ def flame_text(st: pstats.Stats, entry: tuple[str, int, str], root: str) -> str:
     return "\n".join(out)
 
 
-def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
+def profile_simulate(prefix: str) -> tuple[pstats.Stats, float]:
+    """cProfile of ``crossover-twin simulate`` on the default site (Manchester, 50 m/s), warm: a
+    first run in the same process loads the imports and numba caches, the second is profiled;
+    (its statistics, its wall time [s])."""
     from crossover_twin.cli.main import main
 
     args = ["simulate", "--site", "default", "--consist", "manchester", "--speed", "50"]
-    with tempfile.TemporaryDirectory(prefix="bench_flame_") as d, redirect_stdout(io.StringIO()):
+    with tempfile.TemporaryDirectory(prefix=prefix) as d, redirect_stdout(io.StringIO()):
         main([*args, "--out", str(Path(d) / "warm")])
         prof = cProfile.Profile()
         t0 = time.perf_counter()
@@ -68,7 +71,11 @@ def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
         main([*args, "--out", str(Path(d) / "prof")])
         prof.disable()
         wall = time.perf_counter() - t0
-    st = pstats.Stats(prof)
+    return pstats.Stats(prof), wall
+
+
+def run(quick: bool) -> list[dict]:  # type: ignore[type-arg]
+    st, wall = profile_simulate("bench_flame_")
     root = str(Path(__file__).resolve().parents[1]) + "/"
     entry = next(f for f in st.stats if f[2] == "main" and f[0].endswith("cli/main.py"))  # type: ignore[attr-defined]
     return [{

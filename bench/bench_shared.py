@@ -22,14 +22,10 @@ banded-solve limit.
 
 from __future__ import annotations
 
-import cProfile
-import io
 import os
-import pstats
 import shlex
 import tempfile
 import time
-from contextlib import redirect_stdout
 from pathlib import Path
 
 import numpy as np
@@ -177,19 +173,9 @@ def _scaling(quick: bool) -> list[dict]:
 
 
 def _profile() -> dict:
-    from crossover_twin.cli.main import main
+    from bench.bench_flame import profile_simulate
 
-    with tempfile.TemporaryDirectory(prefix="bench_profile_") as d:
-        args = ["simulate", "--site", "default", "--consist", "manchester", "--speed", "50"]
-        with redirect_stdout(io.StringIO()):
-            main([*args, "--out", str(Path(d) / "warm")])
-            prof = cProfile.Profile()
-            t0 = time.perf_counter()
-            prof.enable()
-            main([*args, "--out", str(Path(d) / "prof")])
-            prof.disable()
-            wall = time.perf_counter() - t0
-    st = pstats.Stats(prof)
+    st, wall = profile_simulate("bench_profile_")
     total = st.total_tt
     root = str(Path(__file__).resolve().parents[1]) + "/"
 

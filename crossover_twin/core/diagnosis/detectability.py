@@ -286,8 +286,7 @@ def limits_after(loop: LoopResult, prob: CalibrationProblem) -> tuple[list[Limit
     """The collar limits of a calibrated campaign after the auto loop (:func:`campaign_collar_limits`
     on ``prob`` with the loop's measurements, final state and model-form σ, at its fitted θ),
     held to the threshold the loop applied (its null's, else ``min_score``); and that threshold."""
-    fin = prob.fresh(meas=loop.meas, state=loop.final_state)
-    fin.model_rel = prob.model_rel
+    fin = prob.fresh(meas=loop.meas, state=loop.final_state)  # its model-form σ as chosen
     threshold = float(loop.null.applied) if loop.null is not None else MIN_SCORE
     return campaign_collar_limits(fin, np.asarray(loop.theta), threshold), threshold
 
