@@ -20,12 +20,15 @@ Timestamps are integer nanoseconds (bag log time), everywhere.
 
 from __future__ import annotations
 
+import itertools
 import os
 import struct
 import sys
+from collections import defaultdict
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
+from io import BytesIO
 from pathlib import Path
 from typing import Any
 
@@ -173,6 +176,7 @@ class BagWriter:
     def __post_init__(self) -> None:
         self.path = Path(self.path)
         self._writer: Writer | None = None
+        self._mcap: Any = None
         self._topics: dict[str, _Topic] = {}
 
     # lifecycle
@@ -190,6 +194,10 @@ class BagWriter:
         except Exception as exc:
             raise BagError(f"{self.path}: cannot create bag: {exc}") from None
         self._writer = w
+        storage = getattr(w, "storage", None)
+        # MCAP storage, no per-message compression: message records go straight into the chunk
+        self._mcap = storage if type(storage).__name__ == "McapWriter" \
+            and w.compression_mode.name in ("NONE", "STORAGE") else None
         return self
 
     def __enter__(self) -> BagWriter:
@@ -206,7 +214,10 @@ class BagWriter:
         """Finalise: MCAP summary + footer and metadata.yaml. Safe to call twice."""
         w, self._writer = self._writer, None
         if w is not None:
-            _zero_empty_chunk_times(getattr(w, "storage", None))
+            storage = getattr(w, "storage", None)
+            _zero_empty_chunk_times(storage)
+            if self._mcap is not None and storage.chunk.bio.tell():
+                _close_chunk(w, storage)
             w.close()
 
     # topics
@@ -241,14 +252,11 @@ class BagWriter:
             top = self._topics[topic]
         except KeyError:
             raise BagError(f"{self.path}: topic {topic!r} was not added before writing") from None
-        t = int(t_ns)
-        storage = getattr(w, "storage", None)
-        if type(storage).__name__ == "McapWriter" and getattr(w, "compression_mode", None) is not None \
-                and w.compression_mode.name in ("NONE", "STORAGE"):
-            _write_mcap_message(w, storage, top.connection.id, t, data)
+        if self._mcap is not None:
+            _write_mcap_message(w, self._mcap, top.connection.id, int(t_ns), data)
         else:
-            w.write(top.connection, t, data)
-        top.count += 1
+            w.write(top.connection, int(t_ns), data)
+            top.count += 1
 
     def write(self, topic: str, t_ns: int, msg: object) -> None:
         """Serialise a rosbags message object (from :func:`typestore`) and write it."""
@@ -259,6 +267,12 @@ class BagWriter:
 
     def counts(self) -> dict[str, int]:
         """Messages written per topic so far."""
+        if self._mcap is not None:
+            # the closed chunks' messages are in the channel statistics, the pending one's in
+            # its message index (_write_mcap_message, _close_chunk)
+            stats, pending = self._mcap.channel_stats, self._mcap.chunk.msgs
+            return {k: stats[v.connection.id] + len(pending.get(v.connection.id, ()))
+                    for k, v in self._topics.items()}
         return {k: v.count for k, v in self._topics.items()}
 
     def flush(self) -> None:
@@ -275,7 +289,10 @@ class BagWriter:
             return
         if chunk.bio.tell():
             _zero_empty_chunk_times(storage)
-            storage.close_chunk()
+            if self._mcap is not None:
+                _close_chunk(w, storage)
+            else:
+                storage.close_chunk()
         storage.bio.flush()
         os.fsync(storage.bio.fileno())
 
@@ -298,6 +315,8 @@ def _zero_empty_chunk_times(storage: Any) -> None:
 # --- reading --------------------------------------------------------------------------------
 
 _MCAP_MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log/publish time
+_OP_LEN = struct.Struct("<BQ")  # a record's opcode and length
+_U32, _U64, _U64x3 = struct.Struct("<I"), struct.Struct("<Q"), struct.Struct("<QQQ")
 _CHUNK_LIMIT = 2**20  # rosbags closes a chunk past 1 MiB; so do we
 
 
@@ -305,23 +324,13 @@ def _write_mcap_message(w: Any, storage: Any, cid: int, t: int, data: bytes | me
     """``Writer.write`` of rosbags 0.11 (pinned) for MCAP storage, without its per-message costs.
 
     rosbags checks ``connection in self.connections`` (a list of dataclasses compared field by
-    field: O(topics) per message) and builds each record in a fresh BytesIO; at 80 topics that
-    is ~19 us per message, more than the recorder can afford at 32 000 msg/s. Here the same
-    Message record (op 0x05) goes straight into the pending chunk and the same statistics are
-    kept (writer counts and time range, storage channel stats, chunk time range and message
-    index), so close()/flush() and the summary are rosbags' own. test_bags_io checks that a
-    bag written this way equals, message for message, one written through Writer.write.
+    field: O(topics) per message), builds each record in a fresh BytesIO and updates six
+    statistics per message. Here the same Message record (op 0x05) goes straight into the
+    pending chunk with its message-index entry and the chunk's time range; the writer's and the
+    storage's counts and time ranges are brought up to date from the chunk when it is closed
+    (:func:`_close_chunk`), so close() and the summary are rosbags' own. test_ros_recorder checks
+    that a bag written this way equals, record for record, one written through Writer.write.
     """
-    if t < w.min_timestamp:
-        w.min_timestamp = t
-    if t > w.max_timestamp:
-        w.max_timestamp = t
-    w.counts[cid] += 1
-    if t < storage.message_start_time:
-        storage.message_start_time = t
-    if t > storage.message_end_time:
-        storage.message_end_time = t
-    storage.channel_stats[cid] += 1
     chunk = storage.chunk
     if t < chunk.message_start_time:
         chunk.message_start_time = t
@@ -332,7 +341,54 @@ def _write_mcap_message(w: Any, storage: Any, cid: int, t: int, data: bytes | me
     bio.write(_MCAP_MESSAGE.pack(0x05, 22 + len(data), cid, 0, t, t))
     bio.write(data)
     if bio.tell() > _CHUNK_LIMIT:
-        storage.close_chunk()
+        _close_chunk(w, storage)
+
+
+def _close_chunk(w: Any, storage: Any) -> None:
+    """``McapWriter.close_chunk`` of rosbags 0.11 (pinned) for a chunk filled by
+    :func:`_write_mcap_message`: first the statistics that function leaves to the chunk's end
+    (message counts per channel, time ranges of the writer and the storage), then the same
+    records (Chunk, one MessageIndex per channel, the ChunkIndex kept for the summary), each
+    message index packed in one call instead of two writes per message."""
+    chunk = storage.chunk
+    if any(chunk.msgs.values()):
+        t0, t1 = chunk.message_start_time, chunk.message_end_time
+        w.min_timestamp = min(w.min_timestamp, t0)
+        w.max_timestamp = max(w.max_timestamp, t1)
+        storage.message_start_time = min(storage.message_start_time, t0)
+        storage.message_end_time = max(storage.message_end_time, t1)
+    for cid, msgs in chunk.msgs.items():
+        w.counts[cid] += len(msgs)
+        storage.channel_stats[cid] += len(msgs)
+    raw = chunk.bio.getvalue()
+    size = len(raw)
+    compressed = storage.compressor(raw)
+    name = storage.compression.encode()
+    bio = storage.bio
+    chunk_start = bio.tell()
+    body = _U64x3.pack(chunk.message_start_time, chunk.message_end_time, size) + _U32.pack(0) \
+        + _U32.pack(len(name)) + name + _U64.pack(len(compressed))
+    bio.write(_OP_LEN.pack(0x06, len(body) + len(compressed)))
+    bio.write(body)
+    bio.write(compressed)
+    chunk_end = bio.tell()
+    offsets = []
+    for cid, msgs in chunk.msgs.items():
+        offsets.append((cid, bio.tell()))
+        n = len(msgs)
+        bio.write(_OP_LEN.pack(0x07, 6 + 16 * n))
+        bio.write(struct.pack(f"<HI{2 * n}Q", cid, 16 * n, *itertools.chain.from_iterable(msgs)))
+    rec = BytesIO()
+    rec.write(_U64x3.pack(chunk.message_start_time, chunk.message_end_time, chunk_start))
+    rec.write(_U64.pack(chunk_end - chunk_start))
+    rec.write(_U32.pack(len(offsets) * 10))
+    for cid, offset in offsets:
+        rec.write(struct.pack("<HQ", cid, offset))
+    rec.write(_U64.pack(bio.tell() - chunk_end))
+    rec.write(_U32.pack(len(name)) + name)
+    rec.write(struct.pack("<QQ", len(compressed), size))
+    storage.chunks.append(rec)
+    storage.chunk = type(chunk)(2**63 - 1, 0, BytesIO(), defaultdict(list))
 
 
 @dataclass(frozen=True)

@@ -118,7 +118,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "discovery_period_s": _pos(0.5, 60.0),
         "flush_period_s": _pos(1.0, 3600.0),
         "max_duration_s": _num(0.0, 0.0, 1e7),
-        "poll_period_s": _pos(0.005, 0.1),
+        "poll_period_s": _pos(0.02, 0.1),
         "queue_depth": _int(4000, 10, 100_000),
     },
     "player": {

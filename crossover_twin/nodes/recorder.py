@@ -7,12 +7,15 @@ connection in the bag carrying the publishers' real offered QoS profiles and the
 hash. Messages are stamped with their DDS reception time (the node's clock under use_sim_time).
 
 Throughput: the data subscriptions belong to a second node (``recorder_reader``) that is in no
-executor; the recorder takes their messages itself every ``poll_period_s`` (default 5 ms),
-topic by topic until each is empty. That costs a few microseconds per message instead of the
-tens an executor callback costs, which is what lets one Python process record 80 sensors x
-400 Hz (32 000 msg/s; measured in bench/bench_load.py). Gaps in the publishers' sequence
-numbers are counted per topic (:meth:`Recorder.lost`) and logged: a sample lost between the
-publisher and the bag is reported, not silent.
+executor; the recorder takes their messages itself every ``poll_period_s`` (default 20 ms),
+topic by topic until each is empty (:meth:`Recorder.take_all`): per message one raw
+``take_message`` (CDR bytes and the message info), the sequence-number check and one MCAP
+record written into the pending chunk (io/bags.py), no executor callback and no other object.
+Chunks are zstd-compressed when they reach 1 MiB or at each flush. 80 sensors x 400 Hz
+(32 000 msg/s) cost about a third of a core (bench/bench_load.py, which also reports each
+thread's share: the Python thread and Fast DDS's shared-memory receive thread). Gaps in the
+publishers' sequence numbers are counted per topic (:meth:`Recorder.lost`) and logged: a
+sample lost between the publisher and the bag is reported, not silent.
 
 Stopping:
 * SIGINT or SIGTERM: messages already delivered are drained, the bag is finalised (MCAP
@@ -24,7 +27,7 @@ Stopping:
 
 Parameters: ``output`` (bag directory to create; default ``bags/runs/rec-<UTC time>``),
 ``prefixes`` (default ``['/site/', '/twin/']``), ``discovery_period_s`` (0.5),
-``flush_period_s`` (1.0), ``max_duration_s`` (0 = until stopped), ``poll_period_s`` (0.005),
+``flush_period_s`` (1.0), ``max_duration_s`` (0 = until stopped), ``poll_period_s`` (0.02),
 ``queue_depth`` (4000: messages each data subscription holds for the recorder, 10 s at 400 Hz;
 samples are lost only when the recorder falls further behind than that).
 """
@@ -145,7 +148,7 @@ class Recorder(Node):
             offered = [i.qos_profile for i in infos]
             self._bag.add_topic(name, msgtype, [qos.to_bag_qos(p) for p in offered])
             profile = qos.subscription_qos(offered)
-            if self._callbacks:  # session-1 path, kept as the benchmark's baseline
+            if self._callbacks:  # one executor callback per message: bench_recorder's baseline
                 sub = self.create_subscription(cls, name, lambda data, t=name: self._on_message(t, data),
                                                profile, raw=True)
             else:
@@ -162,31 +165,43 @@ class Recorder(Node):
 
     # --- data --------------------------------------------------------------------------------
     def take_all(self) -> int:
-        """Take every message waiting on every data subscription into the bag; returns how many."""
-        n = 0
-        if self.failed:
+        """Take every message waiting on every data subscription into the bag; returns how many.
+
+        Per message: one ``take_message`` (the CDR bytes and the message info), the sequence-gap
+        check and one MCAP record written into the pending chunk; nothing else is built. A write
+        error (e.g. disk full) stops the recording: what is in the bag stays, and is finalised.
+        """
+        if self.failed or not self._bag.is_open:
             return 0
-        write, now = self._on_message, time.time_ns
-        for k, (topic, sub, last) in enumerate(self._taken):
-            handle, cls = sub.handle, sub.msg_type
-            seq0 = last
-            while True:
+        n = 0
+        write = self._bag.write_raw
+        sim_now = self._now_ns if self._sim_time else None
+        lost = self._lost
+        taken = self._taken
+        try:
+            for k in range(len(taken)):
+                topic, sub, last = taken[k]
+                handle, cls = sub.handle, sub.msg_type
+                take = handle.take_message
+                seq0, data = last, None
                 with handle:
-                    got = handle.take_message(cls, True)
-                if got is None:
-                    break
-                data, info = got
-                seq = int(info.get("publication_sequence_number", 0) or 0)
-                if last and seq > last + 1:
-                    self._lost[topic] = self._lost.get(topic, 0) + seq - last - 1
-                last = seq if seq else last
-                t = self._now_ns() if self._sim_time else int(info.get("received_timestamp") or 0) or now()
-                write(topic, data, t)
-                n += 1
-                if self.failed:
-                    return n
-            if last != seq0:
-                self._taken[k] = (topic, sub, last)
+                    while (got := take(cls, True)) is not None:
+                        data, info = got
+                        seq = info.get("publication_sequence_number") or 0
+                        if seq:
+                            if last and seq > last + 1:
+                                lost[topic] = lost.get(topic, 0) + seq - last - 1
+                            last = seq
+                        t = sim_now() if sim_now else info.get("received_timestamp") or time.time_ns()
+                        write(topic, t, data)
+                        n += 1
+                if last != seq0:
+                    taken[k] = (topic, sub, last)
+                if data is not None and topic == topics.SENSOR_LAYOUT:
+                    self._layout_raw = bytes(data)
+        except Exception as exc:  # e.g. disk full: stop and finalise what we have, do not crash
+            self.get_logger().error(f"recording into {self.output} failed: {exc}; stopping the recording")
+            self.done = self.failed = True
         return n
 
     def lost(self) -> dict[str, int]:

@@ -125,36 +125,54 @@ def test_recorder_sigkill_then_recover(tmp_path: Path) -> None:
     assert (imu_q.durability.name, imu_q.reliability.name) == ("VOLATILE", "RELIABLE")
 
 
-def test_fast_write_path_equals_rosbags_writer(tmp_path: Path) -> None:
-    """BagWriter.write_raw writes MCAP message records itself (recorder throughput); the bag must
-    hold exactly what rosbags' own Writer.write would have written, summary included."""
+@pytest.mark.parametrize("compress", [False, True])
+def test_fast_write_path_equals_rosbags_writer(tmp_path: Path, compress: bool) -> None:
+    """BagWriter.write_raw writes MCAP message records and closes chunks itself (recorder
+    throughput); the file must hold, record for record, what rosbags' own Writer.write,
+    close_chunk and close write, with flushes between and chunks closed at 1 MiB."""
     from mcap.reader import make_reader
+    from mcap.records import Metadata
+    from mcap.stream_reader import StreamReader
 
     msgs = [(f"/site/sensors/s{k % 7}/imu", 1_000_000_000 + 2_500_000 * k, bytes([k % 251]) * (40 + k % 9))
-            for k in range(9000)]  # > 1 MiB: several chunks
-    fast, slow = bags.BagWriter(tmp_path / "fast").open(), bags.BagWriter(tmp_path / "slow").open()
+            for k in range(40000)]  # 2.6 MB: chunks closed at 1 MiB and by the flushes
+    fast = bags.BagWriter(tmp_path / "fast", compress=compress).open()
+    slow = bags.BagWriter(tmp_path / "slow", compress=compress).open()
+    slow._mcap = None  # rosbags' own path throughout: Writer.write, close_chunk, close
     for w in (fast, slow):
         for k in range(7):
             w.add_topic(f"/site/sensors/s{k}/imu", "sensor_msgs/msg/Imu")
-    for topic, t, data in msgs:
+    for i, (topic, t, data) in enumerate(msgs):
         fast.write_raw(topic, t, data)
         slow._writer.write(slow._topics[topic].connection, t, data)  # rosbags' own path
+        slow._topics[topic].count += 1
+        if i % 17000 == 16999:
+            assert fast.counts() == slow.counts()
+            fast.flush()
+            slow.flush()
+    fast.add_topic("/site/late", "std_msgs/msg/String")  # a last chunk with no messages
+    slow.add_topic("/site/late", "std_msgs/msg/String")
     fast.close()
     slow.close()
 
-    def content(d: Path) -> tuple[list[tuple[str, int, bytes]], tuple[int, int, int, int]]:
+    def records(d: Path) -> list[object]:
         with next(d.glob("*.mcap")).open("rb") as fh:
-            r = make_reader(fh, validate_crcs=True)
-            out = [(c.topic, m.log_time, m.data) for _, c, m in r.iter_messages(log_time_order=False)]
-            s = r.get_summary()
-            assert s is not None and s.statistics is not None
-            st = s.statistics
-            return out, (st.message_count, st.message_start_time, st.message_end_time, len(s.chunk_indexes))
+            # the Metadata record holds the file's own name (fast.mcap / slow.mcap)
+            return [r for r in StreamReader(fh, emit_chunks=True).records if not isinstance(r, Metadata)]
 
-    assert content(tmp_path / "fast") == content(tmp_path / "slow")
-    assert content(tmp_path / "fast")[0] == msgs
+    fast_records = records(tmp_path / "fast")
+    assert len(fast_records) > 20
+    assert fast_records == records(tmp_path / "slow")
+
+    with next((tmp_path / "fast").glob("*.mcap")).open("rb") as fh:
+        r = make_reader(fh, validate_crcs=True)
+        assert [(c.topic, m.log_time, m.data) for _, c, m in r.iter_messages(log_time_order=False)] == msgs
+        summary = r.get_summary()
+        assert summary is not None and len(summary.chunk_indexes) >= 4
     assert {t.name: t.count for t in bags.bag_topics(tmp_path / "fast")} == \
         {t.name: t.count for t in bags.bag_topics(tmp_path / "slow")}
+    assert (tmp_path / "fast" / "metadata.yaml").read_text().replace("fast", "slow") == \
+        (tmp_path / "slow" / "metadata.yaml").read_text()
 
 
 def test_reading_an_absent_topic_yields_nothing(tmp_path: Path) -> None:
