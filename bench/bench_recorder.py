@@ -2,7 +2,7 @@
 
 ours = the recorder as shipped (data subscriptions polled with take, no executor callback per
 message); baseline = the same recorder with one rclpy EventsExecutor callback per message
-(``CROSSOVER_TWIN_RECORDER_TAKE=callback``, the session-1 recorder), in the same run. Time is the
+(``CROSSOVER_TWIN_RECORDER_TAKE=callback``), in the same run. Time is the
 recorder process's CPU (user + sys, from wait4) for the whole recording, start-up included.
 Lost samples = published - recorded. The publisher's CPU (user + sys of its process, from the
 children's rusage) is measured in the same run: ``recorder_vs_publisher`` is the recorder's CPU
@@ -31,33 +31,46 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _publish(n_sensors: int, rate: float, duration: float) -> None:
+    """The sensor stream as bearer_sensors sends it: per sensor ``sensor_msgs/Imu`` on
+    ``/site/sensors/sNN/imu`` (frame_id = sensor id, stamp = sample time, z acceleration about
+    g with noise), the twin's SENSOR QoS, paced at ``rate`` per sensor. The CDR bytes are built
+    once per message, a second of samples per sensor at a time (io/site_bag.encode_imu, as
+    bearer_sensors does), and published raw: no message object, no serialisation per publish."""
+    import numpy as np
     import rclpy
-    from rclpy.serialization import serialize_message
+    from rclpy.duration import Duration
     from sensor_msgs.msg import Imu
 
+    from crossover_twin.io.site_bag import encode_imu
     from crossover_twin.nodes import qos, topics
     from crossover_twin.nodes.graph import use_twin_dds_profile, wait_for_subscribers
 
     use_twin_dds_profile()  # config/fastdds.xml: 100 ms heartbeat
     rclpy.init()
     node = rclpy.create_node("bench_publisher")
-    pubs = [node.create_publisher(Imu, topics.imu_topic(f"s{i:02d}"), qos.SENSOR) for i in range(n_sensors)]
+    ids = [f"s{i:02d}" for i in range(n_sensors)]
+    pubs = [node.create_publisher(Imu, topics.imu_topic(sid), qos.SENSOR) for sid in ids]
     for p in pubs:
         if not wait_for_subscribers(node, p, 1, timeout_s=60.0):
             print("NOT_MATCHED", flush=True)
             return
-    raw = serialize_message(Imu())
-    t0, k = time.monotonic(), 0
-    while k / rate <= duration:
-        while time.monotonic() < t0 + k / rate:
-            time.sleep(0.0003)
-        for p in pubs:
-            p.publish(raw)
-        k += 1
+    rng = np.random.default_rng(1)
+    block = max(1, int(round(rate)))  # samples per sensor built at a time (1 s)
+    total = int(duration * rate) + 1  # samples per sensor: k = 0 .. duration * rate
+    t0_ns, t0, k = time.time_ns(), time.monotonic(), 0
+    while k < total:
+        m = min(block, total - k)
+        stamps = t0_ns + np.rint((k + np.arange(m)) / rate * 1e9).astype(np.int64)
+        rows = [[r.tobytes() for r in encode_imu(stamps, sid, 9.80665 + 0.05 * rng.standard_normal(m))]
+                for sid in ids]
+        for j in range(m):
+            while time.monotonic() < t0 + (k + j) / rate:
+                time.sleep(0.0003)
+            for p, r in zip(pubs, rows, strict=True):
+                p.publish(r[j])
+        k += m
     # reliable: stay until every subscriber has acknowledged every sample (a writer that goes
     # away earlier takes its unacknowledged samples with it)
-    from rclpy.duration import Duration
-
     acked = all(p.wait_for_all_acked(Duration(seconds=30)) for p in pubs)
     print(f"PUBLISHED {k * n_sensors} acked={acked}", flush=True)
     node.destroy_node()

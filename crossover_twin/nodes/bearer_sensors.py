@@ -35,9 +35,9 @@ Parameters: ``site``, ``crop_x0_m``, ``crop_x1_m`` (as track_simulator), ``senso
 
 from __future__ import annotations
 
-import heapq
 import json
 import time
+from collections import deque
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -103,6 +103,46 @@ def parse_emitted(text: str) -> Emitted | None:
         return None
 
 
+class _Block:
+    """One passage's samples waiting to be published: the CDR rows of each sensor (built once,
+    :func:`~crossover_twin.io.site_bag.encode_imu`) and the order they go out in (by due wall
+    time; at equal times sensor by sensor), as arrays; ``publish_due`` sends those due and
+    keeps its place. No object per sample but the bytes handed to ``publish``."""
+
+    def __init__(self, pid: int, rows: list[NDArray[np.uint8]], pubs: list[Any],
+                 due: NDArray[np.int64], sensor: list[int], row: list[int]) -> None:
+        self.pid, self.rows, self.pubs = pid, rows, pubs
+        self.due, self.sensor, self.row = due, sensor, row
+        self.size = int(due.size)
+        self.cursor = 0
+
+    @classmethod
+    def of(cls, pid: int, rows: list[NDArray[np.uint8]], pubs: list[Any],
+           dues: list[NDArray[np.int64]]) -> _Block:
+        """``rows[k]``, ``dues[k]``: sensor k's samples and their due wall times [ns]."""
+        due = np.concatenate(dues) if dues else np.zeros(0, dtype=np.int64)
+        sensor = np.concatenate([np.full(d.size, k, dtype=np.int64) for k, d in enumerate(dues)]) \
+            if dues else np.zeros(0, dtype=np.int64)
+        row = np.concatenate([np.arange(d.size) for d in dues]) if dues else np.zeros(0, dtype=np.int64)
+        order = np.argsort(due, kind="stable")
+        return cls(pid, rows, pubs, due[order], sensor[order].tolist(), row[order].tolist())
+
+    @property
+    def finished(self) -> bool:
+        return self.cursor >= self.size
+
+    def publish_due(self, now_ns: int) -> int:
+        """Publish every sample due by ``now_ns`` not yet published; returns how many."""
+        c = self.cursor
+        k = int(np.searchsorted(self.due, now_ns, side="right"))
+        rows, pubs, sensor, row = self.rows, self.pubs, self.sensor, self.row
+        for i in range(c, k):
+            s = sensor[i]
+            pubs[s].publish(rows[s][row[i]].tobytes())
+        self.cursor = max(c, k)
+        return max(0, k - c)
+
+
 def sensor_reading(bm: dict[str, Any], s: SensorSpec, flexible: bool) -> tuple[NDArray[np.float64], str]:
     """(displacement history [m, down], how) of sensor ``s`` in a decoded BearerMotion ``bm``:
     its own reading where it is glued ("glued") when the message has one, else from the rail
@@ -162,11 +202,9 @@ class BearerSensors(Node):
         self.origin_ns = time.time_ns()
         self.cursor_s = 0.0  # device time up to which every logger has recorded
         self._seen: set[int] = set()
-        self._queue: list[tuple[int, int, str, bytes, int]] = []  # (due wall ns, seq, sensor id, CDR, pid)
-        self._left: dict[int, int] = {}  # samples of each passage still queued
+        self._queue: deque[_Block] = deque()  # the passages still publishing, in arrival order
         self._total: dict[int, Emitted] = {}  # what each passage queued
         self._acking: dict[int, tuple[Emitted, float]] = {}  # published passages: (note, deadline)
-        self._seq = 0
         self.n_published = 0
 
         self.pub_layout = self.create_publisher(String, topics.SENSOR_LAYOUT, qos.STATE)
@@ -219,45 +257,41 @@ class BearerSensors(Node):
                 f"seats ({', '.join(from_seats[:5])}{' ...' if len(from_seats) > 5 else ''})")
         now = time.time_ns()
         t_ref = t_first - self.rest_s
-        n = 0
         per_sensor: dict[str, int] = {}
         first, last = 2**63 - 1, -(2**63)
+        rows, pubs, dues = [], [], []
         for sid, t, a in blocks:
             stamps = self.origin_ns + np.rint(t * 1e9).astype(np.int64)
             per_sensor[sid] = int(t.size)
             if t.size:
                 first, last = min(first, int(stamps.min())), max(last, int(stamps.max()))
-            rows = encode_imu(stamps, sid, a)
-            due = now + (np.rint((t - t_ref) / self.rate * 1e9).astype(np.int64) if self.rate > 0
-                         else np.zeros(t.size, dtype=np.int64))
-            for i in range(t.size):
-                self._seq += 1
-                heapq.heappush(self._queue, (int(due[i]), self._seq, sid, rows[i].tobytes(), pid))
-            n += t.size
-        self._left[pid] = n
+            rows.append(encode_imu(stamps, sid, a))
+            pubs.append(self.pub_imu[sid])
+            dues.append(now + (np.rint((t - t_ref) / self.rate * 1e9).astype(np.int64) if self.rate > 0
+                               else np.zeros(t.size, dtype=np.int64)))
+        block = _Block.of(pid, rows, pubs, dues)
+        n = block.size
         self._total[pid] = Emitted(pid, n, first if n else 0, last if n else 0, per_sensor)
         if n == 0:
             self._done(pid)
+        else:
+            self._queue.append(block)
         peak = float(w_all.max()) if w_all.size else float("nan")
         self.get_logger().info(f"passage {pid}: {n} samples queued for {len(blocks)} sensors "
                                f"(peak bearer displacement {peak * 1e3:.4f} mm)")
 
     def _emit(self) -> None:
         now = time.time_ns()
-        q = self._queue
-        while q and q[0][0] <= now:
-            _, _, sid, data, pid = heapq.heappop(q)
-            self.pub_imu[sid].publish(data)
-            self.n_published += 1
-            self._left[pid] -= 1
-            if not self._left[pid]:
-                self._done(pid)
+        for block in list(self._queue):
+            self.n_published += block.publish_due(now)
+            if block.finished:
+                self._queue.remove(block)
+                self._done(block.pid)
         if self._acking:
             self._announce()
 
     def _done(self, pid: int) -> None:
         note = self._total.pop(pid, Emitted(pid, 0, 0, 0, {}))
-        self._left.pop(pid, None)
         self._acking[pid] = (note, time.monotonic() + ACK_WAIT_S)
         self._announce()
 
