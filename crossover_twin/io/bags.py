@@ -216,8 +216,8 @@ class BagWriter:
         if w is not None:
             storage = getattr(w, "storage", None)
             _zero_empty_chunk_times(storage)
-            if self._mcap is not None and storage.chunk.bio.tell():
-                _close_chunk(w, storage)
+            if self._mcap is not None and self._mcap.chunk.bio.tell():
+                _close_chunk(w, self._mcap)
             w.close()
 
     # topics
