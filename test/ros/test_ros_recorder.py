@@ -219,3 +219,55 @@ def test_bag_schemas_are_ros2msg_for_foxglove(tmp_path: Path) -> None:
         got = {c.topic: m for _, c, _, m in reader.iter_decoded_messages()}
     assert got[IMU].linear_acceleration.z == 9.81
     assert got[topics.DEGRADATION].revision == 4 and got[topics.DEGRADATION].voids[0].gap_m == 2e-3
+
+
+def test_write_failure_stops_the_recording_and_keeps_what_was_written(tmp_path: Path) -> None:
+    """A write that fails mid-take (e.g. disk full) stops the recording without an exception;
+    every message written before it is in the finalised bag."""
+    import time
+
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import String
+
+    from crossover_twin.nodes import qos
+    from crossover_twin.nodes.recorder import Recorder
+
+    topic, n_ok, n_sent = "/site/test_text", 30, 50
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=pick_domain())
+    try:
+        src = Node("source", context=ctx)
+        pub = src.create_publisher(String, topic, qos.EVENTS)
+        rec = Recorder(context=ctx, parameter_overrides=[Parameter("output", value=str(tmp_path / "bag"))])
+        deadline = time.monotonic() + 30
+        while (topic not in rec._subs or pub.get_subscription_count() < 1) and time.monotonic() < deadline:
+            rec._discover()
+            time.sleep(0.05)
+        assert pub.get_subscription_count() >= 1, "the recorder's reader never matched"
+        for i in range(n_sent):
+            pub.publish(String(data=f"m{i}"))
+        assert pub.wait_for_all_acked(Duration(seconds=20))
+
+        write, calls = rec._bag.write_raw, [0]
+
+        def failing(t: str, t_ns: int, data: bytes) -> None:
+            calls[0] += 1
+            if calls[0] > n_ok:
+                raise OSError(28, "No space left on device")
+            write(t, t_ns, data)
+
+        rec._bag.write_raw = failing  # type: ignore[method-assign]
+        assert rec.take_all() == n_ok
+        assert rec.failed and rec.done
+        assert rec.take_all() == 0  # nothing more is taken once writing failed
+        out = rec.close()
+        rec._reader.destroy_node()
+        rec.destroy_node()
+        src.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    texts = [m.data for _, _, m in bags.read_messages(out, [topic])]
+    assert texts == [f"m{i}" for i in range(n_ok)]
