@@ -132,15 +132,19 @@ class _Block:
         return self.cursor >= self.size
 
     def publish_due(self, now_ns: int) -> int:
-        """Publish every sample due by ``now_ns`` not yet published; returns how many."""
-        c = self.cursor
+        """Publish every sample due by ``now_ns`` not yet published; returns how many. A publish
+        that raises leaves the block after the last sample sent (none is sent twice)."""
+        c = done = self.cursor
         k = int(np.searchsorted(self.due, now_ns, side="right"))
         rows, pubs, sensor, row = self.rows, self.pubs, self.sensor, self.row
-        for i in range(c, k):
-            s = sensor[i]
-            pubs[s].publish(rows[s][row[i]].tobytes())
-        self.cursor = max(c, k)
-        return max(0, k - c)
+        try:
+            for i in range(c, k):
+                s = sensor[i]
+                pubs[s].publish(rows[s][row[i]].tobytes())
+                done = i + 1
+        finally:
+            self.cursor = done
+        return done - c
 
 
 def sensor_reading(bm: dict[str, Any], s: SensorSpec, flexible: bool) -> tuple[NDArray[np.float64], str]:

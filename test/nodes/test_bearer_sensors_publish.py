@@ -4,6 +4,7 @@ sample, each when due, in due-time order, every sample exactly once."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 
@@ -58,3 +59,25 @@ def test_block_publishes_each_sample_once_when_due_in_due_order() -> None:
 def test_empty_block_is_finished() -> None:
     block = _Block.of(1, [], [], [])
     assert block.size == 0 and block.finished and block.publish_due(10**18) == 0
+
+
+def test_a_failed_publish_sends_no_sample_twice() -> None:
+    log: list[tuple[str, bytes]] = []
+
+    class _Flaky(_Pub):
+        fail_at = 5
+
+        def publish(self, data: bytes) -> None:
+            if len(log) == self.fail_at:
+                self.fail_at = -1
+                raise RuntimeError("publisher gone")
+            super().publish(data)
+
+    n = 12
+    rows = [encode_imu(1_000 + np.arange(n, dtype=np.int64), "s0", np.zeros(n))]
+    block = _Block.of(1, rows, [_Flaky(log, "s0")], [np.arange(n, dtype=np.int64)])
+    with pytest.raises(RuntimeError, match="publisher gone"):
+        block.publish_due(100)
+    assert block.cursor == 5 and len(log) == 5
+    assert block.publish_due(100) == n - 5 and block.finished
+    assert [d for _, d in log] == [r.tobytes() for r in rows[0]]
