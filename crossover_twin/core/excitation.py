@@ -34,7 +34,9 @@ excitation is known once its position is):
    (:func:`dipped_joint`, the V-shaped Jenkins dip with total angle 2α).
 
 Everything is tabulated on one uniform grid per rail (:class:`Excitation`) that the numba
-integrator samples by linear interpolation.
+integrator samples by linear interpolation. A per-wheel table (``Excitation.per_wheel``: one row
+per wheel, :func:`make_wheel_excitation`) gives each wheel its own trajectory along its own path;
+the split passage's vehicle side runs on it (the detailed track's rail under every wheel).
 """
 
 from __future__ import annotations
@@ -57,21 +59,37 @@ GERMAN_HIGH = (1.080e-6, 0.8246, 0.0206)
 
 @dataclass(frozen=True)
 class Excitation:
-    """η on a uniform grid for the two running rails (row 0 cess, row 1 6ft)."""
+    """η on a uniform grid for the two running rails (row 0 cess, row 1 6ft), or per wheel
+    (``per_wheel``: row j for wheel j of the train, whichever rail it runs on)."""
 
     x0: float
     """x of the first grid point [m] (Down-line chainage)."""
     dx: float
     """Grid spacing [m]; e.g. 0.005 m."""
     eta: FloatArray
-    """(2, n) trajectory [m], positive = surface lower than design."""
+    """(2, n) trajectory [m] per rail (or (n_wheels, n) per wheel), positive = surface lower
+    than design."""
+    per_wheel: bool = False
+    """Rows are the train's wheels (in ``TrainModel`` order), not the two rails."""
+
+    def rows_of(self, wheel_side: NDArray[np.int64]) -> NDArray[np.int64]:
+        """(n_wheels,) row of ``eta`` each wheel reads: its rail (0 cess, 1 6ft), or its own row
+        for a per-wheel table (whose row count must then equal the number of wheels)."""
+        side = np.asarray(wheel_side, dtype=np.int64)
+        if not self.per_wheel:
+            return side
+        if self.eta.shape[0] != side.size:
+            raise config_error("excitation eta", f"{self.eta.shape[0]} per-wheel rows",
+                               f"one per wheel of the train ({side.size})")
+        return np.arange(side.size, dtype=np.int64)
 
     @property
     def x(self) -> FloatArray:
         return np.asarray(self.x0 + self.dx * np.arange(self.eta.shape[1]), dtype=np.float64)
 
     def at(self, x: FloatArray | float, side: int) -> FloatArray:
-        """η [m] at positions ``x`` on rail ``side`` (0 cess, 1 6ft); 0 outside the grid."""
+        """η [m] at positions ``x`` on rail ``side`` (0 cess, 1 6ft; the wheel's index for a
+        per-wheel table); 0 outside the grid."""
         xs = np.atleast_1d(np.asarray(x, dtype=float))
         out = np.empty_like(xs)
         for i, xv in enumerate(xs):
@@ -97,18 +115,39 @@ def grid(x_min: float, x_max: float, dx: float = 0.005) -> FloatArray:
     return np.asarray(x_min + dx * np.arange(n), dtype=np.float64)
 
 
-def make_excitation(x: FloatArray, eta_cess: FloatArray, eta_6ft: FloatArray) -> Excitation:
-    """Wrap tabulated trajectories (on the uniform grid ``x``) as an :class:`Excitation`."""
-    x = np.asarray(x, dtype=float)
+def _uniform_step(x: FloatArray) -> float:
+    """The step [m] of the uniform grid ``x`` (a ConfigError if it is not uniform)."""
     dx = float(x[1] - x[0])
     if not np.allclose(np.diff(x), dx, rtol=1e-9, atol=1e-12):
         raise config_error("excitation x", f"steps {np.diff(x).min():g} to {np.diff(x).max():g} m",
                            "a uniform grid")
-    eta = np.vstack([np.asarray(eta_cess, float), np.asarray(eta_6ft, float)])
+    return dx
+
+
+def _finite(eta: FloatArray) -> FloatArray:
     if not np.all(np.isfinite(eta)):
         raise config_error("excitation eta", f"{int(np.sum(~np.isfinite(eta)))} non-finite values",
                            "finite values")
+    return eta
+
+
+def make_excitation(x: FloatArray, eta_cess: FloatArray, eta_6ft: FloatArray) -> Excitation:
+    """Wrap tabulated trajectories (on the uniform grid ``x``) as an :class:`Excitation`."""
+    x = np.asarray(x, dtype=float)
+    dx = _uniform_step(x)
+    eta = _finite(np.vstack([np.asarray(eta_cess, float), np.asarray(eta_6ft, float)]))
     return Excitation(float(x[0]), dx, eta)
+
+
+def make_wheel_excitation(x: FloatArray, eta_wheels: FloatArray) -> Excitation:
+    """Wrap one tabulated trajectory per wheel (``eta_wheels`` (n_wheels, n) on the uniform grid
+    ``x``, row j read by wheel j of the train) as a per-wheel :class:`Excitation`."""
+    x = np.asarray(x, dtype=float)
+    dx = _uniform_step(x)
+    eta = np.atleast_2d(np.asarray(eta_wheels, dtype=float))
+    if eta.shape[1] != x.size:
+        raise config_error("excitation eta", f"{eta.shape[1]} points per wheel", f"{x.size} (the grid)")
+    return Excitation(float(x[0]), dx, np.ascontiguousarray(_finite(eta)), per_wheel=True)
 
 
 def raised_cosine(x: FloatArray, x_start: float, length: float, depth: float) -> FloatArray:

@@ -532,7 +532,7 @@ def run_window(
     vehicle: tuple[FloatArray, FloatArray, IntArray, IntArray, FloatArray, FloatArray, FloatArray, FloatArray,
                    FloatArray, FloatArray, FloatArray, FloatArray, IntArray, FloatArray, IntArray, IntArray,
                    IntArray, IntArray],
-    excitation: tuple[float, float, FloatArray],
+    excitation: tuple[float, float, FloatArray, IntArray],
     supports: tuple[IntArray, IntArray, FloatArray, FloatArray, FloatArray, FloatArray, IntArray, FloatArray,
                     IntArray, FloatArray, U32Array, FloatArray, IntArray, IntArray],
     readers: tuple[IntArray, IntArray, FloatArray, IntArray, FloatArray, IntArray, IntArray, FloatArray,
@@ -550,10 +550,10 @@ def run_window(
     state (du, dv, da: perturbation from the static state, window DOFs; f_nl of the last
     step); ``rails`` the running rails; ``vehicle`` the train's operators and state (see
     :func:`~crossover_twin.core.solver._stages.vehicle_predictor`); ``excitation`` the rail
-    irregularity; ``supports`` the trackbed springs in the window; ``readers`` the seat and
-    connection rows; ``outputs`` the histories and peaks written; ``work`` the step's work
-    arrays (:func:`~crossover_twin.core.solver._stages.step_work`). The states are updated in
-    place.
+    irregularity (x0, dx, table, the table row of each wheel); ``supports`` the trackbed
+    springs in the window; ``readers`` the seat and connection rows; ``outputs`` the
+    histories and peaks written; ``work`` the step's work arrays
+    (:func:`~crossover_twin.core.solver._stages.step_work`). The states are updated in place.
 
     The window: ``l2g`` (n,) the sorted (global) index of each local DOF — one or more index
     ranges numbered consecutively (sub-windows), ``l_rlo`` / ``l_rhi`` the local bounds of
@@ -574,7 +574,7 @@ def run_window(
      rail_end_level) = borrow(rails)
     (Pcat, KWg, wv_lo, wv_hi, qv, uv, vv, av, fnlv_prev, Wg, Gvv, wheel_off, wheel_side, wheel_ch,
      vb_lo, vb_hi, wheel_veh, wheel_mate) = borrow(vehicle)
-    ex_x0, ex_dx, ex_eta = borrow(excitation)
+    ex_x0, ex_dx, ex_eta, ex_row = borrow(excitation)
     (sp_ptr, sp_idx, sp_val, sp_k, sp_c, sp_gap, sp_nl, sp_ds, sp_ref, sp_w, sp4_idx, sp4_val,
      side_ptr, side_q) = borrow(supports)
     (seat_p, seat_i, seat_x, seat_row, seat_s, cv_p, cv_i, cv_x, cr_p, cr_i, cr_x,
@@ -615,7 +615,7 @@ def run_window(
         # by its premultiplied block operators
         ldl_solve_pairs(pLp, pLi, pLv, pL10, pD0, pD1, idl, ustar)
         vehicle_predictor(Pcat, qv, zv, vb_lo, vb_hi, uvs)
-        m_w = wheel_vehicle_side(xf, wheel_off, wheel_side, ex_x0, ex_dx, ex_eta, Wg, vb_lo, vb_hi, wheel_veh,
+        m_w = wheel_vehicle_side(xf, wheel_off, ex_row, ex_x0, ex_dx, ex_eta, Wg, vb_lo, vb_hi, wheel_veh,
                                  uvs, el_type, el_id, el_s0)
         wheel_track_side(xf, rail_x, rail_w, rail_t, rail_L, rail_phi, rail_EI, rail_kGA, rail_ptr, rail_ept,
                          rail_end_level, wheel_off, wheel_side, gmap, u_static, ustar, el_nt, el_li, el_bv,

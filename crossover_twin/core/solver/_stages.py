@@ -237,17 +237,18 @@ def wheel_node_at(xw: float, rail_x: FloatArray, p0: int, p1: int, last: int) ->
 
 
 @njit(inline="always")
-def wheel_vehicle_side(xf: float, wheel_off: FloatArray, wheel_side: IntArray, ex_x0: float, ex_dx: float,
+def wheel_vehicle_side(xf: float, wheel_off: FloatArray, ex_row: IntArray, ex_x0: float, ex_dx: float,
                        ex_eta: FloatArray, Wg: FloatArray, vb_lo: IntArray, vb_hi: IntArray,
                        wheel_veh: IntArray,
                        uvs: FloatArray, el_type: IntArray, el_id: IntArray, el_s0: FloatArray) -> int:
     """Elements 0..nw−1 are the wheels (front position ``xf``): their compressions' vehicle
-    side W_g u*_v − η (η: the rail irregularity under the wheel, linear in ``ex_eta``'s
-    table) into ``el_s0``. Returns the number of wheels."""
+    side W_g u*_v − η (η: the rail irregularity under the wheel, linear in row ``ex_row[w]``
+    of ``ex_eta``'s table: the wheel's rail, or its own row of a per-wheel table) into
+    ``el_s0``. Returns the number of wheels."""
     nw = wheel_off.shape[0]
     for w in range(nw):
         xw = xf - wheel_off[w]
-        rl = wheel_side[w]
+        rl = ex_row[w]
         el_type[w] = 0
         el_id[w] = w
         sv = 0.0

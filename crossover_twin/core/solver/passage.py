@@ -867,7 +867,8 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
 
     ``line``: the line whose running rails the train runs on, towards +x (``"down"`` or
     ``"up"``; :func:`running_rails_of`); ``excitation`` is read on those two rails (row 0 cess,
-    row 1 6ft: :func:`site_excitation_for` with the same ``line``).
+    row 1 6ft: :func:`site_excitation_for` with the same ``line``), or per wheel (row j by
+    wheel j: ``Excitation.per_wheel``).
     ``progress(done_steps, total_steps)`` is called between windows (for a progress bar).
     ``read_points`` (e.g. ``track.sensor_points(layout)``): also record the bearer
     displacement there (:attr:`PassageResult.point_displacement`).
@@ -895,7 +896,8 @@ def simulate_passage(track: TrackModel, train: TrainModel, speed_m_s: float,
     off = train.wheel_offset_m
     if excitation is None:
         excitation = Excitation(0.0, 1.0, np.zeros((2, 2)))
-    ex_b = (excitation.x0, excitation.dx, np.ascontiguousarray(excitation.eta, dtype=np.float64))
+    ex_b = (excitation.x0, excitation.dx, np.ascontiguousarray(excitation.eta, dtype=np.float64),
+            excitation.rows_of(vo.wheel_side))
     # ---- run ---------------------------------------------------------------------------
     x_rail0 = max(r.x_min for r in rails)
     x_rail1 = min(r.x_max for r in rails)
