@@ -17,6 +17,15 @@
   their own residual, and the deflection answering them (track_simulator re-uses its
   integration of those forces) closes the passage.
 
+A passage of the same consist at the same speed as an earlier one starts from where that
+one's coupling ended (its per-wheel correction: ``VehicleSide.first_guess(warm)``, kept in
+memory for the last 8 such pairs): on the same revision, with its forces as the reference of
+the first guess's force change, so a repeated passage converges after one run of each half;
+after a revision change, the correction alone (at least one more iteration). A restarted
+vehicle_contact has no such memory and starts that passage cold; an answer track_simulator
+cached for the warm first guess then gives one inconsistent correction, which the later
+iterations (answered afresh) correct, and the passage's result carries its own residual.
+
 Revisions change only between passages: a passage runs every iteration on the TrackState it
 started on (a TrackState arriving meanwhile waits for the next passage), and its forces carry
 that degradation revision, on which track_simulator integrates the detailed track. A deflection
@@ -81,6 +90,7 @@ from crossover_twin.core.solver.cosim import (
     EquivalentTrack,
     MovingForces,
     VehicleSide,
+    WarmStart,
     equivalent_track_model,
 )
 from crossover_twin.core.track.model import TrackModel
@@ -164,6 +174,8 @@ class VehicleContact(Node):
         self.equivalent: EquivalentTrack | None = None
         self.eq_model: TrackModel | None = None
         self.revision = -1
+        self._warm: dict[tuple[str, float], tuple[int, WarmStart]] = {}
+        """(consist, speed) → (revision, where its last passage's coupling ended)."""
         self._trains: dict[str, TrainModel] = {}
         self._seen: set[int] = set()
         self._queue: deque[dict[str, Any]] = deque()
@@ -296,6 +308,11 @@ class VehicleContact(Node):
                 f"peak contact force {float(a.forces.force_n.max()) / 1e3:.2f} kN, "
                 f"{time.monotonic() - a.started:.1f} s")
             self.done = [*self.done, a.passage_id][-1000:]
+            key = (str(a.passage["consist"]), float(a.passage["speed_m_s"]))
+            self._warm.pop(key, None)
+            self._warm[key] = (a.revision, v.warm_start())
+            while len(self._warm) > 8:
+                self._warm.pop(next(iter(self._warm)))
             self.active = None
             self.persist()
             self._next()
@@ -344,6 +361,15 @@ class VehicleContact(Node):
                                f"S&C excitation {'on' if self.sandc else 'off'} (features {feats}); "
                                f"{n_welds} Down weld dip(s) of the track state")
 
+    def _warm_for(self, p: dict[str, Any]) -> WarmStart | None:
+        """The last passage's end of the same consist at the same speed: with its forces when it
+        ran on the current revision, its correction alone when the track changed since."""
+        kept = self._warm.get((str(p["consist"]), float(p["speed_m_s"])))
+        if kept is None:
+            return None
+        rev, warm = kept
+        return warm if rev == self.revision else warm.without_forces()
+
     def _publish(self, a: _Active, forces: MovingForces, final: bool = False) -> None:
         v = a.vehicle
         forces = replace(forces, t0_s=cv.passage_t0(forces.x0_m, forces.speed_m_s))
@@ -369,15 +395,16 @@ class VehicleContact(Node):
                                                            site_detail=self.detail)
                 veh = VehicleSide(self._train(p["consist"]), self.equivalent, p["speed_m_s"], self.options,
                                   excitation=self.excitation, model=self.eq_model)
-                forces = veh.first_guess()
+                forces = veh.first_guess(self._warm_for(p))
             except TwinError as exc:
                 self.get_logger().error(f"passage {pid} dropped: {exc}")
                 self.persist()
                 continue
             self.active = _Active(pid, veh, forces, False, t0, self.revision, passage=p)
             self.persist()
+            warm = " (from the last such passage's correction)" if veh.warm_started else ""
             self.get_logger().info(f"passage {pid}: {p['consist']} at {p['speed_m_s']:.1f} m/s, "
-                                   f"{veh.n_steps} steps, first guess in {time.monotonic() - t0:.2f} s")
+                                   f"{veh.n_steps} steps, first guess in {time.monotonic() - t0:.2f} s{warm}")
             self._publish(self.active, forces)
 
 

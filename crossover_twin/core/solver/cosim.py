@@ -15,10 +15,10 @@ system. The node graph splits it in two, as a multibody code driving an FE track
   under each wheel and the bearer displacement under each rail seat.
 * The coupling iteration (:meth:`VehicleSide.update`): the mismatch ``Δ`` between the
   detailed and the equivalent rail deflection under the wheels (for the same forces) becomes
-  the wheels' extra vertical trajectory per rail along x (:meth:`VehicleSide.target_correction`:
-  each wheel's Δ interpolated along its own path, averaged over the wheels of a rail, smoothed
-  along x with a Gaussian of ``CosimOptions.smoothing_m``, the common start level removed) and
-  the train is run again. The correction is SET to that target (relaxed: ``coupling`` /
+  each wheel's own extra vertical trajectory along x (:meth:`VehicleSide.target_correction`:
+  the wheel's Δ interpolated along its own path, optionally smoothed along x with a Gaussian
+  of ``CosimOptions.smoothing_m``, the common start level removed; the fused solver reads it as
+  a per-wheel excitation table, ``Excitation.per_wheel``) and the train is run again. The correction is SET to that target (relaxed: ``coupling`` /
   ``relaxation``), not accumulated. The residual of iteration i is the interface mismatch of
   its forces (:func:`interface_residual`): the detailed track's rail deflection under the
   wheels for ``P_i`` against the rail the wheels ran on in the vehicle side (the equivalent's
@@ -26,15 +26,15 @@ system. The node graph splits it in two, as a multibody code driving an FE track
   it is zero only when the two halves agree. Iteration i is the passage's result when that
   residual AND the force change ``max|P_i − P_(i−1)| / max|P_i|`` are below ``tolerance``.
 
-  The per-rail correction cannot carry the wheel-to-wheel differences of ``Δ`` at one x, so
-  the interface residual has a floor: 0.4 % of the rail deflection on the crossover crop,
-  where the contact forces stay 1.6 % (of the peak) from the fused solver's and the rail
-  deflection and bearer displacements within 0.7 %. The force change alone is no measure of
-  agreement: with a smoothed correction (``smoothing_m`` 0.4 m) the target correction hardly
-  depends on the correction, so IQN-ILS reaches the per-rail fixed point in two updates and
-  the next iterate repeats the forces to float32 precision (a force change of 6e-8, read as
-  0.0, while the interface still differed by 0.6 % on the crop and 2.6 % with the S&C
-  trajectories).
+  At the fixed point every wheel runs on the detailed track's rail under it, so the interface
+  residual falls to zero whatever the equivalent track is; the equivalent only sets how fast
+  the iteration gets there. One correction per rail (the wheels of a rail averaged) could not
+  carry the wheel-to-wheel differences of ``Δ`` at one x — the leading wheel's impact at the
+  nose is not the trailing one's, the cess wheels feel the 6ft impact through the jointed
+  bearers —, and its residual levelled off at 0.4 % on the crossover crop, 1.4 % with the
+  S&C trajectories and 1.2 % on the whole site with them, above the 1 % tolerance. The force
+  change alone is no measure of agreement: such a stalled iteration repeats its forces to
+  float32 precision while the interface still differs.
 
 Why not a single-DOF equivalent track under each wheel: the contact (≈1.2e9 N/m linearised)
 is far stiffer than the track, so a displacement-driven vehicle amplifies any mismatch of
@@ -48,15 +48,34 @@ diverge unless the correction was smoothed along x; the site equivalent (below) 
 converge without smoothing, and agree better with the fused solver that way (measured: the
 crossover crop without and with the S&C trajectories and the whole site with them, forces
 1.5–1.8 % of the peak from the fused solver's against 2.8–3.4 % with 0.4 m smoothing; the
-interface residual's floor 0.4 / 1.4 / 1.2 % against 0.6 / 2.6 / 2.3 %). With the S&C
-trajectories that floor is above the 1 % tolerance: those passages end stalled, reported
-not converged (:attr:`VehicleSide.stalled`).
+interface residual's floor with one correction per rail 0.4 / 1.4 / 1.2 % against
+0.6 / 2.6 / 2.3 %). A passage whose forces stop changing while the residual stays above the
+tolerance ends stalled, reported not converged (:attr:`VehicleSide.stalled`).
 
-Measured (docs/journal/decisions-2026.md "ROS twin"; tests test_cosim.py and
-test_cosim_crossover.py): plain test track and the crossover part of the default site
-(x 30–60 m: long bearers, nose, Up line) both converge in 2–3 iterations (residual < 0.2 %)
-and agree with the fused solver within the issue's 2 % (bearer displacement) and 5 %
-(contact force).
+The vehicle side is reduced to the track under its axles: it integrates the equivalent track
+only within ``CosimOptions.vehicle_margin_m`` (3 m) of each bogie's wheels
+(``vehicle_sub_windows``; the fused solver keeps 5 m beyond the outermost wheels), the
+truncation being one more difference the correction absorbs. Measured (docs/journal/
+decisions-2026.md "Split coupling per wheel"; Manchester, 40 m/s, dt 0.2 ms), whole default site:
+the vehicle run 0.26 s CPU against 0.37 s with the full window (fused solver 0.40 s); the first
+guess's interface residual 4.2 % against 2.4 %, the passage converged after 3 updates in both,
+to the same forces. Below 3 m the window's moves (its edge jumps to the static state) give
+force transients the correction has to carry (2 m: 51 % of the peak in the first guess); a
+coarser equivalent (1 rail element per span, or rigid sleepers) costs more iterations than its
+cheaper runs save (crop with S&C: 5 instead of 3; rigid sleepers did not converge in 6). The
+fused kernel's cost per step has a floor of ~8 µs (17 234 steps: 0.14 s CPU with a 1 m
+window), so a run on the whole site does not get below ~0.15 s this way.
+
+A passage of the same train at the same speed as an earlier one may start from where that one
+ended (:meth:`VehicleSide.warm_start`, ``first_guess(warm)``): on an unchanged track it
+converges on its first guess (one run of each half); on a changed one the old correction is
+still the better start.
+
+Measured (tests test_cosim.py, test_cosim_crossover.py, test_cosim_sandc.py; bench
+bench/bench_twin.py ``split_vs_fused``): plain test track and the crossover part of the default
+site (x 30–60 m: long bearers, nose, Up line), without and with the S&C trajectories, and the
+whole site with them converge in 1–3 updates (residual ≤ 0.2 %) and agree with the fused
+solver within the issue's 2 % (bearer displacement) and 5 % (contact force).
 
 With the S&C wheel trajectories (test_cosim_sandc.py, docs/journal/decisions-2026.md "Split
 coupling with S&C"): the equivalent track takes the SITE (``site`` / ``site_detail`` of
@@ -68,11 +87,13 @@ rail mass and bending stiffness under the wheel (the cast crossing is 1.6–3× 
 on plain 56E1 rails the first guess was −26 % on the peak contact force, and a smoothed
 correction cannot carry an impact. The cess wheels' response to
 the 6ft impact needs the cess–6ft cross-compliance of the jointed bearers, which rigid
-sleepers with a spring under each rail do not have (per-seat errors up to 12 % of the peak
-with the sections alone). Measured with the default ``site_detail="line"``: crop 30–60 m
-−0.56 % (peak bearer displacement) / −0.32 % (peak contact force), per seat ≤ 1.8 % of the
-peak; whole default site −0.03 % / −0.53 %, per seat ≤ 1.9 %, converged after 1 update.
-Without S&C: whole site +0.11 % / −0.36 % (a plain 56E1 equivalent: +1.9 % / +0.3 %).
+sleepers with a spring under each rail do not have (with one correction per rail, per-seat
+errors up to 12 % of the peak with the sections alone; with the per-wheel correction the
+rigid-sleeper equivalent did not converge in 6 updates on the crop). Measured with the default
+``site_detail="line"`` and the per-wheel correction: crop 30–60 m +0.03 % (peak bearer
+displacement) / +0.03 % (peak contact force), per seat ≤ 0.45 % of the peak; whole default
+site −0.00 % / −0.19 %, per seat ≤ 0.33 %; both converged after 3 updates (one correction per
+rail: −0.56 % / −0.32 %, 1.8 % and −0.03 % / −0.53 %, 1.9 %, stalled).
 The DegradationState's weld dips are not in the graph's excitation (vehicle_contact sees
 only the TrackState).
 
@@ -99,7 +120,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from crossover_twin.core.contact import HertzContact
-from crossover_twin.core.excitation import Excitation, make_excitation
+from crossover_twin.core.excitation import Excitation, make_wheel_excitation
 from crossover_twin.core.laws import support_in_contact_array
 from crossover_twin.core.layout import Bearer, RailSection, RailSpec, SiteLayout, TrackParams
 from crossover_twin.core.solver import _cosim_kernels as ck
@@ -141,10 +162,7 @@ class CosimOptions:
     """Coupling iterations after the first guess [-]; e.g. 6."""
     tolerance: float = 1.0e-2
     """Converged when the interface residual (:func:`interface_residual`) and the force change
-    ``max|ΔP| / max|P|`` of an iterate are both below this [-]; e.g. 0.01. The per-rail
-    correction cannot represent wheel-to-wheel differences of ``Δ`` at one x, so the
-    interface residual levels off (0.6 % on the crossover crop); below that floor the passage
-    stops at ``max_iterations``, not converged."""
+    ``max|ΔP| / max|P|`` of an iterate are both below this [-]; e.g. 0.01."""
     coupling: str = "iqn-ils"
     """Update of the deflection correction (:meth:`VehicleSide.update`): "iqn-ils"
     (interface quasi-Newton, least squares), "aitken" or "fixed" (constant relaxation)."""
@@ -161,6 +179,13 @@ class CosimOptions:
     0 < ω ≤ 1 [-]; e.g. 0.5."""
     contact: HertzContact = field(default_factory=HertzContact)
     """Rail side of the Hertz contact (crown radius etc.); the wheel radius is the vehicle's."""
+    vehicle_margin_m: float = 3.0
+    """Equivalent track the vehicle side integrates beyond the wheels [m] (its moving window,
+    ``PassageOptions.margin_m``); e.g. 5 m."""
+    vehicle_sub_windows: bool = True
+    """The vehicle side's window is one range per bogie (``PassageOptions.sub_windows``)."""
+    vehicle_shift_m: float = 3.0
+    """Distance the train runs before the vehicle side's window moves [m]; e.g. 3 m."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt_s) and 0.0 < self.dt_s <= 1e-2):
@@ -180,6 +205,12 @@ class CosimOptions:
             raise SolverError(f"relaxation = {self.relaxation} is not allowed (allowed: 0 < relaxation <= 1)")
         if not (math.isfinite(self.tolerance) and 0.0 < self.tolerance < 1.0):
             raise SolverError(f"tolerance = {self.tolerance} is not allowed (allowed: 0 < tolerance < 1)")
+        if not (math.isfinite(self.vehicle_margin_m) and 0.5 <= self.vehicle_margin_m <= 50.0):
+            raise SolverError(f"vehicle_margin_m = {self.vehicle_margin_m} is not allowed "
+                              "(allowed: 0.5 to 50 m)")
+        if not (math.isfinite(self.vehicle_shift_m) and 0.1 <= self.vehicle_shift_m <= 50.0):
+            raise SolverError(f"vehicle_shift_m = {self.vehicle_shift_m} is not allowed "
+                              "(allowed: 0.1 to 50 m)")
 
     def scheme(self) -> FloatArray:
         """[a0, a1, a2, a3, a4, a5, α, γ, β] of HHT-α (the fused solver's coefficients)."""
@@ -778,6 +809,7 @@ def equivalent_track_model(
     fit_tolerance: float = 1e-3,
     site: SiteLayout | None = None,
     site_detail: str = "line",
+    elements_per_span: int | None = None,
 ) -> TrackModel:
     """A plain discretely supported track whose composite stiffness matches ``equivalent``.
 
@@ -869,7 +901,7 @@ def equivalent_track_model(
         lay = SiteLayout(
             "equivalent", rails + extra_rails, tuple(parts), replace(p, tensionless=False), line_y
         )
-        model = build_track(lay)
+        model = build_track(lay, elements_per_span=elements_per_span)
         st = TrackSide(model, opts).composite_stiffness()
         err = _refit_trackbed(st, ((kb_c, tc), (kb_6, t6)), prev)
         if err < fit_tolerance:
@@ -972,6 +1004,25 @@ def _refit_trackbed(
     return err
 
 
+@dataclass(frozen=True)
+class WarmStart:
+    """Where a passage's coupling ended, to start the next passage of the same train at the same
+    speed from (:meth:`VehicleSide.warm_start`, :meth:`VehicleSide.first_guess`)."""
+
+    grid_x0_m: float
+    """x of the first point of the correction's grid [m]."""
+    correction_m: FloatArray
+    """(n_wheels, n_grid) correction of each wheel along x [m, down]."""
+    force_n: FloatArray | None = None
+    """(n_samples, n_wheels) the forces that correction gave [N]: the reference of the first
+    guess's force change when the track did not change; None when it did (the first guess
+    then has no force change and the passage iterates at least once)."""
+
+    def without_forces(self) -> WarmStart:
+        """The same correction for a changed track (no force reference)."""
+        return replace(self, force_n=None)
+
+
 class VehicleSide:
     """The train of one passage on the equivalent track, with the coupling iteration.
 
@@ -979,12 +1030,13 @@ class VehicleSide:
     with the composite stiffness of the TrackState and, given ``site``, the site's running-rail
     sections), and the train runs on it with the fused
     solver (:func:`crossover_twin.core.solver.passage.simulate_passage`: same HHT-α, Hertz law
-    and start as the detailed track side). The correction ``Δ`` between the detailed and the
-    equivalent rail deflection under the wheels enters the contact as an extra vertical
-    trajectory per rail (tabulated along x, wheels on one rail averaged), so at the fixed point
-    the wheels see the detailed track up to the wheel-to-wheel variation of ``Δ`` at one x.
+    and start as the detailed track side), in a moving window of the track within
+    ``CosimOptions.vehicle_margin_m`` of each bogie's wheels. The correction ``Δ`` between the
+    detailed and the equivalent rail deflection under the wheels enters the contact as an extra
+    vertical trajectory of each wheel (tabulated along x, one row per wheel: a per-wheel
+    ``Excitation``), so at the fixed point every wheel sees the detailed track under it.
 
-    ``first_guess()`` gives iteration 0; each ``update(rail_deflection)`` (the detailed track's
+    ``first_guess(warm)`` gives iteration 0 (from an earlier passage's end, :meth:`warm_start`); each ``update(rail_deflection)`` (the detailed track's
     answer to the latest forces) measures that iterate's interface residual and gives the next
     iteration, or None when the latest iterate is the passage's result: ``converged`` (its
     interface residual and its force change below the tolerance), ``stalled`` (the forces
@@ -1034,12 +1086,18 @@ class VehicleSide:
         self._gx: FloatArray = np.asarray(
             lo + dx * np.arange(int(np.ceil((hi - lo) / dx)) + 1), dtype=np.float64
         )
-        self._corr = np.zeros((2, self._gx.size))
-        self._base = np.zeros((2, self._gx.size))
+        nw = int(off.size)
+        self._corr = np.zeros((nw, self._gx.size))
+        """(n_wheels, n_grid) correction [m, down] of each wheel along x (its own trajectory)."""
+        self._base = np.zeros((nw, self._gx.size))
+        """(n_wheels, n_grid) the excitation each wheel reads (its rail's row, or its own)."""
         if excitation is not None:
-            for r in (0, 1):
-                self._base[r] = excitation.at(self._gx, r)
+            rows = excitation.rows_of(np.asarray(train.wheel_side, dtype=np.int64))
+            for j in range(nw):
+                self._base[j] = excitation.at(self._gx, int(rows[j]))
         self.iteration = -1
+        self.warm_started = False
+        """The latest first guess started from an earlier passage's correction."""
         self.residual = math.nan
         """Interface residual of the latest iterate (NaN until the detailed track answered it)."""
         self.change = math.nan
@@ -1047,7 +1105,8 @@ class VehicleSide:
         self.history: list[float] = []
         """Interface residual of every iterate the detailed track answered, from the first guess."""
         self.changes: list[float] = []
-        """Force change of every iterate after the first guess."""
+        """Force change of every iterate after the first guess (and of a first guess warm-started
+        with forces)."""
         self._seen: FloatArray | None = None
         self._forces: MovingForces | None = None
         self._P: FloatArray | None = None
@@ -1077,9 +1136,9 @@ class VehicleSide:
     @property
     def stalled(self) -> bool:
         """The forces stopped changing (force change below the tolerance) while the interface
-        residual stays above it: the per-rail fixed point, which further iterations do not
-        move (on the S&C crop the residual then stays at 2.6 % to three digits for six more
-        iterations); the passage ends there, not converged."""
+        residual stays above it: further iterations would not move it (with one correction per
+        rail the S&C crop's residual stayed at 2.6 % to three digits for six more iterations);
+        the passage ends there, not converged."""
         tol = self.opt.tolerance
         return bool(math.isfinite(self.change) and self.change < tol and not self.converged)
 
@@ -1090,7 +1149,7 @@ class VehicleSide:
     def _run(self) -> MovingForces:
         from crossover_twin.core.solver.passage import PassageOptions, simulate_passage
 
-        ex = make_excitation(self._gx, self._base[0] + self._corr[0], self._base[1] + self._corr[1])
+        ex = make_wheel_excitation(self._gx, self._base + self._corr)
         po = PassageOptions(
             dt_s=self.opt.dt_s,
             alpha=self.opt.alpha,
@@ -1098,6 +1157,9 @@ class VehicleSide:
             x_start_m=self.x_front0,
             x_end_m=self.x_end,
             contact=self.opt.contact,
+            margin_m=self.opt.vehicle_margin_m,
+            sub_windows=self.opt.vehicle_sub_windows,
+            shift_m=self.opt.vehicle_shift_m,
         )
         res = simulate_passage(self.model, self.train, self.speed, excitation=ex, options=po)
         if res.n_steps != self.n_steps:
@@ -1116,7 +1178,7 @@ class VehicleSide:
         prev = self.residual
         self.residual = math.nan
         self.change = relative_change(P, old)
-        if self.iteration > 0:
+        if self.iteration > 0 or math.isfinite(self.change):
             self.changes.append(self.change)
         self._forces = MovingForces(
             self.opt.dt_s,
@@ -1137,8 +1199,8 @@ class VehicleSide:
         assert self._w_eq is not None
         t = self.speed * self.opt.dt_s * np.arange(self._w_eq.shape[0], dtype=np.float64)
         out = np.empty_like(self._w_eq)
-        for j, r in enumerate(np.asarray(self.train.wheel_side, dtype=np.int64)):
-            out[:, j] = np.interp(self.wheel_x0[j] + t, self._gx, corr[int(r)])
+        for j in range(out.shape[1]):
+            out[:, j] = np.interp(self.wheel_x0[j] + t, self._gx, corr[j])
         return out
 
     @property
@@ -1168,29 +1230,46 @@ class VehicleSide:
             raise SolverError("result() before first_guess()")
         return replace(self._forces, residual=self.residual)
 
-    def first_guess(self) -> MovingForces:
-        """Iteration 0: the train on the equivalent track, no correction."""
-        self._corr = np.zeros((2, self._gx.size))
+    def first_guess(self, warm: WarmStart | None = None) -> MovingForces:
+        """Iteration 0: the train on the equivalent track, with no correction, or with the
+        correction ``warm`` ended on (:meth:`warm_start` of an earlier passage of the same train
+        at the same speed on this equivalent; ignored when its grid is not this passage's).
+        With ``warm.force_n`` (the track did not change) the first guess's force change is
+        measured against those forces, so a passage that repeats the last one ends after one
+        run of each half."""
+        self._corr = np.zeros_like(self._base)
         self._r_prev, self._omega, self.omegas = None, None, []
         self._hist_r, self._hist_t = [], []
         self._P, self.iteration, self.residual = None, -1, math.nan
         self.history, self.changes = [], []
+        self.warm_started = False
+        if warm is not None and warm.correction_m.shape == self._corr.shape and math.isclose(
+                warm.grid_x0_m, float(self._gx[0]), abs_tol=1e-9):
+            self._corr = np.array(warm.correction_m, dtype=np.float64)
+            self.warm_started = True
+            if warm.force_n is not None and warm.force_n.shape == (self.n_steps + 1, self._corr.shape[0]):
+                self._P = np.asarray(warm.force_n, dtype=np.float64)
         return self._run()
 
+    def warm_start(self) -> WarmStart:
+        """The latest iterate's correction and forces (the next passage's :meth:`first_guess`)."""
+        if self._P is None:
+            raise SolverError("warm_start() before first_guess()")
+        return WarmStart(float(self._gx[0]), self._corr.copy(), self._P.copy())
+
     def target_correction(self, rail_deflection_m: FloatArray) -> FloatArray:
-        """(2, n_grid) correction per running rail along x that would make the latest
+        """(n_wheels, n_grid) correction of each wheel along x that would make the latest
         equivalent run see ``rail_deflection_m`` (the detailed track's answer to its forces).
 
-        ``Δ_j(x) = w_detailed − w_equivalent`` of every wheel j is interpolated along that
-        wheel's own path onto the grid (linear in x, so the result is as smooth as the
-        deflections) and averaged over the wheels of one rail where they have been; a grid
-        point no wheel of the rail reached takes the nearest value. The mean of both rails
-        at the first sample is removed: a common rail level moves the train rigidly and changes
-        no force, and the train starts in static equilibrium at the equivalent track's level.
-        The difference between the rails at the start is kept: the fused solver and the
-        equivalent run both lift the train to the MEAN start level of the two rails, so a level
-        difference between cess and 6ft at the run-in gives the same roll start-up transient
-        in both.
+        ``Δ_j(x) = w_detailed − w_equivalent`` of wheel j is interpolated along that wheel's own
+        path onto the grid (linear in x, so the result is as smooth as the deflections; before
+        and after the path the end values are held). The mean over the wheels at the first
+        sample is removed: a common rail level moves the train rigidly and changes no force, and
+        the train starts in static equilibrium at the equivalent track's level. The differences
+        between the wheels at the start are kept: the fused solver and the equivalent run both
+        lift the train to the MEAN start level of the two rails, so a level difference between
+        cess and 6ft at the run-in gives the same roll start-up transient in both. At the fixed
+        point every wheel runs on the detailed track's rail under it.
         """
         w = np.asarray(rail_deflection_m, dtype=np.float64)
         if self._w_eq is None:
@@ -1201,25 +1280,10 @@ class VehicleSide:
             raise SolverError("rail deflection contains non-finite values")
         d = w - self._w_eq  # detailed minus equivalent, per wheel and sample
         t = self.speed * self.opt.dt_s * np.arange(w.shape[0], dtype=np.float64)
-        side = np.asarray(self.train.wheel_side, dtype=np.int64)
         gx = self._gx
-        out = np.zeros((2, gx.size))
-        for r in (0, 1):
-            cols = np.nonzero(side == r)[0]
-            if cols.size == 0:
-                continue
-            num = np.zeros(gx.size)
-            cnt = np.zeros(gx.size)
-            for j in cols:
-                xj = self.wheel_x0[j] + t
-                inside = (gx >= xj[0]) & (gx <= xj[-1])
-                num[inside] += np.interp(gx[inside], xj, d[:, j])
-                cnt[inside] += 1.0
-            have = cnt > 0
-            if not np.any(have):
-                continue
-            mean = np.interp(gx, gx[have], num[have] / cnt[have])
-            out[r] = mean
+        out = np.empty((w.shape[1], gx.size))
+        for j in range(w.shape[1]):
+            out[j] = np.interp(gx, self.wheel_x0[j] + t, d[:, j])
         out -= float(np.mean(d[0]))
         if self.opt.smoothing_m > 0.0:
             from scipy.ndimage import gaussian_filter1d
@@ -1300,11 +1364,16 @@ class CosimResult:
     n_steps: int
     wall_s: float
     force_changes: list[float] = field(default_factory=list)
-    """Force change of every iterate after the first guess."""
+    """Force change of every iterate after the first guess (and of a first guess warm-started
+    with forces)."""
     vehicle_rail_m: FloatArray | None = None
     """(n_samples, n_wheels) rail level [m, down] the wheels ran on in the vehicle side for
     ``forces`` (the equivalent's deflection plus the correction): what
     ``response.rail_deflection_m`` is compared with."""
+    warm: WarmStart | None = None
+    """Where the coupling ended (:meth:`VehicleSide.warm_start`): the next passage's start."""
+    warm_started: bool = False
+    """The passage started from an earlier passage's correction."""
 
 
 def equivalent_from_track(
@@ -1329,6 +1398,8 @@ def cosimulate(
     x_front0_m: float | None = None,
     x_end_m: float | None = None,
     site: SiteLayout | None | bool = True,
+    warm: WarmStart | None = None,
+    model: TrackModel | None = None,
 ) -> CosimResult:
     """Run the split passage to convergence in one process (exactly the node graph's steps).
 
@@ -1336,7 +1407,9 @@ def cosimulate(
     ``site_detail="line"``: rail sections, bearers, joints and diverging rails of the line);
     True (default) = ``track.layout``, as vehicle_contact does when it is given the site; None
     or False = rigid G44 sleepers on plain 56E1 rails (the session-2 equivalent, which misses
-    the impact forces of the S&C trajectories)."""
+    the impact forces of the S&C trajectories). ``model``: the equivalent track model already
+    fitted (as vehicle_contact keeps it per TrackState). ``warm``: start from an earlier
+    passage's end (:attr:`CosimResult.warm`; :meth:`VehicleSide.first_guess`)."""
     import time
 
     T0 = time.perf_counter()
@@ -1346,8 +1419,8 @@ def cosimulate(
     lay: SiteLayout | None = (
         track.layout if site is True else (site if isinstance(site, SiteLayout) else None)
     )
-    veh = VehicleSide(train, eq, speed_m_s, opt, excitation, x_front0_m, x_end_m, site=lay)
-    forces = veh.first_guess()
+    veh = VehicleSide(train, eq, speed_m_s, opt, excitation, x_front0_m, x_end_m, model=model, site=lay)
+    forces = veh.first_guess(warm)
     resp = ts.respond(forces)
     while (nxt := veh.update(resp.rail_deflection_m)) is not None:
         forces = nxt
@@ -1363,4 +1436,6 @@ def cosimulate(
         time.perf_counter() - T0,
         list(veh.changes),
         veh.vehicle_rail,
+        veh.warm_start(),
+        veh.warm_started,
     )

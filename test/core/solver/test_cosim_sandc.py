@@ -7,12 +7,18 @@ The default site cropped to x = 30–60 m (long bearers, the cast crossing on th
 of plain 56E1 rails misses the impact force by −26 % in its first guess; the equivalent takes
 the site (``site_detail="line"``: the running-rail sections — crossing
 zone factors, the rail mass and bending stiffness under the wheel —, the line's bearers as on
-site with their joints and the diverging rails; trackbed fitted to the TrackState). Measured:
-peak bearer displacement −0.56 %, peak contact force −0.32 %, per seat ≤ 1.8 % of
-the peak. Whole-site numbers: bench/bench_twin.py and the validation case ``split_site_sandc``.
+site with their joints and the diverging rails; trackbed fitted to the TrackState). The
+correction is per wheel, so the coupling's fixed point is the detailed track's rail under every
+wheel: the interface residual falls below the tolerance (measured 2.9 → 1.6 → 0.36 → 0.11 %,
+converged after 3 updates; with one correction per rail it stalled at 1.4 %). Measured against
+the fused solver: peak bearer displacement +0.03 %, peak contact force +0.02 %, per seat
+≤ 0.45 % of the peak (per rail: −0.56 %, −0.32 %, 1.8 %). Whole-site numbers:
+bench/bench_twin.py and the validation case ``split_site_sandc``.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -42,11 +48,12 @@ def nose():  # type: ignore[no-untyped-def]
     ts = TrackSide(track, opt)
     eq = ts.composite_stiffness().equivalent()
     exc = site_excitation_for(track)
-    res = cosimulate(track, train, SPEED, opt, excitation=exc, equivalent=eq, track_side=ts)
+    model = equivalent_track_model(eq, site=track.layout)  # as cosimulate fits it by default
+    res = cosimulate(track, train, SPEED, opt, excitation=exc, equivalent=eq, track_side=ts, model=model)
     veh = VehicleSide(train, eq, SPEED, opt, model=track)  # the split run's start and end only
     fused = simulate_passage(track, train, SPEED, excitation=exc, options=PassageOptions(
         dt_s=DT, record_every=5, x_start_m=veh.x_front0, x_end_m=veh.x_end))
-    return track, train, opt, eq, exc, res, fused, veh, ts
+    return track, train, opt, eq, exc, res, fused, veh, ts, model
 
 
 @pytest.fixture(scope="module")
@@ -67,18 +74,41 @@ def test_crop_has_the_nose_trajectory_and_the_crossing_sections(nose) -> None:  
     assert max(f.area0 for f in six.factors) > 2.5  # the crossing is ~3x the 56E1 mass
 
 
-def test_interface_residual_stalls_above_the_tolerance_and_says_so(nose) -> None:  # type: ignore[no-untyped-def]
-    """With the nose impact the per-rail correction cannot give every wheel its own rail: the
-    interface residual falls and then stays (measured 1.4 %, 2.6 % with 0.4 m smoothing) while
-    the forces stop changing. The passage ends there and is reported NOT converged, with
-    that residual (it used to read 0.0 from the force change of two equal iterates)."""
+def test_interface_residual_converges_below_the_tolerance(nose) -> None:  # type: ignore[no-untyped-def]
+    """With the nose impact the wheels of one rail meet different rails at one x (the leading
+    wheel's impact is not the trailing wheel's): the per-wheel correction carries that, so the
+    interface residual — every wheel's rail in the vehicle side against the detailed track's
+    under it — falls below the tolerance and the passage converges."""
     _, _, opt, _, _, res, _, _ = nose[:8]
-    assert not res.converged
-    assert res.residuals[-1] >= opt.tolerance
-    assert res.residuals[-1] < res.residuals[0]
-    assert res.residuals[-1] <= 1.01 * min(res.residuals)
+    assert res.converged
+    assert res.residuals[-1] < opt.tolerance
+    assert res.residuals[-1] < 0.1 * res.residuals[0]
     assert res.force_changes[-1] < opt.tolerance
     assert res.forces.residual == res.residuals[-1]
+    assert res.iterations <= 4
+    # the rail every wheel ran on is the detailed track's under it, wheel by wheel
+    w, s = res.response.rail_deflection_m, res.vehicle_rail_m
+    assert s is not None
+    e = (w - s) - float(np.mean((w - s)[0]))
+    scale = float(np.max(np.abs(w - float(np.mean(w[0])))))
+    assert float(np.max(np.abs(e), axis=0).max()) < opt.tolerance * scale
+
+
+def test_a_repeated_passage_starts_at_the_last_ones_end(nose) -> None:  # type: ignore[no-untyped-def]
+    """The next passage of the same train at the same speed on the same track, started from the
+    last one's correction and forces, converges on its first guess with the same forces; with
+    the correction alone (the track changed) it needs an update, not a cold start's three."""
+    track, train, opt, eq, exc, res, _, _, ts, model = nose
+    again = cosimulate(track, train, SPEED, opt, excitation=exc, equivalent=eq, track_side=ts,
+                       model=model, warm=res.warm)
+    assert again.warm_started and again.converged and again.iterations == 0
+    assert np.array_equal(again.forces.force_n, res.forces.force_n)
+    assert again.residuals == [res.residuals[-1]]
+    assert res.warm is not None
+    part = cosimulate(track, train, SPEED, opt, excitation=exc, equivalent=eq, track_side=ts,
+                      model=model, warm=res.warm.without_forces())
+    assert part.warm_started and part.converged and part.iterations == 1
+    assert part.residuals[0] < opt.tolerance  # already at the fixed point; the update confirms it
 
 
 def test_split_passage_with_sandc_agrees_with_fused(nose) -> None:  # type: ignore[no-untyped-def]
@@ -96,11 +126,10 @@ def test_split_passage_with_sandc_agrees_with_fused(nose) -> None:  # type: igno
     pin_f = float(np.where(cross, fused.contact_force, 0.0).max())
     pin_c = float(np.where(cross, res.forces.force_n, 0.0).max())
     assert abs(pin_c / pin_f - 1.0) < 0.05, (pin_c, pin_f)
-    # seat by seat (measured 1.8 % of the peak; 5.0 % with site_detail "joints", 12.3 % with
-    # "rails", i.e. rigid sleepers without the cess-6ft cross-compliance of the site's jointed
-    # long bearers): a guard against losing the bearers, not the issue's criterion
+    # seat by seat (measured 0.45 % of the peak; 1.8 % with one correction per rail, which
+    # left the interface 1.4 % from the detailed track)
     per_seat = np.abs(res.response.seat_displacement_m.max(axis=0) - fused.seat_displacement.max(axis=0))
-    assert float(per_seat.max()) < 0.05 * w_f
+    assert float(per_seat.max()) < 0.01 * w_f
 
 
 def test_plain_rail_equivalent_misses_the_impact(nose, rails_model) -> None:  # type: ignore[no-untyped-def]
@@ -137,3 +166,21 @@ def test_unknown_site_detail_is_a_solver_error(nose) -> None:  # type: ignore[no
     track, _, _, eq = nose[:4]
     with pytest.raises(SolverError, match="site_detail"):
         equivalent_track_model(eq, site=track.layout, site_detail="everything")
+
+
+def test_reduced_vehicle_window_converges_to_the_same_passage(nose) -> None:  # type: ignore[no-untyped-def]
+    """The vehicle side integrates only the equivalent track within 3 m of each bogie's wheels
+    (``CosimOptions`` defaults); the fixed point is set by the detailed track, so the full
+    window (5 m beyond the outermost wheels, as the fused solver) converges to the same forces
+    and bearer motion within the coupling's tolerance, though its first guess is closer."""
+    track, train, opt, eq, exc, res, fused, _, ts, model = nose
+    full = cosimulate(track, train, SPEED, replace(opt, vehicle_margin_m=5.0, vehicle_sub_windows=False),
+                      excitation=exc, equivalent=eq, track_side=ts, model=model)
+    assert full.converged and res.converged
+    assert full.residuals[0] < res.residuals[0]  # the truncated window's first guess is further off
+    p = float(full.forces.force_n.max())
+    assert float(np.abs(res.forces.force_n - full.forces.force_n).max()) < 2 * opt.tolerance * p
+    w = float(full.response.seat_displacement_m.max())
+    ours, theirs = res.response.seat_displacement_m, full.response.seat_displacement_m
+    per_seat = np.abs(ours.max(axis=0) - theirs.max(axis=0))
+    assert float(per_seat.max()) < opt.tolerance * w
