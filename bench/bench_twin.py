@@ -139,7 +139,13 @@ def split_vs_fused(x0: float = 0.0, x1: float = 0.0, speed: float = SPEED, dt: f
     w_f, p_f = float(fused.seat_displacement.max()), float(fused.contact_force.max())
     w_c, p_c = float(res.response.seat_displacement_m.max()), float(res.forces.force_n.max())
     seat = np.abs(res.response.seat_displacement_m.max(axis=0) - fused.seat_displacement.max(axis=0))
+    # the same passage again from where this one ended (vehicle_contact: same consist and speed)
+    again = cosimulate(track, train, speed, opt, excitation=exc, equivalent=eq, track_side=ts, warm=res.warm)
     return {"sandc": sandc, "seat_max_diff_pct": 100 * float(seat.max()) / w_f,
+            "vehicle_run_s": [round(t, 4) for t in res.vehicle_s],
+            "track_respond_s": [round(t, 4) for t in res.track_s],
+            "repeat_s": again.wall_s, "repeat_iterations": again.iterations,
+            "repeat_converged": again.converged,
             "n_dof": track.n_dof, "n_steps": res.n_steps, "split_s": t_split, "fused_s": t_fused,
             "iterations": res.iterations, "converged": res.converged,
             "residuals": [round(r, 6) for r in res.residuals],

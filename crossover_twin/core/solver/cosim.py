@@ -13,18 +13,19 @@ system. The node graph splits it in two, as a multibody code driving an FE track
   :class:`~crossover_twin.core.track.model.TrackModel`, nonlinear trackbed supports solved
   exactly per step) under the prescribed moving wheel forces. It returns the rail deflection
   under each wheel and the bearer displacement under each rail seat.
-* The coupling iteration (:meth:`VehicleSide.update`): the mismatch ``Δ`` between the
-  detailed and the equivalent rail deflection under the wheels (for the same forces) becomes
-  each wheel's own extra vertical trajectory along x (:meth:`VehicleSide.target_correction`:
-  the wheel's Δ interpolated along its own path, optionally smoothed along x with a Gaussian
-  of ``CosimOptions.smoothing_m``, the common start level removed; the fused solver reads it as
-  a per-wheel excitation table, ``Excitation.per_wheel``) and the train is run again. The correction is SET to that target (relaxed: ``coupling`` /
-  ``relaxation``), not accumulated. The residual of iteration i is the interface mismatch of
-  its forces (:func:`interface_residual`): the detailed track's rail deflection under the
-  wheels for ``P_i`` against the rail the wheels ran on in the vehicle side (the equivalent's
-  deflection plus the correction), ``max|e| / max|w − w_start|`` over all samples and wheels;
-  it is zero only when the two halves agree. Iteration i is the passage's result when that
-  residual AND the force change ``max|P_i − P_(i−1)| / max|P_i|`` are below ``tolerance``.
+* The coupling iteration (:meth:`VehicleSide.update`): the mismatch ``Δ`` between the detailed
+  and the equivalent rail deflection under the wheels (for the same forces) becomes each wheel's
+  own extra vertical trajectory along x (:meth:`VehicleSide.target_correction`: the wheel's Δ
+  interpolated along its own path, optionally smoothed along x with a Gaussian of
+  ``CosimOptions.smoothing_m``, the common start level removed; the fused solver reads it as a
+  per-wheel excitation table, ``Excitation.per_wheel``) and the train is run again. The
+  correction is SET to that target (relaxed: ``coupling`` / ``relaxation``), not accumulated.
+  The residual of iteration i is the interface mismatch of its forces
+  (:func:`interface_residual`): the detailed track's rail deflection under the wheels for
+  ``P_i`` against the rail the wheels ran on in the vehicle side (the equivalent's deflection
+  plus the correction), ``max|e| / max|w − w_start|`` over all samples and wheels; it is zero
+  only when the two halves agree. Iteration i is the passage's result when that residual AND the
+  force change ``max|P_i − P_(i−1)| / max|P_i|`` are below ``tolerance``.
 
   At the fixed point every wheel runs on the detailed track's rail under it, so the interface
   residual falls to zero whatever the equivalent track is; the equivalent only sets how fast
@@ -1036,13 +1037,13 @@ class VehicleSide:
     vertical trajectory of each wheel (tabulated along x, one row per wheel: a per-wheel
     ``Excitation``), so at the fixed point every wheel sees the detailed track under it.
 
-    ``first_guess(warm)`` gives iteration 0 (from an earlier passage's end, :meth:`warm_start`); each ``update(rail_deflection)`` (the detailed track's
-    answer to the latest forces) measures that iterate's interface residual and gives the next
-    iteration, or None when the latest iterate is the passage's result: ``converged`` (its
-    interface residual and its force change below the tolerance), ``stalled`` (the forces
-    stopped changing, the interface residual did not fall below the tolerance) or
-    ``exhausted`` (``max_iterations`` reached). :meth:`result` is then that iterate with its
-    own residual.
+    ``first_guess(warm)`` gives iteration 0 (from an earlier passage's end, :meth:`warm_start`);
+    each ``update(rail_deflection)`` (the detailed track's answer to the latest forces) measures
+    that iterate's interface residual and gives the next iteration, or None when the latest
+    iterate is the passage's result: ``converged`` (its interface residual and its force change
+    below the tolerance), ``stalled`` (the forces stopped changing, the interface residual did
+    not fall below the tolerance) or ``exhausted`` (``max_iterations`` reached). :meth:`result`
+    is then that iterate with its own residual.
     """
 
     def __init__(
@@ -1374,6 +1375,10 @@ class CosimResult:
     """Where the coupling ended (:meth:`VehicleSide.warm_start`): the next passage's start."""
     warm_started: bool = False
     """The passage started from an earlier passage's correction."""
+    vehicle_s: list[float] = field(default_factory=list)
+    """Wall time [s] of each vehicle run (first guess, then one per update)."""
+    track_s: list[float] = field(default_factory=list)
+    """Wall time [s] of each detailed-track integration."""
 
 
 def equivalent_from_track(
@@ -1420,11 +1425,23 @@ def cosimulate(
         track.layout if site is True else (site if isinstance(site, SiteLayout) else None)
     )
     veh = VehicleSide(train, eq, speed_m_s, opt, excitation, x_front0_m, x_end_m, model=model, site=lay)
+    tv, tt = [], []
+    t = time.perf_counter()
     forces = veh.first_guess(warm)
+    tv.append(time.perf_counter() - t)
+    t = time.perf_counter()
     resp = ts.respond(forces)
-    while (nxt := veh.update(resp.rail_deflection_m)) is not None:
+    tt.append(time.perf_counter() - t)
+    while True:
+        t = time.perf_counter()
+        nxt = veh.update(resp.rail_deflection_m)
+        if nxt is None:
+            break
+        tv.append(time.perf_counter() - t)
         forces = nxt
+        t = time.perf_counter()
         resp = ts.respond(forces)
+        tt.append(time.perf_counter() - t)
     return CosimResult(
         veh.result(),
         resp,
@@ -1438,4 +1455,6 @@ def cosimulate(
         veh.vehicle_rail,
         veh.warm_start(),
         veh.warm_started,
+        tv,
+        tt,
     )
