@@ -1425,7 +1425,8 @@ def cosimulate(
         track.layout if site is True else (site if isinstance(site, SiteLayout) else None)
     )
     veh = VehicleSide(train, eq, speed_m_s, opt, excitation, x_front0_m, x_end_m, model=model, site=lay)
-    tv, tt = [], []
+    tv: list[float] = []
+    tt: list[float] = []
     t = time.perf_counter()
     forces = veh.first_guess(warm)
     tv.append(time.perf_counter() - t)
