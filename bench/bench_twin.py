@@ -112,7 +112,9 @@ def split_vs_fused(x0: float = 0.0, x1: float = 0.0, speed: float = SPEED, dt: f
                    consist: str = "manchester", sandc: bool = False) -> dict[str, object]:
     """cosimulate against simulate_passage on the default site cropped to [x0, x1] (x1 <= x0:
     all), with the S&C wheel trajectories in both if ``sandc``: wall times, peaks, relative
-    errors (also the largest per-seat peak difference, % of the peak), iterations, residuals."""
+    errors (also the largest per-seat peak difference, % of the peak), iterations, residuals, the
+    time of each vehicle run and track integration, and the same passage repeated from where it
+    ended (``warm``, as vehicle_contact starts a passage of the same consist and speed)."""
     import numpy as np
 
     from crossover_twin.core.solver.cosim import CosimOptions, TrackSide, VehicleSide, cosimulate
@@ -140,7 +142,8 @@ def split_vs_fused(x0: float = 0.0, x1: float = 0.0, speed: float = SPEED, dt: f
     w_c, p_c = float(res.response.seat_displacement_m.max()), float(res.forces.force_n.max())
     seat = np.abs(res.response.seat_displacement_m.max(axis=0) - fused.seat_displacement.max(axis=0))
     # the same passage again from where this one ended (vehicle_contact: same consist and speed)
-    again = cosimulate(track, train, speed, opt, excitation=exc, equivalent=eq, track_side=ts, warm=res.warm)
+    again = cosimulate(track, train, speed, opt, excitation=exc, equivalent=eq, track_side=ts, warm=res.warm,
+                       model=res.equivalent_model)
     return {"sandc": sandc, "seat_max_diff_pct": 100 * float(seat.max()) / w_f,
             "vehicle_run_s": [round(t, 4) for t in res.vehicle_s],
             "track_respond_s": [round(t, 4) for t in res.track_s],

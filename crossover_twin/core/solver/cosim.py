@@ -1379,6 +1379,9 @@ class CosimResult:
     """Wall time [s] of each vehicle run (first guess, then one per update)."""
     track_s: list[float] = field(default_factory=list)
     """Wall time [s] of each detailed-track integration."""
+    equivalent_model: TrackModel | None = None
+    """The equivalent track model the vehicle side ran on (``cosimulate(model=)`` of the next
+    passage on the same TrackState)."""
 
 
 def equivalent_from_track(
@@ -1458,4 +1461,5 @@ def cosimulate(
         veh.warm_started,
         tv,
         tt,
+        veh.model,
     )
