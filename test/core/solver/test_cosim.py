@@ -115,3 +115,17 @@ def test_validation_case_split_plain_passes() -> None:
     checks = split_plain()
     got = [(c.name, c.value, c.reference) for c in checks]
     assert len(checks) == 2 and all(c.passed for c in checks), got
+
+
+def test_a_warm_start_of_another_passage_geometry_is_not_used(setup) -> None:  # type: ignore[no-untyped-def]
+    """A correction tabulated for another start (another speed's run has another grid) is not
+    applied: the first guess is the cold one, bit for bit."""
+    track, train, opt, ts, eq, veh, _ = setup
+    cold = veh.first_guess()
+    other = VehicleSide(train, eq, SPEED, opt, x_front0_m=veh.x_front0 - 1.0, model=veh.model)
+    other.first_guess()
+    warm = other.warm_start()
+    again = veh.first_guess(warm)
+    assert not veh.warm_started
+    assert np.array_equal(again.force_n, cold.force_n)
+    assert math.isnan(veh.change)
