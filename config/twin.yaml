@@ -50,6 +50,7 @@
     calibrate_every: 1          # calibrate after every N new passages (0 = never)
     max_passages: 10            # calibrate on the last N passages
     auto: true                  # add effects while the penalised error keeps falling
+    dynamic: auto               # dynamic correction of the quasi-static model: auto (by the data) | on | off
     initial_degradation: ""     # the calibration's starting DegradationState (YAML), "" = as built
     default_consist: ""         # train of a passage no event names and the array does not identify ("" = left out)
     match_window_s: 30.0        # a passage is matched to the event stamped within this of it [s]

@@ -6,13 +6,11 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from crossover_twin.errors import ConfigError, config_error, shown
 
 if TYPE_CHECKING:  # pragma: no cover
-    from crossover_twin.core.calibration.forward import AxleTrain
-    from crossover_twin.core.calibration.problem import CalibrationProblem
     from crossover_twin.core.diagnosis import Candidate
     from crossover_twin.core.layout import SiteLayout
 
@@ -249,57 +247,6 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _dynamic(
-    mode: str, prob: CalibrationProblem, used: list[str], train: AxleTrain, min_gain: float
-) -> dict[str, Any]:
-    """The dynamic correction of ``--dynamic MODE`` on ``prob`` (set in place; ``auto``: kept when
-    it lowers the baseline's misfit by more than ``min_gain``), said in one line; returns what
-    report.json records of it."""
-    import numpy as np
-
-    from crossover_twin.analysis.console import cut
-
-    if len(used) != 1 or not train.name.endswith("xmk4"):
-        if mode == "on":
-            raise ConfigError(
-                f"--dynamic: trains = {shown(', '.join(used))} are not allowed (allowed: one Class 91 + "
-                "Mark IV consist for every passage)"
-            )
-        print(cut(f"dynamic correction: not checked (trains {', '.join(used)}: the dynamic passage "
-                  "runs one Class 91 + Mark IV consist for every passage)"))
-        return {"mode": mode, "applied": False, "checked": False}
-    from crossover_twin.core.calibration.dynamic_correction import choose_dynamic, correct_problem
-    from crossover_twin.io.vehicles import site_traffic_consist
-
-    consist = site_traffic_consist((len(train.axle_loads) - 4) // 4, train.name)
-    if mode == "auto":
-        choice = choose_dynamic(prob, train, consist, min_gain)
-        if choice is None:
-            print("dynamic correction: no passage, none applied")
-            return {"mode": mode, "applied": False, "checked": False}
-        print(cut(choice.summary()))
-        return {
-            "mode": mode,
-            "applied": choice.applied,
-            "checked": True,
-            "misfit_quasi_static": round(choice.misfit_static, 2),
-            "misfit_dynamic": round(choice.misfit_dynamic, 2),
-            "min_gain": choice.min_gain,
-            "speeds_m_s": [round(float(v), 2) for v in choice.factors.speeds],
-        }
-    df = correct_problem(prob, train, consist)
-    if df is None:
-        print("dynamic correction: no passage, none applied")
-        return {"mode": mode, "applied": False, "checked": False}
-    print(
-        f"dynamic correction: {df.speeds.size} dynamic passage(s) at "
-        f"{', '.join(f'{v:.1f}' for v in df.speeds)} m/s, factors "
-        f"{float(np.min(df.factor)):.2f}-{float(np.max(df.factor)):.2f} ({df.cpu_s:.1f} s CPU)"
-    )
-    speeds = [round(float(v), 2) for v in df.speeds]
-    return {"mode": mode, "applied": True, "checked": False, "speeds_m_s": speeds}
-
-
 def run(args: argparse.Namespace) -> int:
     import math
     import time
@@ -309,6 +256,7 @@ def run(args: argparse.Namespace) -> int:
 
     from crossover_twin.analysis.console import cut
     from crossover_twin.analysis.report import effect_line, write_report
+    from crossover_twin.api import dynamic_correction
     from crossover_twin.cli.campaign import crop_arg
     from crossover_twin.core.calibration.forward import intercity_train
     from crossover_twin.core.calibration.problem import GAIN_SIGMA_MAX, CalibrationProblem
@@ -363,17 +311,17 @@ def run(args: argparse.Namespace) -> int:
         streams=None if args.no_matched else bag.streams,
     )
     meas, traffic = data.meas, data.traffic
-    used = list(dict.fromkeys(traffic.names))
-    train = traffic.trains[used[0]] if len(used) == 1 else default_train
     print(cut(f"trains: {traffic.summary()}"))
     if traffic.resolution_note():
         print(cut(traffic.resolution_note()))
     prob = CalibrationProblem(model, meas, traffic.trains, state=init, gain_sigma=args.gain_sigma)
     settings = DiagnosisSettings(passages=not args.no_passages)
-    dynamic = {"mode": "off", "applied": False, "checked": False}
+    # the correction must earn what an added effect must: a fall of the misfit beyond min_score
+    dynamic = dynamic_correction(prob, args.dynamic, settings.min_score)
     if args.dynamic != "off":
-        # the correction must earn what an added effect must: a fall of the misfit beyond min_score
-        dynamic = _dynamic(args.dynamic, prob, used, train, settings.min_score)
+        print(cut(str(dynamic.pop("said"))))
+    else:
+        dynamic.pop("said")
     tty = sys.stdout.isatty()
     if args.auto and not adds:
         from crossover_twin.core.diagnosis.hypotheses import auto_loop

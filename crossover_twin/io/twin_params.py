@@ -105,6 +105,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "calibrate_every": _int(1, 0, 1000),  # 0 = never calibrate
         "max_passages": _int(10, 1, 1000),
         "auto": Param("bool", True),
+        "dynamic": _str("auto", choices=("auto", "on", "off")),  # crossover_twin.api.DYNAMIC_MODES
         "initial_degradation": _str(role="file"),
         "default_consist": _str(),
         "vehicles_file": _str(role="file"),

@@ -23,9 +23,10 @@ site model on them and publishes the DegradationState the twin runs on.
   run is processed and calibrated without waiting for another train. A window closed this way
   while still active is flagged ``truncated_window`` (as at the end of a bag).
 * Calibration: after every ``calibrate_every`` new passages,
-  :func:`crossover_twin.core.diagnosis.api.calibrate_campaign` runs on the last
-  ``max_passages`` of them (``auto`` adds effects, ``initial_degradation`` is its starting
-  state; the model is ``site`` cropped as track_simulator's) in a worker process
+  :func:`crossover_twin.api.calibrate_campaign` runs on the last ``max_passages`` of them
+  (``auto`` adds effects, ``initial_degradation`` is its starting state, ``dynamic`` the mode of
+  the dynamic correction as ``calibrate --dynamic``, its choice logged; the model is ``site``
+  cropped as track_simulator's) in a worker process
   (:class:`CalibrationWorker`), so the Imu callbacks keep being served and a shutdown
   (SIGINT / SIGTERM) ends a calibration in progress at once: the worker is killed at the
   signal, and the process ends within :data:`STOP_WITHIN_S` of it even when its main thread is
@@ -44,7 +45,8 @@ site model on them and publishes the DegradationState the twin runs on.
 
 Parameters: ``bag`` (""), ``poll_period_s`` (0.5), ``site`` ("default"), ``crop_x0_m`` /
 ``crop_x1_m`` (0/0 = whole site), ``calibrate_every`` (1; 0 = never calibrate),
-``max_passages`` (10), ``auto`` (True), ``initial_degradation`` (""), ``default_consist`` (""),
+``max_passages`` (10), ``auto`` (True), ``dynamic`` ("auto": on | off | auto),
+``initial_degradation`` (""), ``default_consist`` (""),
 ``vehicles_file`` (""), ``match_window_s`` (30.0), ``idle_close_s`` (5.0; 0 = off),
 ``force_site`` (False: a ``bag`` whose sensors.yaml does not fit ``site`` is rejected with an
 error, io/site_check.py).
@@ -111,18 +113,20 @@ def describe(p: PassageResult) -> str:
 
 
 def _calibrate(meas: Any, site: SiteLayout, init: dg.DegradationState | None, auto: bool,
-               trains: dict[str, AxleTrain]) -> dict[str, Any]:
-    """One calibration, as the picklable summary the node publishes."""
-    from crossover_twin.core.diagnosis.api import calibrate_campaign
+               trains: dict[str, AxleTrain], dynamic: str = "auto") -> dict[str, Any]:
+    """One calibration, as the picklable summary the node publishes (``dynamic``: the mode of
+    the dynamic correction, as ``calibrate --dynamic``)."""
+    from crossover_twin.api import calibrate_campaign
 
     t0 = time.perf_counter()
-    loop = calibrate_campaign(meas, site, init, auto=auto, trains=trains)
+    loop = calibrate_campaign(meas, site, init, auto=auto, trains=trains, dynamic=dynamic)
     state = loop.final_state
     state.validate(site)
     return {"state": state, "steps": [s.as_dict() for s in loop.steps],
             "diagnosis": [c.as_dict() for c in loop.diagnosis[:12]],
             "added": [(e.get("effect"), e.get("bearers"), e.get("side"))
                       for s in loop.steps for e in s.effects_added],
+            "dynamic": str(loop.dynamic.get("said", "")),
             "wall_s": time.perf_counter() - t0}
 
 
@@ -240,6 +244,7 @@ class Calibrator(Node):
         self.match_window_s = par["match_window_s"]
         self.idle_close_s = par["idle_close_s"]
         self.auto = bool(par["auto"])
+        self.dynamic = str(par["dynamic"])
         self.default_consist = par["default_consist"]
         self.vehicles_file = par["vehicles_file"] or None
         self.site: SiteLayout = site_layout(par["site"], par["crop_x0_m"], par["crop_x1_m"])
@@ -495,7 +500,7 @@ class Calibrator(Node):
                                f"{n_event} from the passage events, {len(meas.passages) - n_event} "
                                "from the sensor array)")
         pid = self._worker.started_pid
-        self._worker.submit((meas, self.site, self.init_state, self.auto, trains))
+        self._worker.submit((meas, self.site, self.init_state, self.auto, trains, self.dynamic))
         if self._worker.started_pid != pid:
             self.get_logger().info(f"calibration worker process pid {self._worker.started_pid}")
 
@@ -525,6 +530,8 @@ class Calibrator(Node):
             f"{len(state.connections)} connections; "
             f"effects {res['added']}), "
             f"mean |error| % {errs}, {wall:.1f} s")
+        if res.get("dynamic"):
+            self.get_logger().info(str(res["dynamic"]))
 
     def stop_now(self) -> None:
         """At SIGINT / SIGTERM, from the stop watcher's thread: the calibration is dropped."""

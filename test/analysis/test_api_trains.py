@@ -176,3 +176,32 @@ def test_pair_resolution_of_a_known_bowl() -> None:
     assert dip(d) >= 0.15 > dip(d - dx)
     assert 1.6 < d < 2.2
     assert np.isnan(pair_resolution_m(np.zeros(50), dx, 0.15))
+
+
+def test_calibrate_campaign_chooses_the_dynamic_correction(campaign) -> None:  # type: ignore[no-untyped-def]
+    """``dynamic="auto"`` (the default) runs the dynamic check the calibrate command runs: on
+    this campaign made by the quasi-static model the factors do not lower the misfit by the
+    floor, so they are left off and the loop runs quasi-static; ``on`` applies them; mixed
+    traffic is not checked under ``auto`` and refused under ``on``."""
+    from crossover_twin.core.calibration.data import from_passages
+
+    lay, sl, camp, ps = campaign
+    meas = from_passages(ps[:1], sl, ["class91+2xmk4"], speeds=[camp.passages[0][1]])
+    auto = api.calibrate_campaign(meas, lay, auto=False)
+    d = auto.dynamic
+    assert d["mode"] == "auto" and d["checked"] is True and d["applied"] is False
+    assert float(d["misfit_quasi_static"]) - float(d["misfit_dynamic"]) <= float(d["min_gain"])
+    assert str(d["said"]).startswith("dynamic correction left off")
+    off = api.calibrate_campaign(meas, lay, auto=False, dynamic="off")
+    assert off.dynamic["applied"] is False
+    assert off.steps[0].mean_abs_error_pct == auto.steps[0].mean_abs_error_pct
+    on = api.calibrate_campaign(meas, lay, auto=False, dynamic="on")
+    assert on.dynamic["applied"] is True
+    assert on.steps[0].mean_abs_error_pct != auto.steps[0].mean_abs_error_pct
+    mixed = from_passages(ps[:2], sl, ["class91+2xmk4", "manchester"],
+                          speeds=[v for _, v, _ in camp.passages[:2]])
+    assert api.calibrate_campaign(mixed, lay, auto=False).dynamic["checked"] is False
+    with pytest.raises(ConfigError, match="--dynamic: trains"):
+        api.calibrate_campaign(mixed, lay, auto=False, dynamic="on")
+    with pytest.raises(ConfigError, match="dynamic"):
+        api.calibrate_campaign(meas, lay, auto=False, dynamic="sometimes")

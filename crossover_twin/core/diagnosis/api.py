@@ -34,6 +34,36 @@ from crossover_twin.core.track.assembly import build_track
 from crossover_twin.errors import config_error
 
 
+def calibration_problem(
+    meas: Measurements,
+    layout: SiteLayout,
+    trains: dict[str, AxleTrain] | None,
+    init_state: DegradationState | None = None,
+    gain_sigma: float | None = None,
+) -> CalibrationProblem:
+    """The calibration problem of ``meas`` on ``layout`` (the stiffness baseline, the sensors'
+    gains, each passage's train from ``trains``), before any fit; ``gain_sigma`` as in
+    :func:`calibrate_campaign`."""
+    if trains is None:
+        raise config_error("trains", None, "{consist name: AxleTrain} for every passage's train "
+                           "(crossover_twin.api.calibrate_campaign resolves them as calibrate does)")
+    return CalibrationProblem(build_track(layout), meas, trains, state=init_state, gain_sigma=gain_sigma)
+
+
+def diagnose(
+    prob: CalibrationProblem,
+    auto: bool = True,
+    adds: Sequence[Candidate] = (),
+    settings: DiagnosisSettings = DEFAULT,
+    progress: Callable[[str], None] | None = None,
+) -> LoopResult:
+    """Calibrate ``prob``, map the failures, diagnose and add ``adds`` and (``auto``) the best
+    candidates: the rough-bed check of :func:`~.hypotheses.auto_loop` when nothing is given."""
+    if auto and not adds:
+        return checked_loop(prob, progress=progress, settings=settings)
+    return run_loop(prob, adds=list(adds), auto=auto, progress=progress, settings=settings)
+
+
 def calibrate_campaign(
     meas: Measurements,
     layout: SiteLayout,
@@ -45,16 +75,12 @@ def calibrate_campaign(
     progress: Callable[[str], None] | None = None,
     gain_sigma: float | None = None,
 ) -> LoopResult:
-    """Calibrate, map the failures, diagnose and add effects (see the module docstring).
-    ``gain_sigma``: prior σ of each sensor's gain [-] (None: ``problem.GAIN_SIGMA`` = 0.01, the
-    loggers' stated calibration residual; 0: no gains)."""
-    if trains is None:
-        raise config_error("trains", None, "{consist name: AxleTrain} for every passage's train "
-                           "(crossover_twin.api.calibrate_campaign resolves them as calibrate does)")
-    prob = CalibrationProblem(build_track(layout), meas, trains, state=init_state, gain_sigma=gain_sigma)
-    if auto and not adds:
-        return checked_loop(prob, progress=progress, settings=settings)
-    return run_loop(prob, adds=list(adds), auto=auto, progress=progress, settings=settings)
+    """Calibrate, map the failures, diagnose and add effects (see the module docstring):
+    :func:`diagnose` of :func:`calibration_problem`, quasi-static (``crossover_twin.api`` also
+    chooses the dynamic correction). ``gain_sigma``: prior σ of each sensor's gain [-] (None:
+    ``problem.GAIN_SIGMA`` = 0.01, the loggers' stated calibration residual; 0: no gains)."""
+    prob = calibration_problem(meas, layout, trains, init_state, gain_sigma)
+    return diagnose(prob, auto, adds, settings, progress)
 
 
 def auto_loop(

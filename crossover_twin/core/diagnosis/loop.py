@@ -80,6 +80,9 @@ class LoopResult:
     hypotheses: dict[str, object] = field(default_factory=dict)
     """The rough-bed against effects comparison of :func:`~.hypotheses.auto_loop` (empty when
     not made)."""
+    dynamic: dict[str, object] = field(default_factory=dict)
+    """What was chosen of the dynamic correction before the loop ran (``crossover_twin.api``
+    ``dynamic_correction``: mode, applied, the misfits with and without); empty when not made."""
     rejected: list[dict[str, object]] = field(default_factory=list)
     """Candidates the auto loop tried and took back because the mean |error| the report shows
     rose after the recalibration (:data:`ERROR_RISE_TOLERANCE`), each with its score, the errors
