@@ -25,6 +25,20 @@ def cut(text: str, n: int = WIDTH) -> str:
     return text if len(text) <= n else text[: n - 1] + "~"
 
 
+def wrap(text: str, n: int = WIDTH, indent: str = "  ") -> str:
+    """A console sentence in lines of at most ``n`` characters, broken between words, the
+    continuation lines indented by ``indent``: nothing of it is lost (a word longer than a
+    line stands alone on its line)."""
+    import textwrap
+
+    lines = textwrap.wrap(text, n, subsequent_indent=indent, break_long_words=False,
+                          break_on_hyphens=False, drop_whitespace=True)
+    lead = len(text) - len(text.lstrip(" "))
+    if lines and lead:
+        lines[0] = " " * lead + lines[0].lstrip(" ")
+    return "\n".join(lines) if lines else text
+
+
 def _pct(x: object) -> str:
     return f"{float(x):.2f}" if isinstance(x, (int, float)) and math.isfinite(float(x)) else "-"
 

@@ -254,7 +254,7 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from crossover_twin.analysis.console import cut
+    from crossover_twin.analysis.console import wrap
     from crossover_twin.analysis.report import effect_line, write_report
     from crossover_twin.api import dynamic_correction
     from crossover_twin.cli.campaign import crop_arg
@@ -311,15 +311,15 @@ def run(args: argparse.Namespace) -> int:
         streams=None if args.no_matched else bag.streams,
     )
     meas, traffic = data.meas, data.traffic
-    print(cut(f"trains: {traffic.summary()}"))
+    print(wrap(f"trains: {traffic.summary()}"))
     if traffic.resolution_note():
-        print(cut(traffic.resolution_note()))
+        print(wrap(traffic.resolution_note()))
     prob = CalibrationProblem(model, meas, traffic.trains, state=init, gain_sigma=args.gain_sigma)
     settings = DiagnosisSettings(passages=not args.no_passages)
     # the correction must earn what an added effect must: a fall of the misfit beyond min_score
     dynamic = dynamic_correction(prob, args.dynamic, settings.min_score)
     if args.dynamic != "off":
-        print(cut(str(dynamic.pop("said"))))
+        print(wrap(str(dynamic.pop("said"))))
     else:
         dynamic.pop("said")
     tty = sys.stdout.isatty()
@@ -349,7 +349,7 @@ def run(args: argparse.Namespace) -> int:
         if rows:
             n_deg = sum(1 for r in rows if r["degraded_detected"])
             n_brk = sum(1 for r in rows if r["detected_at_or_below_kN_per_mm"] is not None)
-            print(cut(f"collars this campaign can name: a degraded one at {n_deg} of {len(rows)}, a broken "
+            print(wrap(f"collars this campaign can name: a degraded one at {n_deg} of {len(rows)}, a broken "
                       f"one at {n_brk} (report.md, 'What this campaign cannot name')"))
     deg = degradation_to_dict(loop.final_state)
     write_report(
@@ -404,7 +404,7 @@ def run(args: argparse.Namespace) -> int:
     from crossover_twin.analysis.report import diagnosis_entry
 
     failing = [r.sensor_id for r in loop.failure.rows if r.fails]
-    print(cut(f"failure map after the last step: {len(failing)} of {len(loop.failure.rows)} sensors fail"
+    print(wrap(f"failure map after the last step: {len(failing)} of {len(loop.failure.rows)} sensors fail"
               + (f" ({', '.join(failing)})" if failing else "") + "; the table is in the report"))
     print("top candidates (the evidence of each is in the report):")
     for line in candidate_table([diagnosis_entry(c) for c in loop.diagnosis]):
@@ -412,7 +412,7 @@ def run(args: argparse.Namespace) -> int:
     for s in loop.steps:
         print(f"{s.name}: mean |error| {s.mean_abs_error_pct:.2f} %, {s.n_full_solves} full solves")
         for rec in s.effects_added:
-            print(cut(f"  {effect_line(rec)}"))
+            print(wrap(f"  {effect_line(rec)}", indent="    "))
     for rej in loop.rejected:
         print(f"  taken back: {rej['effect']} {rej.get('line') or ''} {rej.get('bearers') or ''} "
               f"{rej.get('side') or ''} (score {rej['score']:.1f}; mean |error| "

@@ -21,3 +21,17 @@ def test_candidate_table_is_one_short_line_each() -> None:
     assert "gap_mm 2.4" in lines[1] and long_evidence not in "".join(lines)
     assert "- -> 1.20" in lines[2]
     assert place_words({"line": "up", "bearers": [40, 41]}) == "Up 40,41"
+
+
+def test_a_long_sentence_is_wrapped_not_cut() -> None:
+    from crossover_twin.analysis.console import WIDTH, wrap
+
+    text = ("dynamic correction left off: misfit 295.8 with it, 5.4 without (needs a fall > 10); "
+            "2 dynamic passage(s): Down 44.1-47.9 m/s factors 0.97-1.31, Up none, 6.2 s CPU "
+            "and a path /a/very/long/path/that/is/longer/than/nothing/at/all/but/must/stay/whole.json")
+    out = wrap(text)
+    lines = out.split("\n")
+    assert len(lines) >= 2 and all(line.startswith("  ") for line in lines[1:])
+    assert " ".join(line.strip() for line in lines) == " ".join(text.split())  # nothing lost
+    assert all(len(line) <= WIDTH for line in lines if "/" not in line)
+    assert wrap("  effect: void Down 47") == "  effect: void Down 47"
