@@ -125,36 +125,54 @@ def test_recorder_sigkill_then_recover(tmp_path: Path) -> None:
     assert (imu_q.durability.name, imu_q.reliability.name) == ("VOLATILE", "RELIABLE")
 
 
-def test_fast_write_path_equals_rosbags_writer(tmp_path: Path) -> None:
-    """BagWriter.write_raw writes MCAP message records itself (recorder throughput); the bag must
-    hold exactly what rosbags' own Writer.write would have written, summary included."""
+@pytest.mark.parametrize("compress", [False, True])
+def test_fast_write_path_equals_rosbags_writer(tmp_path: Path, compress: bool) -> None:
+    """BagWriter.write_raw writes MCAP message records and closes chunks itself (recorder
+    throughput); the file must hold, record for record, what rosbags' own Writer.write,
+    close_chunk and close write, with flushes between and chunks closed at 1 MiB."""
     from mcap.reader import make_reader
+    from mcap.records import Metadata
+    from mcap.stream_reader import StreamReader
 
     msgs = [(f"/site/sensors/s{k % 7}/imu", 1_000_000_000 + 2_500_000 * k, bytes([k % 251]) * (40 + k % 9))
-            for k in range(9000)]  # > 1 MiB: several chunks
-    fast, slow = bags.BagWriter(tmp_path / "fast").open(), bags.BagWriter(tmp_path / "slow").open()
+            for k in range(40000)]  # 2.6 MB: chunks closed at 1 MiB and by the flushes
+    fast = bags.BagWriter(tmp_path / "fast", compress=compress).open()
+    slow = bags.BagWriter(tmp_path / "slow", compress=compress).open()
+    slow._mcap = None  # rosbags' own path throughout: Writer.write, close_chunk, close
     for w in (fast, slow):
         for k in range(7):
             w.add_topic(f"/site/sensors/s{k}/imu", "sensor_msgs/msg/Imu")
-    for topic, t, data in msgs:
+    for i, (topic, t, data) in enumerate(msgs):
         fast.write_raw(topic, t, data)
         slow._writer.write(slow._topics[topic].connection, t, data)  # rosbags' own path
+        slow._topics[topic].count += 1
+        if i % 17000 == 16999:
+            assert fast.counts() == slow.counts()
+            fast.flush()
+            slow.flush()
+    fast.add_topic("/site/late", "std_msgs/msg/String")  # a last chunk with no messages
+    slow.add_topic("/site/late", "std_msgs/msg/String")
     fast.close()
     slow.close()
 
-    def content(d: Path) -> tuple[list[tuple[str, int, bytes]], tuple[int, int, int, int]]:
+    def records(d: Path) -> list[object]:
         with next(d.glob("*.mcap")).open("rb") as fh:
-            r = make_reader(fh, validate_crcs=True)
-            out = [(c.topic, m.log_time, m.data) for _, c, m in r.iter_messages(log_time_order=False)]
-            s = r.get_summary()
-            assert s is not None and s.statistics is not None
-            st = s.statistics
-            return out, (st.message_count, st.message_start_time, st.message_end_time, len(s.chunk_indexes))
+            # the Metadata record holds the file's own name (fast.mcap / slow.mcap)
+            return [r for r in StreamReader(fh, emit_chunks=True).records if not isinstance(r, Metadata)]
 
-    assert content(tmp_path / "fast") == content(tmp_path / "slow")
-    assert content(tmp_path / "fast")[0] == msgs
+    fast_records = records(tmp_path / "fast")
+    assert len(fast_records) > 20
+    assert fast_records == records(tmp_path / "slow")
+
+    with next((tmp_path / "fast").glob("*.mcap")).open("rb") as fh:
+        r = make_reader(fh, validate_crcs=True)
+        assert [(c.topic, m.log_time, m.data) for _, c, m in r.iter_messages(log_time_order=False)] == msgs
+        summary = r.get_summary()
+        assert summary is not None and len(summary.chunk_indexes) >= 4
     assert {t.name: t.count for t in bags.bag_topics(tmp_path / "fast")} == \
         {t.name: t.count for t in bags.bag_topics(tmp_path / "slow")}
+    assert (tmp_path / "fast" / "metadata.yaml").read_text().replace("fast", "slow") == \
+        (tmp_path / "slow" / "metadata.yaml").read_text()
 
 
 def test_reading_an_absent_topic_yields_nothing(tmp_path: Path) -> None:
@@ -201,3 +219,55 @@ def test_bag_schemas_are_ros2msg_for_foxglove(tmp_path: Path) -> None:
         got = {c.topic: m for _, c, _, m in reader.iter_decoded_messages()}
     assert got[IMU].linear_acceleration.z == 9.81
     assert got[topics.DEGRADATION].revision == 4 and got[topics.DEGRADATION].voids[0].gap_m == 2e-3
+
+
+def test_write_failure_stops_the_recording_and_keeps_what_was_written(tmp_path: Path) -> None:
+    """A write that fails mid-take (e.g. disk full) stops the recording without an exception;
+    every message written before it is in the finalised bag."""
+    import time
+
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import String
+
+    from crossover_twin.nodes import qos
+    from crossover_twin.nodes.recorder import Recorder
+
+    topic, n_ok, n_sent = "/site/test_text", 30, 50
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=pick_domain())
+    try:
+        src = Node("source", context=ctx)
+        pub = src.create_publisher(String, topic, qos.EVENTS)
+        rec = Recorder(context=ctx, parameter_overrides=[Parameter("output", value=str(tmp_path / "bag"))])
+        deadline = time.monotonic() + 30
+        while (topic not in rec._subs or pub.get_subscription_count() < 1) and time.monotonic() < deadline:
+            rec._discover()
+            time.sleep(0.05)
+        assert pub.get_subscription_count() >= 1, "the recorder's reader never matched"
+        for i in range(n_sent):
+            pub.publish(String(data=f"m{i}"))
+        assert pub.wait_for_all_acked(Duration(seconds=20))
+
+        write, calls = rec._bag.write_raw, [0]
+
+        def failing(t: str, t_ns: int, data: bytes) -> None:
+            calls[0] += 1
+            if calls[0] > n_ok:
+                raise OSError(28, "No space left on device")
+            write(t, t_ns, data)
+
+        rec._bag.write_raw = failing  # type: ignore[method-assign]
+        assert rec.take_all() == n_ok
+        assert rec.failed and rec.done
+        assert rec.take_all() == 0  # nothing more is taken once writing failed
+        out = rec.close()
+        rec._reader.destroy_node()
+        rec.destroy_node()
+        src.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    texts = [m.data for _, _, m in bags.read_messages(out, [topic])]
+    assert texts == [f"m{i}" for i in range(n_ok)]
