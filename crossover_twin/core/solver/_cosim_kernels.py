@@ -1,181 +1,292 @@
-"""numba kernels of the split passage's track side (:class:`~.cosim.TrackSide`): the HHT-α
-step under prescribed wheel loads with the sparse LU factor of one contact set, run step after
-step until the contact set changes (the driver then solves that step with the contact-set
-iteration and resumes). Arrays in, arrays out; CSR matrices as (indptr, indices, data)."""
+"""numba kernel of the split passage's track side (:class:`~.cosim.TrackSide`): the HHT-α steps
+of one moving window of the track under prescribed wheel loads.
+
+The window is the fused solver's (:func:`~crossover_twin.core.solver.passage._window_system`):
+its effective stiffness with the trackbed springs in their static contact state, factorised
+once (sparse LDLᵀ in the along-x ordering), and the state images of its predictor and accept
+(:func:`~crossover_twin.core.solver._stages.window_images`,
+:func:`~crossover_twin.core.solver._stages.predictor_rhs`,
+:func:`~crossover_twin.core.solver._stages.accept_track`). Per step: one solve of the predictor
+right-hand side plus the wheel loads; the springs whose contact state differs from the static
+one are a low-rank change of that factor (:mod:`~crossover_twin.core.solver.lowrank`: their
+compliance columns, the capacitance matrix), and the contact set is iterated until the
+corrected state confirms it. Arrays in, arrays out.
+"""
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
 from crossover_twin.core.laws import support_in_contact
+from crossover_twin.core.solver import lowrank as lr
+from crossover_twin.core.solver._stages import (
+    accept_track,
+    ldl_solve_pairs,
+    lu_solve,
+    predictor_rhs,
+    window_images,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
-Int32Array = NDArray[np.int32]
-Factor = tuple[Int32Array, Int32Array, FloatArray, Int32Array, Int32Array, FloatArray, Int32Array, Int32Array]
-"""A sparse LU factor as the kernels take it: L, U in CSC (indptr, indices, data), perm_r, perm_c
-(int32 indices: a third less memory for the cached factors)."""
+
+MAX_CONTACT_ITERATIONS = 50
+"""Contact-set iterations of one step before the step is accepted with the last set [-]."""
+
+
+@njit(inline="always")
+def _spring_dot(sp_ptr: IntArray, sp_idx: IntArray, sp_val: FloatArray, q: int, x: FloatArray) -> float:
+    """``b_q · x``: spring ``q``'s row of the compression operator times ``x``."""
+    s = 0.0
+    for z in range(sp_ptr[q], sp_ptr[q + 1]):
+        s += sp_val[z] * x[sp_idx[z]]
+    return s
 
 
 @njit(cache=True)
-def csr_matvec_nb(p: IntArray, i: IntArray, x: FloatArray, v: FloatArray, out: FloatArray,
-                  scale: float, add: bool) -> None:
-    """``out (+)= scale · A v`` for the CSR matrix (p, i, x)."""
-    for r in range(p.shape[0] - 1):
-        s = 0.0
-        for k in range(p[r], p[r + 1]):
-            s += x[k] * v[i[k]]
-        if add:
-            out[r] += scale * s
-        else:
-            out[r] = scale * s
+def _column(sp_ptr: IntArray, sp_idx: IntArray, sp_val: FloatArray, q: int, fac: Any,
+            col: FloatArray) -> None:
+    """``col`` = K_eff⁻¹ b_qᵀ: the compliance column of spring ``q`` with the window's factor."""
+    Lp, Li, Lx, Up, Ui, Ux = fac
+    col[:] = 0.0
+    for z in range(sp_ptr[q], sp_ptr[q + 1]):
+        col[sp_idx[z]] += sp_val[z]
+    lu_solve(Lp, Li, Lx, Up, Ui, Ux, col)
 
 
-@njit(cache=True)
-def lu_solve_nb(Lp: Int32Array, Li: Int32Array, Lx: FloatArray, Up: Int32Array, Ui: Int32Array,
-                Ux: FloatArray, perm_r: Int32Array, perm_c: Int32Array, b: FloatArray, work: FloatArray,
-                x: FloatArray) -> None:
-    """``x = A⁻¹ b`` from SuperLU's factor ``Pr A Pc = L U`` (L, U in CSC, diagonals stored;
-    ``perm_r``, ``perm_c`` as ``scipy.sparse.linalg.SuperLU``)."""
-    n = b.shape[0]
-    for r in range(n):
-        work[perm_r[r]] = b[r]
-    for j in range(n):  # L y = Pr b
-        d = 0.0
-        for k in range(Lp[j], Lp[j + 1]):
-            if Li[k] == j:
-                d = Lx[k]
-                break
-        yj = work[j] / d
-        work[j] = yj
-        if yj != 0.0:
-            for k in range(Lp[j], Lp[j + 1]):
-                r = Li[k]
-                if r > j:
-                    work[r] -= Lx[k] * yj
-    for j in range(n - 1, -1, -1):  # U z = y
-        d = 0.0
-        for k in range(Up[j], Up[j + 1]):
-            if Ui[k] == j:
-                d = Ux[k]
-                break
-        zj = work[j] / d
-        work[j] = zj
-        if zj != 0.0:
-            for k in range(Up[j], Up[j + 1]):
-                r = Ui[k]
-                if r < j:
-                    work[r] -= Ux[k] * zj
-    for i in range(n):  # x = Pc z
-        x[i] = work[perm_c[i]]
+@njit(cache=True, fastmath=True)
+def track_window_nb(
+    steps: tuple[int, int, float, float, float, float, FloatArray, int],
+    window: tuple[Any, ...],
+    supports: tuple[Any, ...],
+    readers: tuple[Any, ...],
+    loads: tuple[IntArray, FloatArray, FloatArray, FloatArray],
+    state: tuple[FloatArray, FloatArray, FloatArray, BoolArray, FloatArray],
+    work: tuple[FloatArray, IntArray, BoolArray],
+    out: tuple[FloatArray, FloatArray, IntArray],
+) -> int:
+    """Advance the track's window from step ``k0`` until the front wheel passes ``x_switch`` or
+    ``n_steps`` is reached; returns the next step index.
 
+    ``steps``: (k0, n_steps, dt [s], speed [m/s], front wheel x at step 0 [m], x_switch [m],
+    ``coef`` HHT-α as ``CosimOptions.scheme``, seat rows every ``rec`` steps).
+    ``window``: the factor (L, U in CSC as :func:`~._stages.lu_solve` takes them) and its L
+    pairs (:func:`~._stages.ldl_solve_pairs`), the [M, C, K] pattern and the paired [M, C]
+    rows of the window (``_window_system``), ``g2l`` (sorted DOF → local, −1 outside).
+    ``supports``: the window's springs (local CSR rows of B, k, c, gap, nonlinear 0/1,
+    static compression, static contact state 0/1, the global number of each).
+    ``readers``: the seat rows in the window (local CSR, output row, static value).
+    ``loads`` (n_samples, n_wheels, 4): each wheel's sorted DOFs, weight × force, weight, and
+    (n_samples, n_wheels) the rail level at rest under it. ``state``: du, dv, da (local,
+    perturbation from the static state, in place), the contact state of every spring and the
+    extra force [N] of those differing from the static state at the last step (global, in
+    place). ``work``: compliance-column slots (n_slots, n), slot of each window spring (−1:
+    none), history rows of the contact-set iteration (≥ MAX_CONTACT_ITERATIONS + 1, n_springs).
+    ``out``: rail deflection under each wheel (n_samples, n_wheels), seat histories (n_rec,
+    n_rows), counts [contact-set changes, cycles] (added to).
 
-@njit(cache=True)
-def wheel_load_nb(loc: IntArray, wP: FloatArray, k: int, f: FloatArray) -> None:
-    """``f`` = the wheel loads of sample ``k`` on the free DOFs: ``loc`` (n_samples, n_wheels, 4)
-    free DOF indices, ``wP`` the same shape: shape-function weight × force (0 off the rails)."""
-    f[:] = 0.0
-    for j in range(loc.shape[1]):
+    Step n → n+1: ``K_eff u₀ = rhs + (1+α) f_wheels(n+1)`` (one solve); with C the springs
+    whose state differs from the static one and δ = ±(k + a1 c) their change of stiffness
+    (+ closing, − lifting off), their extra force is affine in their compression,
+    ``e = δ d + e₀``, and ``u = u₀ − Z y``, ``(diag(1/((1+α)δ)) + G) y = d₀ + e₀/δ``, ``y =
+    (1+α) e`` (Z their compliance columns, G = B_C Z). The contact state of every nonlinear
+    spring is then read from ``u``; while it differs, C is updated and the step repeated (a
+    repeated set ends the iteration with the last one, counted as a cycle)."""
+    k0, n_steps, dt, speed, x_front0, x_switch, coef, rec = steps
+    (fLp, fLi, fLx, fUp, fUi, fUx, pLp, pLi, pLv, pL10, pD0, pD1, Up, Ui, UV, MCp, MCi, MCv, g2l) = window
+    (sp_ptr, sp_idx, sp_val, sp_k, sp_c, sp_gap, sp_nl, sp_ds, sp_ref, sp4_idx, sp4_val, sp_glob) = supports
+    (seat_p, seat_i, seat_x, seat_row, seat_s) = readers
+    (loc, wP, wN, base) = loads
+    (du, dv, da, act_g, e_g) = state
+    (slots, sp_slot, hist) = work
+    (defl, seat_out, counts) = out
+    fac = (fLp, fLi, fLx, fUp, fUi, fUx)
+    a1, a4, a5, alpha = coef[1], coef[4], coef[5], coef[6]
+    opa = 1.0 + alpha
+    n = du.shape[0]
+    ns = sp_k.shape[0]
+    nw = loc.shape[1]
+    n_slots = slots.shape[0]
+    idl = float(1.0 / fUx[fUp[n] - 1]) if n % 2 == 1 else 0.0
+    tMu = np.empty(n)
+    tMv = np.empty(n)
+    tMa = np.empty(n)
+    tCu = np.empty(n)
+    tCv = np.empty(n)
+    tCa = np.empty(n)
+    tKu = np.empty(n)
+    rhs = np.empty(n)
+    u0 = np.empty(n)
+    u = np.empty(n)
+    pmv = np.empty(n)
+    pcv = np.empty(n)
+    fnl = np.zeros(n)
+    act = np.empty(ns, np.bool_)
+    new = np.empty(ns, np.bool_)
+    chg = np.empty(ns, np.int64)
+    chg_prev = np.empty(ns, np.int64)
+    delta = np.empty(ns)
+    e0 = np.empty(ns)
+    e = np.empty(ns)
+    e_l = np.zeros(ns)  # the extra force of each window spring at the last step
+    nl_q = np.empty(ns, np.int64)  # the nonlinear springs (the others are always in contact)
+    n_nl = 0
+    n_used = 0
+    for q in range(ns):
+        act[q] = act_g[sp_glob[q]]
+        e_l[q] = e_g[sp_glob[q]]
+        new[q] = act[q]
+        sp_slot[q] = -1
+        if sp_nl[q] == 1:
+            nl_q[n_nl] = q
+            n_nl += 1
+    # the nonlinear force of the last step (−wheel loads + the changed springs' extra forces)
+    # for the predictor's α term
+    for j in range(nw):
         for a in range(4):
-            w = wP[k, j, a]
-            if w != 0.0:
-                f[loc[k, j, a]] += w
-
-
-@njit(cache=True)
-def track_steps_nb(k0: int, n_steps: int, coef: FloatArray, dt: float, rec: int,
-                   mats: tuple[IntArray, IntArray, FloatArray, IntArray, IntArray, FloatArray,
-                               IntArray, IntArray, FloatArray, IntArray, IntArray, FloatArray,
-                               IntArray, IntArray, FloatArray, IntArray, IntArray, FloatArray],
-                   fac: Factor,
-                   springs: tuple[FloatArray, FloatArray, FloatArray, BoolArray, FloatArray, FloatArray],
-                   active: BoolArray,
-                   loads: tuple[IntArray, FloatArray, FloatArray, FloatArray, BoolArray, FloatArray],
-                   state: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
-                   out: tuple[FloatArray, FloatArray]) -> int:
-    """Steps ``k0 .. n_steps − 1`` (``coef`` HHT-α as ``CosimOptions.scheme``, ``dt`` [s],
-    seat rows every ``rec`` steps) with the factor ``fac`` of the contact set ``active``, each
-    as TrackSide's step (HHT-α, the supports' forces as perturbations of their static ones),
-    until a step's result changes the contact set: returns that step's index (its state is not
-    advanced), or ``n_steps``. ``mats``: CSR of M, C (structure), K (structure), B, Bᵀ and the
-    seat read-out rows; ``springs``: k, c, gap, nonlinear, static compression, static force;
-    ``loads``: wheel DOFs, weight × force, weight, rail level at rest (n_samples, n_wheels),
-    on-rail mask, seat static values; ``state``: du, dv, da, g_prev, f_prev (in place);
-    ``out``: rail deflection (n_samples, n_wheels), seat histories (n_rec, n_rows)."""
-    a0, a1, a2, a3, a4, a5, al, gam = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5], coef[6], coef[7]
-    opa = 1.0 + al
-    (Mp, Mi, Mx, Cp, Ci, Cx, Kp, Ki, Kx, Bp, Bi, Bx, Tp, Ti, Tx, Sp, Si, Sx) = mats
-    (Lp, Li, Lx, Up, Ui, Ux, pr, pc) = fac
-    (k_all, c_all, gap, nlm, d_s, F_s) = springs
-    (loc, wP, wN, base, on, seat_static) = loads
-    (du, dv, da, g_prev, f_prev) = state
-    (defl, seat_out) = out
-    nf = du.shape[0]
-    ns = k_all.shape[0]
-    mv = np.empty(nf)
-    cv = np.empty(nf)
-    rhs = np.empty(nf)
-    f_new = np.empty(nf)
-    work = np.empty(nf)
-    un = np.empty(nf)
-    an = np.empty(nf)
-    vn = np.empty(nf)
-    sv = np.empty(ns)
-    d = np.empty(ns)
-    bv = np.empty(ns)
-    ka = np.where(active, k_all, 0.0)
-    ca = np.where(active, c_all, 0.0)
-    q = ka * (d_s - gap) - F_s
-    for k in range(k0, n_steps):
-        wheel_load_nb(loc, wP, k + 1, f_new)
-        for i in range(nf):
-            mv[i] = a0 * du[i] + a2 * dv[i] + a3 * da[i]
-            cv[i] = a1 * du[i] + a4 * dv[i] + a5 * da[i]
-        csr_matvec_nb(Mp, Mi, Mx, mv, rhs, 1.0, False)
-        csr_matvec_nb(Cp, Ci, Cx, cv, rhs, opa, True)
-        for i in range(nf):
-            rhs[i] += al * g_prev[i] + opa * f_new[i] - al * f_prev[i]
-        csr_matvec_nb(Bp, Bi, Bx, cv, sv, 1.0, False)
-        for s in range(ns):
-            sv[s] = ca[s] * sv[s] - q[s]
-        csr_matvec_nb(Tp, Ti, Tx, sv, rhs, opa, True)
-        lu_solve_nb(Lp, Li, Lx, Up, Ui, Ux, pr, pc, rhs, work, un)
-        csr_matvec_nb(Bp, Bi, Bx, un, d, 1.0, False)
-        changed = False
-        for s in range(ns):
-            d[s] += d_s[s]
-            if support_in_contact(d[s], gap[s], nlm[s]) != active[s]:
-                changed = True
+            w = wP[k0, j, a]
+            if w != 0.0 and g2l[loc[k0, j, a]] >= 0:
+                fnl[g2l[loc[k0, j, a]]] -= w
+    for q in range(ns):
+        if act[q] != (sp_ref[q] == 1):
+            eq = e_l[q]
+            for z in range(sp_ptr[q], sp_ptr[q + 1]):
+                fnl[sp_idx[z]] += sp_val[z] * eq
+    m_prev = 0
+    for q in range(ns):
+        if act[q] != (sp_ref[q] == 1):
+            chg_prev[m_prev] = q
+            m_prev += 1
+    m = 0
+    dirty = True
+    window_images(Up, Ui, UV, du, dv, da, tMu, tMv, tMa, tCu, tCv, tCa, tKu)
+    predictor_rhs(coef, tMu, tMv, tMa, tCu, tCv, tCa, tKu, fnl, rhs, u0)
+    k = k0
+    while k < n_steps:
+        xf = x_front0 + speed * ((k + 1) * dt)
+        if xf > x_switch:
+            break
+        for j in range(nw):
+            for a in range(4):
+                w = wP[k + 1, j, a]
+                if w != 0.0:
+                    li = g2l[loc[k + 1, j, a]]
+                    if li < 0:
+                        raise ValueError("a wheel is outside the track window")
+                    u0[li] += opa * w
+        ldl_solve_pairs(pLp, pLi, pLv, pL10, pD0, pD1, idl, u0)
+        n_hist = 0
+        while True:
+            # the changed springs of the current contact set (listed again when it changed),
+            # their stiffness change and affine force
+            if dirty:
+                m = 0
+                for q in range(ns):
+                    if act[q] != (sp_ref[q] == 1):
+                        chg[m] = q
+                        m += 1
+                dirty = False
+            for a in range(m):
+                q = chg[a]
+                kc = sp_k[q] + a1 * sp_c[q]
+                bc = (a1 * _spring_dot(sp_ptr, sp_idx, sp_val, q, du)
+                      + a4 * _spring_dot(sp_ptr, sp_idx, sp_val, q, dv)
+                      + a5 * _spring_dot(sp_ptr, sp_idx, sp_val, q, da))
+                if act[q]:  # closing (not in contact statically)
+                    delta[a] = kc
+                    e0[a] = -sp_k[q] * sp_gap[q] - a1 * sp_c[q] * sp_ds[q] - sp_c[q] * bc
+                else:  # lifting off
+                    delta[a] = -kc
+                    e0[a] = -sp_k[q] * (sp_ds[q] - sp_gap[q]) + kc * sp_ds[q] + sp_c[q] * bc
+            res = u0
+            if m > 0:
+                for i in range(n):
+                    u[i] = u0[i]
+                res = u
+                if m > n_slots:
+                    raise ValueError("compliance-column slots exhausted")
+                for a in range(m):
+                    if sp_slot[chg[a]] < 0:
+                        if n_used == n_slots:  # free every slot; the set's columns are solved again
+                            for q in range(ns):
+                                sp_slot[q] = -1
+                            n_used = 0
+                            for b in range(a):
+                                _column(sp_ptr, sp_idx, sp_val, chg[b], fac, slots[n_used])
+                                sp_slot[chg[b]] = n_used
+                                n_used += 1
+                        _column(sp_ptr, sp_idx, sp_val, chg[a], fac, slots[n_used])
+                        sp_slot[chg[a]] = n_used
+                        n_used += 1
+                M = np.empty((m, m))
+                y = np.empty(m)
+                for a in range(m):
+                    qa = chg[a]
+                    for b in range(m):
+                        M[a, b] = _spring_dot(sp_ptr, sp_idx, sp_val, qa, slots[sp_slot[chg[b]]])
+                    M[a, a] += 1.0 / (opa * delta[a])
+                    y[a] = sp_ds[qa] + _spring_dot(sp_ptr, sp_idx, sp_val, qa, u0) + e0[a] / delta[a]
+                if not lr.capacitance_solve(M, y):
+                    raise ArithmeticError("the contact set leaves the track unsupported")
+                for a in range(m):
+                    lr.axpy_row(u, slots, sp_slot[chg[a]], -y[a], 0, n)
+                    e[a] = y[a] / opa
+            same = True
+            for t in range(n_nl):
+                q = nl_q[t]
+                d = (sp_ds[q] + sp4_val[q, 0] * res[sp4_idx[q, 0]] + sp4_val[q, 1] * res[sp4_idx[q, 1]]
+                     + sp4_val[q, 2] * res[sp4_idx[q, 2]] + sp4_val[q, 3] * res[sp4_idx[q, 3]])
+                new[q] = support_in_contact(d, sp_gap[q], True)
+                if new[q] != act[q]:
+                    same = False
+            if same:
                 break
-        if changed:
-            return k
-        for i in range(nf):
-            an[i] = a0 * (un[i] - du[i]) - a2 * dv[i] - a3 * da[i]
-            vn[i] = dv[i] + dt * ((1.0 - gam) * da[i] + gam * an[i])
-        csr_matvec_nb(Bp, Bi, Bx, vn, bv, 1.0, False)
-        for s in range(ns):
-            sv[s] = (k_all[s] * (d[s] - gap[s]) + c_all[s] * bv[s]) if active[s] else 0.0
-            sv[s] -= F_s[s]
-        csr_matvec_nb(Cp, Ci, Cx, vn, g_prev, 1.0, False)
-        csr_matvec_nb(Kp, Ki, Kx, un, g_prev, 1.0, True)
-        csr_matvec_nb(Tp, Ti, Tx, sv, g_prev, 1.0, True)
-        for i in range(nf):
-            du[i] = un[i]
-            dv[i] = vn[i]
-            da[i] = an[i]
-            f_prev[i] = f_new[i]
-        for j in range(defl.shape[1]):
+            if lr.in_history(hist, n_hist, new) or n_hist >= MAX_CONTACT_ITERATIONS:
+                counts[1] += 1  # a cycle between contact sets: keep the current one
+                break
+            for q in range(ns):
+                hist[n_hist, q] = act[q]
+            for t in range(n_nl):
+                act[nl_q[t]] = new[nl_q[t]]
+            dirty = True
+            n_hist += 1
+            counts[0] += 1
+        # accept: the changed springs' forces, the state, the next predictor right-hand side
+        for a in range(m_prev):
+            e_l[chg_prev[a]] = 0.0
+        for a in range(m):
+            e_l[chg[a]] = e[a]
+            chg_prev[a] = chg[a]
+        m_prev = m
+        # the next right-hand side into the buffer res is not (u0 at the loop's top)
+        if m == 0:
+            accept_track(res, MCp, MCi, MCv, coef, dt, du, dv, da, tMu, tMv, tMa, tCu, tCv, tCa, rhs, u,
+                         pmv, pcv)
+            u0, u = u, u0
+        else:
+            accept_track(res, MCp, MCi, MCv, coef, dt, du, dv, da, tMu, tMv, tMa, tCu, tCv, tCa, rhs, u0,
+                         pmv, pcv)
+        for j in range(nw):
             v = base[k + 1, j]
-            if on[k + 1, j]:
-                for a in range(4):
-                    v += wN[k + 1, j, a] * du[loc[k + 1, j, a]]
+            for a in range(4):
+                w = wN[k + 1, j, a]
+                if w != 0.0:
+                    v += w * du[g2l[loc[k + 1, j, a]]]
             defl[k + 1, j] = v
         if (k + 1) % rec == 0:
             row = (k + 1) // rec
-            csr_matvec_nb(Sp, Si, Sx, du, seat_out[row], 1.0, False)
-            for c in range(seat_out.shape[1]):
-                seat_out[row, c] += seat_static[c]
-    return n_steps
+            for i in range(seat_row.shape[0]):
+                acc = seat_s[i]
+                for z in range(seat_p[i], seat_p[i + 1]):
+                    acc += seat_x[z] * du[seat_i[z]]
+                seat_out[row, seat_row[i]] = acc
+        k += 1
+    for q in range(ns):
+        act_g[sp_glob[q]] = act[q]
+        e_g[sp_glob[q]] = e_l[q]
+    return k

@@ -91,6 +91,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -100,7 +101,6 @@ from numpy.typing import NDArray
 
 from crossover_twin.core.contact import HertzContact
 from crossover_twin.core.excitation import Excitation, make_excitation
-from crossover_twin.core.laws import support_in_contact_array
 from crossover_twin.core.layout import Bearer, RailSection, RailSpec, SiteLayout, TrackParams
 from crossover_twin.core.solver import _cosim_kernels as ck
 from crossover_twin.core.solver.static import StaticSolver, solve_gravity
@@ -410,31 +410,47 @@ def _wheel_interp_nb(
         cloc[k] = clamped_compliance_nb(xi, L[e], EI[e], kGA[e])
 
 
+class _TrackWindow(NamedTuple):
+    """One window of the track side (the fused solver's :func:`~.passage._window_system`) as
+    :func:`~._cosim_kernels.track_window_nb` takes it: ``sel`` the sorted index of each local
+    DOF, the ``window``, ``supports`` and ``readers`` bundles, and the global number of each
+    of its springs (``srows``)."""
+
+    sel: IntArray
+    window: tuple[Any, ...]
+    supports: tuple[Any, ...]
+    readers: tuple[Any, ...]
+    srows: IntArray
+
+
 class TrackSide:
     """The detailed track of one site (and degradation) under prescribed moving wheel forces.
 
     Build once per TrackModel (a static solve under gravity with the exact active set);
-    :meth:`respond` then integrates a passage with HHT-α. The trackbed springs obey their laws
-    exactly at every step: the step is solved with the effective stiffness of the current
-    contact set (tensionless / gapped springs in or out of contact), the contact set is
-    updated from the result and the step repeated until it holds (as the static solver does).
-    Factorisations are cached per contact set (``max_cache``, 256: an S&C passage visits 154
-    contact sets on the crossover crop, 139 on the whole site at 0.79 MB each; with 64 every
-    crop passage factorised 283 times, a third of its time); usually the static contact set
-    holds and a step is one back-substitution.
+    :meth:`respond` then integrates a passage with HHT-α. The track is integrated on the fused
+    solver's moving window (``window``, default True: the track within ``margin_m`` of the
+    outermost wheels plus the shift length, :class:`~.passage.PassageOptions` defaults; the
+    rest at its static state), so the track side and :func:`~.passage.simulate_passage`
+    make the same truncation; ``window=False`` integrates the whole track as one window.
+    Each window's effective stiffness, with the trackbed springs in their static contact
+    state, is factorised once (sparse LDLᵀ in the along-x ordering, ``_window_system``) and
+    kept for the next passage (up to ``max_cache`` windows, the oldest dropped); the springs
+    whose contact state differs from the static one are a low-rank change of that factor
+    (:mod:`~.lowrank`), and the contact set is iterated per step until the corrected state
+    confirms it, so the trackbed springs obey their laws exactly at every step.
     """
 
-    def __init__(self, track: TrackModel, options: CosimOptions | None = None, max_cache: int = 256,
-                 read_points: ReadPoints | None = None) -> None:
+    def __init__(self, track: TrackModel, options: CosimOptions | None = None, max_cache: int = 64,
+                 read_points: ReadPoints | None = None, window: bool = True) -> None:
         """``read_points``: also record the bearer displacement at these points (their rows
         over the track's DOFs, e.g. ``track.sensor_points(layout)``), as ``simulate_passage``
         does with its ``read_points``."""
+        from crossover_twin.core.solver.passage import PassageOptions, _sorted_system
+
         self.track = track
         self.read_points = read_points
         self.opt = options or CosimOptions()
-        c = self.opt.scheme()
-        self._coef = c
-        self._opa = 1.0 + self.opt.alpha
+        self.window = bool(window)
         g = solve_gravity(track, StaticSolver(track))
         self.u_static = np.asarray(g.u, dtype=np.float64)
         sup = track.supports
@@ -451,37 +467,25 @@ class TrackSide:
         self._pos = np.full(track.n_dof, -1, dtype=np.int64)
         self._pos[self._free] = np.arange(nf)
         P = sp.csr_matrix((np.ones(nf), (np.arange(nf), self._free)), shape=(nf, track.n_dof))
-        self._Ms = (P @ track.M @ P.T).tocsr()
-        self._Cl = (P @ track.C @ P.T).tocsr()  # linear structure only (no supports)
         self._Kl = (P @ track.K @ P.T).tocsr()
         self._B = (sup.B @ P.T).tocsr()
         self._Bt = self._B.T.tocsr()
         self._k = sup.k.astype(np.float64)
-        self._c = sup.c.astype(np.float64)
-        self._nlmask = np.asarray(sup.nonlinear, dtype=bool)
-        self._gap = np.where(self._nlmask, sup.gap, 0.0).astype(np.float64)
-        self._d_s = np.asarray(sup.B @ self.u_static, dtype=np.float64)
-        self._F_s = np.where(self._ref, self._k * (self._d_s - self._gap), 0.0)  # static spring forces
-        self._max_cache = max(1, int(max_cache))
-        self._factors: dict[bytes, ck.Factor] = {}
-        self.n_factorisations = 0
-        S = track.seat if read_points is None else sp.vstack([track.seat, read_points.rows]).tocsr()
+        self._popt = PassageOptions(dt_s=self.opt.dt_s, alpha=self.opt.alpha,
+                                    record_every=self.opt.record_every, window=self.window)
+        self._srt = _sorted_system(track, self._popt, rails, self.u_static, self._ref.astype(np.int64),
+                                   read_points)
         self._n_seat = int(track.seat.shape[0])
-        self._seatP = (S @ P.T).tocsr()
-        self._seat_static = np.asarray(S @ self.u_static, dtype=np.float64)
-
-        def csr(A: sp.spmatrix) -> tuple[IntArray, IntArray, FloatArray]:
-            A = sp.csr_matrix(A)
-            return (A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.astype(np.float64))
-
-        self._csr = (*csr(self._Ms), *csr(self._Cl), *csr(self._Kl), *csr(self._B), *csr(self._Bt),
-                     *csr(self._seatP))
-        self._springs = (self._k, self._c, self._gap, self._nlmask, self._d_s, self._F_s)
+        self._max_cache = max(1, int(max_cache))
+        self._windows: dict[tuple[int, ...], _TrackWindow] = {}
+        self.n_factorisations = 0
+        """Window factors computed so far (a cached window is factorised once)."""
+        self.n_contact_cycles = 0
+        self._path: tuple[tuple[Any, ...], tuple[IntArray, FloatArray, FloatArray, FloatArray]] | None = None
         self.lev_ends = np.array(
             [[float(self.u_static[r.w_dof[0]]), float(self.u_static[r.w_dof[-1]])] for r in rails]
         )
         """(2, 2) rail level [m, down] at the start and end of running rails 0 (cess) and 1 (6ft)."""
-        self._factor(self._ref)
 
     @property
     def x_range(self) -> tuple[float, float]:
@@ -562,106 +566,51 @@ class TrackSide:
         u[self._free] = lu.solve(F)
         return np.array([u[r.w_dof[n]] for r, n in zip(self._rails, nodes, strict=True)], dtype=np.float64)
 
-    def _factor(self, active: BoolArray) -> ck.Factor:
-        """The effective stiffness's LU factor for the contact set ``active``, as the step
-        kernels take it (SuperLU's L, U in CSC and its permutations; the SuperLU object is not
-        kept), cached per contact set (the oldest dropped beyond ``max_cache``)."""
-        key = np.packbits(active).tobytes()
-        kept = self._factors.get(key)
+    def _window(self, ranges: list[tuple[int, int, float, float]], g2l: IntArray) -> _TrackWindow:
+        """The window of the index ranges ``ranges`` (``g2l``: sorted → local, filled in),
+        built with the fused solver's window rule and factor, cached by its ranges."""
+        from crossover_twin.core.solver import _kernels as kn
+        from crossover_twin.core.solver.passage import _rows_in, _window_system
+
+        key = tuple(v for a, b, _, _ in ranges for v in (a, b))
+        kept = self._windows.get(key)
         if kept is not None:
+            g2l[:] = -1
+            g2l[kept.sel] = np.arange(kept.sel.size)
             return kept
-        a0, a1 = float(self._coef[0]), float(self._coef[1])
-        ka = np.where(active, self._k, 0.0)
-        ca = np.where(active, self._c, 0.0)
-        A = (a0 * self._Ms + self._opa * (a1 * (self._Cl + self._Bt @ sp.diags(ca) @ self._B) + self._Kl
-                                          + self._Bt @ sp.diags(ka) @ self._B)).tocsc()
-        try:
-            lu = spla.splu(A, permc_spec="COLAMD")
-        except RuntimeError as exc:  # singular: a floating body
-            raise SolverError(f"track effective stiffness is singular with {int(active.sum())} supports "
-                              f"in contact ({exc})") from None
-        Lc, Uc = lu.L.tocsc(), lu.U.tocsc()
-        arrs = (Lc.indptr.astype(np.int32), Lc.indices.astype(np.int32), Lc.data.astype(np.float64),
-                Uc.indptr.astype(np.int32), Uc.indices.astype(np.int32), Uc.data.astype(np.float64),
-                lu.perm_r.astype(np.int32), lu.perm_c.astype(np.int32))
-        if len(self._factors) >= self._max_cache:
-            self._factors.pop(next(iter(self._factors)))
-        self._factors[key] = arrs
+        srt = self._srt
+        sel, _lo, _hi, fac, Uw, MCw, _gmap, sup_b, readers, _bal, _p = _window_system(
+            srt, self.track, self.u_static, self._ref.astype(np.int64), ranges, g2l)
+        fLp, fLi, fLx, fUp, fUi, fUx = fac
+        pLp, pLi, pLv, pL10, _a, _b, _c, _d, pD0, pD1 = kn.build_pairs(fLp, fLi, fLx, fUp, fUi, fUx)
+        srows = _rows_in(*srt.sp_span, g2l).astype(np.int64)
+        win = _TrackWindow(
+            sel,
+            (fLp, fLi, fLx, fUp, fUi, fUx, pLp, pLi, pLv, pL10, pD0, pD1, *Uw, *MCw, g2l),
+            (*sup_b[:9], sup_b[10], sup_b[11], srows),
+            readers[:5],
+            srows,
+        )
         self.n_factorisations += 1
-        return arrs
+        if len(self._windows) >= self._max_cache:
+            self._windows.pop(next(iter(self._windows)))
+        # the cached copy keeps no reference to the caller's g2l (refilled on each use)
+        self._windows[key] = win._replace(window=(*win.window[:-1], np.empty(0, np.int64)))
+        return win
 
-    def _contact_step(self, k: int, active: BoolArray,
-                      loads: tuple[IntArray, FloatArray, FloatArray, FloatArray, BoolArray, FloatArray],
-                      state: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray],
-                      defl: FloatArray, seat_out: FloatArray) -> tuple[BoolArray, int, int]:
-        """Step ``k`` → ``k + 1`` with the contact set iterated until it holds (the step the
-        kernel stopped on), state and outputs in place; (contact set, changes, cycles)."""
-        a0, a1, a2, a3, a4, a5, al, gam = (float(v) for v in self._coef[:8])
-        opa, dt = self._opa, self.opt.dt_s
-        du, dv, da, g_prev, f_prev = state
-        loc, wP, wN, base, on, _ = loads
-        B, Bt = self._B, self._Bt
-        k_all, c_all, gap, nlm = self._k, self._c, self._gap, self._nlmask
-        d_s, F_s = self._d_s, self._F_s
-        f_new = np.zeros(du.size)
-        ck.wheel_load_nb(loc, wP, k + 1, f_new)
-        mv = a0 * du + a2 * dv + a3 * da
-        cv = a1 * du + a4 * dv + a5 * da
-        base_rhs = self._Ms @ mv + opa * (self._Cl @ cv) + al * g_prev + opa * f_new - al * f_prev
-        Bcv = B @ cv
-        seen: set[bytes] = set()
-        n_changes = n_cycles = 0
-        for _outer in range(50):
-            ka = np.where(active, k_all, 0.0)
-            ca = np.where(active, c_all, 0.0)
-            q = ka * (d_s - gap) - F_s  # spring force at du = 0, dv = 0
-            rhs = base_rhs + opa * (Bt @ (ca * Bcv - q))
-            un = np.empty(rhs.size)
-            ck.lu_solve_nb(*self._factor(active), rhs, np.empty(rhs.size), un)
-            d = d_s + B @ un
-            new_active = support_in_contact_array(np.ascontiguousarray(d), gap, nlm)
-            if np.array_equal(new_active, active):
-                break
-            key = np.packbits(new_active).tobytes()
-            if key in seen:  # a cycle between contact sets: keep the current one
-                n_cycles += 1
-                break
-            seen.add(np.packbits(active).tobytes())
-            active = new_active
-            n_changes += 1
-        an = a0 * (un - du) - a2 * dv - a3 * da
-        vn = dv + dt * ((1.0 - gam) * da + gam * an)
-        dF = np.where(active, k_all * (d_s + B @ un - gap) + c_all * (B @ vn), 0.0) - F_s
-        g_prev[:] = self._Cl @ vn + self._Kl @ un + Bt @ dF
-        du[:], dv[:], da[:], f_prev[:] = un, vn, an, f_new
-        defl[k + 1] = base[k + 1] + np.einsum("ja,ja->j", wN[k + 1], du[loc[k + 1]])
-        rec = int(self.opt.record_every)
-        if (k + 1) % rec == 0:
-            seat_out[(k + 1) // rec] = self._seat_static + self._seatP @ du
-        return active, n_changes, n_cycles
-
-    def respond(self, forces: MovingForces) -> TrackResponse:
-        """Integrate the track under ``forces`` (its dt must equal the options' dt).
-
-        Step by step in a numba kernel with the factor of the current contact set
-        (:func:`~._cosim_kernels.track_steps_nb`); a step whose result changes the contact set
-        is solved here with the contact set iterated (:meth:`_contact_step`)."""
-        import time
-
-        T0 = time.perf_counter()
-        if forces.direction != 1:
-            raise SolverError(
-                f"direction = {forces.direction} is not supported (allowed: 1, forward on the Down line)"
-            )
-        if abs(forces.dt_s - self.opt.dt_s) > 1e-9 * self.opt.dt_s:
-            raise SolverError(f"forces dt_s = {forces.dt_s} differs from the track's dt_s = {self.opt.dt_s}")
-        Pw = np.asarray(forces.force_n, dtype=np.float64)
-        if Pw.ndim != 2 or Pw.shape[0] < 2 or not np.all(np.isfinite(Pw)):
-            raise SolverError("wheel-rail forces must be a finite (n_samples >= 2, n_wheels) array")
-        ns1, nw = Pw.shape
-        n_steps = ns1 - 1
+    def _paths(self, forces: MovingForces) -> tuple[IntArray, FloatArray, FloatArray, FloatArray]:
+        """The wheels' paths over the running rails for the positions of ``forces`` (kept for
+        the next call with the same positions: the iterations of one passage): each sample's
+        rail DOFs in the sorted numbering (n_samples, n_wheels, 4; 0 where unused), their
+        interpolation weights (0 off the rails and on a held end node), the in-element
+        compliance [m/N] and the static rail level under the wheel [m, down] (the end level off
+        the rails), (n_samples, n_wheels)."""
+        key = (forces.x0_m.tobytes(), np.asarray(forces.side).tobytes(), float(forces.speed_m_s),
+               float(forces.dt_s), forces.n_samples)
+        if self._path is not None and self._path[0] == key:
+            return self._path[1]
+        ns1, nw = forces.n_samples, forces.n_wheels
         xw = forces.positions()
-        nf = self._free.size
         dofs = np.zeros((ns1, nw, 4), dtype=np.int64)
         Nw = np.zeros((ns1, nw, 4))
         cloc = np.zeros((ns1, nw))
@@ -687,53 +636,115 @@ class TrackSide:
                 o_j,
             )
             dofs[:, j], Nw[:, j], cloc[:, j], on[:, j] = d_j, n_j, c_j, o_j
-        loc = self._pos[dofs]  # free index, or -1 on a held end node
-        wN = np.where(loc >= 0, Nw, 0.0)
-        loc0 = np.where(loc >= 0, loc, 0)
-        # rail level under each wheel at rest (static sag; end level off the rails)
-        base = np.einsum("kja,kja->kj", Nw, self.u_static[dofs]) + cloc * Pw
+        loc = self._srt.pos[dofs]  # sorted index, or -1 on a held end node
+        level = np.einsum("kja,kja->kj", Nw, self.u_static[dofs])
         for j in range(nw):
             ri = int(forces.side[j])
             off_rail = ~on[:, j]
             before = xw[:, j] < self._rails[ri].x_min
-            base[off_rail & before, j] = self.lev_ends[ri, 0]
-            base[off_rail & ~before, j] = self.lev_ends[ri, 1]
+            level[off_rail & before, j] = self.lev_ends[ri, 0]
+            level[off_rail & ~before, j] = self.lev_ends[ri, 1]
+        on_w = on[:, :, None] & (loc >= 0)
+        path = (np.ascontiguousarray(np.where(on_w, loc, 0), dtype=np.int64),
+                np.ascontiguousarray(np.where(on_w, Nw, 0.0)), cloc, level)
+        self._path = (key, path)
+        return path
 
-        c = self._coef
+    def respond(self, forces: MovingForces, x_front0_m: float | None = None) -> TrackResponse:
+        """Integrate the track under ``forces`` (its dt must equal the options' dt).
+
+        Window after window (the fused solver's ranges for these wheel positions), each in the
+        numba kernel :func:`~._cosim_kernels.track_window_nb`; the state is carried over DOF by
+        DOF, a spring leaving the window returns to its static state. The window moves each
+        time the front passes another ``shift_m``, counted from ``x_front0_m`` [m] at sample 0
+        (default: the first wheel; ``simulate_passage`` counts from the train's front, which
+        can move a window's switch by one step where the sums round differently)."""
+        import time
+
+        from crossover_twin.core.solver.passage import N_COLUMN_SLOTS, _window_ranges
+
+        T0 = time.perf_counter()
+        if forces.direction != 1:
+            raise SolverError(
+                f"direction = {forces.direction} is not supported (allowed: 1, forward on the Down line)"
+            )
+        if abs(forces.dt_s - self.opt.dt_s) > 1e-9 * self.opt.dt_s:
+            raise SolverError(f"forces dt_s = {forces.dt_s} differs from the track's dt_s = {self.opt.dt_s}")
+        Pw = np.asarray(forces.force_n, dtype=np.float64)
+        if Pw.ndim != 2 or Pw.shape[0] < 2 or not np.all(np.isfinite(Pw)):
+            raise SolverError("wheel-rail forces must be a finite (n_samples >= 2, n_wheels) array")
+        ns1, nw = Pw.shape
+        n_steps = ns1 - 1
+        srt = self._srt
+        nf = srt.order.size
+        loc, wN, cloc, base = self._paths(forces)
+        # rail level under each wheel at rest: the static sag plus the in-element compliance
+        # under the wheel's own force (the end level off the rails)
+        base = base + cloc * Pw
+        loads = (loc, np.ascontiguousarray(wN * Pw[:, :, None]), wN, np.ascontiguousarray(base))
+
+        c = self.opt.scheme()
         dt = self.opt.dt_s
         rec = int(self.opt.record_every)
         n_rec = n_steps // rec + 1
-        seat_out = np.empty((n_rec, self._seat_static.size))
-        seat_out[0] = self._seat_static
+        seat_out = np.tile(srt.seat_s_all, (n_rec, 1))
         defl = np.empty((ns1, nw))
         defl[0] = base[0]
-        on_w = np.ascontiguousarray(on[:, :, None] & (loc >= 0))
-        wNk = np.ascontiguousarray(np.where(on_w, wN, 0.0))
-        wP = np.ascontiguousarray(wNk * Pw[:, :, None])
-        loads = (np.ascontiguousarray(loc0, dtype=np.int64), wP, wNk, np.ascontiguousarray(base),
-                 np.ascontiguousarray(on), self._seat_static)
-        du, dv, da, g_prev, f_prev = (np.zeros(nf) for _ in range(5))
-        ck.wheel_load_nb(loads[0], wP, 0, f_prev)
-        state = (du, dv, da, g_prev, f_prev)
-        active = self._ref.copy()
-        n_changes = 0
-        n_cycles = 0
+        du_g, dv_g, da_g = (np.zeros(nf) for _ in range(3))
+        act_g = self._ref.copy()
+        e_g = np.zeros(self._ref.size)
+        counts = np.zeros(2, dtype=np.int64)
+        g2l = np.full(nf, -1, dtype=np.int64)
+        front0 = float(np.max(forces.x0_m)) if x_front0_m is None else float(x_front0_m)
+        if not (math.isfinite(front0) and front0 >= float(np.max(forces.x0_m))):
+            raise SolverError(f"x_front0_m = {front0} is not allowed (allowed: finite, >= the first wheel's "
+                              f"x {float(np.max(forces.x0_m)):g} m)")
+        off = front0 - np.asarray(forces.x0_m, dtype=np.float64)
+        popt = self._popt
+        speed = float(forces.speed_m_s)
+        slot_buf = np.zeros(0)
         k = 0
+        x_k = front0
         while k < n_steps:
-            k = ck.track_steps_nb(k, n_steps, c, dt, rec, self._csr, self._factor(active), self._springs,
-                                  active, loads, state, (defl, seat_out))
-            if k < n_steps:  # the contact set changes on step k: iterate it there
-                active, ch, cy = self._contact_step(k, active, loads, state, defl, seat_out)
-                n_changes += ch
-                n_cycles += cy
-                k += 1
+            if self.window:
+                ranges = _window_ranges(x_k, off, popt, srt.x_sorted)
+                x_switch = x_k + popt.shift_m
+            else:
+                ranges = [(0, nf, -np.inf, np.inf)]
+                x_switch = np.inf
+            win = self._window(ranges, g2l)
+            sel = win.sel
+            out_mask = np.ones(act_g.size, dtype=bool)
+            out_mask[win.srows] = False  # springs outside the window are at their static state
+            act_g[out_mask] = self._ref[out_mask]
+            e_g[out_mask] = 0.0
+            du, dv, da = du_g[sel], dv_g[sel], da_g[sel]
+            n, n_sp = sel.size, win.srows.size
+            if slot_buf.size < N_COLUMN_SLOTS * n:
+                slot_buf = np.zeros(N_COLUMN_SLOTS * n)
+            work = (slot_buf[:N_COLUMN_SLOTS * n].reshape(N_COLUMN_SLOTS, n),
+                    np.full(n_sp, -1, dtype=np.int64),
+                    np.zeros((ck.MAX_CONTACT_ITERATIONS + 1, n_sp), dtype=np.bool_))
+            try:
+                k = ck.track_window_nb((k, n_steps, dt, speed, front0, float(x_switch), c, rec),
+                                       (*win.window[:-1], g2l), win.supports, win.readers, loads,
+                                       (du, dv, da, act_g, e_g), work, (defl, seat_out, counts))
+            except ValueError as exc:
+                raise SolverError(f"track side: {exc} (step {k}, {N_COLUMN_SLOTS} column slots)") from None
+            except ArithmeticError as exc:
+                raise SolverError(f"track side: {exc} (step {k})") from None
+            du_g[:] = 0.0
+            dv_g[:] = 0.0
+            da_g[:] = 0.0
+            du_g[sel], dv_g[sel], da_g[sel] = du, dv, da
+            x_k = x_switch
         if not (np.all(np.isfinite(defl)) and np.all(np.isfinite(seat_out))):
             raise SolverError("track integration produced non-finite values")
-        self.n_contact_cycles = n_cycles
+        self.n_contact_cycles = int(counts[1])
         ns = self._n_seat
         points = None if self.read_points is None else np.ascontiguousarray(seat_out[:, ns:])
         return TrackResponse(defl, np.ascontiguousarray(seat_out[:, :ns]), rec * dt, forces.iteration,
-                             n_changes, time.perf_counter() - T0, points)
+                             int(counts[0]), time.perf_counter() - T0, points)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -46,20 +46,23 @@ def setup():  # type: ignore[no-untyped-def]
     return track, train, opt, ts, eq, veh, fused
 
 
-def test_track_side_reproduces_fused_track_under_its_forces(setup) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize("window", [True, False])
+def test_track_side_reproduces_fused_track_under_its_forces(setup, window: bool) -> None:  # type: ignore[no-untyped-def]
     track, train, opt, ts, eq, veh, _ = setup
-    # the whole track integrated (the fused default moving window differs by ~0.5 % in w)
+    # the fused solver's moving window (the track side's default) and the whole track
     fused = simulate_passage(track, train, SPEED, options=PassageOptions(
-        dt_s=DT, record_every=5, x_start_m=veh.x_front0, x_end_m=veh.x_end, window=False))
+        dt_s=DT, record_every=5, x_start_m=veh.x_front0, x_end_m=veh.x_end, window=window))
     assert fused.n_steps == veh.n_steps
     forces = MovingForces(DT, SPEED, veh.wheel_x0, train.wheel_side, fused.contact_force.astype(np.float64))
-    r = ts.respond(forces)
-    # same HHT-α, same interpolation, same held rail ends: equal to rounding (fused stores float32)
+    # the windows counted from the train's front, as the fused solver counts them
+    r = (ts if window else TrackSide(track, opt, window=False)).respond(forces, x_front0_m=veh.x_front0)
+    # same HHT-α, interpolation, held rail ends and window rule: equal to rounding (fused stores float32)
+    tol = 1e-6
     scale_w = float(np.abs(fused.rail_deflection).max())
-    assert np.abs(r.rail_deflection_m - fused.rail_deflection).max() < 1e-6 * scale_w
+    assert np.abs(r.rail_deflection_m - fused.rail_deflection).max() < tol * scale_w
     scale_s = float(np.abs(fused.seat_displacement).max())
     assert r.seat_displacement_m.shape == fused.seat_displacement.shape
-    assert np.abs(r.seat_displacement_m - fused.seat_displacement).max() < 1e-6 * scale_s
+    assert np.abs(r.seat_displacement_m - fused.seat_displacement).max() < tol * scale_s
 
 
 def test_seat_stiffness_is_the_composite_stiffness_with_held_rail_ends(setup) -> None:  # type: ignore[no-untyped-def]
