@@ -28,6 +28,12 @@ builds the same excitation from its ``site`` parameter). The split passage's equ
 carries the site's running-rail sections (crossing zone factors), without which the nose
 impact force is −26 %.
 
+Rows ``twin_track_side_vs_fused_crop`` / ``_site``: the track side alone (``TrackSide.respond``
+under the vehicle side's first-guess forces, its window factors kept from a warm-up respond, as
+track_simulator keeps its TrackSide between passages) against a warm fused passage on the same
+track with the S&C trajectories, timed in turn in the same run; ratio = fused / respond. Quick:
+the crop; full: the crop and the whole site.
+
 Rows ``twin_graph_vs_fused_crop`` / ``_site``: the node graph itself (``up --site default
 [--crop 30:60] --passages 2``, no recording, no calibration) against the fused solver on the
 same track and S&C excitation, in the same run: ours = the launcher's time of the second (warm)
@@ -147,6 +153,52 @@ def split_vs_fused(x0: float = 0.0, x1: float = 0.0, speed: float = SPEED, dt: f
             "peak_p_split_kN": p_c / 1e3, "peak_p_fused_kN": p_f / 1e3, "err_p": p_c / p_f - 1.0}
 
 
+def track_side_vs_fused(x0: float = 0.0, x1: float = 0.0, repeats: int = 5) -> dict[str, object]:
+    """``TrackSide.respond`` (the track side of a split passage: the detailed track under the
+    vehicle side's first-guess forces) against a whole fused passage (``simulate_passage``) on
+    the default site cropped to [x0, x1] (x1 <= x0: all), S&C trajectories, in the same run:
+    the two timed in turn ``repeats`` times after one warm-up each (numba caches loaded, the
+    track side's window factors made by the warm-up); the medians, the pairwise ratios' median
+    and the cold first respond (window factors included)."""
+    import numpy as np
+
+    from crossover_twin.core.solver.cosim import CosimOptions, TrackSide, VehicleSide
+    from crossover_twin.core.solver.passage import PassageOptions, simulate_passage, site_excitation_for
+    from crossover_twin.core.track.assembly import build_track
+    from crossover_twin.core.vehicle import build_train
+    from crossover_twin.io.vehicles import get_consist
+    from crossover_twin.nodes.track_simulator import site_layout
+
+    track = build_track(site_layout("default", x0, x1))
+    train = build_train(get_consist("manchester"))
+    opt = CosimOptions(dt_s=DT, record_every=5)
+    ts = TrackSide(track, opt)
+    exc = site_excitation_for(track)
+    veh = VehicleSide(train, ts.composite_stiffness().equivalent(), SPEED, opt, exc, site=track.layout)
+    forces = veh.first_guess()
+    po = PassageOptions(dt_s=DT, record_every=5, x_start_m=veh.x_front0, x_end_m=veh.x_end)
+    t0 = time.perf_counter()
+    r = ts.respond(forces)
+    first = time.perf_counter() - t0
+    simulate_passage(track, train, SPEED, excitation=exc, options=po)
+    t_ts, t_fu = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        ts.respond(forces)
+        t_ts.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        simulate_passage(track, train, SPEED, excitation=exc, options=po)
+        t_fu.append(time.perf_counter() - t0)
+    a, b = np.array(t_ts), np.array(t_fu)
+    return {"respond_s": float(np.median(a)), "fused_s": float(np.median(b)),
+            "respond_over_fused": float(np.median(a / b)),
+            "respond_min_max_s": (float(a.min()), float(a.max())),
+            "fused_min_max_s": (float(b.min()), float(b.max())), "first_respond_s": first,
+            "window_factors": ts.n_factorisations, "contact_set_changes": r.n_active_set_changes,
+            "n_dof": track.n_dof, "n_steps": forces.n_samples - 1, "crop_x_m": (x0, x1),
+            "load_avg": os.getloadavg()[0]}
+
+
 def graph_vs_fused(crop: tuple[float, float] | None, n_passages: int = 2) -> dict[str, object]:
     """``up --site default [--crop A:B] --passages N`` (no recording, no calibration: the graph's
     coupling loop alone) against the fused solver on the same track, train, speed, dt and S&C
@@ -225,6 +277,26 @@ def run(quick: bool) -> list[dict]:
             "extra": c,
         })
     for crop in ([(30.0, 60.0)] if quick else [(30.0, 60.0), None]):
+        c = track_side_vs_fused(*(crop or (0.0, 0.0)))
+        t_r, t_f = float(c["respond_s"]), float(c["fused_s"])  # type: ignore[arg-type]
+        first, pair = float(c["first_respond_s"]), float(c["respond_over_fused"])  # type: ignore[arg-type]
+        rows.append({
+            "name": "twin_track_side_vs_fused_" + ("crop" if crop is not None else "site"),
+            "what": "TrackSide.respond (warm: window factors kept) under the first-guess forces on the "
+                    "default " + (f"site cropped to x {crop[0]:g}-{crop[1]:g} m" if crop is not None
+                                  else "site (whole)")
+                    + f", S&C wheel trajectories, manchester {SPEED} m/s, dt {DT} s",
+            "ours_s": t_r,
+            "baseline": "simulate_passage (fused) on the same track and excitation, same run, in turn",
+            "baseline_s": t_f,
+            "ratio": t_f / t_r,
+            "dof": c["n_dof"],
+            "steps": c["n_steps"],
+            "notes": f"respond / fused {pair:.2f} (median of the pairs); first respond {first:.2f} s with "
+                     f"its {c['window_factors']} window factors; {c['contact_set_changes']} contact-set "
+                     f"changes; load {c['load_avg']}",
+            "extra": c,
+        })
         c = graph_vs_fused(crop)
         times = float(c["graph_last_passage_s"]) / float(c["fused_s"])  # type: ignore[arg-type]
         rows.append({

@@ -3,14 +3,15 @@ of one moving window of the track under prescribed wheel loads.
 
 The window is the fused solver's (:func:`~crossover_twin.core.solver.passage._window_system`):
 its effective stiffness with the trackbed springs in their static contact state, factorised
-once (sparse LDLᵀ in the along-x ordering), and the state images of its predictor and accept
-(:func:`~crossover_twin.core.solver._stages.window_images`,
-:func:`~crossover_twin.core.solver._stages.predictor_rhs`,
-:func:`~crossover_twin.core.solver._stages.accept_track`). Per step: one solve of the predictor
-right-hand side plus the wheel loads; the springs whose contact state differs from the static
-one are a low-rank change of that factor (:mod:`~crossover_twin.core.solver.lowrank`: their
-compliance columns, the capacitance matrix), and the contact set is iterated until the
-corrected state confirms it. Arrays in, arrays out.
+once (sparse LDLᵀ in the along-x ordering). Per step: one solve of the predictor right-hand
+side plus the wheel loads (:func:`~crossover_twin.core.solver._stages.ldl_solve_pairs`); the
+springs whose contact state differs from the static one are a low-rank change of that factor
+(:mod:`~crossover_twin.core.solver.lowrank`: their compliance columns, the capacitance
+matrix), and the contact set is iterated until the corrected state confirms it; the accept
+and the next right-hand side by one product over the paired [M, C] rows
+(:func:`accept_direct`; the window's first right-hand side from the exact state images,
+:func:`~crossover_twin.core.solver._stages.window_images` and ``predictor_rhs``). Arrays in,
+arrays out.
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ from numpy.typing import NDArray
 from crossover_twin.core.laws import support_in_contact
 from crossover_twin.core.solver import lowrank as lr
 from crossover_twin.core.solver._stages import (
-    accept_track,
     ldl_solve_pairs,
     lu_solve,
     predictor_rhs,
@@ -37,6 +37,11 @@ BoolArray = NDArray[np.bool_]
 
 MAX_CONTACT_ITERATIONS = 50
 """Contact-set iterations of one step before the step is accepted with the last set [-]."""
+
+FAIL_WHEEL_OUTSIDE, FAIL_SLOTS, FAIL_UNSUPPORTED = 1, 2, 3
+"""Why :func:`track_window_nb` stopped early (``counts[2]``; 0: it did not): a loaded wheel DOF
+outside the window, more changed springs in one step than compliance-column slots, a contact
+set that leaves the track unsupported (a singular capacitance matrix)."""
 
 
 @njit(inline="always")
@@ -59,6 +64,50 @@ def _column(sp_ptr: IntArray, sp_idx: IntArray, sp_val: FloatArray, q: int, fac:
     lu_solve(Lp, Li, Lx, Up, Ui, Ux, col)
 
 
+@njit(inline="always")
+def accept_direct(r: FloatArray, MCp: Any, MCi: Any, MCv: FloatArray, coef: FloatArray, dt: float,
+                  du: FloatArray, dv: FloatArray, da: FloatArray, rhs: FloatArray, ustar: FloatArray,
+                  y1: FloatArray, y2: FloatArray) -> None:
+    """The corrected state ``r`` accepted (Newmark update of du, dv, da) and the next step's
+    predictor right-hand side into ``rhs`` and ``ustar``, by one product over the paired [M, C]
+    rows (``MCv`` (nnz, 4) as :func:`~._stages.accept_track` takes them) of two vectors:
+    ``rhs' = M y1 + C y2 + α/(1+α) rhs`` with ``y1 = a0 (1 − α/(1+α)) u + a2 v + a3 a`` and
+    ``y2 = a1 u + (1+α)(a4 v + a5 a) + α v``. It is :func:`~._stages.predictor_rhs` with
+    ``K u + f_nl = (rhs − a0 M u)/(1+α) − a1 C u`` (from ``K_eff u = rhs − (1+α) f_nl``, as
+    accept_track uses it), without the state images accept_track carries."""
+    a0, a1, a2, a3, a4, a5 = coef[0], coef[1], coef[2], coef[3], coef[4], coef[5]
+    alpha, gam = coef[6], coef[7]
+    opa = 1.0 + alpha
+    g = alpha / opa
+    n = r.shape[0]
+    for i in range(n):
+        un = r[i]
+        an = a0 * (un - du[i]) - a2 * dv[i] - a3 * da[i]
+        vn = dv[i] + dt * ((1.0 - gam) * da[i] + gam * an)
+        du[i] = un
+        dv[i] = vn
+        da[i] = an
+        y1[i] = a0 * (1.0 - g) * un + a2 * vn + a3 * an
+        y2[i] = a1 * un + opa * (a4 * vn + a5 * an) + alpha * vn
+    for p in range(MCp.shape[0] - 1):
+        s0 = 0.0
+        s1 = 0.0
+        for q in range(MCp[p], MCp[p + 1]):
+            c = MCi[q]
+            x1 = y1[c]
+            x2 = y2[c]
+            s0 += MCv[q, 0] * x1 + MCv[q, 1] * x2
+            s1 += MCv[q, 2] * x1 + MCv[q, 3] * x2
+        i0 = 2 * p
+        v0 = s0 + g * rhs[i0]
+        rhs[i0] = v0
+        ustar[i0] = v0
+        if i0 + 1 < n:
+            v1 = s1 + g * rhs[i0 + 1]
+            rhs[i0 + 1] = v1
+            ustar[i0 + 1] = v1
+
+
 @njit(cache=True, fastmath=True)
 def track_window_nb(
     steps: tuple[int, int, float, float, float, float, FloatArray, int],
@@ -79,7 +128,8 @@ def track_window_nb(
     pairs (:func:`~._stages.ldl_solve_pairs`), the [M, C, K] pattern and the paired [M, C]
     rows of the window (``_window_system``), ``g2l`` (sorted DOF → local, −1 outside).
     ``supports``: the window's springs (local CSR rows of B, k, c, gap, nonlinear 0/1,
-    static compression, static contact state 0/1, the global number of each).
+    static compression, static contact state 0/1, the rows of B padded to 4 entries (index,
+    weight), the global number of each).
     ``readers``: the seat rows in the window (local CSR, output row, static value).
     ``loads`` (n_samples, n_wheels, 4): each wheel's sorted DOFs, weight × force, weight, and
     (n_samples, n_wheels) the rail level at rest under it. ``state``: du, dv, da (local,
@@ -88,7 +138,8 @@ def track_window_nb(
     place). ``work``: compliance-column slots (n_slots, n), slot of each window spring (−1:
     none), history rows of the contact-set iteration (≥ MAX_CONTACT_ITERATIONS + 1, n_springs).
     ``out``: rail deflection under each wheel (n_samples, n_wheels), seat histories (n_rec,
-    n_rows), counts [contact-set changes, cycles] (added to).
+    n_rows), counts [contact-set changes, cycles (added to), failure (``FAIL_*``, set when the
+    kernel stops early at the returned step, whose state is not advanced)].
 
     Step n → n+1: ``K_eff u₀ = rhs + (1+α) f_wheels(n+1)`` (one solve); with C the springs
     whose state differs from the static one and δ = ±(k + a1 c) their change of stiffness
@@ -123,8 +174,8 @@ def track_window_nb(
     rhs = np.empty(n)
     u0 = np.empty(n)
     u = np.empty(n)
-    pmv = np.empty(n)
-    pcv = np.empty(n)
+    y1 = np.empty(n)
+    y2 = np.empty(n)
     fnl = np.zeros(n)
     act = np.empty(ns, np.bool_)
     new = np.empty(ns, np.bool_)
@@ -132,6 +183,8 @@ def track_window_nb(
     chg_prev = np.empty(ns, np.int64)
     delta = np.empty(ns)
     e0 = np.empty(ns)
+    odelta = np.empty(ns)
+    iota = np.arange(ns)
     e = np.empty(ns)
     e_l = np.zeros(ns)  # the extra force of each window spring at the last step
     nl_q = np.empty(ns, np.int64)  # the nonlinear springs (the others are always in contact)
@@ -177,7 +230,8 @@ def track_window_nb(
                 if w != 0.0:
                     li = g2l[loc[k + 1, j, a]]
                     if li < 0:
-                        raise ValueError("a wheel is outside the track window")
+                        counts[2] = FAIL_WHEEL_OUTSIDE
+                        return k
                     u0[li] += opa * w
         ldl_solve_pairs(pLp, pLi, pLv, pL10, pD0, pD1, idl, u0)
         n_hist = 0
@@ -209,7 +263,8 @@ def track_window_nb(
                     u[i] = u0[i]
                 res = u
                 if m > n_slots:
-                    raise ValueError("compliance-column slots exhausted")
+                    counts[2] = FAIL_SLOTS
+                    return k
                 for a in range(m):
                     if sp_slot[chg[a]] < 0:
                         if n_used == n_slots:  # free every slot; the set's columns are solved again
@@ -223,16 +278,21 @@ def track_window_nb(
                         _column(sp_ptr, sp_idx, sp_val, chg[a], fac, slots[n_used])
                         sp_slot[chg[a]] = n_used
                         n_used += 1
-                M = np.empty((m, m))
+                # G = B_C Z (the changed springs' mutual compliance), the capacitance matrix
+                # with their stiffness changes (1+α) δ, and its right-hand side
+                G = np.empty((m, m))
                 y = np.empty(m)
                 for a in range(m):
                     qa = chg[a]
                     for b in range(m):
-                        M[a, b] = _spring_dot(sp_ptr, sp_idx, sp_val, qa, slots[sp_slot[chg[b]]])
-                    M[a, a] += 1.0 / (opa * delta[a])
+                        G[a, b] = _spring_dot(sp_ptr, sp_idx, sp_val, qa, slots[sp_slot[chg[b]]])
+                    odelta[a] = opa * delta[a]
                     y[a] = sp_ds[qa] + _spring_dot(sp_ptr, sp_idx, sp_val, qa, u0) + e0[a] / delta[a]
+                M = np.empty((m, m))
+                lr.capacitance(G, iota, iota, odelta, m, M)
                 if not lr.capacitance_solve(M, y):
-                    raise ArithmeticError("the contact set leaves the track unsupported")
+                    counts[2] = FAIL_UNSUPPORTED
+                    return k
                 for a in range(m):
                     lr.axpy_row(u, slots, sp_slot[chg[a]], -y[a], 0, n)
                     e[a] = y[a] / opa
@@ -265,12 +325,10 @@ def track_window_nb(
         m_prev = m
         # the next right-hand side into the buffer res is not (u0 at the loop's top)
         if m == 0:
-            accept_track(res, MCp, MCi, MCv, coef, dt, du, dv, da, tMu, tMv, tMa, tCu, tCv, tCa, rhs, u,
-                         pmv, pcv)
+            accept_direct(res, MCp, MCi, MCv, coef, dt, du, dv, da, rhs, u, y1, y2)
             u0, u = u, u0
         else:
-            accept_track(res, MCp, MCi, MCv, coef, dt, du, dv, da, tMu, tMv, tMa, tCu, tCv, tCa, rhs, u0,
-                         pmv, pcv)
+            accept_direct(res, MCp, MCi, MCv, coef, dt, du, dv, da, rhs, u0, y1, y2)
         for j in range(nw):
             v = base[k + 1, j]
             for a in range(4):

@@ -693,7 +693,7 @@ class TrackSide:
         du_g, dv_g, da_g = (np.zeros(nf) for _ in range(3))
         act_g = self._ref.copy()
         e_g = np.zeros(self._ref.size)
-        counts = np.zeros(2, dtype=np.int64)
+        counts = np.zeros(3, dtype=np.int64)
         g2l = np.full(nf, -1, dtype=np.int64)
         front0 = float(np.max(forces.x0_m)) if x_front0_m is None else float(x_front0_m)
         if not (math.isfinite(front0) and front0 >= float(np.max(forces.x0_m))):
@@ -729,10 +729,14 @@ class TrackSide:
                 k = ck.track_window_nb((k, n_steps, dt, speed, front0, float(x_switch), c, rec),
                                        (*win.window[:-1], g2l), win.supports, win.readers, loads,
                                        (du, dv, da, act_g, e_g), work, (defl, seat_out, counts))
-            except ValueError as exc:
-                raise SolverError(f"track side: {exc} (step {k}, {N_COLUMN_SLOTS} column slots)") from None
-            except ArithmeticError as exc:
-                raise SolverError(f"track side: {exc} (step {k})") from None
+            except np.linalg.LinAlgError:  # an exact zero pivot of the capacitance matrix
+                counts[2] = ck.FAIL_UNSUPPORTED
+            if counts[2]:
+                why = {ck.FAIL_WHEEL_OUTSIDE: "a loaded wheel is outside the track window",
+                       ck.FAIL_SLOTS: f"more springs changed contact state than the {N_COLUMN_SLOTS} "
+                                      "compliance-column slots (passage.N_COLUMN_SLOTS)",
+                       ck.FAIL_UNSUPPORTED: "the contact set leaves the track unsupported"}[int(counts[2])]
+                raise SolverError(f"track side: {why} at step {k} (t = {k * dt:.4f} s)")
             du_g[:] = 0.0
             dv_g[:] = 0.0
             da_g[:] = 0.0
