@@ -445,7 +445,7 @@ class TrackSide:
         """``read_points``: also record the bearer displacement at these points (their rows
         over the track's DOFs, e.g. ``track.sensor_points(layout)``), as ``simulate_passage``
         does with its ``read_points``."""
-        from crossover_twin.core.solver.passage import PassageOptions, _sorted_system
+        from crossover_twin.core.solver.passage import PassageOptions
 
         self.track = track
         self.read_points = read_points
@@ -473,8 +473,7 @@ class TrackSide:
         self._k = sup.k.astype(np.float64)
         self._popt = PassageOptions(dt_s=self.opt.dt_s, alpha=self.opt.alpha,
                                     record_every=self.opt.record_every, window=self.window)
-        self._srt = _sorted_system(track, self._popt, rails, self.u_static, self._ref.astype(np.int64),
-                                   read_points)
+        self._sorted: Any = None
         self._n_seat = int(track.seat.shape[0])
         self._max_cache = max(1, int(max_cache))
         self._windows: dict[tuple[int, ...], _TrackWindow] = {}
@@ -486,6 +485,18 @@ class TrackSide:
             [[float(self.u_static[r.w_dof[0]]), float(self.u_static[r.w_dof[-1]])] for r in rails]
         )
         """(2, 2) rail level [m, down] at the start and end of running rails 0 (cess) and 1 (6ft)."""
+
+    @property
+    def _srt(self) -> Any:
+        """The track in the fused solver's along-x ordering (``passage._sorted_system``), made on
+        first use: a track side built only for its static answers (``composite_stiffness``)
+        does not need it."""
+        if self._sorted is None:
+            from crossover_twin.core.solver.passage import _sorted_system
+
+            self._sorted = _sorted_system(self.track, self._popt, self._rails, self.u_static,
+                                          self._ref.astype(np.int64), self.read_points)
+        return self._sorted
 
     @property
     def x_range(self) -> tuple[float, float]:
@@ -583,7 +594,8 @@ class TrackSide:
             srt, self.track, self.u_static, self._ref.astype(np.int64), ranges, g2l)
         fLp, fLi, fLx, fUp, fUi, fUx = fac
         pLp, pLi, pLv, pL10, _a, _b, _c, _d, pD0, pD1 = kn.build_pairs(fLp, fLi, fLx, fUp, fUi, fUx)
-        srows = _rows_in(*srt.sp_span, g2l).astype(np.int64)
+        sp_lo, sp_hi = srt.sp_span
+        srows = _rows_in(sp_lo, sp_hi, g2l).astype(np.int64)
         win = _TrackWindow(
             sel,
             (fLp, fLi, fLx, fUp, fUi, fUx, pLp, pLi, pLv, pL10, pD0, pD1, *Uw, *MCw, g2l),
