@@ -119,10 +119,10 @@ def track_window_nb(
     work: tuple[FloatArray, IntArray, BoolArray],
     out: tuple[FloatArray, FloatArray, IntArray],
 ) -> int:
-    """Advance the track's window from step ``k0`` until the front wheel passes ``x_switch`` or
+    """Advance the track's window from step ``k0`` until the front passes ``x_switch`` or
     ``n_steps`` is reached; returns the next step index.
 
-    ``steps``: (k0, n_steps, dt [s], speed [m/s], front wheel x at step 0 [m], x_switch [m],
+    ``steps``: (k0, n_steps, dt [s], speed [m/s], x of the front at step 0 [m], x_switch [m],
     ``coef`` HHT-α as ``CosimOptions.scheme``, seat rows every ``rec`` steps).
     ``window``: the factor (L, U in CSC as :func:`~._stages.lu_solve` takes them) and its L
     pairs (:func:`~._stages.ldl_solve_pairs`), the [M, C, K] pattern and the paired [M, C]

@@ -413,8 +413,9 @@ def _wheel_interp_nb(
 class _TrackWindow(NamedTuple):
     """One window of the track side (the fused solver's :func:`~.passage._window_system`) as
     :func:`~._cosim_kernels.track_window_nb` takes it: ``sel`` the sorted index of each local
-    DOF, the ``window``, ``supports`` and ``readers`` bundles, and the global number of each
-    of its springs (``srows``)."""
+    DOF, the ``window`` bundle (without the sorted → local map the kernel takes last, filled
+    in per use), the ``supports`` and ``readers`` bundles, and the global number of each of
+    its springs (``srows``)."""
 
     sel: IntArray
     window: tuple[Any, ...]
@@ -598,7 +599,7 @@ class TrackSide:
         srows = _rows_in(sp_lo, sp_hi, g2l).astype(np.int64)
         win = _TrackWindow(
             sel,
-            (fLp, fLi, fLx, fUp, fUi, fUx, pLp, pLi, pLv, pL10, pD0, pD1, *Uw, *MCw, g2l),
+            (fLp, fLi, fLx, fUp, fUi, fUx, pLp, pLi, pLv, pL10, pD0, pD1, *Uw, *MCw),
             (*sup_b[:9], sup_b[10], sup_b[11], srows),
             readers[:5],
             srows,
@@ -606,8 +607,7 @@ class TrackSide:
         self.n_factorisations += 1
         if len(self._windows) >= self._max_cache:
             self._windows.pop(next(iter(self._windows)))
-        # the cached copy keeps no reference to the caller's g2l (refilled on each use)
-        self._windows[key] = win._replace(window=(*win.window[:-1], np.empty(0, np.int64)))
+        self._windows[key] = win
         return win
 
     def _paths(self, forces: MovingForces) -> tuple[IntArray, FloatArray, FloatArray, FloatArray]:
@@ -739,7 +739,7 @@ class TrackSide:
                     np.zeros((ck.MAX_CONTACT_ITERATIONS + 1, n_sp), dtype=np.bool_))
             try:
                 k = ck.track_window_nb((k, n_steps, dt, speed, front0, float(x_switch), c, rec),
-                                       (*win.window[:-1], g2l), win.supports, win.readers, loads,
+                                       (*win.window, g2l), win.supports, win.readers, loads,
                                        (du, dv, da, act_g, e_g), work, (defl, seat_out, counts))
             except np.linalg.LinAlgError:  # an exact zero pivot of the capacitance matrix
                 counts[2] = ck.FAIL_UNSUPPORTED
