@@ -280,6 +280,7 @@ def run(quick: bool) -> list[dict]:
         c = track_side_vs_fused(*(crop or (0.0, 0.0)))
         t_r, t_f = float(c["respond_s"]), float(c["fused_s"])  # type: ignore[arg-type]
         first, pair = float(c["first_respond_s"]), float(c["respond_over_fused"])  # type: ignore[arg-type]
+        load = float(c["load_avg"])  # type: ignore[arg-type]
         rows.append({
             "name": "twin_track_side_vs_fused_" + ("crop" if crop is not None else "site"),
             "what": "TrackSide.respond (warm: window factors kept) under the first-guess forces on the "
@@ -294,7 +295,7 @@ def run(quick: bool) -> list[dict]:
             "steps": c["n_steps"],
             "notes": f"respond / fused {pair:.2f} (median of the pairs); first respond {first:.2f} s with "
                      f"its {c['window_factors']} window factors; {c['contact_set_changes']} contact-set "
-                     f"changes; load {c['load_avg']}",
+                     f"changes; load average {load:.1f}",
             "extra": c,
         })
         c = graph_vs_fused(crop)
