@@ -6,9 +6,9 @@ logger on every third long-bearer side, 0.15 m in from the bearer end (the campa
 points (``TrackModel.sensor_points``) in the split passage the graph runs (``cosimulate``), its
 BearerMotion message, and bearer_sensors' choice of reading (``sensor_reading``). The core
 reading: the fused ``simulate_passage(read_points=)`` of the same passage. The glued readings
-must agree with the core's as well as the split passage's rail seats agree with the fused
-passage's (measured in the same run: up to 10 % on the Up 6ft seats of the crossing, the split
-coupling's own error there), where the spline through the rail seats (what bearer_sensors used
+must agree with the core's as well as the split passage's rail seats, or its track side's own
+answer at the read points, agree with the fused passage's (the split coupling's own error,
+measured in the same run), where the spline through the rail seats (what bearer_sensors used
 to emulate) is off by more than a factor of 2 near a long bearer's end.
 """
 
@@ -56,8 +56,13 @@ def passage() -> dict:
     seats = [abs(_peak(split.response.seat_displacement_m[:, j]) / _peak(fused.seat_displacement[:, j]) - 1.0)
              for j in range(split.response.seat_displacement_m.shape[1])
              if _peak(fused.seat_displacement[:, j]) >= 0.2e-3]
+    # the split coupling's own error at the read points (the track side's answer there, before
+    # any message or reading)
+    pf = np.asarray(fused.point_displacement, dtype=np.float64)
+    pts = [abs(_peak(split.response.point_displacement_m[:, k]) / _peak(pf[:, k]) - 1.0)
+           for k in range(pf.shape[1]) if _peak(pf[:, k]) >= 0.2e-3]
     return {"sensors": sensors, "bm": cv.bearer_motion_from_msg(msg), "fused": fused, "flexible": flexible,
-            "seat_error": max(seats)}
+            "seat_error": max(seats), "point_error": max(pts)}
 
 
 def test_glued_readings_agree_with_the_core_reading(passage: dict) -> None:
@@ -76,8 +81,10 @@ def test_glued_readings_agree_with_the_core_reading(passage: dict) -> None:
         w_seats, how_seats = sensor_reading(seats, s, passage["flexible"][(s.line, s.bearer)])
         assert how_seats == "seats"
         worst_seats = max(worst_seats, abs(_peak(w_seats) / ref - 1.0))
-    # split against fused coupling: no worse than on the rail seats of the same passage
-    assert worst_glued <= passage["seat_error"], (worst_glued, passage["seat_error"])
+    # split against fused coupling: no worse than the coupling's own error on the rail seats or
+    # at the read points of the same passage (the message's float32 rounding aside)
+    coupling = max(passage["seat_error"], passage["point_error"])
+    assert worst_glued <= coupling + 1e-5, (worst_glued, passage["seat_error"], passage["point_error"])
     # and the rail-seat emulation it replaces is far off near the long bearers' ends
     assert worst_seats > 1.0, worst_seats
 
