@@ -19,7 +19,7 @@
   ros__parameters:
     vehicles_file: ""           # "" = config/vehicles.yaml
     dt_s: 0.0002                # time step of both halves [s]
-    tolerance: 0.01             # coupling converged when max|dP|/max|P| < this [-]
+    tolerance: 0.01             # converged when the rail mismatch under the wheels and the force change are below this [-]
     max_iterations: 6
     record_interval_s: 0.001
     state_file: ""              # seen / pending / done passage ids (atomic), reloaded on start
