@@ -90,11 +90,8 @@ class Excitation:
     def at(self, x: FloatArray | float, side: int) -> FloatArray:
         """η [m] at positions ``x`` on rail ``side`` (0 cess, 1 6ft; the wheel's index for a
         per-wheel table); 0 outside the grid."""
-        xs = np.atleast_1d(np.asarray(x, dtype=float))
-        out = np.empty_like(xs)
-        for i, xv in enumerate(xs):
-            out[i] = eta_at_nb(float(xv), self.x0, self.dx, self.eta[side])
-        return out
+        xs = np.ascontiguousarray(np.atleast_1d(np.asarray(x, dtype=np.float64)))
+        return eta_at_many_nb(xs, float(self.x0), float(self.dx), np.ascontiguousarray(self.eta[side]))
 
 
 @njit(cache=True)
@@ -107,6 +104,16 @@ def eta_at_nb(x: float, x0: float, dx: float, row: FloatArray) -> float:
     i = int(s)
     f = s - i
     return row[i] * (1.0 - f) + row[i + 1] * f
+
+
+@njit(cache=True)
+def eta_at_many_nb(xs: FloatArray, x0: float, dx: float, row: FloatArray) -> FloatArray:
+    """:func:`eta_at_nb` at every position of ``xs`` (same shape)."""
+    out = np.empty_like(xs)
+    flat_x, flat_out = xs.ravel(), out.ravel()
+    for i in range(flat_x.size):
+        flat_out[i] = eta_at_nb(flat_x[i], x0, dx, row)
+    return out
 
 
 def grid(x_min: float, x_max: float, dx: float = 0.005) -> FloatArray:
