@@ -107,8 +107,7 @@ def render(results: dict[str, list[dict]], cmd: str, keep: dict[str, str] | None
     ran = {r["name"] for rows in results.values() for r in rows}
     keep = dict(keep or {})
     if any(t.row in ran for t in TARGETS):
-        keep.pop("targets", None)
-        out += [section(results, when, cmd).rstrip("\n"), ""]
+        out += [section(results, when, cmd, keep.pop("targets", None)).rstrip("\n"), ""]
     elif "targets" in keep:
         out += [keep.pop("targets").rstrip("\n"), ""]
     new = {mod.split(" ", 1)[0]: (mod, rows) for mod, rows in results.items()}

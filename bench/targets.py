@@ -1,12 +1,15 @@
 """The speed targets of the project against the rows of one bench run.
 
 Each target names the bench row it is read from, how its value is read, the bound and, when it
-is missed, what the same run measured about why. ``section(results)`` renders the table; a
-target whose row did not run in this run says so (its module was not run).
+is missed, what the same run measured about why. ``section(results, when, cmd, old)`` renders the
+table; a target whose row did not run in this run keeps its line of the document's previous
+table (``old``, with the date of the run it came from), else says it was not run.
 """
 
 from __future__ import annotations
 
+import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -89,30 +92,79 @@ TARGETS: tuple[Target, ...] = (
     Target("site-bag read into arrays", "site bag read", lambda r: _x(r, "samples_per_s"), 1e6, "samples/s"),
     Target("peak RSS of a default passage (ROSE: 1.2 GB)", "simulate_whole_process",
            lambda r: _x(r, "peak_rss_mb"), 1222.0, "MB", at_least=False),
+    Target("a whole-site passage through the node graph (warm, repeated) against the fused solver",
+           "twin_graph_vs_fused_site", lambda r: 1.0 / float(r["ratio"]), 3.0, "x the fused time",
+           at_least=False),
+    Target("the crossing crop (x 30-60 m) through the node graph, warm", "twin_graph_vs_fused_crop",
+           lambda r: float(r["ours_s"]), 10.0, "s per passage", at_least=False),
+    Target("80 x 400 Hz into the recorder for 10 minutes: samples lost", "load_80x400",
+           lambda r: _full_load(r, float(r["extra"]["lost"])), 0.0, "samples", at_least=False),
+    Target("80 x 400 Hz into the recorder for 10 minutes: the recorder's CPU", "load_80x400",
+           lambda r: _full_load(r, float(r["extra"]["recorder_cores"])), 0.5, "core", at_least=False),
 )
+
+
+def _full_load(r: Row, v: float) -> float:
+    """``v`` of the load row when it streamed the full 10 minutes, else NaN (a shorter run says
+    nothing of the target)."""
+    return v if float(r["extra"].get("duration_s", 0.0)) >= 600.0 else math.nan
 
 
 def _fmt(v: float) -> str:
     return f"{v:.3g}" if abs(v) < 1e4 else f"{v:.2e}"
 
 
-def section(results: dict[str, list[Row]], when: str, cmd: str) -> str:
-    """The ``## targets`` section of the document for this run's ``results``."""
+def _old_lines(old: str | None) -> tuple[dict[str, str], str]:
+    """The previous table's line of each target (by its first cell) and that table's run date."""
+    if not old:
+        return {}, ""
+    m = re.search(r"rows of the run on (.+?) \(`", old)
+    when = m.group(1) if m else ""
+    lines: dict[str, str] = {}
+    for line in old.splitlines():
+        if line.startswith("| ") and not line.startswith(("| target |", "|---")):
+            cells = line[2:].split(" | ")
+            if len(cells) > 2 and cells[2] not in ("not run", "not measured"):  # a measurement
+                lines[cells[0]] = line
+    return lines, when
+
+
+def section(results: dict[str, list[Row]], when: str, cmd: str, old: str | None = None) -> str:
+    """The ``## targets`` section of the document for this run's ``results``; a target this run
+    did not measure keeps its line of ``old`` (the previous section), with that line's run."""
     rows = {r["name"]: r for mod_rows in results.values() for r in mod_rows}
+    kept, old_when = _old_lines(old)
     out = ["## targets", "", f"The speed targets against the rows of the run on {when} (`{cmd}`); "
-           "a target whose row did not run in that run is marked so.", "",
-           "| target | bound | measured | met | why missed (measured in the same run) |",
-           "|---|---|---|---|---|"]
+           "a target whose row did not run in that run keeps its line from the run named in its last "
+           "column, or is marked not run.", "",
+           "| target | bound | measured | met | why missed (measured in the same run) | run |",
+           "|---|---|---|---|---|---|"]
     for t in TARGETS:
         bound = f"{'≥' if t.at_least else '≤'} {_fmt(t.bound)} {t.unit}"
         r = rows.get(t.row)
-        if r is None:
-            out.append(f"| {t.what} | {bound} | not run | — | its bench module did not run in this run |")
+        v = math.nan if r is None else t.value(r)
+        if r is None or not math.isfinite(v):
+            line = kept.get(t.what)
+            if line is not None:
+                cells = line.strip().strip("|").split(" | ")
+                if len(cells) == 5:  # a table from before the run column
+                    cells.append(old_when)
+                out.append("| " + " | ".join(c.strip() for c in cells) + " |")
+            elif r is None:
+                out.append(f"| {t.what} | {bound} | not run | — | its bench module did not run | {when} |")
+            else:
+                out.append(f"| {t.what} | {bound} | not measured | — | the row ran shorter than the "
+                           f"target's case | {when} |")
             continue
-        v = t.value(r)
         ok = t.met(v)
-        short = t.bound / v if t.at_least else v / t.bound
-        by = "" if ok else f"missed by {short:.2f}x"
+        if ok:
+            by = ""
+        elif t.bound == 0.0:
+            by = f"missed by {_fmt(v)} {t.unit}"
+        else:
+            short = t.bound / v if t.at_least else v / t.bound
+            by = f"missed by {short:.2f}x"
         why = (t.why(rows) if (t.why and not ok) else "")
-        out.append(f"| {t.what} | {bound} | {_fmt(v)} {t.unit} | {'yes' if ok else 'no: ' + by} | {why} |")
+        out.append(f"| {t.what} | {bound} | {_fmt(v)} {t.unit} | {'yes' if ok else 'no: ' + by} | {why} "
+                   f"| {when} |")
     return "\n".join(out) + "\n"

@@ -63,3 +63,32 @@ def test_targets_are_judged_from_the_rows_of_the_run_and_say_why_missed() -> Non
     again = render({"bench_x (full)": [_row("x1", 1.0)]}, "python -m bench.run --only x --merge",
                    {k: v for k, v in _sections(doc).items()})
     assert _sections(again)["targets"] == sec
+
+
+def test_a_partial_run_keeps_the_other_targets_lines_with_their_run() -> None:
+    """A run measuring some targets re-judges those and keeps every other target's line of the
+    previous table, with the date of the run it came from; a 20 s load row does not judge the
+    10-minute targets."""
+    helper = {**_row("cli_help", 0.07)}
+    doc = render({"bench_startup (full)": [helper]}, "make bench")
+    first = {ln.split(" | ")[0].lstrip("| "): ln for ln in _sections(doc)["targets"].splitlines()
+             if ln.startswith("| ")}
+    graph = {**_row("twin_graph_vs_fused_site", 1.1), "ratio": 0.40 / 1.1}
+    load = {**_row("load_80x400", 6.6), "extra": {"lost": 0, "recorder_cores": 0.33, "duration_s": 20.0}}
+    again = render({"bench_twin (full)": [graph], "bench_load (quick)": [load]},
+                   "python -m bench.run --only twin --only load --merge",
+                   {k: v for k, v in _sections(doc).items()})
+    lines = {ln.split(" | ")[0].lstrip("| "): ln for ln in _sections(again)["targets"].splitlines()
+             if ln.startswith("| ")}
+    assert lines["`crossover-twin --help`"] == first["`crossover-twin --help`"]  # kept, its own run
+    site = lines["a whole-site passage through the node graph (warm, repeated) against the fused solver"]
+    assert "| 2.75 x the fused time | yes |" in site
+    assert "not measured" in lines["80 x 400 Hz into the recorder for 10 minutes: samples lost"]
+    full = {**load, "extra": {"lost": 12, "recorder_cores": 0.6, "duration_s": 600.0}}
+    third = render({"bench_load (full)": [full]}, "python -m bench.run --only load --merge",
+                   {k: v for k, v in _sections(again).items()})
+    lines = {ln.split(" | ")[0].lstrip("| "): ln for ln in _sections(third)["targets"].splitlines()
+             if ln.startswith("| ")}
+    assert "no: missed by 12 samples" in lines["80 x 400 Hz into the recorder for 10 minutes: samples lost"]
+    assert "no: missed by 1.20x" in lines["80 x 400 Hz into the recorder for 10 minutes: the recorder's CPU"]
+    assert lines[site.split(" | ")[0].lstrip("| ")] == site  # the graph's line kept from the run before
