@@ -63,8 +63,9 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - t_all
     if old is not None:
         checks, runs = doc.merge(old[0], old[1], checks, runs)
-    atomic_write_text(args.out, doc.render(checks, cmd, wall, runs))
-    atomic_write_text(side, doc.dump_sidecar(checks, runs))
+    text, kept = doc.render(checks, cmd, wall, runs), doc.dump_sidecar(checks, runs)
+    atomic_write_text(side, kept)
+    atomic_write_text(args.out, text)
     n_fail = sum(not c.passed for c in checks)
     print(f"{len(checks) - n_fail} passed, {n_fail} failed -> {args.out}")
     return 1 if n_fail else 0

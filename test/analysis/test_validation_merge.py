@@ -46,12 +46,18 @@ def test_a_single_run_document_has_one_header_and_no_section_dates() -> None:
 
 
 def test_sidecar_round_trip(tmp_path: Path) -> None:
-    checks = [_c("track", "a"), _c("twin", "b", False)]
+    import numpy as np
+
+    # the cases' own types: numpy's bool and float, as a comparison of arrays gives them
+    checks = [_c("track", "a"), Check("twin", "b", "fused", np.float64(2.0), np.float64(2.5), "mm", "±1 %",
+                                      np.bool_(False), "", {"n": np.int64(3), "x": np.float32(0.5)})]
     runs = {a: _run("2026-12-24 12:00 UTC", "crossover-twin validate") for a in ("track", "twin")}
     p = tmp_path / "validation.json"
     p.write_text(doc.dump_sidecar(checks, runs))
     got_checks, got_runs = doc.load_sidecar(p)
     assert got_checks == checks and got_runs == runs
+    assert type(got_checks[1].passed) is bool and got_checks[1].details == {"n": 3, "x": 0.5}
+    assert doc.render(got_checks, "c", 1.0, got_runs) == doc.render(checks, "c", 1.0, got_runs)
 
 
 @pytest.mark.parametrize(

@@ -99,10 +99,19 @@ def sidecar_path(doc: Path) -> Path:
     return doc.with_suffix(".json")
 
 
+def _plain(v: object) -> object:
+    """A value of a check as JSON holds it: numpy scalars (a case's ``passed`` is often a
+    ``numpy.bool_``, its values ``numpy.float64``) as Python's."""
+    if hasattr(v, "item") and callable(v.item):
+        return v.item()
+    raise TypeError(f"a check holds a {type(v).__name__}, which JSON cannot hold")
+
+
 def dump_sidecar(checks: Iterable[Check], runs: dict[str, AreaRun]) -> str:
     return json.dumps({"version": SIDECAR_VERSION,
                        "runs": {a: asdict(r) for a, r in runs.items()},
-                       "checks": [asdict(c) for c in checks]}, indent=1, ensure_ascii=False) + "\n"
+                       "checks": [asdict(c) for c in checks]}, indent=1, ensure_ascii=False,
+                      default=_plain) + "\n"
 
 
 def load_sidecar(path: Path) -> tuple[list[Check], dict[str, AreaRun]]:
