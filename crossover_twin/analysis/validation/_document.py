@@ -54,7 +54,7 @@ def render(checks: Iterable[Check], command: str, wall_s: float,
     more than one run, each area's section says its own (a merged document)."""
     checks = list(checks)
     n_pass = sum(c.passed for c in checks)
-    merged = runs is not None and len({(r.date, r.command) for r in runs.values()}) > 1
+    merged = runs is not None and len({r.command for r in runs.values()}) > 1  # one run, one command
     if merged:
         assert runs is not None
         head = (f"Assembled by `{command}` on {now_utc()} from the runs named in each section "
