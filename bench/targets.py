@@ -114,18 +114,19 @@ def _fmt(v: float) -> str:
     return f"{v:.3g}" if abs(v) < 1e4 else f"{v:.2e}"
 
 
-def _old_lines(old: str | None) -> tuple[dict[str, str], str]:
-    """The previous table's line of each target (by its first cell) and that table's run date."""
+def _old_lines(old: str | None) -> tuple[dict[str, list[str]], str]:
+    """The previous table's cells of each measured target (by its first cell) and that table's
+    run date."""
     if not old:
         return {}, ""
     m = re.search(r"rows of the run on (.+?) \(`", old)
     when = m.group(1) if m else ""
-    lines: dict[str, str] = {}
+    lines: dict[str, list[str]] = {}
     for line in old.splitlines():
         if line.startswith("| ") and not line.startswith(("| target |", "|---")):
-            cells = line[2:].split(" | ")
+            cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
             if len(cells) > 2 and cells[2] not in ("not run", "not measured"):  # a measurement
-                lines[cells[0]] = line
+                lines[cells[0]] = cells
     return lines, when
 
 
@@ -144,12 +145,11 @@ def section(results: dict[str, list[Row]], when: str, cmd: str, old: str | None 
         r = rows.get(t.row)
         v = math.nan if r is None else t.value(r)
         if r is None or not math.isfinite(v):
-            line = kept.get(t.what)
-            if line is not None:
-                cells = line.strip().strip("|").split(" | ")
+            cells = kept.get(t.what)
+            if cells is not None:
                 if len(cells) == 5:  # a table from before the run column
-                    cells.append(old_when)
-                out.append("| " + " | ".join(c.strip() for c in cells) + " |")
+                    cells = [*cells, old_when]
+                out.append("| " + " | ".join(cells) + " |")
             elif r is None:
                 out.append(f"| {t.what} | {bound} | not run | — | its bench module did not run | {when} |")
             else:

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from crossover_twin.errors import ConfigError
+from crossover_twin.errors import ConfigError, config_error
 from crossover_twin.io.atomic import atomic_write_text, check_output_file
 
 NAME = "validate"
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     known = sorted({c.area for c in cases})
     for a in args.area or []:
         if a not in known:
-            raise ConfigError(f"--area = {a!r} is not allowed (allowed: {', '.join(known)})")
+            raise config_error("--area", a, ", ".join(known))
     if args.merge and args.quick:
         raise ConfigError("--merge with --quick is not allowed (a merged area must hold all its checks, "
                           "the slow ones too)")
